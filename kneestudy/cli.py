@@ -1,0 +1,53 @@
+"""The ``kneestudy`` command line: parse, dispatch to one subcommand, map errors to exit codes."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from collections.abc import Sequence
+
+from cohort.errors import InputError
+from kneestudy import __version__
+
+#: Subcommand modules under ``kneestudy.commands``, in the order ``--help`` lists them.
+COMMANDS: tuple[str, ...] = ("cohort",)
+
+EXIT_OK = 0
+EXIT_FAILURE = 1
+EXIT_USAGE = 2
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """Return the top-level parser with every subcommand registered."""
+    parser = argparse.ArgumentParser(
+        prog="kneestudy",
+        description=(
+            "Virtual clinical studies of reinforcement-learning control of an active knee "
+            "prosthesis: draw cohorts, walk subjects in MuJoCo, train Harmonic-RL agents, "
+            "run protocol YAMLs and report them."
+        ),
+    )
+    parser.add_argument("--version", action="version", version=f"kneestudy {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for name in COMMANDS:
+        importlib.import_module(f"kneestudy.commands.{name}").register(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command line and return its exit code (0 ok, 1 failure, 2 bad input)."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args))
+    except InputError as error:
+        print(f"kneestudy {args.command}: error: {error}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        print(f"kneestudy {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
