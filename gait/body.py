@@ -1,0 +1,146 @@
+"""Link parameters of the 7-link walker, derived from a subject.
+
+The walker needs, per link, a length, a mass, a centre-of-mass position and a
+radius of gyration. They come from the subject's own segment parameters (drawn by
+``cohort``); the prosthetic shank and foot replace the biological ones on the
+amputated side.
+
+Prosthesis inertial properties (documented choice, not fitted):
+    A powered transfemoral prosthesis (knee unit, pylon, foot and shoe) weighs
+    about 3-5 kg, less than the intact shank and foot of an adult (about 4.6 kg at
+    75 kg body mass). Prosthetic segments are commonly reported at 35-80% of the
+    intact segment mass with the centre of mass shifted proximally, towards the
+    knee unit (e.g. Mattes, Martin & Bowker 2000, Arch Phys Med Rehabil
+    81:561-568, for transtibial limbs). We use 75% of the
+    intact shank mass with the COM at 30% of the shank length from the knee and a
+    radius of gyration of 0.30 L about the COM, and 70% of the intact foot mass
+    with the foot's own geometry.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+#: Prosthetic shank mass as a fraction of the intact shank mass.
+PROSTHETIC_SHANK_MASS_FRACTION = 0.75
+#: Prosthetic shank COM from the knee, as a fraction of shank length.
+PROSTHETIC_SHANK_COM_FRACTION = 0.30
+#: Prosthetic shank radius of gyration about its COM, as a fraction of shank length.
+PROSTHETIC_SHANK_GYRATION_FRACTION = 0.30
+#: Prosthetic foot mass as a fraction of the intact foot mass.
+PROSTHETIC_FOOT_MASS_FRACTION = 0.70
+
+#: Winter (2009) Table 4.1 / Fig. 4.1: ankle height and foot geometry as fractions of stature.
+ANKLE_HEIGHT_FRACTION = 0.039
+#: Heel contact behind the ankle and ball-of-foot contact ahead of it, in foot lengths.
+HEEL_BEHIND_ANKLE_FRACTION = 0.22
+TOE_AHEAD_OF_ANKLE_FRACTION = 0.60
+
+
+@dataclass(frozen=True, slots=True)
+class Link:
+    """Inertial and geometric parameters of one rigid link.
+
+    Attributes:
+        length_m: proximal joint to distal joint (foot: heel to toe).
+        mass_kg: link mass.
+        com_from_proximal_m: distance of the COM from the proximal joint, along the link.
+        radius_of_gyration_m: radius of gyration about the COM (sagittal axis).
+    """
+
+    length_m: float
+    mass_kg: float
+    com_from_proximal_m: float
+    radius_of_gyration_m: float
+
+    @property
+    def inertia_kg_m2(self) -> float:
+        """Moment of inertia about the COM, in kg·m²."""
+        return self.mass_kg * self.radius_of_gyration_m**2
+
+
+@dataclass(frozen=True, slots=True)
+class BodyParameters:
+    """Everything the model builder needs to know about one subject's body.
+
+    Attributes:
+        height_m: stature.
+        mass_kg: total body mass including the prosthesis (the prosthesis replaces
+            the intact shank and foot, so the total is slightly below the subject's
+            intact-equivalent mass).
+        hat, thigh, shank, foot: intact links; HAT COM is measured up from the hips.
+        prosthetic_shank, prosthetic_foot: the prosthesis links.
+        ankle_height_m: ankle joint above the sole.
+        prosthetic_side: ``"left"`` or ``"right"``.
+        ankle_stiffness_nm_per_rad, ankle_damping_nms_per_rad: passive prosthetic ankle.
+    """
+
+    height_m: float
+    mass_kg: float
+    hat: Link
+    thigh: Link
+    shank: Link
+    foot: Link
+    prosthetic_shank: Link
+    prosthetic_foot: Link
+    ankle_height_m: float
+    prosthetic_side: str
+    ankle_stiffness_nm_per_rad: float
+    ankle_damping_nms_per_rad: float
+
+    @property
+    def leg_length_m(self) -> float:
+        """Hip joint to the sole with a straight leg, in metres."""
+        return self.thigh.length_m + self.shank.length_m + self.ankle_height_m
+
+
+def _link(subject: Any, name: str) -> Link:
+    return Link(
+        length_m=float(getattr(subject, f"{name}_length_m")),
+        mass_kg=float(getattr(subject, f"{name}_mass_kg")),
+        com_from_proximal_m=float(getattr(subject, f"{name}_com_from_proximal_m")),
+        radius_of_gyration_m=float(getattr(subject, f"{name}_radius_of_gyration_m")),
+    )
+
+
+def body_parameters(subject: Any) -> BodyParameters:
+    """Derive the walker's link parameters from a ``cohort.Subject``."""
+    shank = _link(subject, "shank")
+    foot = _link(subject, "foot")
+    prosthetic_shank = Link(
+        length_m=shank.length_m,
+        mass_kg=shank.mass_kg * PROSTHETIC_SHANK_MASS_FRACTION,
+        com_from_proximal_m=shank.length_m * PROSTHETIC_SHANK_COM_FRACTION,
+        radius_of_gyration_m=shank.length_m * PROSTHETIC_SHANK_GYRATION_FRACTION,
+    )
+    prosthetic_foot = Link(
+        length_m=foot.length_m,
+        mass_kg=foot.mass_kg * PROSTHETIC_FOOT_MASS_FRACTION,
+        com_from_proximal_m=foot.com_from_proximal_m,
+        radius_of_gyration_m=foot.radius_of_gyration_m,
+    )
+    hat = _link(subject, "hat")
+    thigh = _link(subject, "thigh")
+    total = (
+        hat.mass_kg
+        + 2 * thigh.mass_kg
+        + shank.mass_kg
+        + foot.mass_kg
+        + prosthetic_shank.mass_kg
+        + prosthetic_foot.mass_kg
+    )
+    return BodyParameters(
+        height_m=float(subject.height_m),
+        mass_kg=total,
+        hat=hat,
+        thigh=thigh,
+        shank=shank,
+        foot=foot,
+        prosthetic_shank=prosthetic_shank,
+        prosthetic_foot=prosthetic_foot,
+        ankle_height_m=ANKLE_HEIGHT_FRACTION * float(subject.height_m),
+        prosthetic_side=str(subject.amputation_side),
+        ankle_stiffness_nm_per_rad=float(subject.prosthetic_ankle_stiffness_nm_per_rad),
+        ankle_damping_nms_per_rad=float(subject.prosthetic_ankle_damping_nms_per_rad),
+    )

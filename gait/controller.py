@@ -1,0 +1,371 @@
+"""The simulated user's gait: a SIMBICON-style state machine on impedance set-points.
+
+After Yin, Loken & van de Panne (2007), "SIMBICON: simple biped locomotion
+control", ACM Trans Graph 26(3):105, with three swing states:
+
+* A (``swing_flex_s``): the swing thigh is driven forward and the swing knee flexes;
+* B (``swing_extend_s``): the knee extends while the thigh is held forward;
+* C (until the swing foot touches down): the thigh retracts with the knee straight.
+
+The stance hip holds the trunk's pitch (SIMBICON torso control: the stance-hip
+torque is the trunk PD minus the swing-hip torque, which in joint space is an
+impedance on the stance hip with a moving set-point). The swing hip tracks a
+world-frame thigh angle with balance feedback
+``theta_d = theta_d0 + c_d d + c_v (v - v_ref)``, where ``d`` is the horizontal COM
+offset ahead of the stance ankle and ``v`` the COM velocity; this is how the user
+regulates balance and speed when the prosthesis changes under it. The stance knee
+yields to a flexed target just after heel strike (loading response), then holds
+near extension; the stance ankle pushes off late in stance.
+
+Parameters are stated for a reference body (1.75 m, 75 kg) and scaled by the
+body (not tuned per subject): stiffnesses by ``M*H``, damping by ``M*H*sqrt(L/L0)``,
+state durations by ``sqrt(L/L0)``, ``c_d`` by ``L0/L``, ``c_v`` by ``sqrt(L0/L)`` and
+the speed reference by ``sqrt(L/L0)`` (Froude similarity; ``L`` is leg length).
+
+The controller is called at 200 Hz with plain Python lists of ``qpos``, ``qvel``
+and ``sensordata`` and writes ``data.ctrl``; it is the hot path, so it uses scalar
+arithmetic and no numpy.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields, replace
+from typing import Any
+
+import mujoco
+
+from gait.body import BodyParameters
+from gait.model import (
+    ANKLE,
+    HIP,
+    KNEE,
+    LEG_QPOS,
+    ROOT_PITCH,
+    ROOT_Z,
+    SENSOR_ANKLE_X,
+    SENSOR_COM_VX,
+    SENSOR_COM_X,
+    SENSOR_TOUCH,
+    SIDES,
+    actuated_joints,
+    joint_name,
+)
+from gait.prosthesis import PHASE_INDEX, KneeImpedance
+
+REFERENCE_HEIGHT_M = 1.75
+REFERENCE_MASS_KG = 75.0
+#: Leg length of the reference body (Winter fractions: 0.530 H), m.
+REFERENCE_LEG_LENGTH_M = 0.530 * REFERENCE_HEIGHT_M
+GRAVITY_M_S2 = 9.81
+
+#: Foot contact threshold as a fraction of body weight.
+CONTACT_THRESHOLD_BW = 0.05
+#: Swing knee angle above which a velocity reversal counts as peak flexion, rad.
+PEAK_FLEXION_MIN_RAD = math.radians(20.0)
+
+
+@dataclass(frozen=True, slots=True)
+class GaitParameters:
+    """Parameters of the healthy gait controller for the reference body (1.75 m, 75 kg).
+
+    Angles in radians (flexion, dorsiflexion and forward lean positive), times in
+    seconds, stiffness ``*_kp`` in N·m/rad and damping ``*_kd`` in N·m·s/rad for the
+    reference body.
+    """
+
+    swing_flex_s: float = 0.3693
+    swing_extend_s: float = 0.1215
+    thigh_flex_rad: float = 0.7118
+    thigh_extend_rad: float = 0.3931
+    thigh_retract_rad: float = 0.1845
+    knee_swing_flex_rad: float = 1.088
+    knee_swing_extend_rad: float = 0.2661
+    knee_swing_retract_rad: float = -0.001567
+    ankle_swing_rad: float = 0.07635
+    knee_load_rad: float = 0.377
+    load_s: float = 0.09012
+    knee_stance_rad: float = 0.2227
+    ankle_stance_rad: float = 0.1036
+    ankle_pushoff_rad: float = -0.2022
+    pushoff_start_s: float = 0.2874
+    torso_lean_rad: float = 0.1154
+    balance_cd: float = 0.4327
+    balance_cv: float = 0.2274
+    speed_ref_m_s: float = 0.8659
+    hip_swing_kp: float = 264.1
+    hip_swing_kd: float = 36.6
+    torso_kp: float = 483.3
+    torso_kd: float = 43.1
+    knee_swing_kp: float = 61.66
+    knee_swing_kd: float = 4.291
+    knee_load_kp: float = 280.1
+    knee_stance_kp: float = 337.8
+    knee_stance_kd: float = 17.38
+    ankle_kp: float = 190.8
+    ankle_kd: float = 20.55
+
+    def with_values(self, **changes: float) -> GaitParameters:
+        """A copy with some parameters changed."""
+        return replace(self, **changes)
+
+    @classmethod
+    def names(cls) -> list[str]:
+        """Parameter names in declaration order."""
+        return [f.name for f in fields(cls)]
+
+
+@dataclass(frozen=True, slots=True)
+class ScaledGait:
+    """``GaitParameters`` scaled to one body (same fields, body units)."""
+
+    params: GaitParameters
+
+    @classmethod
+    def for_body(cls, params: GaitParameters, body: BodyParameters) -> ScaledGait:
+        """Scale the reference-body parameters to ``body``."""
+        stiffness = body.mass_kg * body.height_m / (REFERENCE_MASS_KG * REFERENCE_HEIGHT_M)
+        length_ratio = body.leg_length_m / REFERENCE_LEG_LENGTH_M
+        time = math.sqrt(length_ratio)
+        damping = stiffness * time
+        changes: dict[str, float] = {}
+        for name in GaitParameters.names():
+            value = getattr(params, name)
+            if name.endswith("_kp"):
+                value *= stiffness
+            elif name.endswith("_kd"):
+                value *= damping
+            elif name.endswith("_s"):
+                value *= time
+            elif name == "balance_cd":
+                value /= length_ratio
+            elif name == "balance_cv":
+                value /= time
+            elif name == "speed_ref_m_s":
+                value *= time
+            changes[name] = value
+        return cls(replace(params, **changes))
+
+
+class GaitController:
+    """Healthy-gait state machine plus the prosthetic knee's phase machine.
+
+    Holds the controller state (stance side, swing state timer, knee phase) and
+    writes actuator set-points and, on events, impedance gains into the model.
+
+    Args:
+        model: the compiled walker (its actuator gains are written at events).
+        data: the walker's ``MjData``.
+        body: the subject's body parameters.
+        gait: the healthy gait parameters, already scaled to the body.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        data: mujoco.MjData,
+        body: BodyParameters,
+        gait: ScaledGait,
+    ) -> None:
+        self.model = model
+        self.data = data
+        self.body = body
+        self.gait = gait.params
+        self.prosthetic = body.prosthetic_side
+        self.healthy = "left" if self.prosthetic == "right" else "right"
+        self._actuator = {name: i for i, name in enumerate(actuated_joints(self.prosthetic))}
+        self.contact_threshold_n = CONTACT_THRESHOLD_BW * body.mass_kg * GRAVITY_M_S2
+        self.ctrl = [0.0] * model.nu
+        self.knee = None  # type: dict[str, KneeImpedance] | None
+        # Per-step variability of the swing state durations (multiplier, set by the walker).
+        self.duration_factor = 1.0
+        self.speed_ref_m_s = self.gait.speed_ref_m_s
+        # Times of the latest prosthetic toe-off and swing-extension onset (the walker
+        # keeps those inside the current stride).
+        self.toe_off_s = float("-inf")
+        self.swe_onset_s = float("-inf")
+        self.reset_state(stance="left", time_s=0.0)
+
+    # ----------------------------------------------------------------- state
+    def reset_state(self, *, stance: str, time_s: float) -> None:
+        """Start a step with ``stance`` as the stance leg at ``time_s``."""
+        self.stance = stance
+        self.swing = "right" if stance == "left" else "left"
+        self.step_start_s = time_s
+        self.knee_phase = PHASE_INDEX["stf"] if stance == self.prosthetic else PHASE_INDEX["ste"]
+        self.previous_knee_rad = 0.0
+        self._set_role_gains()
+
+    def set_knee(self, knee: dict[str, KneeImpedance]) -> None:
+        """Impedance of each prosthetic-knee phase for the coming stride."""
+        self.knee = knee
+        self._write_knee_gains()
+
+    def _set_gains(self, joint: str, kp: float, kd: float) -> None:
+        i = self._actuator[joint]
+        self.model.actuator_gainprm[i, 0] = kp
+        self.model.actuator_biasprm[i, 1] = -kp
+        self.model.actuator_biasprm[i, 2] = -kd
+
+    def _set_role_gains(self) -> None:
+        g = self.gait
+        stance, swing = self.stance, self.swing
+        self._set_gains(joint_name(stance, "hip"), g.torso_kp, g.torso_kd)
+        self._set_gains(joint_name(swing, "hip"), g.hip_swing_kp, g.hip_swing_kd)
+        healthy_knee = joint_name(self.healthy, "knee")
+        if stance == self.healthy:
+            self._set_gains(healthy_knee, g.knee_load_kp, g.knee_stance_kd)
+        else:
+            self._set_gains(healthy_knee, g.knee_swing_kp, g.knee_swing_kd)
+        self._set_gains(joint_name(self.healthy, "ankle"), g.ankle_kp, g.ankle_kd)
+
+    def _write_knee_gains(self) -> None:
+        if self.knee is None:
+            return
+        from gait.prosthesis import PHASES
+
+        imp = self.knee[PHASES[self.knee_phase]]
+        self._set_gains(
+            joint_name(self.prosthetic, "knee"), imp.stiffness_nm_per_rad, imp.damping_nms_per_rad
+        )
+        self._knee_setpoint_rad = math.radians(imp.equilibrium_deg)
+
+    # ---------------------------------------------------------------- update
+    def update(self, time_s: float, qpos: list[float], qvel: list[float], sensor: list[float]) -> int:
+        """One 200 Hz controller tick.
+
+        Args:
+            time_s: simulation time.
+            qpos, qvel, sensordata: the model's arrays as Python lists.
+
+        Returns:
+            1 if the prosthetic foot struck the ground this tick (a stride boundary),
+            -1 if the walker has fallen, else 0.
+        """
+        g = self.gait
+        pitch = qpos[ROOT_PITCH]
+        pitch_rate = qvel[ROOT_PITCH]
+        if (
+            qpos[ROOT_Z] < -0.35 * self.body.leg_length_m
+            or pitch > 1.0
+            or pitch < -0.8
+            or pitch != pitch  # NaN
+        ):
+            return -1
+        stance, swing = self.stance, self.swing
+        t = (time_s - self.step_start_s) / self.duration_factor
+        event = 0
+
+        # Heel strike of the swing foot ends the step (only after swing state A).
+        if t > g.swing_flex_s and sensor[SENSOR_TOUCH[swing]] > self.contact_threshold_n:
+            event = 1 if swing == self.prosthetic else 0
+            self.reset_state(stance=swing, time_s=time_s)
+            if self.knee is not None:
+                self._write_knee_gains()
+            stance, swing = self.stance, self.swing
+            t = 0.0
+
+        ctrl = self.ctrl
+        act = self._actuator
+        com_x = sensor[SENSOR_COM_X]
+        com_vx = sensor[SENSOR_COM_VX]
+        stance_ankle_x = sensor[SENSOR_ANKLE_X[stance]]
+        balance = g.balance_cd * (com_x - stance_ankle_x) + g.balance_cv * (
+            com_vx - self.speed_ref_m_s
+        )
+
+        # Swing state machine.
+        if t < g.swing_flex_s:
+            thigh_target, knee_target = g.thigh_flex_rad, g.knee_swing_flex_rad
+        elif t < g.swing_flex_s + g.swing_extend_s:
+            thigh_target, knee_target = g.thigh_extend_rad, g.knee_swing_extend_rad
+        else:
+            thigh_target, knee_target = g.thigh_retract_rad, g.knee_swing_retract_rad
+        thigh_target += balance
+
+        sw = LEG_QPOS[swing]
+        st = LEG_QPOS[stance]
+        # Swing hip: world-frame thigh angle (thigh = hip - pitch) as a joint set-point.
+        swing_hip_setpoint = thigh_target + pitch
+        swing_hip_rate_setpoint = pitch_rate
+        swing_hip_torque = g.hip_swing_kp * (swing_hip_setpoint - qpos[sw + HIP]) + g.hip_swing_kd * (
+            swing_hip_rate_setpoint - qvel[sw + HIP]
+        )
+        ctrl[act[joint_name(swing, "hip")]] = (
+            swing_hip_setpoint + g.hip_swing_kd / g.hip_swing_kp * swing_hip_rate_setpoint
+        )
+        # Stance hip: trunk PD minus the swing hip's torque, as an impedance on the joint.
+        stance_thigh = qpos[st + HIP] - pitch
+        stance_thigh_rate = qvel[st + HIP] - pitch_rate
+        stance_setpoint = stance_thigh + g.torso_lean_rad - swing_hip_torque / g.torso_kp
+        ctrl[act[joint_name(stance, "hip")]] = stance_setpoint + g.torso_kd / g.torso_kp * stance_thigh_rate
+
+        # Healthy knee and ankle.
+        healthy_knee = act[joint_name(self.healthy, "knee")]
+        healthy_ankle = act[joint_name(self.healthy, "ankle")]
+        if stance == self.healthy:
+            if t < g.load_s:
+                ctrl[healthy_knee] = g.knee_load_rad
+            else:
+                if t - 0.005 / self.duration_factor < g.load_s:
+                    self._set_gains(joint_name(self.healthy, "knee"), g.knee_stance_kp, g.knee_stance_kd)
+                ctrl[healthy_knee] = g.knee_stance_rad
+            ctrl[healthy_ankle] = g.ankle_pushoff_rad if t > g.pushoff_start_s else g.ankle_stance_rad
+        else:
+            ctrl[healthy_knee] = knee_target
+            ctrl[healthy_ankle] = g.ankle_swing_rad
+
+        # Prosthetic knee phases.
+        if self.knee is not None:
+            self._update_knee_phase(time_s, qpos, sensor, com_x)
+            ctrl[act[joint_name(self.prosthetic, "knee")]] = self._knee_setpoint_rad
+        self.data.ctrl[:] = ctrl
+        return event
+
+    def _update_knee_phase(
+        self, time_s: float, qpos: list[float], sensor: list[float], com_x: float
+    ) -> None:
+        phase = self.knee_phase
+        side = self.prosthetic
+        knee_rad = qpos[LEG_QPOS[side] + KNEE]
+        new_phase = phase
+        if phase == 0:  # stf -> ste when the COM passes ahead of the prosthetic ankle
+            if com_x > sensor[SENSOR_ANKLE_X[side]]:
+                new_phase = 1
+        elif phase == 1:  # ste -> swf at toe-off (prosthetic leg in swing and unloaded)
+            if self.swing == side and sensor[SENSOR_TOUCH[side]] < self.contact_threshold_n:
+                new_phase = 2
+                self.toe_off_s = time_s
+        elif phase == 2:  # swf -> swe at peak flexion
+            if knee_rad < self.previous_knee_rad and knee_rad > PEAK_FLEXION_MIN_RAD:
+                new_phase = 3
+                self.swe_onset_s = time_s
+        self.previous_knee_rad = knee_rad
+        if new_phase != phase:
+            self.knee_phase = new_phase
+            self._write_knee_gains()
+
+
+def prosthetic_knee_index(body: BodyParameters) -> int:
+    """qpos index of the prosthetic knee."""
+    return LEG_QPOS[body.prosthetic_side] + KNEE
+
+
+def joint_index(side: str, joint: int) -> int:
+    """qpos index of ``side``'s hip/knee/ankle (``gait.model.HIP`` etc.)."""
+    return LEG_QPOS[side] + joint
+
+
+__all__ = [
+    "ANKLE",
+    "SIDES",
+    "GaitController",
+    "GaitParameters",
+    "ScaledGait",
+    "joint_index",
+    "prosthetic_knee_index",
+]
+
+
+def _unused(_: Any) -> None:  # pragma: no cover - placeholder to keep typing import used
+    return None

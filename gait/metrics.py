@@ -1,0 +1,88 @@
+"""Gait metrics over a list of ``StrideRecord``s: the numbers ``kneestudy walk --json`` prints."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from gait.targets import normative_knee_deg
+
+#: Windows of the gait cycle (percent) in which knee features are looked for.
+STANCE_WINDOW_PCT = (0, 35)
+SWING_WINDOW_PCT = (50, 95)
+
+
+@dataclass(frozen=True, slots=True)
+class KneeSummary:
+    """Features of a mean knee curve (degrees, % of cycle)."""
+
+    stance_peak_deg: float
+    swing_peak_deg: float
+    swing_peak_pct: float
+    heel_strike_deg: float
+    rmse_vs_normative_deg: float
+
+
+def knee_summary(mean_curve_deg: np.ndarray, heel_strike_deg: float) -> KneeSummary:
+    """Summarise a mean knee curve, shape ``(101,)``, against the normative curve."""
+    lo, hi = STANCE_WINDOW_PCT
+    slo, shi = SWING_WINDOW_PCT
+    swing = mean_curve_deg[slo : shi + 1]
+    rmse = float(np.sqrt(np.mean((mean_curve_deg - normative_knee_deg()) ** 2)))
+    return KneeSummary(
+        stance_peak_deg=float(np.max(mean_curve_deg[lo : hi + 1])),
+        swing_peak_deg=float(np.max(swing)),
+        swing_peak_pct=float(slo + np.argmax(swing)),
+        heel_strike_deg=float(heel_strike_deg),
+        rmse_vs_normative_deg=rmse,
+    )
+
+
+def rolled_to_heel_strike(curve_deg: np.ndarray, heel_strike_pct: float) -> np.ndarray:
+    """Shift a ``(101,)`` curve so that ``heel_strike_pct`` becomes 0% (periodic)."""
+    period = curve_deg[:-1]
+    shift = round(heel_strike_pct) % 100
+    rolled = np.roll(period, -shift)
+    return np.append(rolled, rolled[0])
+
+
+def summarise(records: Sequence[Any], *, elapsed_s: float | None = None) -> dict[str, Any]:
+    """Summary of a walk: stride time, speed, GRF and knee features.
+
+    Fallen strides count in ``falls`` and are left out of every other number.
+    """
+    ok = [r for r in records if not r.fell]
+    summary: dict[str, Any] = {"strides": len(records), "falls": len(records) - len(ok)}
+    if not ok:
+        return summary
+    durations = np.array([r.duration_s for r in ok])
+    prosthetic = np.array([r.prosthetic_knee_deg for r in ok])
+    healthy_hs_pct = np.nanmedian([r.healthy_heel_strike_pct for r in ok])
+    healthy = np.array(
+        [rolled_to_heel_strike(r.healthy_knee_deg, healthy_hs_pct) for r in ok]
+    )
+    mean_healthy = healthy.mean(axis=0)
+    mean_prosthetic = prosthetic.mean(axis=0)
+    summary |= {
+        "stride_time_s": {
+            "mean": float(durations.mean()),
+            "cv": float(durations.std(ddof=1) / durations.mean()) if len(ok) > 1 else 0.0,
+        },
+        "speed_m_s": float(np.mean([r.speed_m_s for r in ok])),
+        "cadence_steps_min": float(120.0 / durations.mean()),
+        "grf_peak_bw": float(np.median([r.grf_peak_bw for r in ok])),
+        "healthy_knee": asdict(
+            knee_summary(mean_healthy, float(np.nanmean([r.heel_strike_healthy_knee_deg for r in ok])))
+        ),
+        "prosthetic_knee": asdict(
+            knee_summary(mean_prosthetic, float(np.mean(prosthetic[:, 0])))
+        ),
+        "healthy_knee_corr_normative": float(np.corrcoef(mean_healthy, normative_knee_deg())[0, 1]),
+        "toe_off_pct": float(np.nanmean([r.toe_off_pct for r in ok])),
+    }
+    if elapsed_s:
+        summary["strides_per_s"] = len(records) / elapsed_s
+    return summary

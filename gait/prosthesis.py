@@ -1,0 +1,97 @@
+"""The prosthetic knee: a 4-phase finite-state impedance controller (Open Source Leg style).
+
+Phases and the events that start them:
+
+=====  ==============================  ===========================================
+phase  meaning                         starts at
+=====  ==============================  ===========================================
+stf    early stance (loading)          heel strike of the prosthetic foot
+ste    late stance                     body COM passing ahead of the prosthetic ankle
+swf    swing flexion                   toe-off of the prosthetic foot
+swe    swing extension                 peak knee flexion in swing
+=====  ==============================  ===========================================
+
+Each phase is an impedance ``tau = -K (theta - theta_e) - B theta_dot``. The naive
+controller is the Open Source Leg's published defaults for a ~60 kg user
+(Azocar et al. 2020, "Design and clinical implementation of an open-source bionic
+leg", Nat Biomed Eng 4:941-953, and its public controller), scaled linearly with
+body mass (stiffness and damping ``* mass/60``; equilibria unchanged), which is
+the standard practice of normalising impedance by body proportions.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, replace
+
+PHASES: tuple[str, ...] = ("stf", "ste", "swf", "swe")
+PHASE_INDEX = {name: i for i, name in enumerate(PHASES)}
+
+#: Body mass of the user the OSL defaults were published for, kg.
+OSL_REFERENCE_MASS_KG = 60.0
+#: Body mass for which ``KNEE_PARAMETER_BOUNDS`` is stated, kg.
+BOUNDS_REFERENCE_MASS_KG = 75.0
+
+
+@dataclass(frozen=True, slots=True)
+class KneeImpedance:
+    """Impedance of the prosthetic knee in one phase.
+
+    Attributes:
+        stiffness_nm_per_rad: K, N·m/rad.
+        equilibrium_deg: theta_e (the set-point theta_s of the paper), degrees of flexion.
+        damping_nms_per_rad: B (the paper's C), N·m·s/rad.
+    """
+
+    stiffness_nm_per_rad: float
+    equilibrium_deg: float
+    damping_nms_per_rad: float
+
+    def scaled(self, factor: float) -> KneeImpedance:
+        """Stiffness and damping multiplied by ``factor`` (equilibrium unchanged)."""
+        return replace(
+            self,
+            stiffness_nm_per_rad=self.stiffness_nm_per_rad * factor,
+            damping_nms_per_rad=self.damping_nms_per_rad * factor,
+        )
+
+
+#: OSL published defaults for a ~60 kg user (K N·m/rad, theta_e deg, B N·m·s/rad).
+OSL_DEFAULTS_60KG: Mapping[str, KneeImpedance] = {
+    "stf": KneeImpedance(99.372, 5.0, 3.180),
+    "ste": KneeImpedance(99.372, 8.0, 1.272),
+    "swf": KneeImpedance(39.749, 60.0, 0.063),
+    "swe": KneeImpedance(15.899, 5.0, 3.816),
+}
+
+
+def naive_knee_for_mass(mass_kg: float) -> dict[str, KneeImpedance]:
+    """The naive (body-mass normalised) impedance of every phase for a user of ``mass_kg``."""
+    factor = mass_kg / OSL_REFERENCE_MASS_KG
+    return {phase: imp.scaled(factor) for phase, imp in OSL_DEFAULTS_60KG.items()}
+
+
+def _bounds_for(reference: KneeImpedance, equilibrium_deg: tuple[float, float]) -> tuple[KneeImpedance, KneeImpedance]:
+    factor = BOUNDS_REFERENCE_MASS_KG / OSL_REFERENCE_MASS_KG
+    k, b = reference.stiffness_nm_per_rad * factor, reference.damping_nms_per_rad * factor
+    return (
+        KneeImpedance(0.5 * k, equilibrium_deg[0], 0.5 * b),
+        KneeImpedance(2.0 * k, equilibrium_deg[1], 2.0 * b),
+    )
+
+
+#: Per-phase (low, high) impedance an RL policy may choose, for a 75 kg user (scale
+#: stiffness and damping by mass/75 with ``scaled_bounds``): stiffness and damping
+#: from half to twice the naive value, equilibria in a band around the naive one.
+KNEE_PARAMETER_BOUNDS: Mapping[str, tuple[KneeImpedance, KneeImpedance]] = {
+    "stf": _bounds_for(OSL_DEFAULTS_60KG["stf"], (0.0, 15.0)),
+    "ste": _bounds_for(OSL_DEFAULTS_60KG["ste"], (0.0, 20.0)),
+    "swf": _bounds_for(OSL_DEFAULTS_60KG["swf"], (45.0, 75.0)),
+    "swe": _bounds_for(OSL_DEFAULTS_60KG["swe"], (0.0, 20.0)),
+}
+
+
+def scaled_bounds(mass_kg: float) -> dict[str, tuple[KneeImpedance, KneeImpedance]]:
+    """``KNEE_PARAMETER_BOUNDS`` for a user of ``mass_kg``."""
+    factor = mass_kg / BOUNDS_REFERENCE_MASS_KG
+    return {p: (lo.scaled(factor), hi.scaled(factor)) for p, (lo, hi) in KNEE_PARAMETER_BOUNDS.items()}

@@ -1,0 +1,259 @@
+"""Search for healthy-gait parameters with CMA-ES (rerunnable: ``python -m gait.tuning``).
+
+The objective walks a few bodies spanning the cohort (1.55 m/50 kg, 1.75 m/75 kg,
+1.95 m/110 kg) with one parameter set scaled by body, and scores:
+
+* falls (heavily), and strides not walked;
+* distance from human gait targets: stride time, speed, vertical GRF peak,
+  healthy-knee stance and swing peaks, knee extension at heel strike (both
+  knees), correlation with the normative knee curve, stride alternation;
+* robustness: with ``randomise_knee`` the prosthetic knee's phase impedances are
+  redrawn within ``KNEE_PARAMETER_BOUNDS`` every stride, as an RL agent would.
+
+Needs the optional ``cma`` package (``pip install -e ".[tune]"``). The search takes
+minutes on 2 cores; its best parameters are printed as a ``GaitParameters(...)``
+literal to paste into ``gait/controller.py``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from collections.abc import Callable, Sequence
+from concurrent.futures import ProcessPoolExecutor
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import numpy as np
+
+from gait.controller import GaitParameters
+from gait.metrics import summarise
+from gait.prosthesis import PHASES, KneeImpedance
+from gait.walker import Walker, WalkerError
+
+#: (height m, mass kg) of the bodies the search walks.
+TUNING_BODIES: tuple[tuple[float, float], ...] = ((1.55, 50.0), (1.75, 75.0), (1.95, 110.0))
+
+#: Winter (2009) Table 4.1 segment fractions: mass/M, length/H, COM/length, r_g/length.
+_WINTER = {
+    "foot": (0.0145, 0.152, 0.50, 0.475),
+    "shank": (0.0465, 0.246, 0.433, 0.302),
+    "thigh": (0.100, 0.245, 0.433, 0.323),
+    "hat": (0.678, 0.288, 0.626, 0.496),
+}
+
+
+def nominal_body(height_m: float, mass_kg: float, side: str = "right") -> SimpleNamespace:
+    """A subject-like object with Winter's nominal fractions and no gait noise."""
+    values: dict[str, float | str] = {
+        "subject_id": f"T{height_m:.2f}/{mass_kg:.0f}",
+        "height_m": height_m,
+        "mass_kg": mass_kg,
+        "amputation_side": side,
+        "prosthetic_ankle_stiffness_nm_per_rad": 5.0 * mass_kg,
+        "prosthetic_ankle_damping_nms_per_rad": 0.05 * mass_kg,
+        "stride_time_cv": 0.0,
+        "speed_day_sd_m_s": 0.0,
+        "knee_noise_sd_deg": 0.0,
+    }
+    for name, (mass_f, length_f, com_f, gyration_f) in _WINTER.items():
+        length = length_f * height_m
+        values[f"{name}_length_m"] = length
+        values[f"{name}_mass_kg"] = mass_f * mass_kg
+        values[f"{name}_com_from_proximal_m"] = com_f * length
+        values[f"{name}_radius_of_gyration_m"] = gyration_f * length
+    return SimpleNamespace(**values)
+
+
+# ---------------------------------------------------------------- search space
+#: Per-parameter search scale: log-space for gains and times, absolute for angles.
+def _scale(name: str) -> tuple[str, float]:
+    if name.endswith(("_kp", "_kd")) or name.endswith("_s") or name in ("balance_cd", "balance_cv"):
+        return "log", 0.25
+    if name == "speed_ref_m_s":
+        return "lin", 0.15
+    return "lin", 0.08
+
+
+def to_vector(params: GaitParameters, base: GaitParameters) -> np.ndarray:
+    """Search coordinates of ``params`` around ``base`` (0 = base)."""
+    out = []
+    for name in GaitParameters.names():
+        kind, scale = _scale(name)
+        value, ref = getattr(params, name), getattr(base, name)
+        out.append(math.log(value / ref) / scale if kind == "log" else (value - ref) / scale)
+    return np.array(out)
+
+
+def from_vector(x: Sequence[float], base: GaitParameters) -> GaitParameters:
+    """Inverse of ``to_vector``."""
+    changes = {}
+    for xi, name in zip(x, GaitParameters.names(), strict=True):
+        kind, scale = _scale(name)
+        ref = getattr(base, name)
+        changes[name] = ref * math.exp(scale * xi) if kind == "log" else ref + scale * xi
+    return base.with_values(**changes)
+
+
+# ---------------------------------------------------------------- objective
+@dataclass(frozen=True)
+class Objective:
+    """Configuration of one evaluation."""
+
+    n_strides: int = 20
+    randomise_knee: bool = False
+    bodies: tuple[tuple[float, float], ...] = TUNING_BODIES
+    seed: int = 0
+
+
+def _band(value: float, low: float, high: float, scale: float) -> float:
+    """Squared distance outside ``[low, high]`` in units of ``scale``."""
+    if value != value:
+        return 25.0
+    if value < low:
+        return ((low - value) / scale) ** 2
+    if value > high:
+        return ((value - high) / scale) ** 2
+    return 0.0
+
+
+def _knee_sampler(rng: np.random.Generator, walker: Walker) -> Callable[[], dict]:
+    from gait.prosthesis import scaled_bounds
+
+    bounds = scaled_bounds(walker.body.mass_kg)
+
+    def draw() -> dict[str, KneeImpedance]:
+        out = {}
+        for phase in PHASES:
+            low, high = bounds[phase]
+            out[phase] = KneeImpedance(
+                *(rng.uniform(a, b) for a, b in zip(_triple(low), _triple(high), strict=True))
+            )
+        return out
+
+    return draw
+
+
+def _triple(imp: KneeImpedance) -> tuple[float, float, float]:
+    return imp.stiffness_nm_per_rad, imp.equilibrium_deg, imp.damping_nms_per_rad
+
+
+def score_body(params: GaitParameters, height_m: float, mass_kg: float, objective: Objective) -> tuple[float, dict]:
+    """Cost of ``params`` on one body (lower is better) and the walk's summary."""
+    subject = nominal_body(height_m, mass_kg)
+    try:
+        walker = Walker(subject, seed=objective.seed, gait=params, warmup_strides=2)
+    except WalkerError as error:
+        return 1000.0 + 100.0 * max(0.0, 10.0 - error.walked_s), {"falls": -1}
+    rng = np.random.default_rng(objective.seed)
+    draw = _knee_sampler(rng, walker) if objective.randomise_knee else None
+    records = []
+    for _ in range(objective.n_strides):
+        records.append(walker.step_stride(draw() if draw else None))
+    summary = summarise(records)
+    falls = summary["falls"]
+    cost = 60.0 * falls
+    if falls == len(records):
+        return cost + 500.0, summary
+    healthy = summary["healthy_knee"]
+    prosthetic = summary["prosthetic_knee"]
+    cost += _band(summary["stride_time_s"]["mean"], 1.0, 1.15, 0.05)
+    cost += _band(summary["speed_m_s"], 1.05, 1.35, 0.05)
+    cost += _band(summary["grf_peak_bw"], 0.0, 1.3, 0.05)
+    cost += _band(healthy["stance_peak_deg"], 10.0, 20.0, 3.0)
+    cost += _band(healthy["swing_peak_deg"], 55.0, 65.0, 3.0)
+    cost += _band(healthy["heel_strike_deg"], -1.0, 5.0, 2.0)
+    cost += _band(prosthetic["heel_strike_deg"], -1.0, 5.0, 2.0)
+    cost += _band(summary["healthy_knee_corr_normative"], 0.95, 1.0, 0.02)
+    ok = [r for r in records if not r.fell]
+    if len(ok) > 2:
+        hs = np.array([r.heel_strike_healthy_knee_deg for r in ok])
+        cost += _band(float(np.mean(np.abs(np.diff(hs)))), 0.0, 1.0, 1.0)
+    return cost, summary
+
+
+def evaluate(params: GaitParameters, objective: Objective) -> float:
+    """Total cost over the objective's bodies."""
+    return sum(score_body(params, h, m, objective)[0] for h, m in objective.bodies)
+
+
+def _evaluate_vector(args: tuple[np.ndarray, GaitParameters, Objective]) -> float:
+    x, base, objective = args
+    return evaluate(from_vector(x, base), objective)
+
+
+def search(
+    base: GaitParameters,
+    objective: Objective,
+    *,
+    iterations: int,
+    sigma: float = 0.5,
+    population: int | None = None,
+    workers: int = 2,
+    seed: int = 1,
+) -> GaitParameters:
+    """CMA-ES around ``base``; returns the best parameters found."""
+    import cma
+
+    options = {"seed": seed, "verbose": -9, "maxiter": iterations}
+    if population:
+        options["popsize"] = population
+    es = cma.CMAEvolutionStrategy(np.zeros(len(GaitParameters.names())), sigma, options)
+    best_x, best_f = np.zeros(len(GaitParameters.names())), evaluate(base, objective)
+    print(f"start cost {best_f:.2f}", flush=True)
+    with ProcessPoolExecutor(max_workers=workers) as pool:
+        while not es.stop():
+            started = time.perf_counter()
+            xs = es.ask()
+            costs = list(pool.map(_evaluate_vector, [(x, base, objective) for x in xs]))
+            es.tell(xs, costs)
+            i = int(np.argmin(costs))
+            if costs[i] < best_f:
+                best_f, best_x = costs[i], np.array(xs[i])
+            print(
+                f"iter {es.countiter:3d} best {best_f:8.2f} median {np.median(costs):8.2f} "
+                f"({time.perf_counter() - started:.1f} s)",
+                flush=True,
+            )
+    return from_vector(best_x, base)
+
+
+def format_parameters(params: GaitParameters) -> str:
+    """``GaitParameters(...)`` literal with 4 significant digits."""
+    body = ",\n".join(f"    {n}={getattr(params, n):.4g}" for n in GaitParameters.names())
+    return f"GaitParameters(\n{body},\n)"
+
+
+def main(argv: Sequence[str] | None = None) -> None:
+    """Command line of the search."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--iterations", type=int, default=40)
+    parser.add_argument("--strides", type=int, default=20)
+    parser.add_argument("--sigma", type=float, default=0.5)
+    parser.add_argument("--population", type=int, default=None)
+    parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument("--randomise-knee", action="store_true")
+    parser.add_argument("--one-body", action="store_true", help="tune on 1.75 m/75 kg only")
+    args = parser.parse_args(argv)
+    objective = Objective(
+        n_strides=args.strides,
+        randomise_knee=args.randomise_knee,
+        bodies=((1.75, 75.0),) if args.one_body else TUNING_BODIES,
+    )
+    best = search(
+        GaitParameters(),
+        objective,
+        iterations=args.iterations,
+        sigma=args.sigma,
+        population=args.population,
+        workers=args.workers,
+    )
+    print(format_parameters(best))
+    for h, m in objective.bodies:
+        cost, summary = score_body(best, h, m, objective)
+        print(h, m, round(cost, 2), summary)
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,389 @@
+"""Stride-level walking API: ``Walker(subject, seed=...).step_stride(knee) -> StrideRecord``.
+
+A stride runs from one heel strike of the prosthetic foot to the next. The
+simulation advances ``mj_step(model, data, nstep=5)`` (5 ms) between 200 Hz
+controller ticks; the impedance laws run inside MuJoCo.
+
+Gait noise comes from the subject and the walker's seed:
+
+* stride-to-stride variability: the swing-state durations of each stride are
+  multiplied by a factor drawn from N(1, sd), with sd calibrated so the stride-time
+  coefficient of variation matches ``subject.stride_time_cv``;
+* day-to-day variability: the speed reference of day ``day`` is offset by a draw
+  from N(0, ``subject.speed_day_sd_m_s``);
+* measurement noise: N(0, ``subject.knee_noise_sd_deg``) on every recorded knee
+  sample (the simulation itself sees the true angle).
+
+A fall (HAT too low or pitched too far), a stalled stride or a diverging
+simulation ends the stride with ``fell=True`` (and ``diverged`` for the latter)
+and the walker restarts from the steady walking state saved after warm-up.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import mujoco
+import numpy as np
+
+from gait.body import BodyParameters, body_parameters
+from gait.controller import (
+    GRAVITY_M_S2,
+    GaitController,
+    GaitParameters,
+    ScaledGait,
+)
+from gait.model import (
+    HIP,
+    KNEE,
+    LEG_QPOS,
+    ROOT_X,
+    ROOT_Z,
+    SENSOR_TOUCH,
+    build_model,
+)
+from gait.prosthesis import PHASES, KneeImpedance, naive_knee_for_mass
+
+CONTROL_RATE_HZ = 200
+STEPS_PER_TICK = 5
+CYCLE_POINTS = 101
+#: Strides walked (and discarded) before the steady state is saved.
+WARMUP_STRIDES = 6
+#: A stride longer than this (seconds, reference body) counts as a stall.
+MAX_STRIDE_S = 2.5
+#: Ratio of the per-stride duration-factor SD to the stride-time CV it produces
+#: (measured: the contact-terminated swing dilutes the timing noise).
+DURATION_NOISE_PER_CV = 1.3
+#: Moving-average window for GRF peaks, s.
+GRF_SMOOTHING_S = 0.020
+#: Standing starts tried before a subject is declared unable to walk.
+WARMUP_ATTEMPTS = 3
+
+
+class WalkerError(RuntimeError):
+    """The walker cannot walk this subject at all (it falls during every warm-up).
+
+    Attributes:
+        walked_s: simulated time the longest attempt lasted before it fell, s.
+    """
+
+    def __init__(self, message: str, walked_s: float) -> None:
+        super().__init__(message)
+        self.walked_s = walked_s
+
+
+@dataclass(frozen=True, slots=True)
+class StrideRecord:
+    """One stride, prosthetic heel strike to prosthetic heel strike.
+
+    Curves are time-normalised to the gait cycle, shape ``(101,)`` over 0-100%.
+
+    Attributes:
+        duration_s: stride time.
+        prosthetic_knee_deg, healthy_knee_deg: knee flexion (with measurement noise).
+        prosthetic_hip_deg, healthy_hip_deg: hip flexion.
+        grf_prosthetic_bw, grf_healthy_bw: vertical GRF per foot, body weights.
+        grf_peak_bw: larger per-foot peak of the 20 ms moving-average vertical GRF.
+        prosthetic_knee_200hz_deg: the prosthetic knee as sampled at 200 Hz, shape (n,).
+        toe_off_pct: prosthetic toe-off, % of the cycle (NaN if not detected).
+        swe_onset_pct: start of swing extension, % of the cycle (NaN if not detected).
+        speed_m_s: mean forward speed over the stride.
+        knee: the impedance used in each phase.
+        fell: the stride ended in a fall, stall or divergence (the walker restarted).
+        diverged: the simulation went numerically unstable.
+        index: stride number since the walker was created (0-based).
+    """
+
+    duration_s: float
+    prosthetic_knee_deg: np.ndarray
+    healthy_knee_deg: np.ndarray
+    prosthetic_hip_deg: np.ndarray
+    healthy_hip_deg: np.ndarray
+    grf_prosthetic_bw: np.ndarray
+    grf_healthy_bw: np.ndarray
+    grf_peak_bw: float
+    prosthetic_knee_200hz_deg: np.ndarray
+    toe_off_pct: float
+    swe_onset_pct: float
+    speed_m_s: float
+    knee: Mapping[str, KneeImpedance]
+    fell: bool
+    diverged: bool = False
+    index: int = 0
+    heel_strike_healthy_knee_deg: float = field(default=float("nan"))
+    healthy_heel_strike_pct: float = field(default=float("nan"))
+
+
+def _normalise(samples: np.ndarray) -> np.ndarray:
+    """Resample ``(n,)`` or ``(n, k)`` samples onto 101 points of the cycle."""
+    n = samples.shape[0]
+    if n < 2:
+        return np.full((CYCLE_POINTS,) + samples.shape[1:], np.nan)
+    source = np.linspace(0.0, 1.0, n)
+    target = np.linspace(0.0, 1.0, CYCLE_POINTS)
+    if samples.ndim == 1:
+        return np.interp(target, source, samples)
+    return np.stack([np.interp(target, source, col) for col in samples.T], axis=1)
+
+
+def naive_knee(subject: Any) -> dict[str, KneeImpedance]:
+    """The naive controller of ``subject``: OSL defaults normalised by body mass."""
+    body = subject if isinstance(subject, BodyParameters) else body_parameters(subject)
+    return naive_knee_for_mass(body.mass_kg)
+
+
+class Walker:
+    """A subject walking in MuJoCo, one stride at a time.
+
+    Args:
+        subject: a ``cohort.Subject``.
+        seed: seed of every noise draw of this walker.
+        day: session day; sets the day's speed offset.
+        gait: healthy-gait parameters for the reference body (default: tuned).
+        warmup_strides: strides walked before the steady state is saved.
+    """
+
+    def __init__(
+        self,
+        subject: Any,
+        *,
+        seed: int,
+        day: int = 0,
+        gait: GaitParameters | None = None,
+        warmup_strides: int = WARMUP_STRIDES,
+    ) -> None:
+        self.subject = subject
+        self.body = body_parameters(subject)
+        self.model = build_model(self.body)
+        self.data = mujoco.MjData(self.model)
+        self.seed = int(seed)
+        self.day = int(day)
+        scaled = ScaledGait.for_body(gait or GaitParameters(), self.body)
+        self.controller = GaitController(self.model, self.data, self.body, scaled)
+        self.naive = naive_knee(self.body)
+        day_rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(0, self.day)))
+        self._rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(1, self.day)))
+        speed_day_sd = float(getattr(subject, "speed_day_sd_m_s", 0.0))
+        self.speed_ref_m_s = scaled.params.speed_ref_m_s + speed_day_sd * float(day_rng.standard_normal())
+        self.controller.speed_ref_m_s = self.speed_ref_m_s
+        self._duration_sd = DURATION_NOISE_PER_CV * float(getattr(subject, "stride_time_cv", 0.0))
+        self._knee_noise_sd_deg = float(getattr(subject, "knee_noise_sd_deg", 0.0))
+        self._weight_n = self.body.mass_kg * GRAVITY_M_S2
+        self._max_stride_s = MAX_STRIDE_S * math.sqrt(self.body.leg_length_m / 0.9275)
+        self._prosthetic_knee = LEG_QPOS[self.body.prosthetic_side] + KNEE
+        healthy = self.controller.healthy
+        self._healthy_knee = LEG_QPOS[healthy] + KNEE
+        self._prosthetic_hip = LEG_QPOS[self.body.prosthetic_side] + HIP
+        self._healthy_hip = LEG_QPOS[healthy] + HIP
+        self._touch_prosthetic = SENSOR_TOUCH[self.body.prosthetic_side]
+        self._touch_healthy = SENSOR_TOUCH[healthy]
+        self.n_strides = 0
+        self.n_falls = 0
+        self._steady_state: np.ndarray | None = None
+        walked_s = 0.0
+        for _attempt in range(WARMUP_ATTEMPTS):
+            falls_before = self.n_falls
+            self._start_walking()
+            for _ in range(warmup_strides):
+                if self.n_falls > falls_before:
+                    break
+                self._walk_one(self.naive, record=False)
+            walked_s = max(walked_s, self.data.time)
+            if self.n_falls == falls_before:
+                break
+        else:
+            raise WalkerError(
+                f"subject {getattr(subject, 'subject_id', '?')} could not start walking "
+                f"({WARMUP_ATTEMPTS} attempts fell during warm-up)",
+                walked_s,
+            )
+        self.n_falls = 0
+        self._steady_state = self._save_state()
+
+    # ------------------------------------------------------------ state
+    def _start_walking(self) -> None:
+        """Put the walker mid-step on its healthy leg with forward speed, until it walks."""
+        d = self.data
+        mujoco.mj_resetData(self.model, d)
+        healthy, prosthetic = self.controller.healthy, self.body.prosthetic_side
+        split_rad = 0.25
+        d.qpos[LEG_QPOS[healthy] + HIP] = split_rad
+        d.qpos[LEG_QPOS[prosthetic] + HIP] = -split_rad
+        d.qpos[ROOT_Z] = -self.body.leg_length_m * (1.0 - math.cos(split_rad))
+        d.qvel[ROOT_X] = self.speed_ref_m_s
+        mujoco.mj_forward(self.model, d)
+        self.controller.set_knee(self.naive)
+        self.controller.reset_state(stance=healthy, time_s=d.time)
+        # Walk to the first prosthetic heel strike.
+        self._walk_one(self.naive, record=False, from_heel_strike=False)
+
+    def _save_state(self) -> np.ndarray:
+        size = mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_INTEGRATION)
+        state = np.empty(size)
+        mujoco.mj_getState(self.model, self.data, state, mujoco.mjtState.mjSTATE_INTEGRATION)
+        return state
+
+    def _restore_steady_state(self) -> None:
+        mujoco.mj_setState(
+            self.model, self.data, self._steady_state, mujoco.mjtState.mjSTATE_INTEGRATION
+        )
+        mujoco.mj_forward(self.model, self.data)
+        self.controller.reset_state(stance=self.body.prosthetic_side, time_s=self.data.time)
+
+    # ------------------------------------------------------------ walking
+    def _resolve_knee(
+        self, knee: Mapping[str, KneeImpedance | None] | None
+    ) -> dict[str, KneeImpedance]:
+        if knee is None:
+            return dict(self.naive)
+        unknown = set(knee) - set(PHASES)
+        if unknown:
+            raise ValueError(f"unknown knee phase(s) {sorted(unknown)}; expected {list(PHASES)}")
+        return {p: (knee.get(p) or self.naive[p]) for p in PHASES}
+
+    def step_stride(self, knee: Mapping[str, KneeImpedance | None] | None = None) -> StrideRecord:
+        """Walk one stride with the given phase impedances (missing or ``None``: naive).
+
+        Returns:
+            The stride's record. After a fall the walker has already restarted.
+        """
+        return self._walk_one(self._resolve_knee(knee), record=True)
+
+    def walk(
+        self, n_strides: int, knee: Mapping[str, KneeImpedance | None] | None = None
+    ) -> list[StrideRecord]:
+        """Walk ``n_strides`` strides with the same impedances."""
+        resolved = self._resolve_knee(knee)
+        return [self._walk_one(resolved, record=True) for _ in range(n_strides)]
+
+    def _walk_one(
+        self,
+        knee: dict[str, KneeImpedance],
+        *,
+        record: bool,
+        from_heel_strike: bool = True,
+    ) -> StrideRecord | None:
+        m, d, ctl = self.model, self.data, self.controller
+        ctl.duration_factor = max(0.5, 1.0 + self._duration_sd * float(self._rng.standard_normal()))
+        ctl.set_knee(knee)
+        start_time = d.time
+        start_x = float(d.qpos[ROOT_X])
+        pk, hk, ph, hh = self._prosthetic_knee, self._healthy_knee, self._prosthetic_hip, self._healthy_hip
+        tp, th = self._touch_prosthetic, self._touch_healthy
+        samples: list[tuple[float, float, float, float, float, float]] = []
+        append = samples.append
+        deadline = start_time + self._max_stride_s
+        step = mujoco.mj_step
+        update = ctl.update
+        fell = diverged = False
+        healthy_hs_knee = float("nan")
+        healthy_hs_s = float("-inf")
+        previous_stance = ctl.stance
+        while True:
+            step(m, d, nstep=STEPS_PER_TICK)
+            time_s = d.time
+            qpos = d.qpos.tolist()
+            sensor = d.sensordata.tolist()
+            append((qpos[pk], qpos[hk], qpos[ph], qpos[hh], sensor[tp], sensor[th]))
+            event = update(time_s, qpos, d.qvel.tolist(), sensor)
+            if event == 1:
+                break
+            if event == -1 or time_s > deadline or time_s < start_time:
+                fell = True
+                diverged = time_s < start_time or qpos[ROOT_Z] != qpos[ROOT_Z]
+                break
+            if ctl.stance != previous_stance:
+                healthy_hs_knee = qpos[hk]
+                healthy_hs_s = time_s
+                previous_stance = ctl.stance
+        if not from_heel_strike and not fell:
+            return None
+        duration_s = d.time - start_time if not diverged else float("nan")
+        speed = (float(d.qpos[ROOT_X]) - start_x) / duration_s if duration_s > 0 else float("nan")
+        toe_off_s, swe_s = ctl.toe_off_s, ctl.swe_onset_s
+        if fell:
+            self.n_falls += 1
+            if self._steady_state is not None:
+                self._restore_steady_state()
+        if not record:
+            return None
+        index = self.n_strides
+        self.n_strides += 1
+        return self._make_record(
+            np.asarray(samples),
+            duration_s=duration_s,
+            start_time=start_time,
+            toe_off_s=toe_off_s,
+            swe_s=swe_s,
+            speed=speed,
+            knee=knee,
+            fell=fell,
+            diverged=diverged,
+            index=index,
+            healthy_hs_knee_rad=healthy_hs_knee,
+            healthy_hs_s=healthy_hs_s,
+        )
+
+    def _make_record(
+        self,
+        samples: np.ndarray,
+        *,
+        duration_s: float,
+        start_time: float,
+        toe_off_s: float,
+        swe_s: float,
+        speed: float,
+        knee: dict[str, KneeImpedance],
+        fell: bool,
+        diverged: bool,
+        index: int,
+        healthy_hs_knee_rad: float,
+        healthy_hs_s: float,
+    ) -> StrideRecord:
+        # samples columns: prosthetic knee, healthy knee, prosthetic hip, healthy hip (rad),
+        # prosthetic touch, healthy touch (N); first row is the state 5 ms after heel strike,
+        # so prepend nothing and treat the series as covering the cycle.
+        if samples.ndim != 2 or samples.shape[0] == 0:
+            samples = np.full((1, 6), np.nan)
+        angles_deg = np.rad2deg(samples[:, :4])
+        if self._knee_noise_sd_deg > 0:
+            angles_deg[:, :2] += self._rng.normal(0.0, self._knee_noise_sd_deg, (len(samples), 2))
+        grf_bw = samples[:, 4:6] / self._weight_n
+        window = max(1, round(GRF_SMOOTHING_S * CONTROL_RATE_HZ))
+        kernel = np.full(window, 1.0 / window)
+        peaks = [
+            float(np.max(np.convolve(grf_bw[:, i], kernel, mode="valid")))
+            if len(grf_bw) >= window
+            else float("nan")
+            for i in range(2)
+        ]
+        curves = _normalise(np.column_stack([angles_deg, grf_bw]))
+
+        def pct(event_s: float) -> float:
+            if event_s < start_time or not duration_s > 0:
+                return float("nan")
+            return 100.0 * (event_s - start_time) / duration_s
+
+        return StrideRecord(
+            duration_s=duration_s,
+            prosthetic_knee_deg=curves[:, 0],
+            healthy_knee_deg=curves[:, 1],
+            prosthetic_hip_deg=curves[:, 2],
+            healthy_hip_deg=curves[:, 3],
+            grf_prosthetic_bw=curves[:, 4],
+            grf_healthy_bw=curves[:, 5],
+            grf_peak_bw=max(peaks),
+            prosthetic_knee_200hz_deg=angles_deg[:, 0].copy(),
+            toe_off_pct=pct(toe_off_s),
+            swe_onset_pct=pct(swe_s),
+            speed_m_s=speed,
+            knee=dict(knee),
+            fell=fell,
+            diverged=diverged,
+            index=index,
+            heel_strike_healthy_knee_deg=math.degrees(healthy_hs_knee_rad),
+            healthy_heel_strike_pct=pct(healthy_hs_s),
+        )
