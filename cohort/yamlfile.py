@@ -1,0 +1,132 @@
+"""Read YAML files while remembering the line of every key.
+
+Validation errors must say where in the file the offending field is. PyYAML's composed node
+tree carries a mark (line, column) for every node; this module constructs the plain data from
+the same node tree and records, for each field path, the line of its key.
+
+Field paths are dotted for mappings and bracketed for sequences: ``body.male.height_sd_m``,
+``subjects[3].mass_kg``. Lines are 1-based.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from cohort.errors import InputError
+
+
+@dataclass(frozen=True, slots=True)
+class YamlDocument:
+    """Plain data parsed from YAML, with the line of every field.
+
+    Attributes:
+        data: the document as plain Python data (dict, list, str, int, float, bool, None).
+        lines: 1-based line of each field path's key (the root ``""`` maps to the first line).
+        source: the file name, for error messages.
+    """
+
+    data: Any
+    lines: dict[str, int] = field(default_factory=dict)
+    source: str | None = None
+
+
+def join_path(parent: str, key: str | int) -> str:
+    """Return the field path of ``key`` inside ``parent`` (``a.b``, ``a[3]``)."""
+    if isinstance(key, int):
+        return f"{parent}[{key}]"
+    return f"{parent}.{key}" if parent else str(key)
+
+
+def read_text(path: str | Path) -> str:
+    """Return the UTF-8 text of ``path``.
+
+    Raises:
+        InputError: the file does not exist, cannot be read or is not UTF-8 text.
+    """
+    source = str(path)
+    try:
+        return Path(path).read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise InputError("file not found", source=source) from None
+    except IsADirectoryError:
+        raise InputError("is a directory, expected a file", source=source) from None
+    except UnicodeDecodeError as error:
+        raise InputError(f"is not UTF-8 text ({error.reason})", source=source) from None
+    except OSError as error:
+        raise InputError(f"cannot be read: {error.strerror}", source=source) from None
+
+
+def load_yaml(path: str | Path) -> YamlDocument:
+    """Read and parse one YAML file.
+
+    Args:
+        path: the YAML file.
+
+    Returns:
+        The parsed document with line numbers; an empty file gives ``data=None``.
+
+    Raises:
+        InputError: missing or unreadable file, a YAML syntax error (with its line), or a
+            key repeated within one mapping.
+    """
+    return parse_yaml(read_text(path), source=str(path))
+
+
+def parse_yaml(text: str, *, source: str | None = None) -> YamlDocument:
+    """Parse YAML text (see :func:`load_yaml`).
+
+    Args:
+        text: the YAML document.
+        source: name of its origin for error messages.
+
+    Returns:
+        The parsed document with line numbers.
+
+    Raises:
+        InputError: a YAML syntax error (with its line) or a repeated key.
+    """
+    loader = yaml.SafeLoader(text)
+    try:
+        node = loader.get_single_node()
+        if node is None:
+            return YamlDocument(data=None, lines={}, source=source)
+        data = loader.construct_document(node)
+    except yaml.MarkedYAMLError as error:
+        mark = error.problem_mark or error.context_mark
+        line = mark.line + 1 if mark is not None else None
+        problem = " ".join(str(error.problem or error.context or "syntax error").split())
+        raise InputError(f"invalid YAML: {problem}", source=source, line=line) from None
+    except yaml.YAMLError as error:
+        message = " ".join(str(error).split())
+        raise InputError(f"invalid YAML: {message}", source=source) from None
+    finally:
+        loader.dispose()
+    lines: dict[str, int] = {}
+    _record_lines(node, "", lines, source)
+    return YamlDocument(data=data, lines=lines, source=source)
+
+
+def _record_lines(node: yaml.Node, path: str, lines: dict[str, int], source: str | None) -> None:
+    lines.setdefault(path, node.start_mark.line + 1)
+    if isinstance(node, yaml.MappingNode):
+        seen: set[str] = set()
+        for key_node, value_node in node.value:
+            key = str(key_node.value)
+            child = join_path(path, key)
+            if key in seen:
+                raise InputError(
+                    "appears twice; each key may be given once",
+                    source=source,
+                    line=key_node.start_mark.line + 1,
+                    field=child,
+                )
+            seen.add(key)
+            lines[child] = key_node.start_mark.line + 1
+            _record_lines(value_node, child, lines, source)
+    elif isinstance(node, yaml.SequenceNode):
+        for index, item in enumerate(node.value):
+            _record_lines(item, join_path(path, index), lines, source)
