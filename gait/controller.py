@@ -31,13 +31,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
-from typing import Any
 
 import mujoco
 
 from gait.body import BodyParameters
 from gait.model import (
-    ANKLE,
     HIP,
     KNEE,
     LEG_QPOS,
@@ -47,11 +45,10 @@ from gait.model import (
     SENSOR_COM_VX,
     SENSOR_COM_X,
     SENSOR_TOUCH,
-    SIDES,
     actuated_joints,
     joint_name,
 )
-from gait.prosthesis import PHASE_INDEX, KneeImpedance
+from gait.prosthesis import PHASE_INDEX, PHASES, KneeImpedance
 
 REFERENCE_HEIGHT_M = 1.75
 REFERENCE_MASS_KG = 75.0
@@ -83,6 +80,8 @@ class GaitParameters:
     knee_swing_extend_rad: float = 0.2661
     knee_swing_retract_rad: float = -0.001567
     ankle_swing_rad: float = 0.07635
+    knee_extended_rad: float = 0.26
+    extension_wait_s: float = 0.25
     knee_load_rad: float = 0.377
     load_s: float = 0.09012
     knee_stance_rad: float = 0.2227
@@ -176,7 +175,8 @@ class GaitController:
         self._actuator = {name: i for i, name in enumerate(actuated_joints(self.prosthetic))}
         self.contact_threshold_n = CONTACT_THRESHOLD_BW * body.mass_kg * GRAVITY_M_S2
         self.ctrl = [0.0] * model.nu
-        self.knee = None  # type: dict[str, KneeImpedance] | None
+        self.knee: dict[str, KneeImpedance] | None = None
+        self._knee_setpoint_rad = 0.0
         # Per-step variability of the swing state durations (multiplier, set by the walker).
         self.duration_factor = 1.0
         self.speed_ref_m_s = self.gait.speed_ref_m_s
@@ -194,6 +194,7 @@ class GaitController:
         self.step_start_s = time_s
         self.knee_phase = PHASE_INDEX["stf"] if stance == self.prosthetic else PHASE_INDEX["ste"]
         self.previous_knee_rad = 0.0
+        self.swing_state = 0
         self._set_role_gains()
 
     def set_knee(self, knee: dict[str, KneeImpedance]) -> None:
@@ -222,8 +223,6 @@ class GaitController:
     def _write_knee_gains(self) -> None:
         if self.knee is None:
             return
-        from gait.prosthesis import PHASES
-
         imp = self.knee[PHASES[self.knee_phase]]
         self._set_gains(
             joint_name(self.prosthetic, "knee"), imp.stiffness_nm_per_rad, imp.damping_nms_per_rad
@@ -231,7 +230,9 @@ class GaitController:
         self._knee_setpoint_rad = math.radians(imp.equilibrium_deg)
 
     # ---------------------------------------------------------------- update
-    def update(self, time_s: float, qpos: list[float], qvel: list[float], sensor: list[float]) -> int:
+    def update(
+        self, time_s: float, qpos: list[float], qvel: list[float], sensor: list[float]
+    ) -> int:
         """One 200 Hz controller tick.
 
         Args:
@@ -256,13 +257,28 @@ class GaitController:
         t = (time_s - self.step_start_s) / self.duration_factor
         event = 0
 
-        # Heel strike of the swing foot ends the step (only after swing state A).
-        if t > g.swing_flex_s and sensor[SENSOR_TOUCH[swing]] > self.contact_threshold_n:
+        # Swing states: A -> B on time; B -> C on time once the swing knee has extended
+        # (a user waits for a slow prosthetic knee before loading it, up to a limit).
+        sw = LEG_QPOS[swing]
+        if self.swing_state == 0 and t >= g.swing_flex_s:
+            self.swing_state = 1
+        if (
+            self.swing_state == 1
+            and t >= g.swing_flex_s + g.swing_extend_s
+            and (
+                qpos[sw + KNEE] < g.knee_extended_rad
+                or t >= g.swing_flex_s + g.swing_extend_s + g.extension_wait_s
+            )
+        ):
+            self.swing_state = 2
+        # Heel strike of the swing foot in state C ends the step.
+        if self.swing_state == 2 and sensor[SENSOR_TOUCH[swing]] > self.contact_threshold_n:
             event = 1 if swing == self.prosthetic else 0
             self.reset_state(stance=swing, time_s=time_s)
             if self.knee is not None:
                 self._write_knee_gains()
             stance, swing = self.stance, self.swing
+            sw = LEG_QPOS[swing]
             t = 0.0
 
         ctrl = self.ctrl
@@ -274,23 +290,21 @@ class GaitController:
             com_vx - self.speed_ref_m_s
         )
 
-        # Swing state machine.
-        if t < g.swing_flex_s:
+        if self.swing_state == 0:
             thigh_target, knee_target = g.thigh_flex_rad, g.knee_swing_flex_rad
-        elif t < g.swing_flex_s + g.swing_extend_s:
+        elif self.swing_state == 1:
             thigh_target, knee_target = g.thigh_extend_rad, g.knee_swing_extend_rad
         else:
             thigh_target, knee_target = g.thigh_retract_rad, g.knee_swing_retract_rad
         thigh_target += balance
 
-        sw = LEG_QPOS[swing]
         st = LEG_QPOS[stance]
         # Swing hip: world-frame thigh angle (thigh = hip - pitch) as a joint set-point.
         swing_hip_setpoint = thigh_target + pitch
         swing_hip_rate_setpoint = pitch_rate
-        swing_hip_torque = g.hip_swing_kp * (swing_hip_setpoint - qpos[sw + HIP]) + g.hip_swing_kd * (
-            swing_hip_rate_setpoint - qvel[sw + HIP]
-        )
+        swing_hip_torque = g.hip_swing_kp * (
+            swing_hip_setpoint - qpos[sw + HIP]
+        ) + g.hip_swing_kd * (swing_hip_rate_setpoint - qvel[sw + HIP])
         ctrl[act[joint_name(swing, "hip")]] = (
             swing_hip_setpoint + g.hip_swing_kd / g.hip_swing_kp * swing_hip_rate_setpoint
         )
@@ -298,7 +312,9 @@ class GaitController:
         stance_thigh = qpos[st + HIP] - pitch
         stance_thigh_rate = qvel[st + HIP] - pitch_rate
         stance_setpoint = stance_thigh + g.torso_lean_rad - swing_hip_torque / g.torso_kp
-        ctrl[act[joint_name(stance, "hip")]] = stance_setpoint + g.torso_kd / g.torso_kp * stance_thigh_rate
+        ctrl[act[joint_name(stance, "hip")]] = (
+            stance_setpoint + g.torso_kd / g.torso_kp * stance_thigh_rate
+        )
 
         # Healthy knee and ankle.
         healthy_knee = act[joint_name(self.healthy, "knee")]
@@ -308,9 +324,13 @@ class GaitController:
                 ctrl[healthy_knee] = g.knee_load_rad
             else:
                 if t - 0.005 / self.duration_factor < g.load_s:
-                    self._set_gains(joint_name(self.healthy, "knee"), g.knee_stance_kp, g.knee_stance_kd)
+                    self._set_gains(
+                        joint_name(self.healthy, "knee"), g.knee_stance_kp, g.knee_stance_kd
+                    )
                 ctrl[healthy_knee] = g.knee_stance_rad
-            ctrl[healthy_ankle] = g.ankle_pushoff_rad if t > g.pushoff_start_s else g.ankle_stance_rad
+            ctrl[healthy_ankle] = (
+                g.ankle_pushoff_rad if t > g.pushoff_start_s else g.ankle_stance_rad
+            )
         else:
             ctrl[healthy_knee] = knee_target
             ctrl[healthy_ankle] = g.ankle_swing_rad
@@ -329,43 +349,22 @@ class GaitController:
         side = self.prosthetic
         knee_rad = qpos[LEG_QPOS[side] + KNEE]
         new_phase = phase
-        if phase == 0:  # stf -> ste when the COM passes ahead of the prosthetic ankle
-            if com_x > sensor[SENSOR_ANKLE_X[side]]:
-                new_phase = 1
-        elif phase == 1:  # ste -> swf at toe-off (prosthetic leg in swing and unloaded)
-            if self.swing == side and sensor[SENSOR_TOUCH[side]] < self.contact_threshold_n:
-                new_phase = 2
-                self.toe_off_s = time_s
-        elif phase == 2:  # swf -> swe at peak flexion
-            if knee_rad < self.previous_knee_rad and knee_rad > PEAK_FLEXION_MIN_RAD:
-                new_phase = 3
-                self.swe_onset_s = time_s
+        # stf -> ste when the COM passes ahead of the prosthetic ankle;
+        # ste -> swf at toe-off (prosthetic leg in swing and unloaded);
+        # swf -> swe at peak flexion (knee velocity reverses above 20 degrees).
+        if phase == 0 and com_x > sensor[SENSOR_ANKLE_X[side]]:
+            new_phase = 1
+        elif (
+            phase == 1
+            and self.swing == side
+            and sensor[SENSOR_TOUCH[side]] < self.contact_threshold_n
+        ):
+            new_phase = 2
+            self.toe_off_s = time_s
+        elif phase == 2 and self.previous_knee_rad > knee_rad > PEAK_FLEXION_MIN_RAD:
+            new_phase = 3
+            self.swe_onset_s = time_s
         self.previous_knee_rad = knee_rad
         if new_phase != phase:
             self.knee_phase = new_phase
             self._write_knee_gains()
-
-
-def prosthetic_knee_index(body: BodyParameters) -> int:
-    """qpos index of the prosthetic knee."""
-    return LEG_QPOS[body.prosthetic_side] + KNEE
-
-
-def joint_index(side: str, joint: int) -> int:
-    """qpos index of ``side``'s hip/knee/ankle (``gait.model.HIP`` etc.)."""
-    return LEG_QPOS[side] + joint
-
-
-__all__ = [
-    "ANKLE",
-    "SIDES",
-    "GaitController",
-    "GaitParameters",
-    "ScaledGait",
-    "joint_index",
-    "prosthetic_knee_index",
-]
-
-
-def _unused(_: Any) -> None:  # pragma: no cover - placeholder to keep typing import used
-    return None

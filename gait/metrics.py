@@ -61,9 +61,7 @@ def summarise(records: Sequence[Any], *, elapsed_s: float | None = None) -> dict
     durations = np.array([r.duration_s for r in ok])
     prosthetic = np.array([r.prosthetic_knee_deg for r in ok])
     healthy_hs_pct = np.nanmedian([r.healthy_heel_strike_pct for r in ok])
-    healthy = np.array(
-        [rolled_to_heel_strike(r.healthy_knee_deg, healthy_hs_pct) for r in ok]
-    )
+    healthy = np.array([rolled_to_heel_strike(r.healthy_knee_deg, healthy_hs_pct) for r in ok])
     mean_healthy = healthy.mean(axis=0)
     mean_prosthetic = prosthetic.mean(axis=0)
     summary |= {
@@ -75,11 +73,11 @@ def summarise(records: Sequence[Any], *, elapsed_s: float | None = None) -> dict
         "cadence_steps_min": float(120.0 / durations.mean()),
         "grf_peak_bw": float(np.median([r.grf_peak_bw for r in ok])),
         "healthy_knee": asdict(
-            knee_summary(mean_healthy, float(np.nanmean([r.heel_strike_healthy_knee_deg for r in ok])))
+            knee_summary(
+                mean_healthy, float(np.nanmean([r.heel_strike_healthy_knee_deg for r in ok]))
+            )
         ),
-        "prosthetic_knee": asdict(
-            knee_summary(mean_prosthetic, float(np.mean(prosthetic[:, 0])))
-        ),
+        "prosthetic_knee": asdict(knee_summary(mean_prosthetic, float(np.mean(prosthetic[:, 0])))),
         "healthy_knee_corr_normative": float(np.corrcoef(mean_healthy, normative_knee_deg())[0, 1]),
         "toe_off_pct": float(np.nanmean([r.toe_off_pct for r in ok])),
     }

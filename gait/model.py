@@ -159,9 +159,7 @@ def _add_leg(spec_hat: Any, body: BodyParameters, side: str, y_m: float) -> None
     )
 
 
-def _impedance_actuator(
-    spec: mujoco.MjSpec, joint: str, torque_limit_nm: float
-) -> None:
+def _impedance_actuator(spec: mujoco.MjSpec, joint: str, torque_limit_nm: float) -> None:
     """A general actuator with ``tau = K (ctrl - q) - C qdot`` (K, C set at run time)."""
     spec.add_actuator(
         name=joint,
@@ -241,16 +239,37 @@ def build_spec(subject: Any) -> mujoco.MjSpec:
             PROSTHETIC_KNEE_TORQUE_LIMIT_NM_PER_KG * body.mass_kg if is_prosthetic_knee else limit,
         )
 
-    spec.add_sensor(name="com", type=mujoco.mjtSensor.mjSENS_SUBTREECOM, objtype=mujoco.mjtObj.mjOBJ_BODY, objname="hat")
-    spec.add_sensor(name="com_vel", type=mujoco.mjtSensor.mjSENS_SUBTREELINVEL, objtype=mujoco.mjtObj.mjOBJ_BODY, objname="hat")
+    spec.add_sensor(
+        name="com",
+        type=mujoco.mjtSensor.mjSENS_SUBTREECOM,
+        objtype=mujoco.mjtObj.mjOBJ_BODY,
+        objname="hat",
+    )
+    spec.add_sensor(
+        name="com_vel",
+        type=mujoco.mjtSensor.mjSENS_SUBTREELINVEL,
+        objtype=mujoco.mjtObj.mjOBJ_BODY,
+        objname="hat",
+    )
     for side in SIDES:
-        spec.add_sensor(name=f"touch_{side}", type=mujoco.mjtSensor.mjSENS_TOUCH, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"sole_{side}")
+        spec.add_sensor(
+            name=f"touch_{side}",
+            type=mujoco.mjtSensor.mjSENS_TOUCH,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"sole_{side}",
+        )
     for side in SIDES:
-        spec.add_sensor(name=f"ankle_pos_{side}", type=mujoco.mjtSensor.mjSENS_FRAMEPOS, objtype=mujoco.mjtObj.mjOBJ_SITE, objname=f"ankle_{side}")
+        spec.add_sensor(
+            name=f"ankle_pos_{side}",
+            type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
+            objtype=mujoco.mjtObj.mjOBJ_SITE,
+            objname=f"ankle_{side}",
+        )
     return spec
 
 
-#: sensordata layout: com xyz, com velocity xyz, touch left, touch right, ankle left xyz, ankle right xyz.
+#: sensordata layout: com xyz, com velocity xyz, touch left, touch right,
+#: ankle left xyz, ankle right xyz.
 SENSOR_COM_X, SENSOR_COM_Z = 0, 2
 SENSOR_COM_VX = 3
 SENSOR_TOUCH = {"left": 6, "right": 7}

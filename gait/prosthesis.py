@@ -71,7 +71,9 @@ def naive_knee_for_mass(mass_kg: float) -> dict[str, KneeImpedance]:
     return {phase: imp.scaled(factor) for phase, imp in OSL_DEFAULTS_60KG.items()}
 
 
-def _bounds_for(reference: KneeImpedance, equilibrium_deg: tuple[float, float]) -> tuple[KneeImpedance, KneeImpedance]:
+def _bounds_for(
+    reference: KneeImpedance, equilibrium_deg: tuple[float, float]
+) -> tuple[KneeImpedance, KneeImpedance]:
     factor = BOUNDS_REFERENCE_MASS_KG / OSL_REFERENCE_MASS_KG
     k, b = reference.stiffness_nm_per_rad * factor, reference.damping_nms_per_rad * factor
     return (
@@ -94,4 +96,6 @@ KNEE_PARAMETER_BOUNDS: Mapping[str, tuple[KneeImpedance, KneeImpedance]] = {
 def scaled_bounds(mass_kg: float) -> dict[str, tuple[KneeImpedance, KneeImpedance]]:
     """``KNEE_PARAMETER_BOUNDS`` for a user of ``mass_kg``."""
     factor = mass_kg / BOUNDS_REFERENCE_MASS_KG
-    return {p: (lo.scaled(factor), hi.scaled(factor)) for p, (lo, hi) in KNEE_PARAMETER_BOUNDS.items()}
+    return {
+        p: (lo.scaled(factor), hi.scaled(factor)) for p, (lo, hi) in KNEE_PARAMETER_BOUNDS.items()
+    }

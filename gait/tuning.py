@@ -1,7 +1,7 @@
 """Search for healthy-gait parameters with CMA-ES (rerunnable: ``python -m gait.tuning``).
 
-The objective walks a few bodies spanning the cohort (1.55 m/50 kg, 1.75 m/75 kg,
-1.95 m/110 kg) with one parameter set scaled by body, and scores:
+The objective walks a few bodies spanning the cohort (1.50 m/45 kg, 1.75 m/75 kg,
+2.00 m/130 kg) with one parameter set scaled by body, and scores:
 
 * falls (heavily), and strides not walked;
 * distance from human gait targets: stride time, speed, vertical GRF peak,
@@ -23,6 +23,7 @@ import time
 from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
+from pathlib import Path
 from types import SimpleNamespace
 
 import numpy as np
@@ -33,7 +34,7 @@ from gait.prosthesis import PHASES, KneeImpedance
 from gait.walker import Walker, WalkerError
 
 #: (height m, mass kg) of the bodies the search walks.
-TUNING_BODIES: tuple[tuple[float, float], ...] = ((1.55, 50.0), (1.75, 75.0), (1.95, 110.0))
+TUNING_BODIES: tuple[tuple[float, float], ...] = ((1.50, 45.0), (1.75, 75.0), (2.00, 130.0))
 
 #: Winter (2009) Table 4.1 segment fractions: mass/M, length/H, COM/length, r_g/length.
 _WINTER = {
@@ -103,6 +104,7 @@ class Objective:
 
     n_strides: int = 20
     randomise_knee: bool = False
+    random_strides: int = 30
     bodies: tuple[tuple[float, float], ...] = TUNING_BODIES
     seed: int = 0
 
@@ -139,18 +141,16 @@ def _triple(imp: KneeImpedance) -> tuple[float, float, float]:
     return imp.stiffness_nm_per_rad, imp.equilibrium_deg, imp.damping_nms_per_rad
 
 
-def score_body(params: GaitParameters, height_m: float, mass_kg: float, objective: Objective) -> tuple[float, dict]:
+def score_body(
+    params: GaitParameters, height_m: float, mass_kg: float, objective: Objective
+) -> tuple[float, dict]:
     """Cost of ``params`` on one body (lower is better) and the walk's summary."""
     subject = nominal_body(height_m, mass_kg)
     try:
         walker = Walker(subject, seed=objective.seed, gait=params, warmup_strides=2)
     except WalkerError as error:
         return 1000.0 + 100.0 * max(0.0, 10.0 - error.walked_s), {"falls": -1}
-    rng = np.random.default_rng(objective.seed)
-    draw = _knee_sampler(rng, walker) if objective.randomise_knee else None
-    records = []
-    for _ in range(objective.n_strides):
-        records.append(walker.step_stride(draw() if draw else None))
+    records = walker.walk(objective.n_strides)
     summary = summarise(records)
     falls = summary["falls"]
     cost = 60.0 * falls
@@ -170,6 +170,12 @@ def score_body(params: GaitParameters, height_m: float, mass_kg: float, objectiv
     if len(ok) > 2:
         hs = np.array([r.heel_strike_healthy_knee_deg for r in ok])
         cost += _band(float(np.mean(np.abs(np.diff(hs)))), 0.0, 1.0, 1.0)
+    if objective.randomise_knee:
+        # Robustness: the same user while the knee's impedances are redrawn every stride.
+        draw = _knee_sampler(np.random.default_rng(objective.seed), walker)
+        random_falls = sum(walker.step_stride(draw()).fell for _ in range(objective.random_strides))
+        summary["random_knee_falls"] = random_falls
+        cost += 30.0 * random_falls
     return cost, summary
 
 
@@ -192,6 +198,7 @@ def search(
     population: int | None = None,
     workers: int = 2,
     seed: int = 1,
+    progress_file: str | None = None,
 ) -> GaitParameters:
     """CMA-ES around ``base``; returns the best parameters found."""
     import cma
@@ -211,6 +218,8 @@ def search(
             i = int(np.argmin(costs))
             if costs[i] < best_f:
                 best_f, best_x = costs[i], np.array(xs[i])
+                if progress_file:
+                    Path(progress_file).write_text(format_parameters(from_vector(best_x, base)))
             print(
                 f"iter {es.countiter:3d} best {best_f:8.2f} median {np.median(costs):8.2f} "
                 f"({time.perf_counter() - started:.1f} s)",
@@ -235,6 +244,7 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--randomise-knee", action="store_true")
     parser.add_argument("--one-body", action="store_true", help="tune on 1.75 m/75 kg only")
+    parser.add_argument("--progress-file", help="write the best parameters here as they improve")
     args = parser.parse_args(argv)
     objective = Objective(
         n_strides=args.strides,
@@ -248,6 +258,7 @@ def main(argv: Sequence[str] | None = None) -> None:
         sigma=args.sigma,
         population=args.population,
         workers=args.workers,
+        progress_file=args.progress_file,
     )
     print(format_parameters(best))
     for h, m in objective.bodies:

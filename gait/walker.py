@@ -121,7 +121,7 @@ def _normalise(samples: np.ndarray) -> np.ndarray:
     """Resample ``(n,)`` or ``(n, k)`` samples onto 101 points of the cycle."""
     n = samples.shape[0]
     if n < 2:
-        return np.full((CYCLE_POINTS,) + samples.shape[1:], np.nan)
+        return np.full((CYCLE_POINTS, *samples.shape[1:]), np.nan)
     source = np.linspace(0.0, 1.0, n)
     target = np.linspace(0.0, 1.0, CYCLE_POINTS)
     if samples.ndim == 1:
@@ -165,9 +165,13 @@ class Walker:
         self.controller = GaitController(self.model, self.data, self.body, scaled)
         self.naive = naive_knee(self.body)
         day_rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(0, self.day)))
-        self._rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(1, self.day)))
+        self._rng = np.random.default_rng(
+            np.random.SeedSequence(self.seed, spawn_key=(1, self.day))
+        )
         speed_day_sd = float(getattr(subject, "speed_day_sd_m_s", 0.0))
-        self.speed_ref_m_s = scaled.params.speed_ref_m_s + speed_day_sd * float(day_rng.standard_normal())
+        self.speed_ref_m_s = scaled.params.speed_ref_m_s + speed_day_sd * float(
+            day_rng.standard_normal()
+        )
         self.controller.speed_ref_m_s = self.speed_ref_m_s
         self._duration_sd = DURATION_NOISE_PER_CV * float(getattr(subject, "stride_time_cv", 0.0))
         self._knee_noise_sd_deg = float(getattr(subject, "knee_noise_sd_deg", 0.0))
@@ -218,7 +222,7 @@ class Walker:
         self.controller.set_knee(self.naive)
         self.controller.reset_state(stance=healthy, time_s=d.time)
         # Walk to the first prosthetic heel strike.
-        self._walk_one(self.naive, record=False, from_heel_strike=False)
+        self._walk_one(self.naive, record=False)
 
     def _save_state(self) -> np.ndarray:
         size = mujoco.mj_stateSize(self.model, mujoco.mjtState.mjSTATE_INTEGRATION)
@@ -264,14 +268,18 @@ class Walker:
         knee: dict[str, KneeImpedance],
         *,
         record: bool,
-        from_heel_strike: bool = True,
     ) -> StrideRecord | None:
         m, d, ctl = self.model, self.data, self.controller
         ctl.duration_factor = max(0.5, 1.0 + self._duration_sd * float(self._rng.standard_normal()))
         ctl.set_knee(knee)
         start_time = d.time
         start_x = float(d.qpos[ROOT_X])
-        pk, hk, ph, hh = self._prosthetic_knee, self._healthy_knee, self._prosthetic_hip, self._healthy_hip
+        pk, hk, ph, hh = (
+            self._prosthetic_knee,
+            self._healthy_knee,
+            self._prosthetic_hip,
+            self._healthy_hip,
+        )
         tp, th = self._touch_prosthetic, self._touch_healthy
         samples: list[tuple[float, float, float, float, float, float]] = []
         append = samples.append
@@ -299,8 +307,6 @@ class Walker:
                 healthy_hs_knee = qpos[hk]
                 healthy_hs_s = time_s
                 previous_stance = ctl.stance
-        if not from_heel_strike and not fell:
-            return None
         duration_s = d.time - start_time if not diverged else float("nan")
         speed = (float(d.qpos[ROOT_X]) - start_x) / duration_s if duration_s > 0 else float("nan")
         toe_off_s, swe_s = ctl.toe_off_s, ctl.swe_onset_s

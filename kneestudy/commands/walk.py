@@ -1,0 +1,135 @@
+"""``kneestudy walk``: walk one subject under the naive prosthetic controller and summarise."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from cohort.errors import InputError
+
+
+def add_subject_options(parser: argparse.ArgumentParser) -> None:
+    """Add ``--cohort FILE --subject ID`` or ``--height M --mass KG --sex S``."""
+    group = parser.add_argument_group("subject (a cohort member, or a nominal body)")
+    group.add_argument(
+        "--cohort", metavar="FILE", help="cohort CSV/YAML written by `kneestudy cohort`"
+    )
+    group.add_argument("--subject", metavar="ID", help="subject id in --cohort, e.g. S001")
+    group.add_argument("--height", type=float, metavar="M", help="stature, m (default 1.75)")
+    group.add_argument("--mass", type=float, metavar="KG", help="body mass, kg (default 75)")
+    group.add_argument(
+        "--sex", choices=("male", "female"), help="sex of a nominal body (default male)"
+    )
+
+
+def resolve_subject(args: argparse.Namespace) -> Any:
+    """The ``cohort.Subject`` the options name (``InputError`` if they conflict or miss)."""
+    from cohort import Cohort, Subject
+
+    nominal = any(v is not None for v in (args.height, args.mass, args.sex))
+    if args.cohort or args.subject:
+        if nominal:
+            raise InputError("give either --cohort/--subject or --height/--mass/--sex, not both")
+        if not (args.cohort and args.subject):
+            raise InputError("--cohort and --subject go together")
+        path = Path(args.cohort)
+        if not path.exists():
+            raise InputError("no such file", source=str(path))
+        cohort = (
+            Cohort.from_yaml(path) if path.suffix in (".yaml", ".yml") else Cohort.from_csv(path)
+        )
+        for subject in cohort:
+            if subject.subject_id == args.subject:
+                return subject
+        ids = [s.subject_id for s in cohort]
+        shown = ", ".join(ids[:5]) + (", ..." if len(ids) > 5 else "")
+        raise InputError(
+            f"no subject {args.subject!r} in the cohort (ids: {shown})", source=str(path)
+        )
+    return Subject.from_anthropometry(
+        args.height if args.height is not None else 1.75,
+        args.mass if args.mass is not None else 75.0,
+        args.sex or "male",
+    )
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``walk`` subcommand."""
+    parser = subparsers.add_parser(
+        "walk",
+        help="walk one subject in MuJoCo and summarise the gait",
+        description=(
+            "Walk one subject (a cohort member or a nominal body) with the naive prosthetic "
+            "knee controller and print gait metrics: stride time, speed, GRF, knee features."
+        ),
+    )
+    add_subject_options(parser)
+    parser.add_argument("--strides", type=int, default=100, help="strides to walk (default 100)")
+    parser.add_argument("--seed", type=int, default=0, help="seed of the gait noise (default 0)")
+    parser.add_argument("--day", type=int, default=0, help="session day (speed varies by day)")
+    parser.add_argument("--json", action="store_true", help="print the summary as JSON")
+    parser.add_argument("--plot", metavar="FILE.png", help="plot both knees and the GRF")
+    parser.add_argument("--save-xml", metavar="FILE", help="write the compiled model as MJCF")
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Handler of ``kneestudy walk``."""
+    from gait import Walker, WalkerError, build_spec
+    from gait.metrics import summarise
+
+    if args.strides < 1:
+        raise InputError(f"must be >= 1, got {args.strides}", field="--strides")
+    subject = resolve_subject(args)
+    if args.save_xml:
+        spec = build_spec(subject)
+        spec.compile()
+        Path(args.save_xml).write_text(spec.to_xml())
+    try:
+        walker = Walker(subject, seed=args.seed, day=args.day)
+    except WalkerError as error:
+        print(f"kneestudy walk: {error}", file=sys.stderr)
+        return 1
+    started = time.perf_counter()
+    records = walker.walk(args.strides)
+    summary = summarise(records, elapsed_s=time.perf_counter() - started)
+    summary = {"subject_id": subject.subject_id, **summary}
+    if args.plot:
+        from gait.plotting import plot_walk
+
+        plot_walk(records, args.plot, title=f"{subject.subject_id}: {args.strides} strides")
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        _print_table(summary)
+    return 0
+
+
+def _print_table(summary: dict[str, Any]) -> None:
+    print(
+        f"subject {summary['subject_id']}: {summary['strides']} strides, {summary['falls']} falls"
+    )
+    if "stride_time_s" not in summary:
+        return
+    st = summary["stride_time_s"]
+    print(f"stride time   {st['mean']:.3f} s (CV {100 * st['cv']:.1f}%)")
+    print(
+        f"speed         {summary['speed_m_s']:.2f} m/s, "
+        f"cadence {summary['cadence_steps_min']:.0f}/min"
+    )
+    print(f"GRF peak      {summary['grf_peak_bw']:.2f} BW")
+    for side in ("healthy_knee", "prosthetic_knee"):
+        k = summary[side]
+        print(
+            f"{side:16s} stance {k['stance_peak_deg']:5.1f} deg, "
+            f"swing {k['swing_peak_deg']:5.1f} deg "
+            f"at {k['swing_peak_pct']:.0f}%, heel strike {k['heel_strike_deg']:5.1f} deg, "
+            f"RMSE vs normative {k['rmse_vs_normative_deg']:.1f} deg"
+        )
+    print(f"healthy knee vs normative: r = {summary['healthy_knee_corr_normative']:.3f}")
+    if "strides_per_s" in summary:
+        print(f"speed of simulation: {summary['strides_per_s']:.0f} strides/s")

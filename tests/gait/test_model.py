@@ -1,0 +1,92 @@
+"""The subject's MuJoCo model: masses, lengths, inertias, structure, impedance law."""
+
+from __future__ import annotations
+
+import mujoco
+import numpy as np
+import pytest
+
+from gait import build_model, build_spec
+from gait.body import body_parameters
+from gait.model import actuated_joints
+
+
+def test_segment_masses_sum_to_body_mass(default_subject):
+    model = build_model(default_subject)
+    body = body_parameters(default_subject)
+    assert model.body_mass.sum() == pytest.approx(body.mass_kg, rel=1e-12)
+    # The intact limb carries the subject's own segment masses.
+    intact = default_subject.intact_side
+    assert model.body(f"thigh_{intact}").mass[0] == pytest.approx(default_subject.thigh_mass_kg)
+    assert model.body(f"shank_{intact}").mass[0] == pytest.approx(default_subject.shank_mass_kg)
+    assert model.body(f"foot_{intact}").mass[0] == pytest.approx(default_subject.foot_mass_kg)
+    assert model.body("hat").mass[0] == pytest.approx(default_subject.hat_mass_kg)
+    # The prosthesis is lighter than the limb it replaces.
+    side = default_subject.amputation_side
+    assert model.body(f"shank_{side}").mass[0] < default_subject.shank_mass_kg
+
+
+def test_lengths_and_inertias_match_the_subject(default_subject):
+    model = build_model(default_subject)
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    side = default_subject.intact_side
+    hip = data.xpos[model.body(f"thigh_{side}").id]
+    knee = data.xpos[model.body(f"shank_{side}").id]
+    ankle = data.xpos[model.body(f"foot_{side}").id]
+    assert np.linalg.norm(hip - knee) == pytest.approx(default_subject.thigh_length_m)
+    assert np.linalg.norm(knee - ankle) == pytest.approx(default_subject.shank_length_m)
+    thigh = model.body(f"thigh_{side}")
+    expected = default_subject.thigh_mass_kg * default_subject.thigh_radius_of_gyration_m**2
+    assert thigh.inertia[1] == pytest.approx(expected)
+    assert -thigh.ipos[2] == pytest.approx(default_subject.thigh_com_from_proximal_m)
+
+
+def test_structure_joints_actuators_and_passive_ankle(left_subject):
+    model = build_model(left_subject)
+    joints = [model.joint(i).name for i in range(model.njnt)]
+    assert joints == [
+        "root_x", "root_z", "root_pitch",
+        "hip_left", "knee_left", "ankle_left",
+        "hip_right", "knee_right", "ankle_right",
+    ]  # fmt: skip
+    actuators = [model.actuator(i).name for i in range(model.nu)]
+    assert actuators == actuated_joints("left")
+    assert "ankle_left" not in actuators  # the prosthetic ankle is passive
+    ankle = model.joint("ankle_left")
+    assert ankle.stiffness[0] == pytest.approx(left_subject.prosthetic_ankle_stiffness_nm_per_rad)
+    assert model.dof_damping[ankle.dofadr[0]] == pytest.approx(
+        left_subject.prosthetic_ankle_damping_nms_per_rad
+    )
+    assert model.opt.timestep == pytest.approx(0.001)
+
+
+@pytest.mark.parametrize(
+    ("stiffness", "setpoint_deg", "damping", "angle_deg", "velocity"),
+    [(120.0, 5.0, 4.0, 30.0, -2.0), (20.0, 60.0, 0.1, 10.0, 3.0), (300.0, 0.0, 20.0, -1.0, 0.5)],
+)
+def test_impedance_actuator_is_the_impedance_law(
+    default_subject, stiffness, setpoint_deg, damping, angle_deg, velocity
+):
+    """Oracle: the actuator's force equals tau = -K (q - theta_s) - C qdot."""
+    model = build_model(default_subject)
+    data = mujoco.MjData(model)
+    knee = f"knee_{default_subject.amputation_side}"
+    actuator = model.actuator(knee).id
+    model.actuator_gainprm[actuator, 0] = stiffness
+    model.actuator_biasprm[actuator, 1:3] = (-stiffness, -damping)
+    joint = model.joint(knee)
+    data.qpos[joint.qposadr[0]] = np.deg2rad(angle_deg)
+    data.qvel[joint.dofadr[0]] = velocity
+    data.ctrl[actuator] = np.deg2rad(setpoint_deg)
+    mujoco.mj_forward(model, data)
+    expected = -stiffness * np.deg2rad(angle_deg - setpoint_deg) - damping * velocity
+    assert data.actuator_force[actuator] == pytest.approx(expected, rel=1e-9)
+
+
+def test_spec_writes_mjcf_that_mujoco_reads_back(default_subject):
+    spec = build_spec(default_subject)
+    model = spec.compile()
+    reloaded = mujoco.MjModel.from_xml_string(spec.to_xml())
+    assert reloaded.nbody == model.nbody
+    assert reloaded.body_mass.sum() == pytest.approx(model.body_mass.sum())
