@@ -1,0 +1,636 @@
+"""A Q-function linear in a quadratic basis, fitted by the projected Bellman equation (Section III).
+
+``Q(s, u) = ⟨Ψ(s, u), r⟩ = zᵀ H z`` with ``z = [s; u; 1]`` and ``Ψ`` the upper triangle of ``z zᵀ``
+(eq. 14), so a weight vector ``r`` and a symmetric matrix ``H`` describe the same function
+(``H_ii = r_ii``, ``H_ij = H_ji = r_ij / 2``). The weights solve the projected Bellman equation (13)
+by batch gradient descent with momentum (eqs. 15-16); :class:`LinearQ` documents the numerical
+choices.
+
+Shapes: ``n`` = ``state_dim``, ``m`` = ``action_dim``, ``d = n + m + 1``, ``p = d (d + 1) / 2``
+features; batches of ``K`` transitions. Units are whatever the caller's states, actions and costs
+use (the agent uses angles in units of 10° and scaled actions, so that costs are O(1)).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Literal
+
+import numpy as np
+import scipy.linalg
+import scipy.optimize
+from numpy.typing import ArrayLike, NDArray
+
+from cohort.errors import InputError
+
+__all__ = ["LinearQ", "box_qp", "naive_q_matrix"]
+
+FloatArray = NDArray[np.float64]
+Preconditioner = Literal["gauss-newton", "diagonal", "none"]
+_PRECONDITIONERS: tuple[str, ...] = ("gauss-newton", "diagonal", "none")
+
+
+def naive_q_matrix(
+    state_cost_matrix: ArrayLike, action_cost_matrix: ArrayLike, *, gamma: float
+) -> FloatArray:
+    """The paper's "naive" initial Q: ``Q0(s, u) = sᵀ (S / (1 - γ)) s + uᵀ (R_u + I) u``.
+
+    ``S / (1 - γ)`` is the discounted cost of staying in ``s`` forever, and the action block is
+    positive definite with no ``s``-``u`` coupling, so ``u = 0`` (the naive controller) is greedy.
+
+    Args:
+        state_cost_matrix: ``S`` with stage cost ``sᵀ S s + ...``, shape ``(n, n)`` (e.g.
+            :func:`learning.features.fourier_cost_matrix` or ``R_s``).
+        action_cost_matrix: ``R_u``, shape ``(m, m)``.
+        gamma: discount factor in ``[0, 1)``.
+
+    Returns:
+        ``H``, shape ``(n + m + 1, n + m + 1)``, for :class:`LinearQ`'s ``initial_q_matrix``.
+    """
+    s = np.atleast_2d(np.asarray(state_cost_matrix, dtype=np.float64))
+    r = np.atleast_2d(np.asarray(action_cost_matrix, dtype=np.float64))
+    if not 0.0 <= gamma < 1.0:
+        raise InputError(f"must lie in [0, 1), got {gamma!r}", field="gamma")
+    n, m = s.shape[0], r.shape[0]
+    if s.shape != (n, n) or r.shape != (m, m):
+        raise InputError(f"cost matrices must be square, got {s.shape} and {r.shape}")
+    h = np.zeros((n + m + 1, n + m + 1))
+    h[:n, :n] = 0.5 * (s + s.T) / (1.0 - gamma)
+    h[n : n + m, n : n + m] = 0.5 * (r + r.T) + np.eye(m)
+    return h
+
+
+def box_qp(hessian: ArrayLike, linear: ArrayLike, low: ArrayLike, high: ArrayLike) -> FloatArray:
+    """Exact minimisers of ``½ uᵀ G u + cₖᵀ u`` over the box ``low <= u <= high``, row by row.
+
+    ``G`` is shared by all rows and must be symmetric positive definite. Rows whose unconstrained
+    minimiser ``-G⁻¹ cₖ`` lies in the box are done by one linear solve; the others go through a
+    vectorised primal-dual active-set iteration (a semismooth Newton method on
+    ``u = clip(u - ∇/diag G)``), and any row it does not certify by the KKT conditions is solved by
+    bounded-variable least squares (``scipy.optimize.lsq_linear``, method ``"bvls"``, on the
+    Cholesky factor), which is exact.
+
+    Args:
+        hessian: ``G``, shape ``(m, m)``.
+        linear: ``c``, shape ``(K, m)``.
+        low: lower bounds, shape ``(m,)``.
+        high: upper bounds, shape ``(m,)``, ``high > low``.
+
+    Returns:
+        The minimisers, shape ``(K, m)``.
+    """
+    g = np.asarray(hessian, dtype=np.float64)
+    c = np.atleast_2d(np.asarray(linear, dtype=np.float64))
+    lo = np.asarray(low, dtype=np.float64)
+    hi = np.asarray(high, dtype=np.float64)
+    m = g.shape[0]
+    # One small inverse and a matrix product: much faster than K right-hand sides to potrs.
+    inverse = scipy.linalg.cho_solve(scipy.linalg.cho_factor(g), np.eye(m))
+    u = -c @ inverse
+    outside = np.any((u < lo) | (u > hi), axis=1)
+    if not np.any(outside):
+        return u
+    rows = np.flatnonzero(outside)
+    cc = c[rows]
+    uu = np.clip(u[rows], lo, hi)
+    diagonal = np.diag(g)
+    eye = np.eye(m, dtype=bool)
+    previous = None
+    for _ in range(5 * m + 10):
+        trial = uu - (uu @ g + cc) / diagonal
+        at_low, at_high = trial <= lo, trial >= hi
+        free = ~(at_low | at_high)
+        pattern = np.concatenate([at_low, at_high], axis=1)
+        if previous is not None and np.array_equal(pattern, previous):
+            break
+        previous = pattern
+        bound = np.where(at_low, lo, np.where(at_high, hi, 0.0))
+        matrix = np.where(free[:, :, None] & free[:, None, :], g, 0.0)
+        matrix = np.where(eye & ~free[:, :, None], 1.0, matrix)
+        rhs = np.where(free, -cc - bound @ g, bound)
+        uu = np.linalg.solve(matrix, rhs[..., None])[..., 0]
+    uu = np.clip(uu, lo, hi)
+    failed = ~_kkt_holds(g, cc, uu, lo, hi)
+    if np.any(failed):
+        lower = scipy.linalg.cholesky(g, lower=True)
+        for k in np.flatnonzero(failed):
+            target = -scipy.linalg.solve_triangular(lower, cc[k], lower=True)
+            result = scipy.optimize.lsq_linear(lower.T, target, bounds=(lo, hi), method="bvls")
+            uu[k] = result.x
+    u[rows] = uu
+    return u
+
+
+def _kkt_holds(
+    g: FloatArray, c: FloatArray, u: FloatArray, lo: FloatArray, hi: FloatArray
+) -> NDArray[np.bool_]:
+    """Rows where ``u`` (inside the box) satisfies the box-QP optimality conditions."""
+    gradient = u @ g + c
+    scale = 1e-8 * (
+        1.0 + np.abs(c).max(axis=1, keepdims=True) + np.abs(u @ g).max(axis=1, keepdims=True)
+    )
+    width = 1e-12 * (1.0 + hi - lo)
+    at_low = u <= lo + width
+    at_high = u >= hi - width
+    ok = np.where(
+        at_low, gradient >= -scale, np.where(at_high, gradient <= scale, np.abs(gradient) <= scale)
+    )
+    return np.all(ok, axis=1)
+
+
+class LinearQ:
+    """Quadratic Q-function ``Q(s, u) = zᵀ H z``, ``z = [s; u; 1]``, fitted by projected Bellman.
+
+    **Fit** (:meth:`fit`). Each step computes the temporal-difference residuals on the batch
+    ``δ_k = Q_r(s_k, u_k) - g_k - γ min_{u ∈ U} Q_r(s⁺_k, u)`` and moves ``r`` against the
+    semi-gradient of eq. (15), normalised by the batch size: ``∇ = Ψᵀ δ / K`` (+ the optional ridge
+    term). Changes from the paper, all deliberate, none of which moves the fixed point:
+
+    * *Momentum*: heavy-ball, ``v ← μ v - (1 - μ) η_i P ∇``, ``r ← r + v``. Eq. (16) as printed adds
+      ``- μ (r_i - r_{i-1})``, which opposes the last step, i.e. damps rather than accelerates; the
+      cited acceleration [16] adds ``+ μ (r_i - r_{i-1})``, which is what this does. The step is
+      normalised by ``(1 - μ)`` so that ``η`` keeps its meaning with momentum: the long-run step is
+      ``η P ∇`` rather than ``η P ∇ / (1 - μ)``, i.e. 0.7 rather than 7 fitted-Q-iteration steps at
+      the paper's ``η = 0.7``, ``μ = 0.9``. Unnormalised, the Gauss-Newton heavy-ball overshot on
+      linear-quadratic problems until ``H_uu`` turned indefinite, the greedy action jumped to the
+      box's corners and the fit diverged.
+    * *Adaptive restart* (``restart``, default on; O'Donoghue & Candès 2015): the velocity is reset
+      to 0 whenever it points uphill (``⟨P ∇, v⟩ > 0``), which removes the overshoot of an
+      underdamped ``μ = 0.9``; with it the linear-quadratic tests converge in 100-300 steps, and
+      without it some of them diverged.
+    * *Step size*: ``η_i = learning_rate / (1 + (i - 1) / decay_steps)``, ``i = 1, 2, ...`` counted
+      from each :meth:`fit` call (the velocity also starts at 0 there). This decays like ``1 / i``
+      as the paper asks, after ``decay_steps`` (default 10) near-full steps; ``decay_steps = 1`` is
+      exactly ``η / i``, which converges much more slowly.
+    * *Preconditioning* (``preconditioner``): the raw features (products such as ``s_1²`` and ``1``)
+      differ in scale by orders of magnitude, so plain gradient descent at ``η = 0.7`` diverges.
+      ``"gauss-newton"`` (default) multiplies the gradient by
+      ``P = (G + damping · diag G + ridge · I)⁻¹`` with ``G = ΨᵀΨ / K``: the update becomes
+      invariant to the scaling of the features, and one undamped step with ``η = 1`` and no
+      momentum is exactly one fitted-Q-iteration (least-squares) step. ``"diagonal"`` uses
+      ``P = ((1 + damping) diag G + ridge)⁻¹`` (each feature normalised by its mean square);
+      ``"none"`` is the paper's raw gradient (``P = I``).
+
+    **Stabilisers** for data that a quadratic cannot represent exactly (the walker), each a
+    documented option whose default leaves the fixed point of an exactly representable problem
+    (such as linear-quadratic control) unchanged:
+
+    * ``ridge`` (default 0): adds ``ridge · (r - r0)`` to the gradient, pulling toward the initial
+      weights ``r0`` (those of ``initial_q_matrix``, not of a warm start). Biases the fixed point
+      when positive.
+    * ``clip_target`` (default off): bootstraps with ``max(0, min_{u ∈ U} Q(s⁺, u))``, valid when
+      costs are non-negative (then so is the true Q); it binds only where the model is wrong.
+    * ``curvature_floor`` (default 1e-8): the minimisation over ``U`` (greedy action and
+      bootstrap) uses ``H_uu`` with its eigenvalues raised to at least this value, so it is always a
+      convex problem with a unique answer; when ``H_uu`` is already that convex it is the exact
+      minimum of the fitted Q. Where it binds, the floored Q lies above the fitted one, which keeps
+      an indefinite ``H_uu`` from bootstrapping ever more negative values from the box's corners. A
+      floor near the scale of ``R_u`` keeps a poorly fitted ``H_uu`` from sending the policy to the
+      corners at all.
+
+    **Before the first fit** the model is its initial Q (``initial_q_matrix``; default ``H_uu = I``
+    and zeros elsewhere, so the greedy action is ``u = 0`` clipped to the box): :meth:`greedy`,
+    :meth:`value` and :meth:`bellman_error` use it, as the first batch of an online learner needs.
+
+    Args:
+        state_dim: ``n``.
+        action_dim: ``m``.
+        gamma: discount factor in ``[0, 1)``.
+        action_low: lower bounds of the action box, shape ``(m,)`` or a scalar.
+        action_high: upper bounds, shape ``(m,)`` or a scalar, each above its lower bound.
+        initial_q_matrix: ``H`` of the initial Q, shape ``(d, d)`` (symmetrised), e.g.
+            :func:`naive_q_matrix`.
+        preconditioner: ``"gauss-newton"``, ``"diagonal"`` or ``"none"``, see above.
+        damping: relative damping of the preconditioner (>= 0).
+        ridge: weight of the pull toward the initial weights (>= 0), per unit of mean squared TD
+            residual.
+        clip_target: clip the bootstrapped value at 0.
+        curvature_floor: lowest eigenvalue of ``H_uu`` used to minimise over ``U`` (> 0).
+        decay_steps: ``τ`` of the step-size decay ``η / (1 + (i - 1) / τ)`` (> 0).
+        restart: reset the momentum when it points uphill.
+
+    Attributes:
+        weights_: fitted ``r``, shape ``(p,)`` (after :meth:`fit`).
+        bellman_errors_: mean squared TD residual on the batch of the last :meth:`fit` call, before
+            each step and after the last, shape ``(n_iter + 1,)``.
+        n_steps_: gradient steps taken over all :meth:`fit` calls.
+        n_restarts_: momentum restarts in the last :meth:`fit` call.
+    """
+
+    def __init__(
+        self,
+        state_dim: int,
+        action_dim: int,
+        *,
+        gamma: float,
+        action_low: ArrayLike,
+        action_high: ArrayLike,
+        initial_q_matrix: ArrayLike | None = None,
+        preconditioner: Preconditioner = "gauss-newton",
+        damping: float = 1e-3,
+        ridge: float = 0.0,
+        clip_target: bool = False,
+        curvature_floor: float = 1e-8,
+        decay_steps: float = 10.0,
+        restart: bool = True,
+    ) -> None:
+        self.state_dim = state_dim
+        self.action_dim = action_dim
+        self.gamma = gamma
+        self.action_low = action_low
+        self.action_high = action_high
+        self.initial_q_matrix = initial_q_matrix
+        self.preconditioner = preconditioner
+        self.damping = damping
+        self.ridge = ridge
+        self.clip_target = clip_target
+        self.curvature_floor = curvature_floor
+        self.decay_steps = decay_steps
+        self.restart = restart
+
+    # ---------------------------------------------------------------------------------------------
+    # Parameters and shapes
+    # ---------------------------------------------------------------------------------------------
+
+    def get_params(self) -> dict[str, Any]:
+        """The constructor's parameters, as given."""
+        return {
+            "state_dim": self.state_dim,
+            "action_dim": self.action_dim,
+            "gamma": self.gamma,
+            "action_low": self.action_low,
+            "action_high": self.action_high,
+            "initial_q_matrix": self.initial_q_matrix,
+            "preconditioner": self.preconditioner,
+            "damping": self.damping,
+            "ridge": self.ridge,
+            "clip_target": self.clip_target,
+            "curvature_floor": self.curvature_floor,
+            "decay_steps": self.decay_steps,
+            "restart": self.restart,
+        }
+
+    @property
+    def n_features(self) -> int:
+        """``p = d (d + 1) / 2`` with ``d = n + m + 1``."""
+        d = self.state_dim + self.action_dim + 1
+        return d * (d + 1) // 2
+
+    def _validate(self) -> tuple[FloatArray, FloatArray]:
+        for name in ("state_dim", "action_dim"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+                raise InputError(f"must be a positive integer, got {value!r}", field=name)
+        if not 0.0 <= self.gamma < 1.0:
+            raise InputError(f"must lie in [0, 1), got {self.gamma!r}", field="gamma")
+        m = self.action_dim
+        low = np.broadcast_to(np.asarray(self.action_low, dtype=np.float64), (m,))
+        high = np.broadcast_to(np.asarray(self.action_high, dtype=np.float64), (m,))
+        if not np.all(np.isfinite(low) & np.isfinite(high) & (high > low)):
+            raise InputError(
+                f"action box must be finite with high > low, got low={low}, high={high}",
+                field="action_high",
+            )
+        if self.preconditioner not in _PRECONDITIONERS:
+            raise InputError(
+                f"must be one of {_PRECONDITIONERS}, got {self.preconditioner!r}",
+                field="preconditioner",
+            )
+        for name in ("damping", "ridge"):
+            if not getattr(self, name) >= 0.0:
+                raise InputError(f"must be >= 0, got {getattr(self, name)!r}", field=name)
+        for name in ("curvature_floor", "decay_steps"):
+            if not getattr(self, name) > 0.0:
+                raise InputError(f"must be > 0, got {getattr(self, name)!r}", field=name)
+        return low.copy(), high.copy()
+
+    def _initial_weights(self) -> FloatArray:
+        n, m = self.state_dim, self.action_dim
+        d = n + m + 1
+        if self.initial_q_matrix is None:
+            h = np.zeros((d, d))
+            h[n : n + m, n : n + m] = np.eye(m)
+        else:
+            h = np.asarray(self.initial_q_matrix, dtype=np.float64)
+            if h.shape != (d, d):
+                raise InputError(
+                    f"must have shape ({d}, {d}) for state_dim={n}, action_dim={m}, got {h.shape}",
+                    field="initial_q_matrix",
+                )
+        return self.weights_from_q_matrix(h)
+
+    def _weights(self) -> FloatArray:
+        return self.weights_ if hasattr(self, "weights_") else self._initial_weights()
+
+    def _check_batch(self, name: str, array: ArrayLike, width: int) -> FloatArray:
+        x = np.asarray(array, dtype=np.float64)
+        if x.ndim == 1:
+            x = x[None, :]
+        if x.ndim != 2 or x.shape[1] != width:
+            raise InputError(f"must have shape (K, {width}), got {np.shape(array)}", field=name)
+        if not np.all(np.isfinite(x)):
+            raise InputError("holds a non-finite value", field=name)
+        return x
+
+    # ---------------------------------------------------------------------------------------------
+    # Basis and weights
+    # ---------------------------------------------------------------------------------------------
+
+    def features(self, states: ArrayLike, actions: ArrayLike) -> FloatArray:
+        """The quadratic basis ``Ψ(s, u)``: the upper triangle (row-major) of ``z zᵀ`` (eq. 14).
+
+        Args:
+            states: shape ``(K, n)`` or ``(n,)``.
+            actions: shape ``(K, m)`` or ``(m,)``.
+
+        Returns:
+            ``Ψ``, shape ``(K, p)``.
+        """
+        s = self._check_batch("states", states, self.state_dim)
+        u = self._check_batch("actions", actions, self.action_dim)
+        if s.shape[0] != u.shape[0]:
+            raise InputError(f"has {u.shape[0]} rows but states has {s.shape[0]}", field="actions")
+        z = np.concatenate([s, u, np.ones((s.shape[0], 1))], axis=1)
+        rows, cols = np.triu_indices(z.shape[1])
+        return z[:, rows] * z[:, cols]
+
+    def q_matrix(self, weights: ArrayLike | None = None) -> FloatArray:
+        """The symmetric ``H`` with ``Q = zᵀ H z`` for ``weights`` (default: the current ones).
+
+        Returns:
+            ``H``, shape ``(d, d)``.
+        """
+        r = self._weights() if weights is None else np.asarray(weights, dtype=np.float64)
+        d = self.state_dim + self.action_dim + 1
+        rows, cols = np.triu_indices(d)
+        h = np.zeros((d, d))
+        h[rows, cols] = r
+        return 0.5 * (h + h.T)
+
+    def weights_from_q_matrix(self, q_matrix: ArrayLike) -> FloatArray:
+        """The weights ``r`` of a matrix ``H`` (symmetrised), shape ``(p,)``."""
+        h = np.asarray(q_matrix, dtype=np.float64)
+        h = 0.5 * (h + h.T)
+        rows, cols = np.triu_indices(h.shape[0])
+        return np.where(rows == cols, 1.0, 2.0) * h[rows, cols]
+
+    @property
+    def q_matrix_(self) -> FloatArray:
+        """``H`` of the fitted weights, shape ``(d, d)``."""
+        return self.q_matrix(self.weights_)
+
+    def gain(self) -> tuple[FloatArray, FloatArray]:
+        """The unconstrained greedy policy ``u = K s + k`` of the current Q (floored ``H_uu``).
+
+        Returns:
+            ``K``, shape ``(m, n)``, and ``k``, shape ``(m,)``; :meth:`greedy` clips to the box
+            exactly, which this affine law does not.
+        """
+        h = self.q_matrix()
+        n, m = self.state_dim, self.action_dim
+        h_uu = self._floored(h[n : n + m, n : n + m])
+        solution = -np.linalg.solve(h_uu, h[n : n + m, [*range(n), n + m]])
+        return solution[:, :n], solution[:, n]
+
+    def _floored(self, h_uu: FloatArray) -> FloatArray:
+        eigenvalues, vectors = np.linalg.eigh(h_uu)
+        return (vectors * np.maximum(eigenvalues, self.curvature_floor)) @ vectors.T
+
+    # ---------------------------------------------------------------------------------------------
+    # Evaluation
+    # ---------------------------------------------------------------------------------------------
+
+    def value(self, states: ArrayLike, actions: ArrayLike) -> FloatArray | float:
+        """``Q(s, u)``, shape ``(K,)`` (a float for a single state and action)."""
+        self._validate()
+        values = self.features(states, actions) @ self._weights()
+        return float(values[0]) if np.ndim(states) == 1 else values
+
+    def _minimise(self, s: FloatArray, weights: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Greedy actions and the floored Q's minimum over the box, shapes ``(K, m)``, ``(K,)``."""
+        low, high = self._validate()
+        h = self.q_matrix(weights)
+        n, m = self.state_dim, self.action_dim
+        h_uu = h[n : n + m, n : n + m]
+        floored = self._floored(h_uu)
+        # Q in u: uᵀ H_uu u + 2 (H_us s + h_u)ᵀ u + const = ½ uᵀ G u + cᵀ u with G = 2 H_uu.
+        linear = 2.0 * (s @ h[:n, n : n + m] + h[n + m, n : n + m])
+        u = box_qp(2.0 * floored, linear, low, high)
+        raised = np.einsum("ki,ij,kj->k", u, floored - h_uu, u)
+        return u, self.features(s, u) @ weights + raised
+
+    def _greedy(self, s: FloatArray, weights: FloatArray) -> FloatArray:
+        return self._minimise(s, weights)[0]
+
+    def greedy(self, states: ArrayLike) -> FloatArray:
+        """``argmin_{u ∈ U} Q(s, u)`` over the action box, exactly (see :func:`box_qp`).
+
+        Args:
+            states: shape ``(K, n)`` or ``(n,)``.
+
+        Returns:
+            Greedy actions, shape ``(K, m)`` (``(m,)`` for a single state).
+        """
+        single = np.ndim(states) == 1
+        s = self._check_batch("states", states, self.state_dim)
+        u = self._greedy(s, self._weights())
+        return u[0] if single else u
+
+    def state_value(self, states: ArrayLike) -> FloatArray | float:
+        """``min_{u ∈ U} Q(s, u)`` (with the curvature floor), shape ``(K,)`` (or a float)."""
+        s = self._check_batch("states", states, self.state_dim)
+        values = self._minimise(s, self._weights())[1]
+        return float(values[0]) if np.ndim(states) == 1 else values
+
+    def _bootstrap(self, next_states: FloatArray, weights: FloatArray) -> FloatArray:
+        values = self._minimise(next_states, weights)[1]
+        return np.maximum(values, 0.0) if self.clip_target else values
+
+    def td_residuals(
+        self, states: ArrayLike, actions: ArrayLike, costs: ArrayLike, next_states: ArrayLike
+    ) -> FloatArray:
+        """``δ_k = Q(s_k, u_k) - g_k - γ min_{u⁺ ∈ U} Q(s⁺_k, u⁺)``, shape ``(K,)``.
+
+        The minimum is that of :meth:`state_value` (curvature floor), clipped at 0 with
+        ``clip_target``, exactly as :meth:`fit` bootstraps.
+        """
+        psi, g, s_next = self._batch(states, actions, costs, next_states)
+        r = self._weights()
+        return psi @ r - g - self.gamma * self._bootstrap(s_next, r)
+
+    def bellman_error(
+        self, states: ArrayLike, actions: ArrayLike, costs: ArrayLike, next_states: ArrayLike
+    ) -> float:
+        """The paper's average Bellman error: the mean of ``δ_k²`` (Section IV-C)."""
+        return float(np.mean(self.td_residuals(states, actions, costs, next_states) ** 2))
+
+    def _batch(
+        self, states: ArrayLike, actions: ArrayLike, costs: ArrayLike, next_states: ArrayLike
+    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        self._validate()
+        psi = self.features(states, actions)
+        s_next = self._check_batch("next_states", next_states, self.state_dim)
+        g = np.asarray(costs, dtype=np.float64).reshape(-1)
+        if g.shape[0] != psi.shape[0] or s_next.shape[0] != psi.shape[0]:
+            raise InputError(
+                f"batch sizes differ: {psi.shape[0]} states, {g.shape[0]} costs, "
+                f"{s_next.shape[0]} next states",
+                field="costs",
+            )
+        if not np.all(np.isfinite(g)):
+            raise InputError("holds a non-finite value", field="costs")
+        return psi, g, s_next
+
+    # ---------------------------------------------------------------------------------------------
+    # Fitting
+    # ---------------------------------------------------------------------------------------------
+
+    def _preconditioner(self, psi: FloatArray):
+        gram = psi.T @ psi / psi.shape[0]
+        diagonal = np.diag(gram).copy()
+        # A feature constant at 0 on the batch (an action never varied) gets a unit diagonal.
+        diagonal[diagonal <= 1e-300] = 1.0
+        # The ridge adds ridge·I to the curvature of the objective, so it joins the preconditioner
+        # (otherwise a strong ridge, amplified by P, would overshoot).
+        if self.preconditioner == "gauss-newton":
+            damped = gram + np.diag(self.damping * diagonal + self.ridge + 1e-12 * diagonal.mean())
+            factor = scipy.linalg.cho_factor(damped)
+            return lambda gradient: scipy.linalg.cho_solve(factor, gradient)
+        if self.preconditioner == "diagonal":
+            scale = 1.0 / ((1.0 + self.damping) * diagonal + self.ridge)
+            return lambda gradient: scale * gradient
+        return lambda gradient: gradient
+
+    def fit(
+        self,
+        states: ArrayLike,
+        actions: ArrayLike,
+        costs: ArrayLike,
+        next_states: ArrayLike,
+        *,
+        n_iter: int,
+        learning_rate: float,
+        momentum: float,
+        warm_start: bool = False,
+    ) -> LinearQ:
+        """Solve the projected Bellman equation (13) on one batch by ``n_iter`` momentum steps.
+
+        Args:
+            states: ``s_k``, shape ``(K, n)``.
+            actions: ``u_k``, shape ``(K, m)``.
+            costs: stage costs ``g_k``, shape ``(K,)``.
+            next_states: ``s⁺_k``, shape ``(K, n)``.
+            n_iter: gradient steps (>= 1).
+            learning_rate: ``η`` (the paper: 0.7).
+            momentum: ``μ`` in ``[0, 1)`` (the paper: 0.9).
+            warm_start: start from the current ``weights_`` (if fitted) instead of the initial Q.
+
+        Returns:
+            ``self``.
+
+        Raises:
+            InputError: for bad shapes or values.
+            FloatingPointError: if the weights stop being finite (divergence), naming the step.
+        """
+        psi, g, s_next = self._batch(states, actions, costs, next_states)
+        if isinstance(n_iter, bool) or not isinstance(n_iter, int | np.integer) or n_iter < 1:
+            raise InputError(f"must be a positive integer, got {n_iter!r}", field="n_iter")
+        if not learning_rate > 0.0:
+            raise InputError(f"must be > 0, got {learning_rate!r}", field="learning_rate")
+        if not 0.0 <= momentum < 1.0:
+            raise InputError(f"must lie in [0, 1), got {momentum!r}", field="momentum")
+        initial = self._initial_weights()
+        r = self.weights_.copy() if warm_start and hasattr(self, "weights_") else initial.copy()
+        precondition = self._preconditioner(psi)
+        velocity = np.zeros_like(r)
+        errors = np.empty(n_iter + 1)
+        n_rows = psi.shape[0]
+        n_restarts = 0
+        # Divergence is detected and reported below; numpy need not warn on the way there.
+        with np.errstate(over="ignore", invalid="ignore"):
+            for i in range(1, n_iter + 1):
+                try:
+                    residual = psi @ r - g - self.gamma * self._bootstrap(s_next, r)
+                except np.linalg.LinAlgError as error:
+                    raise self._diverged(i, n_iter, learning_rate, momentum) from error
+                if not np.all(np.isfinite(residual)):
+                    raise self._diverged(i, n_iter, learning_rate, momentum)
+                errors[i - 1] = np.mean(residual**2)
+                gradient = psi.T @ residual / n_rows
+                if self.ridge > 0.0:
+                    gradient = gradient + self.ridge * (r - initial)
+                direction = precondition(gradient)
+                if self.restart and direction @ velocity > 0.0:
+                    velocity = np.zeros_like(r)
+                    n_restarts += 1
+                step_size = learning_rate / (1.0 + (i - 1) / self.decay_steps)
+                velocity = momentum * velocity - (1.0 - momentum) * step_size * direction
+                r = r + velocity
+                if not np.all(np.isfinite(r)):
+                    raise self._diverged(i, n_iter, learning_rate, momentum)
+        errors[n_iter] = np.mean((psi @ r - g - self.gamma * self._bootstrap(s_next, r)) ** 2)
+        self.weights_ = r
+        self.bellman_errors_ = errors
+        self.n_steps_ = getattr(self, "n_steps_", 0) + n_iter
+        self.n_restarts_ = n_restarts
+        return self
+
+    def _diverged(
+        self, step: int, n_iter: int, learning_rate: float, momentum: float
+    ) -> FloatingPointError:
+        return FloatingPointError(
+            f"LinearQ.fit diverged at step {step} of {n_iter} (learning_rate={learning_rate}, "
+            f"momentum={momentum}, preconditioner={self.preconditioner!r}); try the "
+            f"'gauss-newton' preconditioner, a smaller learning_rate or a curvature_floor"
+        )
+
+    # ---------------------------------------------------------------------------------------------
+    # Persistence (plain data, no pickle)
+    # ---------------------------------------------------------------------------------------------
+
+    def to_dict(self) -> dict[str, Any]:
+        """Parameters and fitted state as JSON-ready plain data (lists, floats, strings).
+
+        Floats survive a JSON round trip exactly (Python writes the shortest repr), so
+        :meth:`from_dict` restores identical predictions.
+        """
+        params = self.get_params()
+        for key in ("action_low", "action_high", "initial_q_matrix"):
+            if params[key] is not None:
+                params[key] = np.asarray(params[key], dtype=np.float64).tolist()
+        for key in ("state_dim", "action_dim"):
+            params[key] = int(params[key])
+        params["gamma"] = float(params["gamma"])
+        fitted: dict[str, Any] = {}
+        if hasattr(self, "weights_"):
+            fitted = {
+                "weights": self.weights_.tolist(),
+                "bellman_errors": self.bellman_errors_.tolist(),
+                "n_steps": int(self.n_steps_),
+                "n_restarts": int(self.n_restarts_),
+            }
+        return {"type": "LinearQ", "params": params, "fitted": fitted}
+
+    @classmethod
+    def from_dict(cls, data: dict[str, Any]) -> LinearQ:
+        """Rebuild a :class:`LinearQ` written by :meth:`to_dict`.
+
+        Raises:
+            InputError: if ``data`` is not a LinearQ dictionary or its weights have the wrong size.
+        """
+        if data.get("type") != "LinearQ":
+            raise InputError(f"expected 'LinearQ', got {data.get('type')!r}", field="type")
+        model = cls(**data["params"])
+        model._validate()
+        fitted = data.get("fitted") or {}
+        if fitted:
+            weights = np.asarray(fitted["weights"], dtype=np.float64)
+            if weights.shape != (model.n_features,):
+                raise InputError(
+                    f"must have {model.n_features} entries, got {weights.shape}",
+                    field="fitted.weights",
+                )
+            model.weights_ = weights
+            model.bellman_errors_ = np.asarray(fitted["bellman_errors"], dtype=np.float64)
+            model.n_steps_ = int(fitted["n_steps"])
+            model.n_restarts_ = int(fitted["n_restarts"])
+        return model
