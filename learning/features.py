@@ -663,10 +663,15 @@ def extrema_state(
       scaled copy of the target's, this is exactly the extremum's shift; unlike an argmax it uses
       the flanks as well as the tip, which is what makes it robust to noise: the stance extrema are
       shallow (Winter's extension minimum curves by about 0.6° per (2 % of cycle)²), so 1° noise
-      moves an argmax by several % of the cycle, while the shift estimate stays within about 2 % at
-      100 samples per cycle.
+      moves an argmax by several % of the cycle, while the shift estimate stays within 2 % at 100
+      samples per cycle (largest errors over 2000 noisy Winter strides: 1.0, 1.6, 0.3, 0.4 % for
+      the four extrema; the ``"peak"`` method: 3.8, 6.7, 1.8, 2.0 %). The price is locality: the
+      shift is that of the whole ``±window_frac`` neighbourhood, so a delay confined to the tip is
+      under-reported (a 3 % delay tapering off with an SD of 4 % of the cycle reads as 0.4-1.3 %,
+      with an SD of 8 % as 1.5-2.4 %; the peak method reads 2.1-2.8 %). A smaller ``window_frac``
+      makes it more local and noisier.
     * ``"peak"``: the literal extremum of the smoothed measured curve within the window, refined by
-      Newton steps on its band-limited interpolant (what the time-domain literature does); noisier.
+      Newton steps on its band-limited interpolant (what the time-domain literature does).
 
     ``ΔP_k`` is read off the smoothed measured curve (band-limited interpolant) at the measured
     timing. A window whose peak-to-peak range is at most ``flat_tol_deg`` (a flat stride) has no

@@ -273,3 +273,23 @@ def test_target_of_another_resolution_is_resampled(winter_100):
     state = extrema_state(winter_100, winter_100[::2])  # 50 samples, same curve
     np.testing.assert_allclose(state[1::2], 0.0, atol=2e-3)
     np.testing.assert_allclose(state[0::2], 0.0, atol=0.2)
+
+
+def test_a_local_delay_is_read_fully_by_peak_and_partly_by_registration(winter_100):
+    # Delay the curve by up to 3 % of the cycle around each extremum, tapering off with an SD of
+    # 8 % of the cycle: the documented locality price of the registration method.
+    phase = np.arange(100) / 100
+    coefficients = fourier_coefficients(winter_100, 49)
+    harmonics = np.arange(1, 50)
+    for k, centre in enumerate(knee_extrema(winter_100).timing_frac):
+        taper = np.exp(-0.5 * (((phase - centre + 0.5) % 1.0 - 0.5) / 0.08) ** 2)
+        source = (phase - 0.03 * taper)[:, None] * 2 * np.pi * harmonics
+        delayed = (
+            coefficients[0] / 2
+            + np.cos(source) @ coefficients[1::2]
+            + np.sin(source) @ coefficients[2::2]
+        )
+        peak = extrema_state(delayed, winter_100, method="peak")[2 * k + 1]
+        registration = extrema_state(delayed, winter_100)[2 * k + 1]
+        assert 0.02 < peak < 0.035
+        assert 0.005 < registration < peak
