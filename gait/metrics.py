@@ -26,12 +26,31 @@ class KneeSummary:
     rmse_vs_normative_deg: float
 
 
+def knee_rmse_deg(curve_deg: np.ndarray, target_deg: np.ndarray) -> float | np.ndarray:
+    """Root-mean-square difference between knee curves and a target, degrees.
+
+    The one definition of the study's primary outcome (per-stride tracking error): the RMS over
+    the 101 points of the gait cycle (0, 1, ..., 100 %) of ``curve - target``.
+
+    Args:
+        curve_deg: knee flexion, shape ``(101,)`` or ``(n_strides, 101)``, degrees.
+        target_deg: target knee flexion, shape ``(101,)`` (broadcast over strides), degrees.
+
+    Returns:
+        The RMSE in degrees: a float for one curve, shape ``(n_strides,)`` for several. A curve
+        holding NaN (a stride too short to resample) gives NaN.
+    """
+    squared = (np.asarray(curve_deg, dtype=float) - np.asarray(target_deg, dtype=float)) ** 2
+    rmse = np.sqrt(np.mean(squared, axis=-1))
+    return float(rmse) if np.ndim(rmse) == 0 else rmse
+
+
 def knee_summary(mean_curve_deg: np.ndarray, heel_strike_deg: float) -> KneeSummary:
     """Summarise a mean knee curve, shape ``(101,)``, against the normative curve."""
     lo, hi = STANCE_WINDOW_PCT
     slo, shi = SWING_WINDOW_PCT
     swing = mean_curve_deg[slo : shi + 1]
-    rmse = float(np.sqrt(np.mean((mean_curve_deg - normative_knee_deg()) ** 2)))
+    rmse = float(knee_rmse_deg(mean_curve_deg, normative_knee_deg()))
     return KneeSummary(
         stance_peak_deg=float(np.max(mean_curve_deg[lo : hi + 1])),
         swing_peak_deg=float(np.max(swing)),
