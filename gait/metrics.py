@@ -27,21 +27,23 @@ class KneeSummary:
 
 
 def knee_rmse_deg(curve_deg: np.ndarray, target_deg: np.ndarray) -> float | np.ndarray:
-    """Root-mean-square difference between knee curves and a target, degrees.
+    """Tracking RMSE of time-normalised knee curves against a target, degrees.
 
-    The one definition of the study's primary outcome (per-stride tracking error): the RMS over
-    the 101 points of the gait cycle (0, 1, ..., 100 %) of ``curve - target``.
+    The one definition of the study's primary outcome (per-stride tracking error).
+    The closing 100% sample repeats heel strike, so it is left out: the RMS runs
+    over one period of 100 uniform samples (0, 1, ..., 99 %), which makes this the
+    square root of eq. (2)'s ``(1/T) ||x - x_bar||^2``.
 
     Args:
         curve_deg: knee flexion, shape ``(101,)`` or ``(n_strides, 101)``, degrees.
         target_deg: target knee flexion, shape ``(101,)`` (broadcast over strides), degrees.
 
     Returns:
-        The RMSE in degrees: a float for one curve, shape ``(n_strides,)`` for several. A curve
-        holding NaN (a stride too short to resample) gives NaN.
+        A float for one curve, shape ``(n_strides,)`` for several. A curve holding
+        NaN (a stride too short to resample) gives NaN.
     """
-    squared = (np.asarray(curve_deg, dtype=float) - np.asarray(target_deg, dtype=float)) ** 2
-    rmse = np.sqrt(np.mean(squared, axis=-1))
+    error = np.asarray(curve_deg, dtype=float)[..., :-1] - np.asarray(target_deg, dtype=float)[:-1]
+    rmse = np.sqrt(np.mean(error**2, axis=-1))
     return float(rmse) if np.ndim(rmse) == 0 else rmse
 
 

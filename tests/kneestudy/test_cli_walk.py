@@ -1,0 +1,66 @@
+"""Tests of ``kneestudy walk``: JSON summary, model export, errors."""
+
+from __future__ import annotations
+
+import json
+
+import mujoco
+import pytest
+
+from cohort import CohortSpec, generate
+from kneestudy.cli import main
+
+JSON_KEYS = {
+    "strides", "falls", "stride_time_s", "speed_m_s", "cadence_steps_min", "grf_peak_bw",
+    "healthy_knee", "prosthetic_knee", "healthy_knee_corr_normative", "strides_per_s",
+}  # fmt: skip
+KNEE_KEYS = {
+    "stance_peak_deg", "swing_peak_deg", "swing_peak_pct", "heel_strike_deg",
+    "rmse_vs_normative_deg",
+}  # fmt: skip
+
+
+def test_json_summary_has_every_documented_key(capsys):
+    assert main(["walk", "--strides", "4", "--seed", "1", "--json"]) == 0
+    summary = json.loads(capsys.readouterr().out)
+    assert set(summary) >= JSON_KEYS
+    assert summary["strides"] == 4
+    assert set(summary["healthy_knee"]) == KNEE_KEYS == set(summary["prosthetic_knee"])
+    assert set(summary["stride_time_s"]) == {"mean", "cv"}
+    assert 0.5 < summary["stride_time_s"]["mean"] < 2.0
+
+
+def test_cohort_member_plot_and_xml(tmp_path, capsys):
+    cohort_file = tmp_path / "cohort.csv"
+    generate(CohortSpec(), 3, seed=4).to_csv(cohort_file)
+    xml, png = tmp_path / "walker.xml", tmp_path / "walk.png"
+    args = ["walk", "--cohort", str(cohort_file), "--subject", "S002", "--strides", "3"]
+    assert main([*args, "--plot", str(png), "--save-xml", str(xml)]) == 0
+    assert "subject S002" in capsys.readouterr().out
+    assert png.stat().st_size > 10_000
+    model = mujoco.MjModel.from_xml_path(str(xml))
+    assert model.nu == 5 and model.njnt == 9
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--strides", "0"], "--strides must be >= 1, got 0"),
+        (["--height", "3.1"], "height_m must be in [1.0, 2.5]"),
+        (["--cohort", "missing.csv", "--subject", "S001"], "missing.csv: no such file"),
+        (["--cohort", "x.csv", "--height", "1.7"], "not both"),
+        (["--subject", "S001"], "--cohort and --subject go together"),
+    ],
+)
+def test_bad_arguments_exit_2_with_one_line(args, message, capsys):
+    assert main(["walk", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert err.count("\n") == 1
+
+
+def test_unknown_subject_is_named(tmp_path, capsys):
+    cohort_file = tmp_path / "cohort.csv"
+    generate(CohortSpec(), 2, seed=4).to_csv(cohort_file)
+    assert main(["walk", "--cohort", str(cohort_file), "--subject", "S009"]) == 2
+    assert "no subject 'S009' in the cohort (ids: S001, S002)" in capsys.readouterr().err
