@@ -71,38 +71,38 @@ class GaitParameters:
     reference body.
     """
 
-    swing_flex_s: float = 0.3693
-    swing_extend_s: float = 0.1215
-    thigh_flex_rad: float = 0.7118
-    thigh_extend_rad: float = 0.3931
-    thigh_retract_rad: float = 0.1845
-    knee_swing_flex_rad: float = 1.088
-    knee_swing_extend_rad: float = 0.2661
-    knee_swing_retract_rad: float = -0.001567
-    ankle_swing_rad: float = 0.07635
-    knee_extended_rad: float = 0.26
-    extension_wait_s: float = 0.25
-    knee_load_rad: float = 0.377
-    load_s: float = 0.09012
-    knee_stance_rad: float = 0.2227
-    ankle_stance_rad: float = 0.1036
-    ankle_pushoff_rad: float = -0.2022
-    pushoff_start_s: float = 0.2874
-    torso_lean_rad: float = 0.1154
-    balance_cd: float = 0.4327
-    balance_cv: float = 0.2274
-    speed_ref_m_s: float = 0.8659
-    hip_swing_kp: float = 264.1
-    hip_swing_kd: float = 36.6
-    torso_kp: float = 483.3
-    torso_kd: float = 43.1
-    knee_swing_kp: float = 61.66
-    knee_swing_kd: float = 4.291
-    knee_load_kp: float = 280.1
-    knee_stance_kp: float = 337.8
-    knee_stance_kd: float = 17.38
-    ankle_kp: float = 190.8
-    ankle_kd: float = 20.55
+    swing_flex_s: float = 0.3162
+    swing_extend_s: float = 0.09034
+    thigh_flex_rad: float = 0.7103
+    thigh_extend_rad: float = 0.4757
+    thigh_retract_rad: float = 0.1303
+    knee_swing_flex_rad: float = 1.017
+    knee_swing_extend_rad: float = 0.4197
+    knee_swing_retract_rad: float = 0.01572
+    ankle_swing_rad: float = 0.06202
+    knee_extended_rad: float = 0.422
+    extension_wait_s: float = 0.188
+    knee_load_rad: float = 0.4892
+    load_s: float = 0.08544
+    knee_stance_rad: float = 0.2485
+    ankle_stance_rad: float = -0.07214
+    ankle_pushoff_rad: float = -0.2006
+    pushoff_start_s: float = 0.2892
+    torso_lean_rad: float = 0.1717
+    balance_cd: float = 0.4452
+    balance_cv: float = 0.2213
+    speed_ref_m_s: float = 0.9073
+    hip_swing_kp: float = 330.9
+    hip_swing_kd: float = 38.42
+    torso_kp: float = 495.4
+    torso_kd: float = 28.73
+    knee_swing_kp: float = 71.59
+    knee_swing_kd: float = 4.141
+    knee_load_kp: float = 247.9
+    knee_stance_kp: float = 288
+    knee_stance_kd: float = 20.7
+    ankle_kp: float = 260.2
+    ankle_kd: float = 19.95
 
     def with_values(self, **changes: float) -> GaitParameters:
         """A copy with some parameters changed."""

@@ -24,47 +24,27 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from types import SimpleNamespace
 
 import numpy as np
 
-from gait.controller import GaitParameters
+from cohort import Subject
+from gait.controller import REFERENCE_LEG_LENGTH_M, GaitParameters
 from gait.metrics import summarise
 from gait.prosthesis import PHASES, KneeImpedance
 from gait.walker import Walker, WalkerError
 
 #: (height m, mass kg) of the bodies the search walks.
-TUNING_BODIES: tuple[tuple[float, float], ...] = ((1.50, 45.0), (1.75, 75.0), (2.00, 130.0))
+TUNING_BODIES: tuple[tuple[float, float], ...] = (
+    (1.50, 45.0),
+    (1.75, 75.0),
+    (2.00, 130.0),
+    (1.55, 90.0),
+    (1.95, 70.0),
+)
 
-#: Winter (2009) Table 4.1 segment fractions: mass/M, length/H, COM/length, r_g/length.
-_WINTER = {
-    "foot": (0.0145, 0.152, 0.50, 0.475),
-    "shank": (0.0465, 0.246, 0.433, 0.302),
-    "thigh": (0.100, 0.245, 0.433, 0.323),
-    "hat": (0.678, 0.288, 0.626, 0.496),
-}
-
-
-def nominal_body(height_m: float, mass_kg: float, side: str = "right") -> SimpleNamespace:
-    """A subject-like object with Winter's nominal fractions and no gait noise."""
-    values: dict[str, float | str] = {
-        "subject_id": f"T{height_m:.2f}/{mass_kg:.0f}",
-        "height_m": height_m,
-        "mass_kg": mass_kg,
-        "amputation_side": side,
-        "prosthetic_ankle_stiffness_nm_per_rad": 5.0 * mass_kg,
-        "prosthetic_ankle_damping_nms_per_rad": 0.05 * mass_kg,
-        "stride_time_cv": 0.0,
-        "speed_day_sd_m_s": 0.0,
-        "knee_noise_sd_deg": 0.0,
-    }
-    for name, (mass_f, length_f, com_f, gyration_f) in _WINTER.items():
-        length = length_f * height_m
-        values[f"{name}_length_m"] = length
-        values[f"{name}_mass_kg"] = mass_f * mass_kg
-        values[f"{name}_com_from_proximal_m"] = com_f * length
-        values[f"{name}_radius_of_gyration_m"] = gyration_f * length
-    return SimpleNamespace(**values)
+def nominal_body(height_m: float, mass_kg: float) -> Subject:
+    """A nominal subject of this body with the default population's gait noise."""
+    return Subject.from_anthropometry(height_m, mass_kg, "male")
 
 
 # ---------------------------------------------------------------- search space
@@ -158,8 +138,10 @@ def score_body(
         return cost + 500.0, summary
     healthy = summary["healthy_knee"]
     prosthetic = summary["prosthetic_knee"]
-    cost += _band(summary["stride_time_s"]["mean"], 1.0, 1.15, 0.05)
-    cost += _band(summary["speed_m_s"], 1.05, 1.35, 0.05)
+    # Froude similarity: time and speed targets scale with sqrt(leg length).
+    froude = math.sqrt(walker.body.leg_length_m / REFERENCE_LEG_LENGTH_M)
+    cost += _band(summary["stride_time_s"]["mean"] / froude, 1.0, 1.15, 0.05)
+    cost += _band(summary["speed_m_s"] / froude, 1.05, 1.35, 0.05)
     cost += _band(summary["grf_peak_bw"], 0.0, 1.3, 0.05)
     cost += _band(healthy["stance_peak_deg"], 10.0, 20.0, 3.0)
     cost += _band(healthy["swing_peak_deg"], 55.0, 65.0, 3.0)
@@ -175,7 +157,7 @@ def score_body(
         draw = _knee_sampler(np.random.default_rng(objective.seed), walker)
         random_falls = sum(walker.step_stride(draw()).fell for _ in range(objective.random_strides))
         summary["random_knee_falls"] = random_falls
-        cost += 30.0 * random_falls
+        cost += 40.0 * random_falls
     return cost, summary
 
 
@@ -243,12 +225,14 @@ def main(argv: Sequence[str] | None = None) -> None:
     parser.add_argument("--population", type=int, default=None)
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument("--randomise-knee", action="store_true")
+    parser.add_argument("--random-strides", type=int, default=30)
     parser.add_argument("--one-body", action="store_true", help="tune on 1.75 m/75 kg only")
     parser.add_argument("--progress-file", help="write the best parameters here as they improve")
     args = parser.parse_args(argv)
     objective = Objective(
         n_strides=args.strides,
         randomise_knee=args.randomise_knee,
+        random_strides=args.random_strides,
         bodies=((1.75, 75.0),) if args.one_body else TUNING_BODIES,
     )
     best = search(
