@@ -8,7 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from gait.targets import normative_knee_deg
+from gait.targets import normative_knee_deg, rolled_to_heel_strike
 
 #: Windows of the gait cycle (percent) in which knee features are looked for.
 STANCE_WINDOW_PCT = (0, 35)
@@ -60,14 +60,6 @@ def knee_summary(mean_curve_deg: np.ndarray, heel_strike_deg: float) -> KneeSumm
         heel_strike_deg=float(heel_strike_deg),
         rmse_vs_normative_deg=rmse,
     )
-
-
-def rolled_to_heel_strike(curve_deg: np.ndarray, heel_strike_pct: float) -> np.ndarray:
-    """Shift a ``(101,)`` curve so that ``heel_strike_pct`` becomes 0% (periodic)."""
-    period = curve_deg[:-1]
-    shift = round(heel_strike_pct) % 100
-    rolled = np.roll(period, -shift)
-    return np.append(rolled, rolled[0])
 
 
 def summarise(records: Sequence[Any], *, elapsed_s: float | None = None) -> dict[str, Any]:

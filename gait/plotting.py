@@ -8,8 +8,7 @@ from typing import Any
 
 import numpy as np
 
-from gait.metrics import rolled_to_heel_strike
-from gait.targets import CYCLE_PCT, normative_knee_deg
+from gait.targets import CYCLE_PCT, normative_knee_deg, rolled_to_heel_strike
 
 PROSTHETIC_COLOUR = "tab:green"
 HEALTHY_COLOUR = "tab:blue"

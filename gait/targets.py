@@ -34,13 +34,31 @@ def normative_knee_deg() -> np.ndarray:
     return CubicSpline(pct, knee, bc_type="periodic")(CYCLE_PCT)
 
 
-def contralateral_knee_deg(walker: Any, n_strides: int = 20) -> np.ndarray:
-    """The subject's healthy-knee mean curve over ``n_strides`` naive strides, shape ``(101,)``.
+def rolled_to_heel_strike(curve_deg: np.ndarray, heel_strike_pct: float) -> np.ndarray:
+    """Shift a ``(101,)`` cycle curve so that ``heel_strike_pct`` becomes 0% (periodic).
 
-    Walks ``walker`` (a ``gait.Walker``) with the naive prosthetic controller;
-    fallen strides are left out.
+    Strides are recorded from prosthetic heel strike; the healthy knee's own cycle
+    starts at the healthy heel strike, part-way through.
+    """
+    period = np.asarray(curve_deg)[:-1]
+    rolled = np.roll(period, -(round(heel_strike_pct) % 100))
+    return np.append(rolled, rolled[0])
+
+
+def contralateral_knee_deg(walker: Any, n_strides: int = 20) -> np.ndarray:
+    """The subject's own healthy-knee curve under the naive controller, shape ``(101,)``.
+
+    Walks ``walker`` (a ``gait.Walker``) ``n_strides`` strides with the naive
+    prosthetic controller and averages the healthy knee over its own gait cycle
+    (from healthy heel strike); fallen strides are left out.
+
+    Raises:
+        RuntimeError: every stride fell.
     """
     records = [r for r in walker.walk(n_strides) if not r.fell]
     if not records:
         raise RuntimeError("the walker fell on every stride; no contralateral target")
-    return np.mean([r.healthy_knee_deg for r in records], axis=0)
+    heel_strike_pct = float(np.nanmedian([r.healthy_heel_strike_pct for r in records]))
+    return np.mean(
+        [rolled_to_heel_strike(r.healthy_knee_deg, heel_strike_pct) for r in records], axis=0
+    )

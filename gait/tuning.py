@@ -42,6 +42,7 @@ TUNING_BODIES: tuple[tuple[float, float], ...] = (
     (1.95, 70.0),
 )
 
+
 def nominal_body(height_m: float, mass_kg: float) -> Subject:
     """A nominal subject of this body with the default population's gait noise."""
     return Subject.from_anthropometry(height_m, mass_kg, "male")
