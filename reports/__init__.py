@@ -1,1 +1,20 @@
-"""reports layer."""
+"""Statistical reports of kneestudy studies, read from a study folder's files only.
+
+``write_report(DIR)`` analyses the study folder ``DIR`` (``protocols/STUDY_FOLDER.md``) with
+the pre-specified analyses of its protocol kind and writes ``DIR/report/``: ``report.html``
+(one self-contained file), ``report.md``, ``figures/*.png``, ``tables/*.csv`` and
+``results.json`` = ``{"analyses": [{"name", "protocol", "estimand", "contrast", "estimate",
+"ci_low", "ci_high", "p_value", "method", "n"}], "blinded": true | false}`` (NaN as null).
+
+Modules: :mod:`~reports.study` (loading), :mod:`~reports.crossover`, :mod:`~reports.survival`,
+:mod:`~reports.budget`, :mod:`~reports.representation` (analyses per protocol kind),
+:mod:`~reports.consort`, :mod:`~reports.baseline`, :mod:`~reports.safety` (every study),
+:mod:`~reports.figures`, :mod:`~reports.render`, :mod:`~reports.blinding` and
+:mod:`~reports.report` (the whole report). This layer imports no simulation code.
+"""
+
+from reports.report import write_report
+from reports.results import AnalysisResult, Estimate
+from reports.study import Study, load_study
+
+__all__ = ["AnalysisResult", "Estimate", "Study", "load_study", "write_report"]

@@ -1,0 +1,51 @@
+"""``kneestudy report``: analyse a study folder and write its report to ``DIR/report/``."""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``report`` subcommand to the top-level parser."""
+    parser = subparsers.add_parser(
+        "report",
+        help="analyse a study folder and write DIR/report/ (HTML, Markdown, figures, tables)",
+        description=(
+            "Run the pre-specified analyses of a study folder's protocol kind and write "
+            "DIR/report/: report.html (one self-contained file), report.md, figures/*.png, "
+            "tables/*.csv and results.json. A blinded crossover is reported by arm code "
+            "(contrast B - A) until --unblind."
+        ),
+        epilog=(
+            "The folder is read as protocols/STUDY_FOLDER.md describes. "
+            "Example: kneestudy report studies/quickstart, then kneestudy report "
+            "studies/quickstart --unblind"
+        ),
+    )
+    parser.add_argument("study", type=Path, metavar="DIR", help="the study folder")
+    parser.add_argument(
+        "--unblind",
+        action="store_true",
+        help=(
+            "open allocation_key.json after checking its SHA-256 against manifest.json, "
+            "append to report/unblinding_log.txt and add the unblinded section (rl - naive)"
+        ),
+    )
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Write the report of ``args.study`` and print where it is.
+
+    Returns:
+        Exit code 0.
+
+    Raises:
+        InputError: a malformed study folder or, with ``--unblind``, a missing or altered key.
+    """
+    from reports import write_report  # deferred: statsmodels and matplotlib load slowly
+
+    html = write_report(args.study, unblind=args.unblind)
+    print(f"Wrote {html} (and report.md, results.json, figures/, tables/ beside it)")
+    return 0

@@ -1,0 +1,231 @@
+"""Analyses of a step-budget study: final RMSE against the number of learning strides.
+
+Three views of one dose–response: a linear mixed model of final RMSE on log2(budget) with a
+random intercept per subject; each budget against the largest (paired t-tests, Holm-adjusted);
+and a plateau fit of the improvement over the naive controller,
+``improvement(b) = delta_max · (1 - exp(-b / tau))`` (scipy ``curve_fit``), from which the
+budget reaching 90% of the plateau improvement is ``tau · ln 10``.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pandas as pd
+import scipy.optimize
+import scipy.stats
+import statsmodels.formula.api as smf
+from statsmodels.stats.multitest import multipletests
+
+from reports.populations import OUTCOME, subject_means
+from reports.results import AnalysisResult, Estimate, fit_warnings
+
+PROTOCOL = "step_budget"
+ALPHA = 0.05
+#: The fraction of the plateau improvement whose budget is reported.
+PLATEAU_FRACTION = 0.9
+
+
+def log2_budget_mixedlm(rows: pd.DataFrame) -> AnalysisResult:
+    """Mixed model ``knee_rmse_deg ~ log2_budget``, random intercept per subject (REML).
+
+    Args:
+        rows: outcome sessions with ``subject_id, budget_strides, knee_rmse_deg``.
+
+    Returns:
+        Estimate ``rmse_log2_budget_mixedlm``: the change in RMSE per doubling of the budget.
+    """
+    data = rows[["subject_id", "budget_strides", OUTCOME]].reset_index(drop=True)
+    data = data.assign(log2_budget=np.log2(data["budget_strides"].astype(float)))
+    formula = f"{OUTCOME} ~ log2_budget"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fit = smf.mixedlm(formula, data, groups=data["subject_id"]).fit(reml=True)
+    low, high = fit.conf_int(alpha=ALPHA).loc["log2_budget"]
+    notes = list(fit_warnings(caught))
+    estimate = Estimate(
+        name="rmse_log2_budget_mixedlm",
+        protocol=PROTOCOL,
+        estimand="change in final knee RMSE per doubling of the learning budget (deg)",
+        contrast="per doubling of budget_strides",
+        estimate=float(fit.fe_params["log2_budget"]),
+        ci_low=float(low),
+        ci_high=float(high),
+        p_value=float(fit.pvalues["log2_budget"]),
+        method=(
+            f"linear mixed model {formula} (log2_budget = log2(budget_strides)), random "
+            "intercept per subject, REML (statsmodels MixedLM); Wald 95% CI"
+        ),
+        n=int(data["subject_id"].nunique()),
+    )
+    return AnalysisResult("Final RMSE against log2(budget)", (estimate,), notes=tuple(notes))
+
+
+def budgets_vs_largest(rows: pd.DataFrame) -> AnalysisResult:
+    """Each budget against the largest: paired t-tests, p-values Holm-adjusted.
+
+    Args:
+        rows: outcome sessions with ``subject_id, budget_strides, knee_rmse_deg``.
+
+    Returns:
+        Estimates ``budget_<b>_vs_<largest>`` (RMSE at ``b`` minus RMSE at the largest, deg)
+        with unadjusted 95% CIs and Holm-adjusted p-values.
+    """
+    budgets = sorted(int(b) for b in rows["budget_strides"].unique())
+    largest = budgets[-1]
+    tests = []
+    for budget in budgets[:-1]:
+        means = subject_means(rows, "budget_strides", (budget, largest))
+        d = (means[budget] - means[largest]).to_numpy(float)
+        tests.append((budget, d, scipy.stats.ttest_1samp(d, 0.0)))
+    adjusted = multipletests([t.pvalue for _, _, t in tests], alpha=ALPHA, method="holm")[1]
+    estimates = []
+    for (budget, d, test), p_value in zip(tests, adjusted, strict=True):
+        ci = test.confidence_interval(confidence_level=1 - ALPHA)
+        estimates.append(
+            Estimate(
+                name=f"budget_{budget}_vs_{largest}",
+                protocol=PROTOCOL,
+                estimand=f"final knee RMSE at {budget} minus at {largest} strides (deg)",
+                contrast=f"{budget} - {largest} strides",
+                estimate=float(np.mean(d)),
+                ci_low=float(ci.low),
+                ci_high=float(ci.high),
+                p_value=float(p_value),
+                method=(
+                    "paired t-test (scipy ttest_1samp of per-subject differences); Holm-adjusted "
+                    "p over all budgets (statsmodels multipletests); unadjusted 95% CI"
+                ),
+                n=len(d),
+            )
+        )
+    return AnalysisResult(f"Each budget against {largest} strides", tuple(estimates))
+
+
+def improvement_model(budget: np.ndarray, delta_max: float, tau: float) -> np.ndarray:
+    """``delta_max · (1 - exp(-budget / tau))``: improvement over naive (deg) at a budget."""
+    return delta_max * (1.0 - np.exp(-np.asarray(budget, dtype=float) / tau))
+
+
+def plateau_fit(rows: pd.DataFrame) -> AnalysisResult:
+    """Fit the plateau of improvement over naive and find the budget reaching 90% of it.
+
+    The improvement of a session is ``rmse_naive_deg - knee_rmse_deg`` (the same subject and
+    noise under the naive controller). :func:`improvement_model` is fitted to every session by
+    least squares (scipy ``curve_fit``); CIs are Wald intervals from its covariance with
+    ``n_sessions - 2`` degrees of freedom (sessions treated as independent).
+
+    Args:
+        rows: outcome sessions with ``budget_strides, rmse_naive_deg, knee_rmse_deg``.
+
+    Returns:
+        Estimates ``plateau_improvement`` (deg), ``budget_90pct`` (strides, ``tau · ln 10``)
+        and ``smallest_budget_90pct`` (the smallest tested budget at or beyond it, CI mapped
+        from ``budget_90pct``'s); table ``budget_means`` (per budget: n, mean RMSE, mean
+        improvement with 95% CI, fitted improvement).
+    """
+    budgets = rows["budget_strides"].to_numpy(float)
+    improvement = (rows["rmse_naive_deg"] - rows[OUTCOME]).to_numpy(float)
+    start = (max(float(np.max(improvement)), 1e-6), float(np.median(budgets)))
+    params, covariance = scipy.optimize.curve_fit(
+        improvement_model, budgets, improvement, p0=start, bounds=([-np.inf, 1e-9], np.inf)
+    )
+    delta_max, tau = (float(v) for v in params)
+    se_delta, se_tau = (float(v) for v in np.sqrt(np.diag(covariance)))
+    dof = len(budgets) - 2
+    t_crit = float(scipy.stats.t.ppf(1 - ALPHA / 2, dof))
+    b90 = tau * math.log(1.0 / (1.0 - PLATEAU_FRACTION))
+    b90_se = se_tau * math.log(1.0 / (1.0 - PLATEAU_FRACTION))
+    tested = sorted(set(budgets))
+    n = int(rows["subject_id"].nunique())
+    fit_method = (
+        "least squares fit of improvement = delta_max·(1 - exp(-budget/tau)) over naive "
+        f"(scipy curve_fit); Wald 95% CI, t with {dof} df"
+    )
+    plateau = Estimate(
+        name="plateau_improvement",
+        protocol=PROTOCOL,
+        estimand="plateau improvement in final knee RMSE over the naive controller (deg)",
+        contrast="naive - learned, at the plateau",
+        estimate=delta_max,
+        ci_low=delta_max - t_crit * se_delta,
+        ci_high=delta_max + t_crit * se_delta,
+        p_value=float(2 * scipy.stats.t.sf(abs(delta_max / se_delta), dof)),
+        method=fit_method,
+        n=n,
+    )
+    budget_90 = Estimate(
+        name="budget_90pct",
+        protocol=PROTOCOL,
+        estimand=f"budget reaching {PLATEAU_FRACTION:.0%} of the plateau improvement (strides)",
+        contrast="tau·ln 10",
+        estimate=b90,
+        ci_low=b90 - t_crit * b90_se,
+        ci_high=b90 + t_crit * b90_se,
+        method=fit_method,
+        n=n,
+    )
+    smallest = Estimate(
+        name="smallest_budget_90pct",
+        protocol=PROTOCOL,
+        estimand=(
+            f"smallest tested budget reaching {PLATEAU_FRACTION:.0%} of the plateau improvement "
+            "(strides)"
+        ),
+        contrast="tested budgets",
+        estimate=_first_at_least(tested, b90),
+        ci_low=_first_at_least(tested, budget_90.ci_low),
+        ci_high=_first_at_least(tested, budget_90.ci_high),
+        method="smallest tested budget >= budget_90pct; CI: the same for its CI ends",
+        n=n,
+    )
+    table = (
+        rows.assign(improvement_deg=improvement)
+        .groupby("budget_strides")
+        .agg(
+            n=(OUTCOME, "size"),
+            mean_rmse_deg=(OUTCOME, "mean"),
+            mean_rmse_naive_deg=("rmse_naive_deg", "mean"),
+            mean_improvement_deg=("improvement_deg", "mean"),
+            sd_improvement_deg=("improvement_deg", "std"),
+        )
+        .reset_index()
+    )
+    half = scipy.stats.t.ppf(1 - ALPHA / 2, table["n"] - 1) * table["sd_improvement_deg"]
+    half = half / np.sqrt(table["n"])
+    table["improvement_ci_low"] = table["mean_improvement_deg"] - half
+    table["improvement_ci_high"] = table["mean_improvement_deg"] + half
+    table["fitted_improvement_deg"] = improvement_model(table["budget_strides"], delta_max, tau)
+    notes = []
+    if b90 > tested[-1]:
+        notes.append("the 90% budget lies beyond the largest tested budget")
+    return AnalysisResult(
+        "Plateau of improvement over the naive controller",
+        (plateau, budget_90, smallest),
+        tables={"budget_means": table, "plateau_fit": _fit_table(delta_max, tau, se_delta, se_tau)},
+        notes=tuple(notes),
+    )
+
+
+def _first_at_least(tested: list[float], value: float) -> float:
+    """The smallest of ``tested`` that is >= ``value`` (NaN if none is)."""
+    if not math.isfinite(value):
+        return math.nan
+    return next((float(b) for b in tested if b >= value), math.nan)
+
+
+def _fit_table(delta_max: float, tau: float, se_delta: float, se_tau: float) -> pd.DataFrame:
+    return pd.DataFrame(
+        {
+            "parameter": ["delta_max_deg", "tau_strides"],
+            "estimate": [delta_max, tau],
+            "std_error": [se_delta, se_tau],
+        }
+    )
+
+
+def analyse(rows: pd.DataFrame) -> list[AnalysisResult]:
+    """Run every step-budget analysis on the outcome sessions, in report order."""
+    return [log2_budget_mixedlm(rows), budgets_vs_largest(rows), plateau_fit(rows)]

@@ -1,0 +1,310 @@
+"""Analyses of a blinded crossover: mixed model (primary), paired t, Wilcoxon, d_z, power.
+
+Every function takes the sessions that contribute an outcome (see
+:func:`reports.populations.outcome_sessions`) with an ``arm`` column naming each session's arm
+(``A``/``B`` while blinded, ``naive``/``rl`` once unblinded), and the two arms as
+``reference`` and ``treatment``: every estimate is ``treatment - reference`` in degrees of
+knee RMSE.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+
+import numpy as np
+import pandas as pd
+import scipy.stats
+import statsmodels.formula.api as smf
+from statsmodels.stats.power import TTestPower
+
+from reports.populations import OUTCOME, subject_means
+from reports.results import AnalysisResult, Estimate, fit_warnings
+
+PROTOCOL = "blinded_crossover"
+#: Bootstrap resamples for the CI of d_z.
+N_BOOTSTRAP = 9999
+#: The power a follow-up study is sized for, and its two-sided alpha.
+TARGET_POWER = 0.8
+ALPHA = 0.05
+#: Below this many subjects the report flags the bootstrap CI of d_z as unreliable.
+SMALL_N = 10
+
+
+def arm_effect_mixedlm(
+    rows: pd.DataFrame, *, reference: str, treatment: str, outcome: str = OUTCOME
+) -> AnalysisResult:
+    """Primary analysis: ``outcome ~ C(arm) + C(period) + C(sequence)``, random intercept.
+
+    Args:
+        rows: outcome sessions with ``subject_id, arm, period, sequence`` and ``outcome``.
+        reference: the arm the effect is measured from.
+        treatment: the other arm.
+        outcome: the outcome column (degrees).
+
+    Returns:
+        ``arm_effect_mixedlm``: the arm effect with its Wald 95% CI and p-value (REML fit of
+        statsmodels ``MixedLM``), and the fitted fixed effects as table ``mixedlm_params``.
+    """
+    terms = [f"C(arm, Treatment(reference={reference!r}))"]
+    terms += [f"C({name})" for name in ("period", "sequence") if rows[name].nunique() > 1]
+    formula = f"{outcome} ~ " + " + ".join(terms)
+    data = rows[["subject_id", "arm", "period", "sequence", outcome]].reset_index(drop=True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fit = smf.mixedlm(formula, data, groups=data["subject_id"]).fit(reml=True)
+    term = f"{terms[0]}[T.{treatment}]"
+    low, high = fit.conf_int(alpha=ALPHA).loc[term]
+    notes = list(fit_warnings(caught))
+    if not fit.converged:
+        notes.append("MixedLM did not report convergence")
+    params = pd.DataFrame(
+        {
+            "estimate": fit.fe_params,
+            "std_error": fit.bse_fe,
+            "p_value": fit.pvalues[fit.fe_params.index],
+        }
+    )
+    params.index.name = "term"
+    estimate = Estimate(
+        name="arm_effect_mixedlm",
+        protocol=PROTOCOL,
+        estimand=(
+            "difference in mean knee RMSE between arms (deg), adjusted for period and sequence"
+        ),
+        contrast=f"{treatment} - {reference}",
+        estimate=float(fit.fe_params[term]),
+        ci_low=float(low),
+        ci_high=float(high),
+        p_value=float(fit.pvalues[term]),
+        method=(
+            f"linear mixed model {formula}, random intercept per subject, REML "
+            "(statsmodels MixedLM); Wald 95% CI"
+        ),
+        n=int(data["subject_id"].nunique()),
+    )
+    return AnalysisResult(
+        "Primary analysis: linear mixed model",
+        (estimate,),
+        tables={"mixedlm_params": params.reset_index()},
+        notes=tuple(notes),
+    )
+
+
+def paired_differences(
+    rows: pd.DataFrame, *, reference: str, treatment: str, outcome: str = OUTCOME
+) -> pd.DataFrame:
+    """Return each complete subject's mean outcome per arm and their difference.
+
+    Returns:
+        One row per subject with both arms: ``subject_id, sequence, <reference>,
+        <treatment>, difference`` (``treatment - reference``, degrees).
+    """
+    means = subject_means(rows, "arm", (reference, treatment), outcome=outcome)
+    sequence = rows.groupby("subject_id")["sequence"].first()
+    table = means.assign(difference=means[treatment] - means[reference])
+    table.insert(0, "sequence", sequence.reindex(table.index).to_numpy())
+    table.columns.name = None
+    return table.reset_index()
+
+
+def paired_t(differences: pd.DataFrame, *, contrast: str) -> AnalysisResult:
+    """Sensitivity: one-sample t-test of per-subject mean differences against 0.
+
+    Args:
+        differences: :func:`paired_differences` output.
+        contrast: ``"treatment - reference"`` as printed.
+    """
+    d = differences["difference"].to_numpy(dtype=float)
+    test = scipy.stats.ttest_1samp(d, 0.0)
+    ci = test.confidence_interval(confidence_level=1 - ALPHA)
+    estimate = Estimate(
+        name="paired_t",
+        protocol=PROTOCOL,
+        estimand="mean of per-subject differences in mean knee RMSE between arms (deg)",
+        contrast=contrast,
+        estimate=float(np.mean(d)),
+        ci_low=float(ci.low),
+        ci_high=float(ci.high),
+        p_value=float(test.pvalue),
+        method="one-sample t-test of per-subject mean differences against 0 (scipy ttest_1samp)",
+        n=len(d),
+    )
+    return AnalysisResult("Sensitivity: paired t-test", (estimate,))
+
+
+def wilcoxon(differences: pd.DataFrame, *, contrast: str) -> AnalysisResult:
+    """Sensitivity: Wilcoxon signed-rank test; Hodges–Lehmann shift with its exact-test CI.
+
+    The CI is the set of shifts the two-sided signed-rank test does not reject at
+    :data:`ALPHA` (test inversion, Bauer 1972): its ends are Walsh averages, found by bisection
+    over the intervals between them with ``scipy.stats.wilcoxon`` evaluated inside each. With
+    too few subjects for any shift to be rejected (n <= 5), the CI is unbounded.
+
+    Args:
+        differences: :func:`paired_differences` output.
+        contrast: ``"treatment - reference"`` as printed.
+    """
+    d = differences["difference"].to_numpy(dtype=float)
+    test = scipy.stats.wilcoxon(d)
+    low, high = hodges_lehmann_interval(d)
+    estimate = Estimate(
+        name="wilcoxon",
+        protocol=PROTOCOL,
+        estimand="Hodges–Lehmann shift of per-subject differences in knee RMSE (deg)",
+        contrast=contrast,
+        estimate=float(hodges_lehmann(d)),
+        ci_low=low,
+        ci_high=high,
+        p_value=float(test.pvalue),
+        method=(
+            "Wilcoxon signed-rank test (scipy wilcoxon); Hodges–Lehmann estimate with the 95% "
+            "CI that inverts the same test"
+        ),
+        n=len(d),
+    )
+    return AnalysisResult("Sensitivity: Wilcoxon signed-rank test", (estimate,))
+
+
+def hodges_lehmann_interval(differences: np.ndarray) -> tuple[float, float]:
+    """Return the shifts not rejected by the two-sided signed-rank test at :data:`ALPHA`.
+
+    Between consecutive Walsh averages the signed-rank statistic of ``d - shift`` is constant
+    and has neither zeros nor ties, and its p-value rises towards the Hodges–Lehmann estimate
+    and falls beyond it, so each end of the interval is found by bisection.
+
+    Args:
+        differences: paired differences, ``(n,)``.
+
+    Returns:
+        ``(low, high)``; ``-inf``/``inf`` where no shift on that side is rejected.
+    """
+    d = np.asarray(differences, dtype=float)
+    i, j = np.triu_indices(len(d))
+    walsh = np.unique((d[i] + d[j]) / 2.0)
+    # Test points: one inside each open interval between Walsh averages and one beyond each end.
+    spread = max(float(np.ptp(walsh)), 1.0)
+    points = np.concatenate(
+        [[walsh[0] - spread], (walsh[:-1] + walsh[1:]) / 2.0, [walsh[-1] + spread]]
+    )
+
+    def accepted(k: int) -> bool:
+        return bool(scipy.stats.wilcoxon(d - points[k]).pvalue >= ALPHA)
+
+    centre = int(np.searchsorted(points, float(hodges_lehmann(d))))
+    centre = min(max(centre, 0), len(points) - 1)
+    if not accepted(centre):
+        centre = next((k for k in range(len(points)) if accepted(k)), centre)
+    # Lowest accepted point at or below the centre; interval k spans walsh[k-1]..walsh[k].
+    lo, hi = 0, centre
+    while lo < hi:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if accepted(mid) else (mid + 1, hi)
+    low = -math.inf if lo == 0 else float(walsh[lo - 1])
+    lo, hi = centre, len(points) - 1
+    while lo < hi:
+        mid = (lo + hi + 1) // 2
+        lo, hi = (mid, hi) if accepted(mid) else (lo, mid - 1)
+    high = math.inf if lo == len(points) - 1 else float(walsh[lo])
+    return low, high
+
+
+def hodges_lehmann(differences: np.ndarray, axis: int = -1) -> np.ndarray:
+    """Return the median of the Walsh averages ``(d_i + d_j) / 2``, ``i <= j``, along ``axis``.
+
+    Args:
+        differences: paired differences, ``(..., n)`` along ``axis``.
+        axis: the axis holding the differences (for vectorised bootstrap resamples).
+    """
+    d = np.moveaxis(np.asarray(differences, dtype=float), axis, -1)
+    i, j = np.triu_indices(d.shape[-1])
+    return np.median((d[..., i] + d[..., j]) / 2.0, axis=-1)
+
+
+def effect_size_dz(differences: pd.DataFrame, *, contrast: str, seed: int) -> AnalysisResult:
+    """Effect size d_z (mean / SD of per-subject differences) with a BCa bootstrap CI.
+
+    The result also holds the power statement: subjects a follow-up study needs for
+    :data:`TARGET_POWER` at the observed |d_z| (statsmodels ``TTestPower``, two-sided
+    alpha :data:`ALPHA`).
+
+    Args:
+        differences: :func:`paired_differences` output.
+        contrast: ``"treatment - reference"`` as printed.
+        seed: seed of the bootstrap.
+    """
+    d = differences["difference"].to_numpy(dtype=float)
+    dz = float(_dz(d))
+    with np.errstate(divide="ignore", invalid="ignore"):  # resamples with SD 0
+        ci = scipy.stats.bootstrap(
+            (d,), _dz, n_resamples=N_BOOTSTRAP, method="BCa", rng=np.random.default_rng(seed)
+        ).confidence_interval
+    effect = Estimate(
+        name="effect_size_dz",
+        protocol=PROTOCOL,
+        estimand="standardised mean of per-subject differences, d_z = mean / SD (unitless)",
+        contrast=contrast,
+        estimate=dz,
+        ci_low=float(ci.low),
+        ci_high=float(ci.high),
+        method=f"d_z with BCa bootstrap 95% CI (scipy bootstrap, {N_BOOTSTRAP} resamples)",
+        n=len(d),
+    )
+    notes = []
+    if len(d) < SMALL_N:
+        notes.append(
+            f"with {len(d)} subjects the bootstrap CI of d_z is unreliable (resamples repeat "
+            "few values); read it as descriptive"
+        )
+    try:
+        needed = float(
+            TTestPower().solve_power(
+                effect_size=abs(dz), alpha=ALPHA, power=TARGET_POWER, alternative="two-sided"
+            )
+        )
+    except (ValueError, RuntimeError, ZeroDivisionError):
+        needed = math.nan
+    if not math.isfinite(needed):
+        notes.append("d_z is too close to 0 for a finite sample size")
+    power = Estimate(
+        name="power_n_subjects",
+        protocol=PROTOCOL,
+        estimand=(
+            f"subjects needed for {TARGET_POWER:.0%} power at the observed |d_z| "
+            f"(two-sided alpha {ALPHA})"
+        ),
+        contrast=contrast,
+        estimate=math.ceil(needed) if math.isfinite(needed) else math.nan,
+        method="paired t-test power (statsmodels TTestPower.solve_power), rounded up",
+        n=len(d),
+    )
+    return AnalysisResult("Effect size and power", (effect, power), notes=tuple(notes))
+
+
+def _dz(d: np.ndarray, axis: int = -1) -> np.ndarray:
+    return np.mean(d, axis=axis) / np.std(d, axis=axis, ddof=1)
+
+
+def analyse(
+    rows: pd.DataFrame, *, reference: str, treatment: str, seed: int
+) -> tuple[list[AnalysisResult], pd.DataFrame]:
+    """Run every crossover analysis.
+
+    Args:
+        rows: outcome sessions with an ``arm`` column.
+        reference: the arm effects are measured from (``A`` blinded, ``naive`` unblinded).
+        treatment: the other arm.
+        seed: seed of the bootstraps.
+
+    Returns:
+        ``(results, differences)``: the results in report order and the per-subject table.
+    """
+    contrast = f"{treatment} - {reference}"
+    differences = paired_differences(rows, reference=reference, treatment=treatment)
+    results = [
+        arm_effect_mixedlm(rows, reference=reference, treatment=treatment),
+        paired_t(differences, contrast=contrast),
+        wilcoxon(differences, contrast=contrast),
+        effect_size_dz(differences, contrast=contrast, seed=seed),
+    ]
+    return results, differences

@@ -1,0 +1,349 @@
+"""Report figures. Every plot function takes ``ax=None`` and returns the Axes it drew on.
+
+No pyplot: a missing ``ax`` gets a new ``matplotlib.figure.Figure`` (Agg canvas), so library
+code holds no global figure state. Arms keep one colour across every figure
+(:data:`ARM_COLOURS`, Okabe–Ito); numeric conditions (budgets) take viridis shades.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from pathlib import Path
+
+import matplotlib
+import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.figure import Figure
+
+from reports.consort import ConsortFlow
+from reports.results import Estimate
+
+#: One colour per arm or condition label, the same in every figure.
+ARM_COLOURS: dict[str, str] = {
+    "A": "#0072B2",
+    "B": "#E69F00",
+    "naive": "#7F7F7F",
+    "rl": "#D55E00",
+    "pretrained": "#009E73",
+    "scratch": "#CC79A7",
+    "fourier": "#0072B2",
+    "time": "#E69F00",
+}
+TARGET_COLOUR = "black"
+_NAMES = {"rl": "RL", "naive": "naive", "fourier": "Fourier", "time": "time-domain"}
+
+
+def arm_name(label: object) -> str:
+    """Return how figures name an arm: ``arm A``, ``RL``, ``800 strides``, ..."""
+    text = str(label)
+    if text in ("A", "B"):
+        return f"arm {text}"
+    if isinstance(label, int | np.integer) or text.isdigit():
+        return f"{text} strides"
+    return _NAMES.get(text, text)
+
+
+def arm_colour(label: object, levels: Sequence[object] = ()) -> str:
+    """Return the colour of arm ``label``; unnamed labels take a viridis shade by rank.
+
+    Args:
+        label: the arm or condition.
+        levels: every level of the condition, in order (for unnamed labels).
+    """
+    if str(label) in ARM_COLOURS:
+        return ARM_COLOURS[str(label)]
+    ordered = list(levels) or [label]
+    rank = ordered.index(label) if label in ordered else 0
+    shade = 0.1 + 0.8 * rank / max(len(ordered) - 1, 1)
+    return matplotlib.colors.to_hex(matplotlib.colormaps["viridis"](shade))
+
+
+def new_axes(width_in: float = 7.0, height_in: float = 4.2) -> Axes:
+    """Return the Axes of a new stand-alone figure (constrained layout)."""
+    return Figure(figsize=(width_in, height_in), layout="constrained").subplots()
+
+
+def save(ax: Axes, path: Path, *, dpi: int = 110) -> Path:
+    """Save the figure holding ``ax`` as PNG and return ``path``."""
+    ax.figure.savefig(path, dpi=dpi, format="png")
+    return path
+
+
+def plot_knee_trajectory(
+    trajectories: pd.DataFrame, target: pd.DataFrame, *, arm: str, ax: Axes | None = None
+) -> Axes:
+    """Prosthetic knee angle over the gait cycle per arm (mean ± SD) against the target.
+
+    Args:
+        trajectories: :func:`reports.trajectories.arm_trajectories` output.
+        target: ``cycle_pct, knee_deg`` of the target curve.
+        arm: the column naming the arm.
+        ax: where to draw (a new figure if ``None``).
+    """
+    ax = ax or new_axes()
+    levels = list(dict.fromkeys(trajectories[arm]))
+    bands = len(levels) <= 3  # more SD bands than that hide one another
+    for level in levels:
+        curve = trajectories[trajectories[arm] == level].sort_values("cycle_pct")
+        colour = arm_colour(level, levels)
+        x = curve["cycle_pct"].to_numpy(float)
+        mean = curve["knee_mean_deg"].to_numpy(float)
+        sd = curve["knee_sd_deg"].to_numpy(float)
+        if bands:
+            ax.fill_between(x, mean - sd, mean + sd, color=colour, alpha=0.18, linewidth=0)
+        label = f"{arm_name(level)} (mean ± SD)" if bands else f"{arm_name(level)} (mean)"
+        ax.plot(x, mean, color=colour, linewidth=2, label=label)
+    ax.plot(
+        target["cycle_pct"],
+        target["knee_deg"],
+        color=TARGET_COLOUR,
+        linestyle="--",
+        linewidth=1.5,
+        label="target",
+    )
+    ax.set_xlabel("gait cycle (%)")
+    ax.set_ylabel("prosthetic knee flexion (deg)")
+    ax.set_xlim(0, 100)
+    ax.set_title("Prosthetic knee trajectory over the outcome window")
+    ax.legend(frameon=False, fontsize=8)
+    return ax
+
+
+def plot_subject_outcomes(
+    sessions: pd.DataFrame,
+    *,
+    arm: str,
+    x: str,
+    outcome: str = "knee_rmse_deg",
+    ax: Axes | None = None,
+) -> Axes:
+    """Each subject's outcome across periods or conditions (spaghetti), points by arm.
+
+    Args:
+        sessions: outcome sessions with ``subject_id``, ``x``, ``arm`` and ``outcome``.
+        arm: the column colouring the points.
+        x: the column along the horizontal axis (``period`` or the condition).
+        outcome: the outcome column (deg).
+        ax: where to draw (a new figure if ``None``).
+    """
+    ax = ax or new_axes()
+    levels = sorted(sessions[arm].unique())
+    positions = {value: k for k, value in enumerate(sorted(sessions[x].unique()))}
+    numeric_budget = x == "budget_strides"
+    for _, subject in sessions.groupby("subject_id", sort=False):
+        subject = subject.sort_values(x)
+        xs = subject[x].to_numpy(float) if numeric_budget else subject[x].map(positions)
+        ax.plot(xs, subject[outcome], color="0.6", linewidth=0.7, alpha=0.7, zorder=1)
+    for level in levels:
+        chosen = sessions[sessions[arm] == level]
+        xs = chosen[x].to_numpy(float) if numeric_budget else chosen[x].map(positions)
+        ax.scatter(
+            xs,
+            chosen[outcome],
+            s=18,
+            color=arm_colour(level, levels),
+            zorder=2,
+            label=arm_name(level),
+        )
+    if numeric_budget:
+        ax.set_xscale("log", base=2)
+        ax.set_xticks(sorted(positions), [str(int(v)) for v in sorted(positions)])
+        ax.set_xlabel("learning budget (strides)")
+    else:
+        ax.set_xticks(list(positions.values()), [_tick(x, v) for v in positions])
+        ax.set_xlabel("period" if x == "period" else "condition")
+    ax.set_ylabel("knee RMSE vs target (deg)")
+    ax.set_title("Per-subject outcome")
+    ax.legend(frameon=False, fontsize=8)
+    return ax
+
+
+def _tick(column: str, value: object) -> str:
+    return f"period {value}" if column == "period" else arm_name(value)
+
+
+def plot_estimates(
+    estimates: Sequence[Estimate], *, unit: str = "deg", ax: Axes | None = None
+) -> Axes:
+    """Forest plot: each estimate with its 95% CI, and the line of no difference.
+
+    Args:
+        estimates: estimates on one scale (same contrast and unit).
+        unit: the unit of the estimates, for the axis label.
+        ax: where to draw (a new figure if ``None``).
+    """
+    ax = ax or new_axes(height_in=0.6 + 0.5 * len(estimates))
+    ys = np.arange(len(estimates))[::-1]
+    ends = [v for e in estimates for v in (e.estimate, e.ci_low, e.ci_high, 0.0) if np.isfinite(v)]
+    pad = 0.1 * (max(ends) - min(ends) or 1.0)
+    left, right = min(ends) - pad, max(ends) + pad
+    for y, e in zip(ys, estimates, strict=True):
+        low = e.ci_low if np.isfinite(e.ci_low) else left
+        high = e.ci_high if np.isfinite(e.ci_high) else right
+        unbounded = not (np.isfinite(e.ci_low) and np.isfinite(e.ci_high))
+        ax.plot(
+            [low, high], [y, y], color="#333333", linewidth=2, linestyle="--" if unbounded else "-"
+        )
+        ax.plot(e.estimate, y, "o", color="#333333")
+        if unbounded:
+            ax.annotate(
+                "CI unbounded",
+                (e.estimate, y),
+                xytext=(0, 6),
+                textcoords="offset points",
+                ha="center",
+                fontsize=7,
+            )
+    ax.set_xlim(left, right)
+    ax.axvline(0.0, color="0.5", linestyle=":", linewidth=1)
+    ax.set_yticks(ys, [e.name for e in estimates])
+    contrast = estimates[0].contrast if estimates else ""
+    ax.set_xlabel(f"{contrast} ({unit}), estimate and 95% CI")
+    ax.set_title("Arm effect on knee RMSE")
+    ax.set_ylim(-0.7, len(estimates) - 0.3)
+    return ax
+
+
+def plot_convergence(km_curves: pd.DataFrame, *, ax: Axes | None = None) -> Axes:
+    """Kaplan–Meier curves of the fraction not yet converged against strides, per init.
+
+    Args:
+        km_curves: table ``km_curves`` of :func:`reports.survival.convergence`.
+        ax: where to draw (a new figure if ``None``).
+    """
+    ax = ax or new_axes()
+    for init, curve in km_curves.groupby("init", sort=False):
+        colour = arm_colour(init)
+        x = curve["strides"].to_numpy(float)
+        y = curve["not_converged"].to_numpy(float)
+        se = curve["se"].to_numpy(float)
+        ax.step(x, y, where="post", color=colour, linewidth=2, label=arm_name(init))
+        ax.fill_between(
+            x,
+            np.clip(y - 1.96 * se, 0, 1),
+            np.clip(y + 1.96 * se, 0, 1),
+            step="post",
+            color=colour,
+            alpha=0.15,
+            linewidth=0,
+        )
+    ax.axhline(0.5, color="0.5", linestyle=":", linewidth=1)
+    ax.set_ylim(0, 1.02)
+    ax.set_xlabel("strides")
+    ax.set_ylabel("fraction not yet converged")
+    ax.set_title("Strides to convergence (Kaplan–Meier, pointwise 95% band)")
+    ax.legend(frameon=False, fontsize=8)
+    return ax
+
+
+def plot_budget_response(
+    budget_means: pd.DataFrame, fitted: pd.DataFrame, *, ax: Axes | None = None
+) -> Axes:
+    """Improvement over the naive controller against budget: means, CIs and plateau fit.
+
+    Args:
+        budget_means: table ``budget_means`` of :func:`reports.budget.plateau_fit`.
+        fitted: table ``plateau_fit`` (``delta_max_deg``, ``tau_strides``).
+        ax: where to draw (a new figure if ``None``).
+    """
+    ax = ax or new_axes()
+    budgets = budget_means["budget_strides"].to_numpy(float)
+    mean = budget_means["mean_improvement_deg"].to_numpy(float)
+    ax.errorbar(
+        budgets,
+        mean,
+        yerr=[
+            mean - budget_means["improvement_ci_low"],
+            budget_means["improvement_ci_high"] - mean,
+        ],
+        fmt="o",
+        color="#333333",
+        capsize=3,
+        label="cohort mean ± 95% CI",
+    )
+    params = dict(zip(fitted["parameter"], fitted["estimate"], strict=True))
+    grid = np.geomspace(budgets.min() / 1.5, budgets.max() * 1.5, 200)
+    curve = params["delta_max_deg"] * (1 - np.exp(-grid / params["tau_strides"]))
+    ax.plot(grid, curve, color=ARM_COLOURS["rl"], linewidth=2, label="plateau fit")
+    ax.axhline(0.9 * params["delta_max_deg"], color="0.5", linestyle=":", label="90% of plateau")
+    ax.set_xscale("log", base=2)
+    ax.set_xticks(budgets, [str(int(b)) for b in budgets])
+    ax.set_xlabel("learning budget (strides)")
+    ax.set_ylabel("improvement over naive (deg of knee RMSE)")
+    ax.set_title("Final RMSE improvement against learning budget")
+    ax.legend(frameon=False, fontsize=8)
+    return ax
+
+
+def plot_be_curves(be_curves: pd.DataFrame, *, ax: Axes | None = None) -> Axes:
+    """Normalised Bellman error per iteration and representation: mean ± 95% band.
+
+    Args:
+        be_curves: :func:`reports.representation.be_curves` output.
+        ax: where to draw (a new figure if ``None``).
+    """
+    ax = ax or new_axes()
+    for representation, curve in be_curves.groupby("representation", sort=True):
+        colour = arm_colour(representation)
+        x = curve["iteration"].to_numpy(float)
+        ax.fill_between(x, curve["ci_low"], curve["ci_high"], color=colour, alpha=0.2, linewidth=0)
+        ax.plot(x, curve["mean"], color=colour, linewidth=2, label=arm_name(representation))
+    ax.set_xlabel("learning iteration")
+    ax.set_ylabel("Bellman error / first-iteration BE (unitless)")
+    ax.set_title("Normalised Bellman error (mean ± 95% band across subjects)")
+    ax.legend(frameon=False, fontsize=8)
+    return ax
+
+
+def plot_consort(flow: ConsortFlow, *, ax: Axes | None = None) -> Axes:
+    """Draw the CONSORT flow: one column per allocation group below enrolment.
+
+    Args:
+        flow: the counts (:func:`reports.consort.consort_flow`).
+        ax: where to draw (a new figure if ``None``).
+    """
+    groups = flow.groups or ("none",)
+    ax = ax or new_axes(width_in=max(7.0, 2.6 * len(groups) + 1.5), height_in=7.0)
+    ax.set_axis_off()
+    ax.set_xlim(0, 1)
+    ax.set_ylim(0, 1)
+    box = {"boxstyle": "round,pad=0.4", "facecolor": "white", "edgecolor": "#333333"}
+
+    def text(x: float, y: float, content: str, *, ha: str = "center") -> None:
+        ax.text(x, y, content, ha=ha, va="center", fontsize=8.5, bbox=box)
+
+    def arrow(x0: float, y0: float, x1: float, y1: float) -> None:
+        ax.annotate("", xy=(x1, y1), xytext=(x0, y0), arrowprops={"arrowstyle": "->"})
+
+    excluded = sum(flow.excluded.values())
+    reasons = "\n".join(f"{r}: {n}" for r, n in flow.excluded.items() if n)
+    text(0.5, 0.94, f"Screened (n = {flow.screened})")
+    text(0.62, 0.86, f"Excluded (n = {excluded})" + (f"\n{reasons}" if reasons else ""), ha="left")
+    arrow(0.5, 0.91, 0.5, 0.80)
+    arrow(0.5, 0.86, 0.605, 0.86)
+    enrolled = f"Enrolled (n = {flow.enrolled})"
+    if flow.pretrain_pool:
+        enrolled += (
+            f"\npretraining pool: {flow.pretrain_pool}; trial: {flow.enrolled - flow.pretrain_pool}"
+        )
+    text(0.5, 0.76, enrolled)
+    stage = "Randomised to" if flow.randomised else "Allocated to"
+    xs = np.linspace(0.5 / len(groups), 1 - 0.5 / len(groups), len(groups))
+    for x, group in zip(xs, groups, strict=True):
+        arrow(0.5, 0.72, x, 0.62)
+        text(x, 0.58, f"{stage} {group}\n(n = {flow.allocated.get(group, 0)})")
+        arrow(x, 0.54, x, 0.46)
+        stopped = flow.discontinued.get(group, 0)
+        lines = [f"Completed (n = {flow.completed.get(group, 0)})", f"Discontinued (n = {stopped})"]
+        lines += [f"  {r}: {n}" for r, n in flow.reasons.get(group, {}).items()]
+        text(x, 0.38, "\n".join(lines))
+        arrow(x, 0.29, x, 0.20)
+        text(
+            x,
+            0.14,
+            f"Analysed (n = {flow.analysed.get(group, 0)})\n"
+            f"{flow.complete.get(group, 0)} with every condition",
+        )
+    ax.set_title("Flow of subjects (CONSORT)")
+    return ax

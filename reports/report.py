@@ -1,0 +1,511 @@
+"""``write_report``: analyse a study folder and write ``DIR/report/``.
+
+The report restates the design (protocol, seeds, versions, manifest hash), then the flow of
+subjects, Table 1, the pre-specified analyses of the protocol kind, adverse events and the
+figures. A blinded crossover is reported by arm code only; ``unblind=True`` checks and opens
+the key, logs the unblinding and appends the unblinded section to the unchanged blinded
+report. Outputs: ``report.md``, ``report.html`` (self-contained), ``results.json``,
+``figures/*.png``, ``tables/*.csv`` and, once unblinded, ``unblinding_log.txt``.
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Callable
+from pathlib import Path
+
+import pandas as pd
+from matplotlib.axes import Axes
+
+from reports import budget, crossover, figures, representation, survival
+from reports.baseline import table_one
+from reports.blinding import (
+    ARMS,
+    CODES,
+    KEY_FILE,
+    UnblindingRecord,
+    append_log,
+    interpretations,
+    read_allocation_key,
+    recorded_blinded_sha256,
+    seal,
+)
+from reports.consort import consort_flow
+from reports.populations import OUTCOME, allocation_groups, outcome_sessions
+from reports.render import (
+    Block,
+    Bullets,
+    Code,
+    Heading,
+    Image,
+    Paragraph,
+    Table,
+    cell,
+    to_html,
+    to_markdown,
+)
+from reports.results import AnalysisResult, estimates_frame, format_p, json_safe, p_text
+from reports.safety import falls_by_arm
+from reports.study import Study, load_study
+from reports.trajectories import arm_trajectories, target_curve
+
+#: The report's folder inside a study folder.
+REPORT_FOLDER = "report"
+
+_KIND_TITLES = {
+    "blinded_crossover": "blinded crossover: RL versus naive knee control",
+    "pretrained_vs_scratch": "pretrained versus from-scratch learning",
+    "step_budget": "learning-budget dose–response",
+    "representation_comparison": "Fourier versus time-domain state representation",
+}
+
+
+def write_report(study_dir: str | Path, *, unblind: bool = False) -> Path:
+    """Analyse the study folder ``study_dir`` and write its report to ``study_dir/report/``.
+
+    Args:
+        study_dir: a study folder (``protocols/STUDY_FOLDER.md``).
+        unblind: open ``allocation_key.json`` (blinded crossovers only) after checking its
+            SHA-256 against the manifest, log the unblinding and add the unblinded section.
+
+    Returns:
+        The path of ``report.html``.
+
+    Raises:
+        InputError: a malformed study folder, or (with ``unblind``) a study without a key,
+            a missing key, or a key whose SHA-256 differs from the manifest's.
+    """
+    study = load_study(study_dir)
+    key = read_allocation_key(study) if unblind else None
+    folder = study.path / REPORT_FOLDER
+    earlier_md = folder / "report.md"
+    earlier = (
+        recorded_blinded_sha256(earlier_md.read_text(encoding="utf-8"))
+        if earlier_md.is_file()
+        else None
+    )
+    writer = _Writer(folder)
+    seed = int(study.manifest["study"].get("seed") or 0)
+
+    results = _blinded_report(study, writer, seed=seed)
+    blinded_blocks = writer.take()
+    blinded_md, blinded_sha = seal(to_markdown(blinded_blocks), label=_label(study, key=None))
+    markdown, blocks = blinded_md, [*blinded_blocks, Paragraph(_last_line(blinded_md))]
+    if key is not None:
+        record = UnblindingRecord.now(
+            key,
+            key_sha256=str(study.manifest["allocation_key_sha256"]).lower(),
+            blinded_report_sha256=blinded_sha,
+            earlier_blinded_sha256=earlier,
+        )
+        log = append_log(folder, record)
+        unblinded = _unblinded_report(study, writer, key, record, log=log, seed=seed)
+        results = unblinded  # the same analyses, contrast rl - naive
+        extra = writer.take()
+        markdown, _ = seal(blinded_md + "\n" + to_markdown(extra), label=_label(study, key=key))
+        blocks += [*extra, Paragraph(_last_line(markdown))]
+
+    title = f"Study report: {study.manifest['study'].get('name', study.path.name)}"
+    (folder / "report.md").write_text(markdown, encoding="utf-8")
+    (folder / "report.html").write_text(to_html(blocks, title=title), encoding="utf-8")
+    payload = {
+        "analyses": [e.to_dict() for r in results for e in r.estimates],
+        "blinded": study.blinded_design and key is None,
+    }
+    (folder / "results.json").write_text(
+        json.dumps(json_safe(payload), indent=2, ensure_ascii=False, allow_nan=False) + "\n",
+        encoding="utf-8",
+    )
+    return folder / "report.html"
+
+
+def _label(study: Study, *, key: dict[str, str] | None) -> str:
+    if not study.blinded_design:
+        return "open-label report"
+    return "blinded report" if key is None else "unblinded report"
+
+
+def _last_line(text: str) -> str:
+    return text.rstrip("\n").rsplit("\n", 1)[-1]
+
+
+class _Writer:
+    """Collects report blocks while writing figures and tables into the report folder."""
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        for sub in ("figures", "tables"):
+            (folder / sub).mkdir(parents=True, exist_ok=True)
+        # Stale outputs of an earlier run (an unblinded one) must not survive a blinded run.
+        for stale in [*(folder / "figures").glob("*.png"), *(folder / "tables").glob("*.csv")]:
+            stale.unlink()
+        self.blocks: list[Block] = []
+
+    def add(self, *blocks: Block) -> None:
+        self.blocks.extend(blocks)
+
+    def take(self) -> list[Block]:
+        blocks, self.blocks = self.blocks, []
+        return blocks
+
+    def figure(self, ax: Axes, name: str, caption: str) -> None:
+        path = figures.save(ax, self.folder / "figures" / f"{name}.png")
+        self.add(Image(path, f"figures/{name}.png", caption))
+
+    def table(
+        self, frame: pd.DataFrame, name: str, caption: str = "", *, show: bool = True
+    ) -> None:
+        frame.to_csv(self.folder / "tables" / f"{name}.csv", index=frame.index.name is not None)
+        if show:
+            self.add(Table(frame, caption))
+
+    def results(self, results: list[AnalysisResult], caption: str, *, suffix: str = "") -> None:
+        """Write ``analyses{suffix}.csv`` and every supporting table; show the estimates."""
+        frame = estimates_frame(results)
+        frame.to_csv(self.folder / "tables" / f"analyses{suffix}.csv", index=False)
+        self.add(Table(_display(frame), caption))
+        notes = [note for r in results for note in r.notes]
+        if notes:
+            self.add(Bullets(tuple(notes)))
+        for result in results:
+            for table_name, table in result.tables.items():
+                table.to_csv(self.folder / "tables" / f"{table_name}{suffix}.csv", index=False)
+
+
+def _display(frame: pd.DataFrame) -> pd.DataFrame:
+    """The estimates table as the report shows it."""
+
+    def ci(row: pd.Series) -> str:
+        if pd.isna(row["ci_low"]) or pd.isna(row["ci_high"]):
+            return ""
+        return f"{cell(float(row['ci_low']))} to {cell(float(row['ci_high']))}"
+
+    return pd.DataFrame(
+        {
+            "analysis": frame["name"],
+            "contrast": frame["contrast"],
+            "estimate": frame["estimate"],
+            "95% CI": frame.apply(ci, axis=1) if len(frame) else [],
+            "p": frame["p_value"].map(format_p),
+            "n": frame["n"],
+            "estimand": frame["estimand"],
+            "method": frame["method"],
+        }
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# The blinded (or open-label) report
+
+
+def _blinded_report(study: Study, writer: _Writer, *, seed: int) -> list[AnalysisResult]:
+    """Add the design, flow, Table 1, analyses, adverse events and figures; return results."""
+    name = study.manifest["study"].get("name", study.path.name)
+    writer.add(Heading(f"Study report: {name}", 1))
+    if study.blinded_design:
+        writer.add(
+            Paragraph(
+                "Blinded report: the arms are named by code (A, B) only; the allocation key "
+                f"({KEY_FILE}) is sealed and was not opened. Every contrast is B - A."
+            )
+        )
+    else:
+        writer.add(Paragraph(f"Open-label report of a {study.kind} study (nothing to conceal)."))
+    _design(study, writer, seed=seed)
+    _flow(study, writer)
+    sessions = study.test_sessions
+    rows = outcome_sessions(sessions)
+    section: Callable[..., list[AnalysisResult]] = _SECTIONS[study.kind]
+    results = section(study, writer, rows, seed=seed)
+    arm = "arm" if study.blinded_design else study.condition_column
+    _adverse_events(writer, _with_arm(sessions, study, key=None), arm=arm, name="adverse_events")
+    _outcome_figures(study, writer, rows, key=None)
+    return results
+
+
+def _design(study: Study, writer: _Writer, *, seed: int) -> None:
+    manifest = study.manifest
+    protocol = manifest["protocol"]
+    outcome = manifest.get("outcome", {})
+    jobs = manifest.get("jobs") or {}
+    seeds = _seed_table(manifest.get("seeds"))
+    items = [
+        f"Protocol: {protocol['kind']} ({_KIND_TITLES[protocol['kind']]}), file "
+        f"{protocol.get('path', '?')}, SHA-256 {protocol.get('sha256', '?')}",
+        f"Study seed: {manifest['study'].get('seed')}; cohort seed: "
+        f"{study.cohort_metadata.get('seed')}; bootstrap seed of this report: {seed}"
+        + ("; every subject's and job's seed: tables/seeds.csv" if seeds is not None else ""),
+        f"Primary outcome: {outcome.get('primary', OUTCOME)}, mean per-stride prosthetic knee "
+        f"RMSE against the {outcome.get('target', '?')} target over the last "
+        f"{outcome.get('window_strides', '?')} non-fallen strides (deg; lower is better)",
+        f"Subjects: {len(study.test_subject_ids)} in the trial"
+        + (
+            f", {int((study.subjects['role'] == 'pretrain_pool').sum())} in the pretraining pool"
+            if (study.subjects["role"] == "pretrain_pool").any()
+            else ""
+        ),
+        f"Jobs: {jobs.get('total', '?')} total, {jobs.get('completed', '?')} completed, "
+        f"{jobs.get('discontinued', '?')} discontinued; executor {manifest.get('executor', '?')}"
+        f" with {manifest.get('workers', '?')} worker(s); run {manifest.get('started_at', '?')}"
+        f" to {manifest.get('finished_at') or 'unfinished'}",
+        f"Software: kneestudy {manifest.get('kneestudy_version')}, git commit "
+        f"{manifest.get('git_commit') or 'not recorded'}; "
+        + ", ".join(f"{k} {v}" for k, v in (manifest.get("versions") or {}).items()),
+        f"manifest.json SHA-256: {study.manifest_sha256}",
+    ]
+    if study.blinded_design:
+        items.append(
+            f"Allocation key: sealed; its SHA-256 recorded in the manifest is "
+            f"{manifest['allocation_key_sha256']}"
+        )
+    writer.add(Heading("Design"), Bullets(tuple(items)))
+    if seeds is not None:
+        writer.table(seeds, "seeds", show=False)
+    if protocol.get("text"):
+        writer.add(Code(str(protocol["text"]), "The protocol file, verbatim"))
+    writer.add(Heading("Pre-specified analysis"), Paragraph(_PLANS[study.kind]))
+
+
+def _seed_table(seeds: object) -> pd.DataFrame | None:
+    """The manifest's ``seeds`` (optional) as rows ``scope, id, name, seed``."""
+    if not isinstance(seeds, dict):
+        return None
+    rows = [
+        ("study", "", "study", seeds.get("study")),
+        ("cohort", "", "cohort", seeds.get("cohort")),
+    ]
+    for subject, named in (seeds.get("subjects") or {}).items():
+        rows += [("subject", subject, name, value) for name, value in dict(named).items()]
+    rows += [("job", job, "job", value) for job, value in (seeds.get("jobs") or {}).items()]
+    return pd.DataFrame(rows, columns=["scope", "id", "name", "seed"])
+
+
+_MISSING = (
+    " The outcome of a discontinued session counts as missing; mixed models use every observed "
+    "session, paired analyses the subjects observed under every condition."
+)
+_PLANS = {
+    "blinded_crossover": (
+        "Primary: linear mixed model knee_rmse_deg ~ C(arm) + C(period) + C(sequence) with a "
+        "random intercept per subject (REML); the arm effect B - A in degrees with its Wald 95% "
+        "CI. Sensitivity: paired t-test and Wilcoxon signed-rank test (Hodges–Lehmann shift with "
+        "the CI that inverts the test) on each subject's mean under B minus under A; effect "
+        "size d_z with a BCa bootstrap 95% CI; the number of subjects for 80% power at the "
+        "observed d_z. The result is stated under both possible keys before the key is opened."
+        + _MISSING
+    ),
+    "pretrained_vs_scratch": (
+        "Strides to convergence, censored at the budget: Kaplan–Meier curve per init with the "
+        "median and its 95% CI; log-rank test (stratified by subject when every subject ran "
+        "both inits); restricted mean strides to convergence up to the budget (RMST), which "
+        "stays defined when a median is not reached, with bootstrap 95% CIs. Final tracking "
+        "RMSE: paired t-test of pretrained minus scratch." + _MISSING
+    ),
+    "step_budget": (
+        "Linear mixed model of final knee RMSE on log2(budget) with a random intercept per "
+        "subject; each budget against the largest by paired t-tests with Holm-adjusted "
+        "p-values; a plateau fit improvement = delta_max·(1 - exp(-budget/tau)) of the "
+        "improvement over the naive controller, and the budget reaching 90% of the plateau "
+        "improvement (tau·ln 10), with the smallest tested budget at or beyond it." + _MISSING
+    ),
+    "representation_comparison": (
+        "Table II across the cohort: per representation, ΔBE% (eq. 18), ΔBE% on the final "
+        "dataset, iterations to convergence and knee RMSE as means with t 95% CIs; paired "
+        "differences (Fourier - time) in ΔBE% and in knee RMSE by paired t-tests; normalised "
+        "Bellman-error curves as mean ± 95% band across subjects." + _MISSING
+    ),
+}
+
+
+def _flow(study: Study, writer: _Writer) -> None:
+    flow = consort_flow(study)
+    writer.add(Heading("Flow of subjects"))
+    writer.figure(figures.plot_consort(flow), "consort", "Flow of subjects (CONSORT).")
+    writer.table(flow.to_frame(), "consort", "Flow of subjects")
+    groups = allocation_groups(study.test_sessions, study.test_subject_ids, study.condition_column)
+    writer.add(Heading("Baseline characteristics"))
+    writer.table(
+        table_one(study.subjects, groups),
+        "table1",
+        "Table 1. Baseline characteristics by allocation group (mean (SD) or n (%); "
+        "no significance tests at baseline)",
+    )
+
+
+def _with_arm(sessions: pd.DataFrame, study: Study, *, key: dict[str, str] | None) -> pd.DataFrame:
+    """Add the ``arm`` column: the code while blinded, the arm name once unblinded."""
+    if not study.blinded_design:
+        return sessions.assign(arm=sessions[study.condition_column])
+    arm = sessions["arm_code"] if key is None else sessions["arm_code"].map(key)
+    return sessions.assign(arm=arm)
+
+
+def _crossover_section(
+    study: Study,
+    writer: _Writer,
+    rows: pd.DataFrame,
+    *,
+    seed: int,
+    key: dict[str, str] | None = None,
+) -> list[AnalysisResult]:
+    reference, treatment = CODES if key is None else ARMS
+    suffix = "" if key is None else "_unblinded"
+    results, differences = crossover.analyse(
+        _with_arm(rows, study, key=key), reference=reference, treatment=treatment, seed=seed
+    )
+    writer.add(Heading("Results", 2) if key is None else Heading("Unblinded results", 3))
+    writer.results(results, f"Arm effect on knee RMSE ({treatment} - {reference})", suffix=suffix)
+    writer.table(differences, f"per_subject_differences{suffix}", show=False)
+    compared = [r.estimates[0] for r in results[:3]]
+    writer.figure(
+        figures.plot_estimates(compared),
+        f"arm_effect{suffix}",
+        f"Arm effect {treatment} - {reference} on knee RMSE (deg) by analysis, with 95% CIs.",
+    )
+    if key is None:
+        primary = results[0]["arm_effect_mixedlm"]
+        writer.add(
+            Heading("Interpretation under each possible key", 3),
+            Paragraph(
+                f"The primary estimate B - A = {primary.estimate:+.2f} deg "
+                f"({p_text(primary.p_value)}) reads, depending on the sealed key:"
+            ),
+            Bullets(interpretations(primary)),
+        )
+    return results
+
+
+def _pretrained_section(
+    study: Study, writer: _Writer, rows: pd.DataFrame, *, seed: int
+) -> list[AnalysisResult]:
+    sessions = study.test_sessions
+    stopped = sessions["discontinued"] & ~sessions["converged"]
+    # A run stopped early is censored where it stopped, not at the budget.
+    timed = sessions.assign(
+        converged_stride=sessions["converged_stride"].where(
+            ~stopped, sessions[["converged_stride", "strides"]].min(axis=1)
+        )
+    )
+    results = [survival.convergence(timed, seed=seed), survival.final_rmse(rows)]
+    writer.add(Heading("Results", 2))
+    writer.results(results, "Pretrained versus scratch")
+    writer.table(results[0].tables["km_summary"], "km_summary", "Convergence by init")
+    writer.figure(
+        figures.plot_convergence(results[0].tables["km_curves"]),
+        "convergence_km",
+        "Kaplan–Meier curves of strides to convergence (censored at the budget).",
+    )
+    return results
+
+
+def _budget_section(
+    study: Study, writer: _Writer, rows: pd.DataFrame, *, seed: int
+) -> list[AnalysisResult]:
+    results = budget.analyse(rows)
+    writer.add(Heading("Results", 2))
+    writer.results(results, "Final RMSE against learning budget")
+    plateau = results[2]
+    writer.table(plateau.tables["budget_means"], "budget_means", "Means per budget")
+    writer.figure(
+        figures.plot_budget_response(plateau.tables["budget_means"], plateau.tables["plateau_fit"]),
+        "budget_response",
+        "Improvement in final knee RMSE over the naive controller against budget, with the "
+        "plateau fit.",
+    )
+    return results
+
+
+def _representation_section(
+    study: Study, writer: _Writer, rows: pd.DataFrame, *, seed: int
+) -> list[AnalysisResult]:
+    results = representation.analyse(rows, study.learning_curves)
+    writer.add(Heading("Results", 2))
+    writer.table(results[0].tables["table_ii"], "table_ii", "Table II across the cohort")
+    writer.results(results, "Representation comparison")
+    writer.figure(
+        figures.plot_be_curves(results[0].tables["be_curves"]),
+        "be_curves",
+        "Normalised Bellman error per iteration (mean ± 95% band across subjects).",
+    )
+    return results
+
+
+_SECTIONS: dict[str, Callable[..., list[AnalysisResult]]] = {
+    "blinded_crossover": _crossover_section,
+    "pretrained_vs_scratch": _pretrained_section,
+    "step_budget": _budget_section,
+    "representation_comparison": _representation_section,
+}
+
+
+def _adverse_events(writer: _Writer, sessions: pd.DataFrame, *, arm: str, name: str) -> None:
+    writer.add(Heading("Adverse events", 2 if name == "adverse_events" else 3))
+    writer.table(
+        falls_by_arm(sessions, arm), name, "Falls by arm (every session, discontinued too)"
+    )
+
+
+def _outcome_figures(
+    study: Study, writer: _Writer, rows: pd.DataFrame, *, key: dict[str, str] | None
+) -> None:
+    suffix = "" if key is None else "_unblinded"
+    arm = "arm"
+    keys = ["subject_id", "session"]
+    labelled = _with_arm(rows, study, key=key)
+    curves = study.knee_curves.drop(columns=["arm"], errors="ignore").merge(
+        labelled[[*keys, arm]], on=keys, how="inner"
+    )
+    trajectories = arm_trajectories(curves, arm)
+    writer.table(trajectories, f"knee_trajectories{suffix}", show=False)
+    target = target_curve(study.target, study.test_subject_ids)
+    writer.add(Heading("Figures", 2 if key is None else 3))
+    writer.figure(
+        figures.plot_knee_trajectory(trajectories, target, arm=arm),
+        f"knee_trajectory{suffix}",
+        "Prosthetic knee angle over the gait cycle per arm (mean ± SD over the outcome "
+        "window's strides) against the target.",
+    )
+    x = "period" if study.blinded_design else study.condition_column
+    writer.figure(
+        figures.plot_subject_outcomes(labelled, arm=arm, x=x),
+        f"subject_outcomes{suffix}",
+        "Each subject's knee RMSE across " + ("periods" if x == "period" else "conditions") + ".",
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# The unblinded section
+
+
+def _unblinded_report(
+    study: Study,
+    writer: _Writer,
+    key: dict[str, str],
+    record: UnblindingRecord,
+    *,
+    log: Path,
+    seed: int,
+) -> list[AnalysisResult]:
+    writer.add(
+        Heading("Unblinded analysis", 2),
+        Paragraph(
+            f"Unblinded at {record.timestamp_utc}: {KEY_FILE} has SHA-256 {record.key_sha256}, "
+            f"equal to the manifest's; A = {key['A']}, B = {key['B']}. The blinded report above "
+            f"is unchanged (SHA-256 {record.blinded_report_sha256}). Every contrast below is "
+            "rl - naive."
+        ),
+    )
+    rows = outcome_sessions(study.test_sessions)
+    results = _crossover_section(study, writer, rows, seed=seed, key=key)
+    _adverse_events(
+        writer,
+        _with_arm(study.test_sessions, study, key=key),
+        arm="arm",
+        name="adverse_events_unblinded",
+    )
+    _outcome_figures(study, writer, rows, key=key)
+    writer.add(
+        Heading("Unblinding log", 3),
+        Bullets(tuple(log.read_text(encoding="utf-8").splitlines())),
+    )
+    return results

@@ -1,0 +1,176 @@
+"""Analyses of a representation comparison: the paper's Table II across the cohort.
+
+Per representation (``fourier``, ``time``): the relative change in Bellman error ΔBE% (eq. 18,
+as the study folder gives it), the same on the final dataset, and the iterations to
+convergence, each as a cohort mean with a t 95% CI; then the paired differences
+(``fourier - time``) in ΔBE% and in tracking RMSE; and the normalised Bellman-error curves
+(mean ± 95% band across subjects per iteration).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import scipy.stats
+
+from reports.populations import OUTCOME, subject_means
+from reports.results import AnalysisResult, Estimate
+
+PROTOCOL = "representation_comparison"
+REFERENCE, TREATMENT = "time", "fourier"
+REPRESENTATIONS = (TREATMENT, REFERENCE)
+CONTRAST = f"{TREATMENT} - {REFERENCE}"
+ALPHA = 0.05
+
+# Table II rows: column of sessions.csv → (label, unit).
+_MEASURES = {
+    "delta_be_pct": ("ΔBE (eq. 18)", "%"),
+    "delta_be_same_data_pct": ("ΔBE on the final dataset", "%"),
+    "iterations_to_convergence": ("iterations to convergence", "iterations"),
+    OUTCOME: ("knee RMSE", "deg"),
+}
+
+
+def _mean_ci(values: np.ndarray) -> tuple[float, float, float, int]:
+    """Mean with its one-sample t 95% CI (scipy), ignoring NaN; ``(mean, low, high, n)``."""
+    x = values[np.isfinite(values)]
+    if len(x) < 2:
+        mean = float(np.mean(x)) if len(x) else np.nan
+        return mean, np.nan, np.nan, len(x)
+    if np.ptp(x) == 0:  # identical values (iteration 1 of a normalised curve): no spread
+        return float(x[0]), float(x[0]), float(x[0]), len(x)
+    ci = scipy.stats.ttest_1samp(x, 0.0).confidence_interval(confidence_level=1 - ALPHA)
+    return float(np.mean(x)), float(ci.low), float(ci.high), len(x)
+
+
+def table_two(rows: pd.DataFrame) -> AnalysisResult:
+    """Table II: per representation, ΔBE%, ΔBE% on the final data, iterations, RMSE.
+
+    Args:
+        rows: outcome sessions with ``representation`` and the Table II columns.
+
+    Returns:
+        Estimates ``delta_be_pct_<rep>`` and ``iterations_to_convergence_<rep>``; table
+        ``table_ii`` with every measure's mean and 95% CI per representation.
+    """
+    records, estimates = [], []
+    for representation in REPRESENTATIONS:
+        group = rows[rows["representation"] == representation]
+        for column, (label, unit) in _MEASURES.items():
+            mean, low, high, n = _mean_ci(group[column].to_numpy(float))
+            records.append(
+                {
+                    "representation": representation,
+                    "measure": label,
+                    "unit": unit,
+                    "n": n,
+                    "mean": mean,
+                    "ci_low": low,
+                    "ci_high": high,
+                    "sd": float(np.nanstd(group[column].to_numpy(float), ddof=1)),
+                }
+            )
+            if column in ("delta_be_pct", "iterations_to_convergence"):
+                estimates.append(
+                    Estimate(
+                        name=f"{column}_{representation}",
+                        protocol=PROTOCOL,
+                        estimand=f"mean {label} ({unit})",
+                        contrast=representation,
+                        estimate=mean,
+                        ci_low=low,
+                        ci_high=high,
+                        method="cohort mean with t 95% CI (scipy ttest_1samp)",
+                        n=n,
+                    )
+                )
+    return AnalysisResult(
+        "Table II across the cohort", tuple(estimates), tables={"table_ii": pd.DataFrame(records)}
+    )
+
+
+def paired_differences(rows: pd.DataFrame) -> AnalysisResult:
+    """Paired ``fourier - time`` differences in ΔBE% and in knee RMSE (paired t-tests).
+
+    Args:
+        rows: outcome sessions with ``representation``, ``delta_be_pct`` and the outcome.
+
+    Returns:
+        Estimates ``delta_be_pct_difference`` (percentage points) and ``rmse_difference``
+        (deg); table ``representation_by_subject``.
+    """
+    estimates, tables = [], []
+    for column, name, unit in (
+        ("delta_be_pct", "delta_be_pct_difference", "percentage points"),
+        (OUTCOME, "rmse_difference", "deg"),
+    ):
+        means = subject_means(rows, "representation", (REFERENCE, TREATMENT), outcome=column)
+        d = (means[TREATMENT] - means[REFERENCE]).to_numpy(float)
+        test = scipy.stats.ttest_1samp(d, 0.0)
+        ci = test.confidence_interval(confidence_level=1 - ALPHA)
+        label = _MEASURES[column][0]
+        estimates.append(
+            Estimate(
+                name=name,
+                protocol=PROTOCOL,
+                estimand=f"paired difference in {label} ({unit})",
+                contrast=CONTRAST,
+                estimate=float(np.mean(d)),
+                ci_low=float(ci.low),
+                ci_high=float(ci.high),
+                p_value=float(test.pvalue),
+                method="paired t-test of per-subject differences (scipy ttest_1samp)",
+                n=len(d),
+            )
+        )
+        means.columns = [f"{column}_{c}" for c in means.columns]
+        tables.append(means)
+    by_subject = pd.concat(tables, axis=1).reset_index()
+    return AnalysisResult(
+        "Paired differences between representations",
+        tuple(estimates),
+        tables={"representation_by_subject": by_subject},
+    )
+
+
+def be_curves(learning_curves: pd.DataFrame, sessions: pd.DataFrame) -> pd.DataFrame:
+    """Normalised Bellman error per iteration: mean and 95% band across subjects.
+
+    Args:
+        learning_curves: ``learning_curves.csv`` rows (with ``representation``, or the
+            session's representation is looked up in ``sessions``).
+        sessions: the sessions analysed (restricts the subjects).
+
+    Returns:
+        One row per representation × iteration: ``n, mean, ci_low, ci_high`` of
+        ``bellman_error_normalised`` (t 95% CI of the mean across subjects).
+    """
+    keys = ["subject_id", "session"]
+    curves = learning_curves.merge(
+        sessions[[*keys, "representation"]], on=keys, how="inner", suffixes=("_lc", "")
+    )
+    per_subject = curves.groupby(["representation", "iteration", "subject_id"], as_index=False)[
+        "bellman_error_normalised"
+    ].mean()
+    records = []
+    for (representation, iteration), group in per_subject.groupby(["representation", "iteration"]):
+        mean, low, high, n = _mean_ci(group["bellman_error_normalised"].to_numpy(float))
+        records.append(
+            {
+                "representation": representation,
+                "iteration": int(iteration),
+                "n": n,
+                "mean": mean,
+                "ci_low": low,
+                "ci_high": high,
+            }
+        )
+    return pd.DataFrame(records)
+
+
+def analyse(rows: pd.DataFrame, learning_curves: pd.DataFrame) -> list[AnalysisResult]:
+    """Run every representation analysis; the BE curves ride on Table II's result."""
+    table = table_two(rows)
+    curves = be_curves(learning_curves, rows)
+    table = AnalysisResult(table.title, table.estimates, {**table.tables, "be_curves": curves})
+    return [table, paired_differences(rows)]

@@ -1,0 +1,461 @@
+"""Load a study folder (``protocols/STUDY_FOLDER.md``) into a typed :class:`Study`.
+
+Reports read only the folder's files: ``manifest.json``, ``subjects.csv``, ``sessions.csv``,
+``strides.parquet``, ``knee_curves.csv``, ``target_knee.csv`` and ``learning_curves.csv``
+(``allocation_key.json`` is opened only when unblinding, see :mod:`reports.blinding`). Every
+problem is an ``InputError`` with one line naming the file, the line or column, and what was
+expected.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from cohort.errors import InputError
+
+#: The protocol kinds a report knows.
+KINDS: tuple[str, ...] = (
+    "blinded_crossover",
+    "pretrained_vs_scratch",
+    "step_budget",
+    "representation_comparison",
+)
+
+#: The column that names a session's condition (its "arm"), by protocol kind.
+CONDITION_COLUMNS: dict[str, str] = {
+    "blinded_crossover": "arm_code",
+    "pretrained_vs_scratch": "init",
+    "step_budget": "budget_strides",
+    "representation_comparison": "representation",
+}
+
+#: The files a study folder holds, by attribute of :class:`Study`.
+FILES: dict[str, str] = {
+    "manifest": "manifest.json",
+    "subjects": "subjects.csv",
+    "sessions": "sessions.csv",
+    "strides": "strides.parquet",
+    "knee_curves": "knee_curves.csv",
+    "target": "target_knee.csv",
+    "learning_curves": "learning_curves.csv",
+}
+
+# Column types: "str" (text, empty allowed), "int", "float" (empty = NaN), "bool".
+_SUBJECT_COLUMNS = {
+    "subject_id": "str",
+    "sex": "str",
+    "age_y": "float",
+    "height_m": "float",
+    "mass_kg": "float",
+    "bmi": "float",
+    "amputation_side": "str",
+}
+_OPTIONAL_SUBJECT_COLUMNS = {"preferred_speed_m_s": "float", "role": "str"}
+_SESSION_COLUMNS = {
+    "subject_id": "str",
+    "session": "int",
+    "period": "int",
+    "sequence": "str",
+    "arm_code": "str",
+    "strides": "int",
+    "falls": "int",
+    "knee_rmse_deg": "float",
+    "speed_m_s": "float",
+    "discontinued": "bool",
+    "discontinuation_reason": "str",
+}
+_KIND_SESSION_COLUMNS = {
+    "blinded_crossover": {},
+    "pretrained_vs_scratch": {
+        "init": "str",
+        "converged_stride": "int",
+        "converged": "bool",
+        "budget_strides": "int",
+    },
+    "step_budget": {"budget_strides": "int", "rmse_naive_deg": "float", "eval_strides": "int"},
+    "representation_comparison": {
+        "representation": "str",
+        "be_initial": "float",
+        "be_final": "float",
+        "delta_be_pct": "float",
+        "delta_be_same_data_pct": "float",
+        "iterations": "int",
+        "iterations_to_convergence": "float",
+    },
+}
+_STRIDE_COLUMNS = {
+    "subject_id": "str",
+    "session": "int",
+    "arm_code": "str",
+    "stride": "int",
+    "knee_rmse_deg": "float",
+    "fell": "bool",
+    "exploring": "bool",
+}
+# Typed where present: the impedance columns depend on the phases a protocol learns.
+_OPTIONAL_STRIDE_COLUMNS = {
+    "cost": "float",
+    "speed_m_s": "float",
+    "duration_s": "float",
+    "swe_stiffness_nm_per_rad": "float",
+    "swe_equilibrium_deg": "float",
+    "swe_damping_nms_per_rad": "float",
+}
+_KNEE_CURVE_COLUMNS = {
+    "subject_id": "str",
+    "session": "int",
+    "arm_code": "str",
+    "cycle_pct": "float",
+    "knee_mean_deg": "float",
+    "knee_sd_deg": "float",
+    "n_strides": "int",
+}
+_TARGET_COLUMNS = {"subject_id": "str", "cycle_pct": "float", "knee_deg": "float"}
+_LEARNING_CURVE_COLUMNS = {
+    "subject_id": "str",
+    "session": "int",
+    "arm_code": "str",
+    "iteration": "int",
+    "strides_seen": "int",
+    "bellman_error": "float",
+    "bellman_error_normalised": "float",
+    "delta_be_pct": "float",
+    "mean_rmse_deg": "float",
+}
+_MANIFEST_KEYS = ("kneestudy_version", "study", "protocol", "outcome", "versions")
+_TRUE = frozenset({"true", "1"})
+_FALSE = frozenset({"false", "0"})
+
+
+@dataclass(frozen=True)
+class Study:
+    """The contents of one study folder, typed.
+
+    Tables keep the contract's columns (typed: text as ``str`` with ``""`` for empty, counts as
+    ``int64``, measurements as ``float64`` with NaN for missing, flags as ``bool``) plus any
+    extra columns as read.
+
+    Attributes:
+        path: the study folder.
+        manifest: ``manifest.json`` as plain data.
+        manifest_sha256: SHA-256 (hex) of the exact bytes of ``manifest.json``.
+        cohort_metadata: the ``# key: JSON`` header of ``subjects.csv`` (``seed``,
+            ``screening``, ``spec``; empty where absent).
+        subjects: one row per enrolled subject (``subjects.csv``), with ``role`` filled in.
+        sessions: one row per subject × session (``sessions.csv``).
+        strides: one row per stride (``strides.parquet``).
+        knee_curves: mean knee trajectory per session, 101 rows each (``knee_curves.csv``).
+        target: each subject's target knee curve (``target_knee.csv``).
+        learning_curves: one row per learning iteration (``learning_curves.csv``).
+    """
+
+    path: Path
+    manifest: Mapping[str, Any]
+    manifest_sha256: str
+    cohort_metadata: Mapping[str, Any]
+    subjects: pd.DataFrame
+    sessions: pd.DataFrame
+    strides: pd.DataFrame
+    knee_curves: pd.DataFrame
+    target: pd.DataFrame
+    learning_curves: pd.DataFrame
+
+    @property
+    def kind(self) -> str:
+        """The protocol kind, one of :data:`KINDS`."""
+        return str(self.manifest["protocol"]["kind"])
+
+    @property
+    def condition_column(self) -> str:
+        """The sessions column naming the condition compared (``arm_code``, ``init``, ...)."""
+        return CONDITION_COLUMNS[self.kind]
+
+    @property
+    def blinded_design(self) -> bool:
+        """Whether the study has a sealed allocation key (blinded crossovers)."""
+        return self.kind == "blinded_crossover"
+
+    @property
+    def test_subject_ids(self) -> tuple[str, ...]:
+        """Subjects in the trial proper (``role == "test"``), in enrolment order."""
+        return tuple(self.subjects.loc[self.subjects["role"] == "test", "subject_id"])
+
+    @property
+    def test_sessions(self) -> pd.DataFrame:
+        """Sessions of the test subjects (pretraining-pool rows, if any, dropped)."""
+        return self.sessions[self.sessions["subject_id"].isin(self.test_subject_ids)]
+
+
+def load_study(path: str | Path) -> Study:
+    """Read and check every file of a study folder.
+
+    Args:
+        path: the study folder written by ``kneestudy run``.
+
+    Returns:
+        The typed :class:`Study`.
+
+    Raises:
+        InputError: a missing folder or file, invalid JSON, a missing manifest key, an unknown
+            protocol kind, a missing column, a value of the wrong type (with its line), or
+            sessions of subjects that ``subjects.csv`` does not list.
+    """
+    folder = Path(path)
+    if not folder.is_dir():
+        raise InputError("is not a study folder (no such directory)", source=str(folder))
+    for name in FILES.values():
+        if not (folder / name).is_file():
+            raise InputError(
+                f"is missing; a study folder holds {', '.join(FILES.values())} "
+                "(see protocols/STUDY_FOLDER.md)",
+                source=str(folder / name),
+            )
+    manifest_path = folder / FILES["manifest"]
+    manifest_bytes = manifest_path.read_bytes()
+    manifest = _parse_manifest(manifest_bytes, source=str(manifest_path))
+    kind = manifest["protocol"]["kind"]
+    kind_columns = _KIND_SESSION_COLUMNS[kind]
+
+    subjects, cohort_metadata = _read_subjects(folder / FILES["subjects"])
+    sessions = read_table(folder / FILES["sessions"], {**_SESSION_COLUMNS, **kind_columns})
+    condition_types = {c: t for c, t in kind_columns.items() if c in _CONDITION_KEYS}
+    strides = read_table(
+        folder / FILES["strides"],
+        _STRIDE_COLUMNS,
+        optional={**_OPTIONAL_STRIDE_COLUMNS, **condition_types},
+    )
+    knee_curves = read_table(
+        folder / FILES["knee_curves"], _KNEE_CURVE_COLUMNS, optional=condition_types
+    )
+    target = read_table(folder / FILES["target"], _TARGET_COLUMNS)
+    learning_curves = read_table(
+        folder / FILES["learning_curves"], _LEARNING_CURVE_COLUMNS, optional=condition_types
+    )
+
+    known = set(subjects["subject_id"])
+    for name, table in (
+        ("sessions", sessions),
+        ("knee_curves", knee_curves),
+        ("target", target),
+    ):
+        unknown = sorted(set(table["subject_id"]) - known)
+        if unknown:
+            raise InputError(
+                f"names subjects that subjects.csv does not list: {', '.join(unknown[:5])}",
+                source=str(folder / FILES[name]),
+                field="subject_id",
+            )
+    if sessions.duplicated(["subject_id", "session"]).any():
+        first = sessions.loc[sessions.duplicated(["subject_id", "session"]), "subject_id"].iloc[0]
+        raise InputError(
+            f"has two rows for one subject_id × session (subject {first}); expected one",
+            source=str(folder / FILES["sessions"]),
+        )
+    if kind == "blinded_crossover":
+        codes = sorted(set(sessions["arm_code"]) - {"A", "B"})
+        if codes:
+            raise InputError(
+                f"must be A or B in a blinded crossover, got {codes[0]!r}",
+                source=str(folder / FILES["sessions"]),
+                field="arm_code",
+            )
+    return Study(
+        path=folder,
+        manifest=manifest,
+        manifest_sha256=hashlib.sha256(manifest_bytes).hexdigest(),
+        cohort_metadata=cohort_metadata,
+        subjects=subjects,
+        sessions=sessions,
+        strides=strides,
+        knee_curves=knee_curves,
+        target=target,
+        learning_curves=learning_curves,
+    )
+
+
+# The sessions columns that identify a session's condition in the other tables.
+_CONDITION_KEYS = frozenset({"init", "budget_strides", "representation", "phase"})
+
+
+def read_table(
+    path: Path,
+    columns: Mapping[str, str],
+    *,
+    optional: Mapping[str, str] | None = None,
+    comment: str | None = None,
+) -> pd.DataFrame:
+    """Read a CSV or Parquet table and type its contract columns.
+
+    Args:
+        path: a ``.csv`` or ``.parquet`` file.
+        columns: required column → type (``"str"``, ``"int"``, ``"float"``, ``"bool"``).
+        optional: columns typed the same way where present.
+        comment: CSV comment character (leading comment lines are skipped).
+
+    Returns:
+        The table; extra columns are kept as read.
+
+    Raises:
+        InputError: unreadable file, missing columns or a value of the wrong type.
+    """
+    if path.suffix == ".parquet":
+        try:
+            table = pd.read_parquet(path)
+        except ImportError as error:
+            raise InputError(f"cannot be read: {error}", source=str(path)) from None
+        except Exception as error:  # pyarrow raises its own types for corrupt files
+            raise InputError(f"is not a readable Parquet file: {error}", source=str(path)) from None
+        first_data_line = None
+    else:
+        try:
+            table = pd.read_csv(
+                path, comment=comment, dtype=str, keep_default_na=False, skip_blank_lines=True
+            )
+        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as error:
+            message = str(error).splitlines()[0] if str(error) else "empty file"
+            raise InputError(f"is not a readable CSV table: {message}", source=str(path)) from None
+        first_data_line = 2 + _leading_comment_lines(path, comment)
+    missing = [name for name in columns if name not in table.columns]
+    if missing:
+        raise InputError(
+            f"misses column(s) {', '.join(missing)}; expected at least "
+            f"{', '.join(columns)} (see protocols/STUDY_FOLDER.md)",
+            source=str(path),
+        )
+    wanted = {**(optional or {}), **columns}
+    for name, kind in wanted.items():
+        if name in table.columns:
+            table[name] = _typed(table[name], kind, path=path, column=name, line=first_data_line)
+    return table.reset_index(drop=True)
+
+
+def _typed(values: pd.Series, kind: str, *, path: Path, column: str, line: int | None) -> pd.Series:
+    """Return ``values`` converted to ``kind``; ``InputError`` naming the first bad value."""
+    if kind == "str":
+        return values.astype(object).where(values.notna(), "").astype(str)
+    if kind == "bool":
+        if values.dtype == bool:
+            return values
+        text = values.astype(str).str.strip().str.lower()
+        bad = ~text.isin(_TRUE | _FALSE)
+        if bad.any():
+            _raise_bad(values, bad, "true or false", path=path, column=column, line=line)
+        return text.isin(_TRUE)
+    if pd.api.types.is_numeric_dtype(values) and not pd.api.types.is_bool_dtype(values):
+        numbers = values.astype(float)
+        bad = pd.Series(False, index=values.index)
+    else:
+        text = values.astype(str).str.strip()
+        numbers = pd.to_numeric(text.replace("", np.nan), errors="coerce")
+        empty = text.eq("") | text.str.lower().isin({"nan", "none", "null"}) | values.isna()
+        bad = numbers.isna() & ~empty
+    if kind == "int":
+        bad = bad | numbers.isna() | (numbers.notna() & (numbers % 1 != 0))
+        if bad.any():
+            _raise_bad(values, bad, "an integer", path=path, column=column, line=line)
+        return numbers.astype(np.int64)
+    if bad.any():
+        _raise_bad(values, bad, "a number", path=path, column=column, line=line)
+    return numbers.astype(float)
+
+
+def _raise_bad(
+    values: pd.Series,
+    bad: pd.Series,
+    expected: str,
+    *,
+    path: Path,
+    column: str,
+    line: int | None,
+) -> None:
+    position = int(np.flatnonzero(bad.to_numpy())[0])
+    value = values.iloc[position]
+    raise InputError(
+        f"must be {expected}, got {value!r}" + ("" if line else f" (row {position + 1})"),
+        source=str(path),
+        line=None if line is None else line + position,
+        field=column,
+    )
+
+
+def _leading_comment_lines(path: Path, comment: str | None) -> int:
+    if comment is None:
+        return 0
+    count = 0
+    with path.open(encoding="utf-8") as handle:
+        for text in handle:
+            if not text.startswith(comment):
+                break
+            count += 1
+    return count
+
+
+def _read_subjects(path: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
+    """Read ``subjects.csv``: its ``# key: JSON`` header and its table (``role`` filled in)."""
+    metadata: dict[str, Any] = {}
+    with path.open(encoding="utf-8") as handle:
+        for number, text in enumerate(handle, start=1):
+            if not text.startswith("#"):
+                break
+            key, separator, value = text[1:].partition(":")
+            if not separator or not key.strip().isidentifier():
+                continue  # a free-text comment such as the format line
+            try:
+                metadata[key.strip()] = json.loads(value)
+            except json.JSONDecodeError:
+                raise InputError(
+                    f"header {key.strip()!r} is not valid JSON", source=str(path), line=number
+                ) from None
+    subjects = read_table(path, _SUBJECT_COLUMNS, optional=_OPTIONAL_SUBJECT_COLUMNS, comment="#")
+    if "role" not in subjects.columns:
+        subjects["role"] = "test"
+    subjects["role"] = subjects["role"].replace("", "test")
+    roles = sorted(set(subjects["role"]) - {"test", "pretrain_pool"})
+    if roles:
+        raise InputError(
+            f"must be test or pretrain_pool, got {roles[0]!r}", source=str(path), field="role"
+        )
+    return subjects, metadata
+
+
+def _parse_manifest(data: bytes, *, source: str) -> dict[str, Any]:
+    """Parse ``manifest.json`` and check the keys reports use."""
+    try:
+        manifest = json.loads(data.decode("utf-8"))
+    except UnicodeDecodeError:
+        raise InputError("is not UTF-8 text", source=source) from None
+    except json.JSONDecodeError as error:
+        raise InputError(
+            f"is not valid JSON: {error.msg} (column {error.colno})",
+            source=source,
+            line=error.lineno,
+        ) from None
+    if not isinstance(manifest, dict):
+        raise InputError("must hold a JSON object", source=source)
+    for key in _MANIFEST_KEYS:
+        if key not in manifest:
+            raise InputError("is missing (see protocols/STUDY_FOLDER.md)", source=source, field=key)
+    protocol = manifest["protocol"]
+    if not isinstance(protocol, dict) or "kind" not in protocol:
+        raise InputError("is missing", source=source, field="protocol.kind")
+    if protocol["kind"] not in KINDS:
+        raise InputError(
+            f"must be one of {', '.join(KINDS)}, got {protocol['kind']!r}",
+            source=source,
+            field="protocol.kind",
+        )
+    if protocol["kind"] == "blinded_crossover" and not manifest.get("allocation_key_sha256"):
+        raise InputError(
+            "must hold the SHA-256 of allocation_key.json in a blinded crossover",
+            source=source,
+            field="allocation_key_sha256",
+        )
+    return manifest

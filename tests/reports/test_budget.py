@@ -1,0 +1,77 @@
+"""Step budget: mixed model on log2(budget), Holm comparisons and plateau fit vs direct fits."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.optimize
+import scipy.stats
+import statsmodels.api as sm
+from statsmodels.stats.multitest import multipletests
+
+from reports import budget
+from reports.populations import outcome_sessions
+from reports.study import load_study
+from tests.reports.conftest import read_sessions
+from tests.reports.synthetic import BUDGETS
+
+
+@pytest.fixture(scope="module")
+def study(studies):
+    return studies["step_budget"]
+
+
+@pytest.fixture(scope="module")
+def results(study):
+    rows = outcome_sessions(load_study(study.path).test_sessions)
+    return {e.name: e for r in budget.analyse(rows) for e in r.estimates}
+
+
+@pytest.fixture(scope="module")
+def sessions(study):
+    return read_sessions(study)
+
+
+def test_log2_slope_equals_mixedlm_with_explicit_exog_and_covers_truth(results, sessions, study):
+    exog = sm.add_constant(np.log2(sessions["budget_strides"].to_numpy(float)))
+    fit = sm.MixedLM(sessions["knee_rmse_deg"], exog, groups=sessions["subject_id"]).fit(reml=True)
+    estimate = results["rmse_log2_budget_mixedlm"]
+    assert estimate.estimate == pytest.approx(fit.fe_params.iloc[1], abs=1e-6)
+    assert (estimate.ci_low, estimate.ci_high) == pytest.approx(
+        tuple(fit.conf_int().iloc[1]), abs=1e-6
+    )
+    # The known slope: the least-squares projection of the model's mean curve on log2(budget).
+    assert estimate.ci_low < study.truth["slope_per_doubling_deg"] < estimate.ci_high < 0
+
+
+def test_each_budget_vs_largest_is_holm_adjusted_and_covers_truth(results, sessions, study):
+    wide = sessions.pivot_table(
+        index="subject_id", columns="budget_strides", values="knee_rmse_deg"
+    )
+    largest = BUDGETS[-1]
+    tests = [scipy.stats.ttest_rel(wide[b], wide[largest]) for b in BUDGETS[:-1]]
+    holm = multipletests([t.pvalue for t in tests], method="holm")[1]
+    for b, test, p in zip(BUDGETS[:-1], tests, holm, strict=True):
+        name = f"budget_{b}_vs_{largest}"
+        estimate = results[name]
+        assert estimate.p_value == pytest.approx(p)
+        assert (estimate.ci_low, estimate.ci_high) == pytest.approx(
+            tuple(test.confidence_interval())
+        )
+        assert estimate.ci_low < study.truth[name] < estimate.ci_high
+
+
+def test_plateau_fit_equals_curve_fit_and_covers_truth(results, sessions, study):
+    improvement = sessions["rmse_naive_deg"] - sessions["knee_rmse_deg"]
+    (delta_max, tau), _ = scipy.optimize.curve_fit(
+        lambda b, d, t: d * (1 - np.exp(-b / t)),
+        sessions["budget_strides"].to_numpy(float),
+        improvement.to_numpy(float),
+        p0=(2.0, 100.0),
+    )
+    plateau, b90 = results["plateau_improvement"], results["budget_90pct"]
+    assert plateau.estimate == pytest.approx(delta_max, rel=1e-5)
+    assert b90.estimate == pytest.approx(tau * np.log(10), rel=1e-5)
+    assert plateau.ci_low < study.truth["delta_max_deg"] < plateau.ci_high
+    assert b90.ci_low < study.truth["budget_90pct"] < b90.ci_high
+    assert results["smallest_budget_90pct"].estimate == study.truth["smallest_budget_90pct"]

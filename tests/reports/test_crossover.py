@@ -1,0 +1,176 @@
+"""Crossover analyses: recover the known arm effect; equal independent scipy/statsmodels fits."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pandas as pd
+import pytest
+import scipy.stats
+import statsmodels.api as sm
+from statsmodels.stats.power import TTestPower
+
+from reports import crossover
+from reports.populations import outcome_sessions
+from reports.study import load_study
+from tests.reports.conftest import read_sessions
+
+
+@pytest.fixture(scope="module")
+def fitted(crossover_study):
+    study = load_study(crossover_study.path)
+    rows = outcome_sessions(study.test_sessions).assign(arm=lambda t: t["arm_code"])
+    results, differences = crossover.analyse(rows, reference="A", treatment="B", seed=5)
+    return {e.name: e for r in results for e in r.estimates}, differences
+
+
+@pytest.fixture(scope="module")
+def crossover_study(crossover):
+    return crossover
+
+
+@pytest.fixture(scope="module")
+def observed(crossover_study) -> pd.DataFrame:
+    sessions = read_sessions(crossover_study)
+    return sessions[~sessions["discontinued"] & sessions["knee_rmse_deg"].notna()]
+
+
+@pytest.fixture(scope="module")
+def diffs(observed) -> np.ndarray:
+    wide = observed.pivot_table(index="subject_id", columns="arm_code", values="knee_rmse_deg")
+    wide = wide.dropna()
+    return (wide["B"] - wide["A"]).to_numpy()
+
+
+@pytest.mark.parametrize("name", ["arm_effect_mixedlm", "paired_t", "wilcoxon"])
+def test_each_arm_effect_ci_covers_the_known_effect(fitted, crossover_study, name):
+    estimate = fitted[0][name]
+    truth = crossover_study.truth["b_minus_a_deg"]
+    assert estimate.contrast == "B - A"
+    assert estimate.ci_low < truth < estimate.ci_high
+    assert estimate.p_value < 0.001
+
+
+def test_mixedlm_equals_statsmodels_on_an_explicit_design_matrix(fitted, observed):
+    data = observed.reset_index(drop=True)
+    exog = np.column_stack(
+        [
+            np.ones(len(data)),
+            (data["arm_code"] == "B").to_numpy(float),
+            (data["period"] == 2).to_numpy(float),
+            (data["sequence"] == "BA").to_numpy(float),
+        ]
+    )
+    fit = sm.MixedLM(data["knee_rmse_deg"].to_numpy(), exog, groups=data["subject_id"]).fit(
+        reml=True
+    )
+    estimate = fitted[0]["arm_effect_mixedlm"]
+    low, high = fit.conf_int()[1]
+    assert estimate.estimate == pytest.approx(fit.fe_params[1], abs=1e-6)
+    assert (estimate.ci_low, estimate.ci_high) == pytest.approx((low, high), abs=1e-6)
+    assert estimate.p_value == pytest.approx(fit.pvalues[1], rel=1e-4)
+    assert estimate.n == data["subject_id"].nunique() == 24
+
+
+def test_paired_t_equals_scipy_ttest_rel(fitted, observed):
+    wide = observed.pivot_table(index="subject_id", columns="arm_code", values="knee_rmse_deg")
+    wide = wide.dropna()
+    test = scipy.stats.ttest_rel(wide["B"], wide["A"])
+    ci = test.confidence_interval()
+    estimate = fitted[0]["paired_t"]
+    assert estimate.n == 23  # one subject discontinued period 2
+    assert estimate.estimate == pytest.approx((wide["B"] - wide["A"]).mean())
+    assert estimate.p_value == pytest.approx(test.pvalue)
+    assert (estimate.ci_low, estimate.ci_high) == pytest.approx((ci.low, ci.high))
+
+
+def _inverted_signed_rank_interval(d: np.ndarray) -> tuple[float, float]:
+    """Brute force: test every interval between Walsh averages, keep the unrejected ones."""
+    walsh = sorted({(a + b) / 2 for a, b in itertools.combinations_with_replacement(d, 2)})
+    points = [walsh[0] - 100, *((a + b) / 2 for a, b in itertools.pairwise(walsh)), walsh[-1] + 100]
+    kept = [k for k, p in enumerate(points) if scipy.stats.wilcoxon(d - p).pvalue >= 0.05]
+    low = -math.inf if kept[0] == 0 else walsh[kept[0] - 1]
+    high = math.inf if kept[-1] == len(points) - 1 else walsh[kept[-1]]
+    return low, high
+
+
+def test_wilcoxon_equals_scipy_and_hodges_lehmann_walsh_averages(fitted, diffs):
+    estimate = fitted[0]["wilcoxon"]
+    assert estimate.p_value == pytest.approx(scipy.stats.wilcoxon(diffs).pvalue)
+    walsh = [(a + b) / 2 for a, b in itertools.combinations_with_replacement(diffs, 2)]
+    assert estimate.estimate == pytest.approx(float(np.median(walsh)))
+    assert (estimate.ci_low, estimate.ci_high) == _inverted_signed_rank_interval(diffs)
+
+
+@pytest.mark.parametrize("n", [4, 5, 6, 9])
+def test_hodges_lehmann_interval_is_unbounded_only_when_no_shift_is_rejected(n):
+    d = np.random.default_rng(n).normal(1.0, 1.0, n)
+    low, high = crossover.hodges_lehmann_interval(d)
+    assert (low, high) == _inverted_signed_rank_interval(d)
+    assert math.isinf(low) == (n <= 5) and math.isinf(high) == (n <= 5)
+
+
+def test_dz_and_power_equal_direct_computations(fitted, diffs, crossover_study):
+    dz, power = fitted[0]["effect_size_dz"], fitted[0]["power_n_subjects"]
+    assert dz.estimate == pytest.approx(diffs.mean() / diffs.std(ddof=1))
+    assert dz.ci_low < crossover_study.truth["dz_b_minus_a"] < dz.ci_high
+    needed = TTestPower().solve_power(effect_size=abs(dz.estimate), alpha=0.05, power=0.8)
+    assert power.estimate == math.ceil(needed)
+    assert math.isnan(power.p_value) and math.isnan(power.ci_low)
+
+
+def test_per_subject_differences_table(fitted, diffs):
+    table = fitted[1]
+    assert list(table.columns) == ["subject_id", "sequence", "A", "B", "difference"]
+    assert sorted(table["difference"]) == pytest.approx(sorted(diffs))
+
+
+def test_relabelled_arms_flip_every_estimate(crossover_study, fitted):
+    study = load_study(crossover_study.path)
+    key = crossover_study.key
+    rows = outcome_sessions(study.test_sessions)
+    rows = rows.assign(arm=rows["arm_code"].map(key))
+    results, _ = crossover.analyse(rows, reference="naive", treatment="rl", seed=5)
+    sign = 1.0 if key["B"] == "rl" else -1.0
+    for result in results:
+        for e in result.estimates:
+            blinded = fitted[0][e.name]
+            assert e.contrast == "rl - naive"
+            if e.name == "power_n_subjects":
+                assert e.estimate == blinded.estimate
+                continue
+            assert e.estimate == pytest.approx(sign * blinded.estimate, abs=1e-6)
+            assert sorted((e.ci_low, e.ci_high)) == pytest.approx(
+                sorted((sign * blinded.ci_low, sign * blinded.ci_high)), abs=1e-6
+            )
+    rl_minus_naive = results[0]["arm_effect_mixedlm"]
+    assert (
+        rl_minus_naive.ci_low < crossover_study.truth["rl_minus_naive_deg"] < rl_minus_naive.ci_high
+    )
+
+
+def test_results_object_exports(fitted):
+    result = crossover.paired_t(fitted[1], contrast="B - A")
+    frame = result.to_frame()
+    assert list(frame.columns) == [
+        "name", "protocol", "estimand", "contrast", "estimate", "ci_low", "ci_high",
+        "p_value", "method", "n",
+    ]  # fmt: skip
+    assert result.to_dict()["estimates"][0]["name"] == "paired_t"
+    assert "paired_t: B - A = " in result.summary()
+
+
+def test_four_period_sequences(tmp_path):
+    from tests.reports.synthetic import TAU_RL_DEG, write_study
+
+    study = write_study(tmp_path / "abba", "blinded_crossover", seed=4, sequences=("ABBA", "BAAB"))
+    rows = outcome_sessions(load_study(study.path).test_sessions).assign(
+        arm=lambda t: t["arm_code"]
+    )
+    assert set(rows["period"]) == {1, 2, 3, 4}
+    results, differences = crossover.analyse(rows, reference="A", treatment="B", seed=1)
+    primary = results[0]["arm_effect_mixedlm"]
+    assert "C(period)" in primary.method and primary.ci_low < -TAU_RL_DEG < primary.ci_high
+    assert len(differences) == 24  # the subject who stopped in period 2 has both arms

@@ -1,0 +1,198 @@
+"""The written report: files, self-contained HTML, results.json, blinding and unblinding."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+from matplotlib.image import imread
+
+from cohort.errors import InputError
+from kneestudy.cli import main
+from reports import write_report
+from reports.results import ESTIMATE_KEYS
+from tests.reports.conftest import swap_key
+
+KINDS = ("blinded_crossover", "pretrained_vs_scratch", "step_budget", "representation_comparison")
+CHROMIUM = Path("/usr/bin/chromium")
+_HEX = re.compile(r"[0-9a-f]{64}")
+
+
+def _strict_json(path: Path) -> dict:
+    def refuse(constant: str) -> None:
+        raise AssertionError(f"{path} holds {constant}")
+
+    return json.loads(path.read_text(encoding="utf-8"), parse_constant=refuse)
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_every_output_exists(reports_written, kind):
+    folder = reports_written[kind]
+    for name in ("report.html", "report.md", "results.json"):
+        assert (folder / name).stat().st_size > 0
+    pngs = sorted((folder / "figures").glob("*.png"))
+    names = {p.stem for p in pngs}
+    assert {"consort", "knee_trajectory", "subject_outcomes"} <= names
+    for png in pngs:
+        image = imread(png)
+        assert image.shape[0] > 100 and image.shape[1] > 100
+        assert np.std(image[..., :3]) > 0.01, f"{png.name} is blank"
+    tables = {p.stem for p in (folder / "tables").glob("*.csv")}
+    assert {"consort", "table1", "adverse_events", "analyses"} <= tables
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_html_is_one_self_contained_file(reports_written, kind):
+    folder = reports_written[kind]
+    text = (folder / "report.html").read_text(encoding="utf-8")
+    assert 'src="http' not in text and "<link" not in text and "url(" not in text
+    assert "<style>" in text
+    sources = re.findall(r'<img [^>]*src="([^"]+)"', text)
+    assert len(sources) == len(list((folder / "figures").glob("*.png")))
+    assert all(s.startswith("data:image/png;base64,") for s in sources)
+    assert re.findall(r'(?:src|href)="(?!data:)', text) == []
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_results_json_lists_every_analysis(reports_written, kind):
+    results = _strict_json(reports_written[kind] / "results.json")
+    assert set(results) == {"analyses", "blinded"}
+    assert results["blinded"] is (kind == "blinded_crossover")
+    names = [a["name"] for a in results["analyses"]]
+    assert len(names) == len(set(names)) > 1
+    for analysis in results["analyses"]:
+        assert list(analysis) == list(ESTIMATE_KEYS)
+        assert analysis["protocol"] == kind
+        assert all(
+            analysis[k] is None or isinstance(analysis[k], float | int)
+            for k in ("ci_low", "ci_high", "p_value")
+        )
+
+
+def test_blinded_crossover_results_names_and_contrast(reports_written):
+    results = _strict_json(reports_written["blinded_crossover"] / "results.json")
+    names = [a["name"] for a in results["analyses"]]
+    assert names[:3] == ["arm_effect_mixedlm", "paired_t", "wilcoxon"]
+    assert {a["contrast"] for a in results["analyses"]} == {"B - A"}
+    assert results["analyses"][-1]["p_value"] is None  # power: NaN written as null
+
+
+def test_report_restates_design_and_records_its_hash(reports_written, crossover):
+    text = (reports_written["blinded_crossover"] / "report.md").read_text(encoding="utf-8")
+    manifest = (crossover.path / "manifest.json").read_bytes()
+    assert hashlib.sha256(manifest).hexdigest() in text
+    assert json.loads(manifest)["protocol"]["sha256"] in text
+    assert text.index("## Design") < text.index("## Results")
+    body, last = text.rstrip("\n").rsplit("\n", 1)
+    assert last.startswith("Report SHA-256 (blinded report;")
+    assert last.endswith(hashlib.sha256((body + "\n").encode("utf-8")).hexdigest())
+    assert "If A is RL:" in text and "If B is RL:" in text
+    seeds = (reports_written["blinded_crossover"] / "tables" / "seeds.csv").read_text(
+        encoding="utf-8"
+    )
+    assert seeds.startswith("scope,id,name,seed\nstudy,,study,11\n")
+
+
+def test_blinded_outputs_do_not_depend_on_the_key(crossover, reports_written, tmp_path):
+    swapped = tmp_path / "swapped"
+    swap_key(crossover.path, swapped)
+    write_report(swapped)
+    original, other = reports_written["blinded_crossover"], swapped / "report"
+    assert (original / "results.json").read_bytes() == (other / "results.json").read_bytes()
+    for name in ("report.md", "report.html"):
+        a = _HEX.sub("<hash>", (original / name).read_text(encoding="utf-8"))
+        b = _HEX.sub("<hash>", (other / name).read_text(encoding="utf-8"))
+        assert a == b, name
+    for png in (original / "figures").glob("*.png"):
+        assert png.read_bytes() == (other / "figures" / png.name).read_bytes(), png.name
+
+
+def test_blinded_outputs_name_no_arm(reports_written):
+    folder = reports_written["blinded_crossover"]
+    results = (folder / "results.json").read_text(encoding="utf-8").lower()
+    assert "rl" not in re.findall(r"[a-z]+", results) and "naive" not in results
+    for name in ("report.md", "report.html"):
+        text = (folder / name).read_text(encoding="utf-8")
+        assert "rl - naive" not in text and "Unblinded" not in text
+        assert not re.search(r"(?<!If )\b[AB]\s*(=|:|is)\s*\"?(rl|naive)\b", text, re.I)
+        for code in ("A", "B"):  # "if A is RL" only ever comes with its twin
+            assert text.count(f"If {code} is RL:") == 1
+    assert not (folder / "unblinding_log.txt").exists()
+
+
+def test_unblinded_report(unblinded, crossover, reports_written):
+    results = _strict_json(unblinded / "results.json")
+    blinded = _strict_json(reports_written["blinded_crossover"] / "results.json")
+    assert results["blinded"] is False
+    assert {a["contrast"] for a in results["analyses"]} == {"rl - naive"}
+    sign = 1.0 if crossover.key["B"] == "rl" else -1.0
+    for mine, theirs in zip(results["analyses"], blinded["analyses"], strict=True):
+        assert mine["name"] == theirs["name"]
+        if mine["name"] != "power_n_subjects":
+            assert mine["estimate"] == pytest.approx(sign * theirs["estimate"], abs=1e-6)
+    primary = results["analyses"][0]
+    assert primary["ci_low"] < crossover.truth["rl_minus_naive_deg"] < primary["ci_high"]
+
+    text = (unblinded / "report.md").read_text(encoding="utf-8")
+    blinded_text = (reports_written["blinded_crossover"] / "report.md").read_text(encoding="utf-8")
+    assert _HEX.sub("<h>", text).startswith(_HEX.sub("<h>", blinded_text))  # blinded part unchanged
+    log = (unblinded / "unblinding_log.txt").read_text(encoding="utf-8")
+    assert re.match(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ unblinded: allocation_key.json SHA-256 ", log)
+    assert "equal to the hash the earlier report.md recorded" in log
+    assert log.strip() in text and "## Unblinded analysis" in text
+    assert (unblinded / "figures" / "knee_trajectory_unblinded.png").stat().st_size > 1000
+    body, last = text.rstrip("\n").rsplit("\n", 1)
+    assert last.startswith("Report SHA-256 (unblinded report;")
+    assert last.endswith(hashlib.sha256((body + "\n").encode("utf-8")).hexdigest())
+
+
+def test_tampered_key_is_refused(crossover, tmp_path, capsys):
+    folder = tmp_path / "tampered"
+    shutil.copytree(crossover.path, folder, ignore=shutil.ignore_patterns("report"))
+    key = folder / "allocation_key.json"
+    key.write_text(key.read_text(encoding="utf-8").replace('"rl"', '"RL" '), encoding="utf-8")
+    with pytest.raises(InputError) as caught:
+        write_report(folder, unblind=True)
+    assert re.fullmatch(
+        f"{re.escape(str(key))}: has SHA-256 [0-9a-f]{{16}}…, but manifest.json "
+        "allocation_key_sha256 is [0-9a-f]{16}…: the key was altered or belongs to another "
+        "study; not unblinding",
+        str(caught.value),
+    )
+    assert not (folder / "report").exists()  # refused before writing anything
+    assert main(["report", str(folder), "--unblind"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "the key was altered" in err
+
+
+def test_unblinding_an_open_label_study_is_refused(studies):
+    with pytest.raises(InputError, match="only blinded_crossover studies are unblinded"):
+        write_report(studies["step_budget"].path, unblind=True)
+
+
+def test_cli_writes_the_report(studies, capsys):
+    path = studies["representation_comparison"].path
+    assert main(["report", str(path)]) == 0
+    assert capsys.readouterr().out == (
+        f"Wrote {path / 'report' / 'report.html'} (and report.md, results.json, figures/, "
+        "tables/ beside it)\n"
+    )
+
+
+@pytest.mark.skipif(not CHROMIUM.exists(), reason="headless Chromium is not installed")
+def test_html_renders_in_headless_chromium(reports_written, tmp_path):
+    shot = tmp_path / "shot.png"
+    html = reports_written["blinded_crossover"] / "report.html"
+    subprocess.run(
+        [str(CHROMIUM), "--headless", "--no-sandbox", "--disable-gpu", f"--screenshot={shot}",
+         "--window-size=1200,2400", html.as_uri()],
+        check=True, capture_output=True, timeout=60,
+    )  # fmt: skip
+    image = imread(shot)
+    assert np.std(image[..., :3]) > 0.02 and (image[..., :3] < 0.5).mean() > 0.005
