@@ -1,11 +1,41 @@
-"""learning layer: state representations and stage costs, and the linear Q-function.
+"""learning layer: state representations, stage costs, the linear Q-function, the agent, the env.
 
 ``learning.features`` holds the Fourier and extrema states of a stride's knee curve and the paper's
 stage costs; ``learning.qfunction`` the quadratic Q-function fitted by the projected Bellman
-equation. The agent and the Gymnasium environment build on these.
+equation; ``learning.actions`` the scaled impedance actions; ``learning.representation`` the chosen
+state and cost of a stride; ``learning.strides`` one learning stride and the naive warm-up;
+``learning.agent`` the online :class:`HarmonicQAgent`; ``learning.env`` the Gymnasium
+:class:`KneeStrideEnv`.
+
+Importing this package registers ``kneestudy/KneeStride-v0`` with Gymnasium when gymnasium (the
+``rl`` extra) is installed; without it everything but :class:`KneeStrideEnv` works, and
+``learning.KneeStrideEnv`` raises ``ImportError`` naming the extra.
 """
 
+from __future__ import annotations
+
+from typing import Any
+
+from learning.agent import HarmonicQAgent
 from learning.features import extrema_state, fourier_state
 from learning.qfunction import LinearQ
 
-__all__ = ["LinearQ", "extrema_state", "fourier_state"]
+__all__ = ["HarmonicQAgent", "KneeStrideEnv", "LinearQ", "extrema_state", "fourier_state"]
+
+try:
+    from learning.env import KneeStrideEnv, register
+except ModuleNotFoundError as error:  # gymnasium missing: the rl extra is not installed
+    if error.name != "gymnasium":
+        raise
+    _GYMNASIUM_ERROR: ModuleNotFoundError | None = error
+else:
+    _GYMNASIUM_ERROR = None
+    register()
+
+
+def __getattr__(name: str) -> Any:
+    if name == "KneeStrideEnv" and _GYMNASIUM_ERROR is not None:
+        raise ImportError(
+            "learning.KneeStrideEnv needs gymnasium: pip install 'kneestudy[rl]'"
+        ) from _GYMNASIUM_ERROR
+    raise AttributeError(f"module 'learning' has no attribute {name!r}")

@@ -441,31 +441,54 @@ class LinearQ:
         values = self._minimise(s, self._weights())[1]
         return float(values[0]) if np.ndim(states) == 1 else values
 
-    def _bootstrap(self, next_states: FloatArray, weights: FloatArray) -> FloatArray:
+    def _bootstrap(
+        self, next_states: FloatArray, weights: FloatArray, live: FloatArray | None = None
+    ) -> FloatArray:
         values = self._minimise(next_states, weights)[1]
-        return np.maximum(values, 0.0) if self.clip_target else values
+        values = np.maximum(values, 0.0) if self.clip_target else values
+        # A terminal transition's cost already holds its whole cost-to-go: nothing to bootstrap.
+        return values if live is None else values * live
 
     def td_residuals(
-        self, states: ArrayLike, actions: ArrayLike, costs: ArrayLike, next_states: ArrayLike
+        self,
+        states: ArrayLike,
+        actions: ArrayLike,
+        costs: ArrayLike,
+        next_states: ArrayLike,
+        *,
+        terminal: ArrayLike | None = None,
     ) -> FloatArray:
         """``δ_k = Q(s_k, u_k) - g_k - γ min_{u⁺ ∈ U} Q(s⁺_k, u⁺)``, shape ``(K,)``.
 
         The minimum is that of :meth:`state_value` (curvature floor), clipped at 0 with
-        ``clip_target``, exactly as :meth:`fit` bootstraps.
+        ``clip_target``, exactly as :meth:`fit` bootstraps; it is left out where ``terminal``
+        is true (see :meth:`fit`).
         """
-        psi, g, s_next = self._batch(states, actions, costs, next_states)
+        psi, g, s_next, live = self._batch(states, actions, costs, next_states, terminal)
         r = self._weights()
-        return psi @ r - g - self.gamma * self._bootstrap(s_next, r)
+        return psi @ r - g - self.gamma * self._bootstrap(s_next, r, live)
 
     def bellman_error(
-        self, states: ArrayLike, actions: ArrayLike, costs: ArrayLike, next_states: ArrayLike
+        self,
+        states: ArrayLike,
+        actions: ArrayLike,
+        costs: ArrayLike,
+        next_states: ArrayLike,
+        *,
+        terminal: ArrayLike | None = None,
     ) -> float:
         """The paper's average Bellman error: the mean of ``δ_k²`` (Section IV-C)."""
-        return float(np.mean(self.td_residuals(states, actions, costs, next_states) ** 2))
+        residuals = self.td_residuals(states, actions, costs, next_states, terminal=terminal)
+        return float(np.mean(residuals**2))
 
     def _batch(
-        self, states: ArrayLike, actions: ArrayLike, costs: ArrayLike, next_states: ArrayLike
-    ) -> tuple[FloatArray, FloatArray, FloatArray]:
+        self,
+        states: ArrayLike,
+        actions: ArrayLike,
+        costs: ArrayLike,
+        next_states: ArrayLike,
+        terminal: ArrayLike | None = None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray | None]:
         self._validate()
         psi = self.features(states, actions)
         s_next = self._check_batch("next_states", next_states, self.state_dim)
@@ -478,7 +501,15 @@ class LinearQ:
             )
         if not np.all(np.isfinite(g)):
             raise InputError("holds a non-finite value", field="costs")
-        return psi, g, s_next
+        if terminal is None:
+            return psi, g, s_next, None
+        done = np.asarray(terminal).reshape(-1)
+        if done.shape[0] != psi.shape[0] or done.dtype != np.bool_:
+            raise InputError(
+                f"must be {psi.shape[0]} booleans, got shape {np.shape(terminal)} of {done.dtype}",
+                field="terminal",
+            )
+        return psi, g, s_next, (~done).astype(np.float64)
 
     # ---------------------------------------------------------------------------------------------
     # Fitting
@@ -511,6 +542,7 @@ class LinearQ:
         learning_rate: float,
         momentum: float,
         warm_start: bool = False,
+        terminal: ArrayLike | None = None,
     ) -> LinearQ:
         """Solve the projected Bellman equation (13) on one batch by ``n_iter`` momentum steps.
 
@@ -523,6 +555,9 @@ class LinearQ:
             learning_rate: ``η`` (the paper: 0.7).
             momentum: ``μ`` in ``[0, 1)`` (the paper: 0.9).
             warm_start: start from the current ``weights_`` (if fitted) instead of the initial Q.
+            terminal: optional booleans, shape ``(K,)``: transitions that end an episode (the
+                agent's falls). Their target is ``g_k`` alone, the cost being the transition's
+                whole cost-to-go, and ``s⁺_k`` is ignored (any finite values). Default: none.
 
         Returns:
             ``self``.
@@ -531,7 +566,7 @@ class LinearQ:
             InputError: for bad shapes or values.
             FloatingPointError: if the weights stop being finite (divergence), naming the step.
         """
-        psi, g, s_next = self._batch(states, actions, costs, next_states)
+        psi, g, s_next, live = self._batch(states, actions, costs, next_states, terminal)
         if isinstance(n_iter, bool) or not isinstance(n_iter, int | np.integer) or n_iter < 1:
             raise InputError(f"must be a positive integer, got {n_iter!r}", field="n_iter")
         if not learning_rate > 0.0:
@@ -549,7 +584,7 @@ class LinearQ:
         with np.errstate(over="ignore", invalid="ignore"):
             for i in range(1, n_iter + 1):
                 try:
-                    residual = psi @ r - g - self.gamma * self._bootstrap(s_next, r)
+                    residual = psi @ r - g - self.gamma * self._bootstrap(s_next, r, live)
                 except np.linalg.LinAlgError as error:
                     raise self._diverged(i, n_iter, learning_rate, momentum) from error
                 if not np.all(np.isfinite(residual)):
@@ -567,7 +602,8 @@ class LinearQ:
                 r = r + velocity
                 if not np.all(np.isfinite(r)):
                     raise self._diverged(i, n_iter, learning_rate, momentum)
-        errors[n_iter] = np.mean((psi @ r - g - self.gamma * self._bootstrap(s_next, r)) ** 2)
+        final = psi @ r - g - self.gamma * self._bootstrap(s_next, r, live)
+        errors[n_iter] = np.mean(final**2)
         self.weights_ = r
         self.bellman_errors_ = errors
         self.n_steps_ = getattr(self, "n_steps_", 0) + n_iter

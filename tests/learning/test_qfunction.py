@@ -372,3 +372,29 @@ def test_bad_arguments_raise_input_errors():
         LinearQ(2, 1, gamma=1.0, action_low=-1, action_high=1).greedy(np.zeros(2))
     with pytest.raises(InputError, match="type"):
         LinearQ.from_dict({"type": "Other"})
+
+
+def test_terminal_transitions_are_not_bootstrapped():
+    """``terminal``: the target is the cost alone (the agent's falls); the default is unchanged."""
+    rng = np.random.default_rng(5)
+    states, actions = rng.normal(size=(40, 2)), rng.normal(size=(40, 1))
+    costs, next_states = rng.uniform(1.0, 2.0, 40), rng.normal(size=(40, 2))
+    terminal = np.arange(40) % 4 == 0
+    q = LinearQ(2, 1, gamma=GAMMA, action_low=-1.0, action_high=1.0)
+    q.fit(states, actions, costs, next_states, n_iter=20, learning_rate=0.7, momentum=0.9)
+    live = q.td_residuals(states, actions, costs, next_states)
+    done = q.td_residuals(states, actions, costs, next_states, terminal=terminal)
+    np.testing.assert_allclose(done[~terminal], live[~terminal])
+    np.testing.assert_allclose(done[terminal], q.value(states, actions)[terminal] - costs[terminal])
+    # Only terminal transitions: undamped Gauss-Newton steps converge to least squares on the costs.
+    all_done = np.ones(40, dtype=bool)
+    exact = LinearQ(2, 1, gamma=GAMMA, action_low=-1.0, action_high=1.0, damping=0.0)
+    exact.fit(
+        states, actions, costs, next_states, n_iter=200, learning_rate=1.0, momentum=0.0,
+        terminal=all_done,
+    )  # fmt: skip
+    psi = exact.features(states, actions)
+    least_squares = np.linalg.lstsq(psi, costs, rcond=None)[0]
+    np.testing.assert_allclose(psi @ exact.weights_, psi @ least_squares, atol=1e-6)
+    with pytest.raises(InputError, match="terminal must be 40 booleans"):
+        q.bellman_error(states, actions, costs, next_states, terminal=np.zeros(40))

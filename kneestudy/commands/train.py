@@ -1,0 +1,243 @@
+"""``kneestudy train``: train a Harmonic-RL agent on one subject, then compare it with naive."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any, TextIO
+
+import numpy as np
+
+from cohort.errors import InputError
+from kneestudy.commands.walk import add_subject_options, resolve_subject
+
+#: Evaluation strides per controller (naive and learned) by default.
+EVAL_STRIDES = 100
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``train`` subcommand."""
+    parser = subparsers.add_parser(
+        "train",
+        help="train a Harmonic-RL agent on one subject and compare it with the naive controller",
+        description=(
+            "Train a HarmonicQAgent online on one subject (Fourier or extrema state), then walk "
+            "the naive and the learned controller for the same evaluation strides (same walker "
+            "seed: common random numbers) and print the Bellman-error and tracking results."
+        ),
+        epilog=(
+            "Seeds: SeedSequence(--seed) spawns the training walker's, the evaluation walker's "
+            "and the agent's seeds. Example: kneestudy train --representation fourier "
+            "--strides 4000 --seed 0 --json"
+        ),
+    )
+    parser.add_argument(
+        "--representation",
+        choices=("fourier", "time"),
+        default="fourier",
+        help="state representation: Fourier coefficients or knee extrema (default fourier)",
+    )
+    parser.add_argument(
+        "--strides", type=int, default=4000, help="learning strides (default 4000 = 40 x 100)"
+    )
+    parser.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
+    add_subject_options(parser)
+    parser.add_argument(
+        "--eval-strides",
+        type=int,
+        default=EVAL_STRIDES,
+        metavar="N",
+        help=f"evaluation strides per controller (default {EVAL_STRIDES})",
+    )
+    parser.add_argument("--save-agent", metavar="FILE", help="write the trained agent (.npz)")
+    parser.add_argument("--json", action="store_true", help="print the results as JSON")
+    parser.add_argument(
+        "--plot", metavar="FILE.png", help="plot the normalised Bellman error and knee curves"
+    )
+    parser.set_defaults(func=run)
+
+
+def _check_arguments(args: argparse.Namespace) -> None:
+    for option, value in (("--strides", args.strides), ("--eval-strides", args.eval_strides)):
+        if value < 1:
+            raise InputError(f"must be >= 1, got {value}", field=option)
+    if args.seed < 0:
+        raise InputError(f"must be >= 0, got {args.seed}", field="--seed")
+    if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
+        raise InputError(f"must name a .png file, got {args.plot!r}", field="--plot")
+    for option, value in (("--plot", args.plot), ("--save-agent", args.save_agent)):
+        if value is not None and not Path(value).resolve().parent.is_dir():
+            raise InputError(f"folder {str(Path(value).parent)!r} does not exist", field=option)
+
+
+class _Progress:
+    """A one-line progress bar on a terminal's stderr (silent elsewhere)."""
+
+    def __init__(self, total: int, label: str, stream: TextIO = sys.stderr) -> None:
+        self.total, self.label, self.stream = total, label, stream
+        self.enabled = stream.isatty()
+        self.started = time.perf_counter()
+
+    def update(self, done: int, note: str) -> None:
+        if not self.enabled:
+            return
+        width = 30
+        filled = round(width * done / self.total)
+        rate = done / max(time.perf_counter() - self.started, 1e-9)
+        self.stream.write(
+            f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {done}/{self.total} strides "
+            f"{rate:.0f}/s {note}"
+        )
+        self.stream.flush()
+
+    def close(self) -> None:
+        if self.enabled:
+            self.stream.write("\n")
+            self.stream.flush()
+
+
+def _summary(log: list[dict[str, Any]]) -> tuple[float, int, float, np.ndarray]:
+    standing = [entry for entry in log if not entry["fell"]]
+    rmse = float(np.mean([e["knee_rmse_deg"] for e in standing])) if standing else float("nan")
+    speed = float(np.mean([e["speed_m_s"] for e in standing])) if standing else float("nan")
+    curves = np.array([e["curve_deg"] for e in standing]).reshape(len(standing), -1)
+    return rmse, len(log) - len(standing), speed, curves
+
+
+def run(args: argparse.Namespace) -> int:
+    """Handler of ``kneestudy train``."""
+    from gait import Walker, WalkerError
+    from learning.agent import HarmonicQAgent
+
+    _check_arguments(args)
+    subject = resolve_subject(args)
+    train_seq, eval_seq, agent_seq = np.random.SeedSequence(args.seed).spawn(3)
+    train_seed = int(train_seq.generate_state(1, dtype=np.uint64)[0])
+    eval_seed = int(eval_seq.generate_state(1, dtype=np.uint64)[0])
+    try:
+        walker = Walker(subject, seed=train_seed)
+    except WalkerError as error:
+        print(f"kneestudy train: {error}", file=sys.stderr)
+        return 1
+    agent = HarmonicQAgent(representation=args.representation, random_state=agent_seq)
+
+    progress = _Progress(args.strides, f"train {args.representation}")
+    started = time.perf_counter()
+    done = 0
+    while done < args.strides:
+        size = min(agent.batch_size, args.strides - done)
+        agent.fit(walker, size)
+        done += size
+        last = agent.iteration_log_[-1]
+        progress.update(
+            done, f"BE {last['bellman_error']:.3g} RMSE {last['mean_rmse_deg']:.1f} deg"
+        )
+    train_s = time.perf_counter() - started
+    progress.close()
+
+    naive_log = HarmonicQAgent(representation=args.representation).evaluate(
+        Walker(subject, seed=eval_seed), args.eval_strides
+    )
+    learned_log = agent.evaluate(Walker(subject, seed=eval_seed), args.eval_strides)
+    rmse_naive, falls_naive, speed_naive, curves_naive = _summary(naive_log)
+    rmse_learned, falls_learned, speed_learned, curves_learned = _summary(learned_log)
+    learned_knee = {
+        phase: {
+            name: float(np.mean([getattr(e["knee"][phase], name) for e in learned_log]))
+            for name in ("stiffness_nm_per_rad", "equilibrium_deg", "damping_nms_per_rad")
+        }
+        for phase in agent.scaling_.phases
+    }
+    result = {
+        "subject_id": subject.subject_id,
+        "representation": args.representation,
+        "strides": args.strides,
+        "seed": args.seed,
+        "be_initial": agent.be_initial_,
+        "be_final": agent.be_final_,
+        "delta_be_pct": agent.delta_be_pct_,
+        "delta_be_same_data_pct": agent.delta_be_same_data_pct_,
+        "iterations": agent.n_iterations_,
+        "iterations_to_convergence": agent.iterations_to_convergence_,
+        "rmse_naive_deg": rmse_naive,
+        "rmse_learned_deg": rmse_learned,
+        "eval_strides": args.eval_strides,
+        "eval_falls_naive": falls_naive,
+        "eval_falls_learned": falls_learned,
+        "speed_naive_m_s": speed_naive,
+        "speed_learned_m_s": speed_learned,
+        "knee_learned": learned_knee,
+        "falls": agent.n_falls_,
+        "warmup_strides": agent.n_warmup_strides_,
+        "train_s": train_s,
+        "strides_per_s": args.strides / train_s,
+    }
+    if args.save_agent:
+        result["agent_file"] = str(agent.save(args.save_agent))
+    if args.plot:
+        _plot(args.plot, agent, curves_naive, curves_learned, title=_title(result))
+    if args.json:
+        print(json.dumps(result, indent=2))
+    else:
+        _print_table(result)
+    return 0
+
+
+def _title(result: dict[str, Any]) -> str:
+    return (
+        f"{result['subject_id']}: {result['representation']}, {result['strides']} strides, "
+        f"seed {result['seed']}"
+    )
+
+
+def _plot(
+    path: str, agent: Any, curves_naive: np.ndarray, curves_learned: np.ndarray, *, title: str
+) -> None:
+    from matplotlib.figure import Figure
+
+    from learning.plotting import plot_bellman_error, plot_knee_curves
+
+    figure = Figure(figsize=(11.0, 4.2), layout="constrained")
+    be_ax, knee_ax = figure.subplots(1, 2)
+    plot_bellman_error(agent.iteration_log_, agent.be_initial_, ax=be_ax)
+    be_ax.set_title("normalised average Bellman error")
+    plot_knee_curves(
+        {"naive (before)": curves_naive, "learned (after)": curves_learned},
+        agent.representation_.target_deg,
+        ax=knee_ax,
+    )
+    knee_ax.set_title("prosthetic knee, evaluation strides")
+    figure.suptitle(title)
+    figure.savefig(path, dpi=120)
+
+
+def _print_table(result: dict[str, Any]) -> None:
+    print(_title(result))
+    print(
+        f"Bellman error  {result['be_initial']:.4g} -> {result['be_final']:.4g}: "
+        f"ΔBE {result['delta_be_pct']:.1f}% (same data {result['delta_be_same_data_pct']:.1f}%), "
+        f"{result['iterations']} iterations, converged after {result['iterations_to_convergence']}"
+    )
+    print(
+        f"knee RMSE      naive {result['rmse_naive_deg']:.2f} deg -> learned "
+        f"{result['rmse_learned_deg']:.2f} deg ({result['eval_strides']} strides each)"
+    )
+    print(
+        f"speed          naive {result['speed_naive_m_s']:.2f} m/s, learned "
+        f"{result['speed_learned_m_s']:.2f} m/s"
+    )
+    for phase, knee in result["knee_learned"].items():
+        print(
+            f"learned {phase:4s}   K {knee['stiffness_nm_per_rad']:.1f} N·m/rad, "
+            f"θs {knee['equilibrium_deg']:.1f} deg, C {knee['damping_nms_per_rad']:.2f} N·m·s/rad"
+        )
+    print(
+        f"falls          {result['falls']} while learning, {result['eval_falls_naive']} / "
+        f"{result['eval_falls_learned']} in naive / learned evaluation"
+    )
+    print(f"simulation     {result['strides_per_s']:.0f} strides/s while learning")
+    if "agent_file" in result:
+        print(f"agent written to {result['agent_file']}")

@@ -1,0 +1,890 @@
+"""``HarmonicQAgent``: online Q-learning of prosthetic-knee impedances, one stride at a time.
+
+The paper's method (Sections III-IV) as a scikit-learn-style learner: the constructor stores its
+parameters, :meth:`HarmonicQAgent.fit` runs the online loop on a walker (anything with
+``gait.Walker``'s ``step_stride(knee) -> StrideRecord`` and ``body.mass_kg``) and returns ``self``,
+fitted attributes end in ``_``.
+
+One iteration (:meth:`~HarmonicQAgent.partial_fit`) walks ``batch_size`` strides, each with the
+greedy action of the current Q plus Gaussian exploration noise, adds the transitions to the dataset
+(keeping the latest ``target_samples``) and moves the weights by ``n_gradient_steps`` momentum steps
+on the projected Bellman equation (13) over the whole dataset (:class:`learning.qfunction.LinearQ`).
+
+Transitions and costs. Stride ``t`` is walked with ``u_t``, chosen from ``s_t``, the state of the
+previous stride's curve; it produces ``s_{t+1}``. The transition ``(s_t, u_t, g_t, s_{t+1})`` is
+priced as in eq. (13), ``g_t = g(s_t, u_t)`` (eq. 9 for ``"fourier"``, eq. 7 for ``"time"``, see
+:mod:`learning.representation`). A stride that falls (or stalls, diverges, or yields a non-finite
+curve) ends the episode: its transition is terminal with the fixed cost-to-go ``fall_cost``
+(Q's target there is ``fall_cost`` itself, nothing is bootstrapped), the walker has restarted from
+its steady state, and the agent walks ``warmup_strides`` naive strides that it neither learns from
+nor logs before it acts again (the last one gives the new state). The same naive warm-up precedes
+the first stride on a walker. The default ``fall_cost = 30`` is about 3.5 times the naive
+controller's discounted cost-to-go on the default subject (stage cost ≈ 2.4 at γ = 0.7, i.e. ≈ 8):
+falling must cost more than walking badly for ever.
+
+Actions are scaled deviations from the naive impedances (:mod:`learning.actions`); the initial
+weights are :func:`learning.qfunction.naive_q_matrix` (``S / (1 - γ)`` on the state block,
+``R_u + I`` on the action block), so ``u = 0``, the naive controller, is greedy before learning.
+
+Stabilisers (:data:`Q_OPTIONS`, the issue's "facts established" for the walker): Gauss-Newton
+gradient preconditioning, a small ridge pulling toward the initial weights (a prior of fixed
+total weight, :data:`PRIOR_STRENGTH`), the bootstrapped
+``min Q`` clipped at 0 (costs are non-negative), and a floor of 0.01 (the scale of ``R_u``) on the
+eigenvalues of Q's action block before every minimisation, which keeps the policy off the box's
+corners while ``H_uu`` is poorly fitted.
+
+Bellman-error bookkeeping (Section IV-C): ``BE`` is the mean squared TD residual.
+
+* ``be_initial_``: the initial weights on the first batch; ``be_final_``: the final weights on the
+  final dataset; ``delta_be_pct_ = 100 (BE_i - BE_f) / BE_i``, the paper's eq. (18). Because the
+  two BEs are measured on different data, this number mixes learning with the change of data.
+* ``delta_be_same_data_pct_ = 100 (BE(r0; D_f) - BE(r_f; D_f)) / BE(r0; D_f)``: initial (``r0``)
+  and final weights on the same final dataset ``D_f``; it isolates what learning did.
+* ``iterations_to_convergence_``: the first iteration ``i`` after which the Bellman error stays
+  within :data:`CONVERGENCE_BAND` (5 %) of its final value, ``|BE_j - BE_f| <= 0.05 BE_f`` for
+  every ``j >= i`` (the same on the normalised curve ``BE_j / BE_i`` of the paper's Fig. 4). A band
+  relative to ``BE_i`` instead would say "1" for almost every run, because the first update
+  removes most of the naive weights' error (ΔBE% is typically > 90 % after one iteration).
+
+Randomness: the exploration noise is the agent's only random draw, from
+``numpy.random.default_rng(child)`` with ``child`` the first child of
+``SeedSequence(random_state)`` (its ``spawn_key`` extended by 0, as ``spawn`` would, but without
+mutating a ``SeedSequence`` passed in); the walker carries its own
+seed. :meth:`~HarmonicQAgent.evaluate` draws nothing, so two evaluations on walkers with the same
+seed see the same gait noise up to the controllers' effect on it (common random numbers).
+"""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from cohort.errors import InputError
+from gait.prosthesis import PHASES, KneeImpedance
+from learning.actions import ActionScaling, check_phases
+from learning.qfunction import LinearQ, naive_q_matrix
+from learning.representation import CURVE_POINTS, REPRESENTATIONS, StrideRepresentation
+from learning.strides import FALL_COST, walk_stride, warm_up
+
+__all__ = [
+    "CONVERGENCE_BAND",
+    "FALL_COST",
+    "PRIOR_STRENGTH",
+    "Q_OPTIONS",
+    "STRIDE_LOG_KEYS",
+    "HarmonicQAgent",
+    "iterations_to_convergence",
+]
+
+#: ``LinearQ`` options the agent uses (see :class:`learning.qfunction.LinearQ`); the ridge is set
+#: before every update from :data:`PRIOR_STRENGTH`.
+Q_OPTIONS: Mapping[str, Any] = {
+    "preconditioner": "gauss-newton",
+    "damping": 1e-3,
+    "clip_target": True,
+    "curvature_floor": 0.01,
+    "decay_steps": 10.0,
+    "restart": True,
+}
+#: Total weight of the pull toward the initial weights: LinearQ's ``ridge`` (a per-transition
+#: weight) is ``PRIOR_STRENGTH / K`` on a dataset of ``K`` transitions, i.e. a Gaussian prior
+#: centred on the naive Q whose weight stays fixed while the data grow (ridge 1e-3 on the first
+#: batch of 100, 1.25e-5 on 8000 transitions). A fixed ridge either left the first,
+#: under-determined update (100 transitions, 153 Fourier features) free to send the policy to the
+#: box's corners (1e-4 on the walker) or kept the policy well short of a known optimum (1e-3, on
+#: the fake walker of the tests: 1.6° vs 1.0° RMSE after 1500 strides).
+PRIOR_STRENGTH = 0.1
+#: Relative half-width of the band around the final BE that defines convergence.
+CONVERGENCE_BAND = 0.05
+#: Keys of each entry of ``stride_log_`` and of :meth:`HarmonicQAgent.evaluate`'s list.
+STRIDE_LOG_KEYS: tuple[str, ...] = (
+    "stride",
+    "knee_rmse_deg",
+    "cost",
+    "fell",
+    "speed_m_s",
+    "duration_s",
+    "exploring",
+    "state",
+    "action",
+    "knee",
+    "curve_deg",
+)
+#: Keys of each entry of ``iteration_log_``.
+ITERATION_LOG_KEYS: tuple[str, ...] = (
+    "iteration",
+    "strides_seen",
+    "bellman_error",
+    "delta_be_pct",
+    "delta_be_same_data_pct",
+    "mean_rmse_deg",
+    "bellman_error_initial_weights",
+    "falls",
+)
+#: Version of the files :meth:`HarmonicQAgent.save` writes.
+_FILE_FORMAT = 1
+_DATA_KEYS = ("states", "actions", "costs", "next_states", "terminal")
+
+FloatArray = NDArray[np.float64]
+
+
+def iterations_to_convergence(bellman_errors: ArrayLike, *, band: float = CONVERGENCE_BAND) -> int:
+    """The first iteration after which the Bellman error stays within ``band`` of its final value.
+
+    Args:
+        bellman_errors: ``BE`` after iterations ``1, 2, ..., I``, shape ``(I,)``.
+        band: relative half-width of the band around the final value (0.05: 5 %).
+
+    Returns:
+        The smallest ``i`` in ``1..I`` with ``|BE_j - BE_I| <= band · BE_I`` for all ``j >= i``
+        (``I`` if only the last is); 0 for no iterations.
+    """
+    errors = np.asarray(bellman_errors, dtype=np.float64)
+    if errors.size == 0:
+        return 0
+    outside = np.flatnonzero(np.abs(errors - errors[-1]) > band * abs(errors[-1]))
+    return int(outside[-1] + 2) if outside.size else 1
+
+
+def _percent_drop(before: float, after: float) -> float:
+    return float(100.0 * (before - after) / before) if before > 0 else float("nan")
+
+
+class HarmonicQAgent:
+    """Linear Q-learning of the knee's impedance adjustments on Fourier or extrema states.
+
+    Args:
+        representation: ``"fourier"`` (harmonic state, eq. 9 cost) or ``"time"`` (extrema state,
+            eq. 7 cost); see :mod:`learning.representation`.
+        n_harmonics: ``N`` of the Fourier state (length ``2N + 1``).
+        gamma: discount factor γ.
+        learning_rate: η of the gradient steps.
+        momentum: μ (heavy-ball; see :class:`learning.qfunction.LinearQ`).
+        batch_size: strides per iteration (``K_b``).
+        target_samples: most recent transitions kept in the dataset (``N_s``).
+        exploration_sd: SD of the Gaussian exploration noise added to the greedy action during
+            :meth:`fit`, scaled units (0.2: a 15 % change of K or C, 2° of set-point).
+        phases: the tuned phases, any non-empty subset of ``gait.PHASES`` (3 parameters each).
+        r_u: ``R_u`` (scalar times ``I``, or an ``(m, m)`` matrix), per scaled unit squared.
+        action_bounds: ``(low, high)``, each of length ``m = 3 len(phases)``, scaled units, inside
+            the physical box of ``gait.scaled_bounds``; default that box.
+        target_deg: target knee curve, shape ``(101,)``, deg; default Winter's normative curve.
+        n_gradient_steps: gradient steps per iteration.
+        warmup_strides: naive strides after every (re)start, not learned from (at least one is
+            walked to obtain a state).
+        fall_cost: fixed cost-to-go of a fall (stage-cost units, >= 0).
+        random_state: seed of the exploration noise: an int, a ``numpy.random.SeedSequence`` or
+            None (fresh entropy).
+        warm_start: a :meth:`load`-ed agent continues from its saved weights, dataset and logs
+            when it is fitted; without it, fitting a loaded agent starts again from the naive
+            weights. (Successive :meth:`fit` calls on one agent always continue.)
+
+    Attributes:
+        q_: the :class:`learning.qfunction.LinearQ` being learned.
+        scaling_: the :class:`learning.actions.ActionScaling` of the last walker's mass.
+        representation_: the :class:`learning.representation.StrideRepresentation`.
+        stride_log_: one dict per learning stride, keys :data:`STRIDE_LOG_KEYS`:
+            ``stride`` (0-based learning-stride index), ``knee_rmse_deg`` (the stride's tracking
+            RMSE, deg, :func:`gait.metrics.knee_rmse_deg`; NaN for a fall), ``cost`` (``g(s, u)``
+            of the transition, or ``fall_cost``), ``fell``, ``speed_m_s``, ``duration_s``,
+            ``exploring`` (exploration noise was added), ``state`` (the state of this stride's
+            curve, shape ``(n,)``, from which the next action is chosen; NaN for a fall),
+            ``action`` (the scaled action walked, shape ``(m,)``), ``knee`` (phase ->
+            ``KneeImpedance``, all four phases) and ``curve_deg`` (shape ``(101,)``, deg).
+        iteration_log_: one dict per iteration, keys ``ITERATION_LOG_KEYS``: ``iteration``
+            (1-based), ``strides_seen``, ``bellman_error`` (the updated weights on the current
+            dataset), ``delta_be_pct`` (eq. 18 against ``be_initial_``), ``delta_be_same_data_pct``
+            (initial vs updated weights on the current dataset), ``mean_rmse_deg`` (the batch's
+            mean tracking RMSE over strides that did not fall), ``bellman_error_initial_weights``,
+            ``falls`` (in the batch).
+        be_initial_, be_final_, delta_be_pct_, delta_be_same_data_pct_: see the module docstring.
+        iterations_to_convergence_: see :func:`iterations_to_convergence`.
+        n_iterations_: iterations run.
+        n_strides_seen_: learning strides walked (warm-ups excluded).
+        n_warmup_strides_: naive warm-up strides walked during fitting.
+        n_falls_: learning strides that fell.
+    """
+
+    def __init__(
+        self,
+        representation: str = "fourier",
+        n_harmonics: int = 6,
+        gamma: float = 0.7,
+        learning_rate: float = 0.7,
+        momentum: float = 0.9,
+        batch_size: int = 100,
+        target_samples: int = 8000,
+        exploration_sd: float = 0.2,
+        phases: Sequence[str] = ("swe",),
+        r_u: float | ArrayLike = 0.01,
+        action_bounds: tuple[ArrayLike, ArrayLike] | None = None,
+        target_deg: ArrayLike | None = None,
+        n_gradient_steps: int = 50,
+        warmup_strides: int = 6,
+        fall_cost: float = FALL_COST,
+        random_state: int | np.random.SeedSequence | None = None,
+        warm_start: bool = False,
+    ) -> None:
+        self.representation = representation
+        self.n_harmonics = n_harmonics
+        self.gamma = gamma
+        self.learning_rate = learning_rate
+        self.momentum = momentum
+        self.batch_size = batch_size
+        self.target_samples = target_samples
+        self.exploration_sd = exploration_sd
+        self.phases = phases
+        self.r_u = r_u
+        self.action_bounds = action_bounds
+        self.target_deg = target_deg
+        self.n_gradient_steps = n_gradient_steps
+        self.warmup_strides = warmup_strides
+        self.fall_cost = fall_cost
+        self.random_state = random_state
+        self.warm_start = warm_start
+
+    # ---------------------------------------------------------------------------------------------
+    # Parameters
+    # ---------------------------------------------------------------------------------------------
+
+    _PARAM_NAMES: tuple[str, ...] = (
+        "representation",
+        "n_harmonics",
+        "gamma",
+        "learning_rate",
+        "momentum",
+        "batch_size",
+        "target_samples",
+        "exploration_sd",
+        "phases",
+        "r_u",
+        "action_bounds",
+        "target_deg",
+        "n_gradient_steps",
+        "warmup_strides",
+        "fall_cost",
+        "random_state",
+        "warm_start",
+    )
+
+    def get_params(self) -> dict[str, Any]:
+        """The constructor's parameters, as given."""
+        return {name: getattr(self, name) for name in self._PARAM_NAMES}
+
+    def set_params(self, **params: Any) -> HarmonicQAgent:
+        """Set constructor parameters by name (e.g. ``warm_start=True``); returns ``self``."""
+        unknown = set(params) - set(self._PARAM_NAMES)
+        if unknown:
+            raise InputError(f"unknown parameter(s) {sorted(unknown)}")
+        for name, value in params.items():
+            setattr(self, name, value)
+        return self
+
+    def _validate(self) -> tuple[StrideRepresentation, FloatArray, FloatArray]:
+        """Check the parameters; return the representation and the action box."""
+        if self.representation not in REPRESENTATIONS:
+            raise InputError(
+                f"must be one of {list(REPRESENTATIONS)}, got {self.representation!r}",
+                field="representation",
+            )
+        phases = check_phases(self.phases)
+        m = 3 * len(phases)
+        for name in ("batch_size", "target_samples", "n_gradient_steps"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+                raise InputError(f"must be a positive integer, got {value!r}", field=name)
+        if self.target_samples < self.batch_size:
+            raise InputError(
+                f"must be >= batch_size = {self.batch_size}, got {self.target_samples}",
+                field="target_samples",
+            )
+        warmup = self.warmup_strides
+        if isinstance(warmup, bool) or not isinstance(warmup, int | np.integer) or warmup < 0:
+            raise InputError(f"must be an integer >= 0, got {warmup!r}", field="warmup_strides")
+        if not 0.0 <= self.gamma < 1.0:
+            raise InputError(f"must lie in [0, 1), got {self.gamma!r}", field="gamma")
+        if not self.learning_rate > 0.0:
+            raise InputError(f"must be > 0, got {self.learning_rate!r}", field="learning_rate")
+        if not 0.0 <= self.momentum < 1.0:
+            raise InputError(f"must lie in [0, 1), got {self.momentum!r}", field="momentum")
+        if not (np.isfinite(self.exploration_sd) and self.exploration_sd >= 0.0):
+            raise InputError(
+                f"must be a finite number >= 0, got {self.exploration_sd!r}", field="exploration_sd"
+            )
+        if not (np.isfinite(self.fall_cost) and self.fall_cost >= 0.0):
+            raise InputError(
+                f"must be a finite number >= 0, got {self.fall_cost!r}", field="fall_cost"
+            )
+        representation = StrideRepresentation(
+            self.representation,
+            action_dim=m,
+            n_harmonics=self.n_harmonics,
+            r_u=self.r_u,
+            target_deg=self.target_deg,
+        )
+        box = ActionScaling(phases, 75.0)  # the scaled box does not depend on the mass
+        if self.action_bounds is None:
+            return representation, box.low, box.high
+        try:
+            low, high = (np.asarray(b, dtype=np.float64) for b in self.action_bounds)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"must be a pair (low, high) of length-{m} sequences, got {self.action_bounds!r}",
+                field="action_bounds",
+            ) from None
+        if low.shape != (m,) or high.shape != (m,):
+            raise InputError(
+                f"must be a pair (low, high) of length-{m} sequences for phases {list(phases)}, "
+                f"got shapes {low.shape} and {high.shape}",
+                field="action_bounds",
+            )
+        if not (
+            np.all(np.isfinite(low) & np.isfinite(high))
+            and np.all(high > low)
+            and np.all(low >= box.low - 1e-12)
+            and np.all(high <= box.high + 1e-12)
+        ):
+            raise InputError(
+                f"must satisfy {box.low.tolist()} <= low < high <= {box.high.tolist()} "
+                f"(gait.scaled_bounds in scaled units), got low={low.tolist()}, "
+                f"high={high.tolist()}",
+                field="action_bounds",
+            )
+        return representation, low, high
+
+    def _new_q(self, representation: StrideRepresentation, low, high) -> LinearQ:
+        initial = naive_q_matrix(
+            representation.state_cost_matrix, representation.r_u_matrix, gamma=self.gamma
+        )
+        return LinearQ(
+            representation.state_dim,
+            representation.action_dim,
+            gamma=self.gamma,
+            action_low=low,
+            action_high=high,
+            initial_q_matrix=initial,
+            ridge=PRIOR_STRENGTH / self.batch_size,
+            **Q_OPTIONS,
+        )
+
+    def _model(self) -> LinearQ:
+        """The fitted Q, or (before fitting) the initial one."""
+        if hasattr(self, "q_"):
+            return self.q_
+        return self._new_q(*self._validate())
+
+    # ---------------------------------------------------------------------------------------------
+    # Policy
+    # ---------------------------------------------------------------------------------------------
+
+    def act(self, state: ArrayLike) -> FloatArray:
+        """The greedy scaled action ``argmin_{u ∈ U} Q(s, u)`` (no exploration).
+
+        Args:
+            state: ``s``, shape ``(n,)`` or ``(K, n)``.
+
+        Returns:
+            ``u``, shape ``(m,)`` or ``(K, m)``; all zeros (naive) before fitting.
+        """
+        return self._model().greedy(state)
+
+    def knee_for(self, action: ArrayLike) -> dict[str, KneeImpedance]:
+        """The tuned phases' impedances for a scaled action (for the last walker's body mass).
+
+        Args:
+            action: ``u``, shape ``(m,)``, inside ``gait.scaled_bounds``.
+
+        Returns:
+            Phase -> ``KneeImpedance`` for the tuned phases.
+
+        Raises:
+            RuntimeError: before :meth:`fit` or :meth:`evaluate` has seen a walker (the naive
+                impedances depend on the body mass).
+            InputError: for an action of the wrong shape or outside the bounds.
+        """
+        if not hasattr(self, "scaling_"):
+            raise RuntimeError(
+                "knee_for needs the user's body mass: call fit or evaluate with a walker first"
+            )
+        return self.scaling_.to_knee(action)
+
+    # ---------------------------------------------------------------------------------------------
+    # Walking
+    # ---------------------------------------------------------------------------------------------
+
+    def _prepare(self, walker: Any) -> None:
+        """Set the representation and the action scaling for ``walker``'s user."""
+        representation, low, high = self._validate()
+        self.representation_ = representation
+        self.scaling_ = ActionScaling(check_phases(self.phases), float(walker.body.mass_kg))
+        self._low, self._high = low, high
+
+    def _warm_up(self, walker: Any) -> FloatArray:
+        """Walk the naive warm-up; return the state to act from."""
+        result = warm_up(walker, self.representation_, int(self.warmup_strides))
+        self._last_warmup_count = result.n_strides
+        return result.state
+
+    def _stride(
+        self, walker: Any, state: FloatArray, model: LinearQ, rng: np.random.Generator | None
+    ) -> tuple[dict[str, Any], tuple[FloatArray, FloatArray, float, FloatArray, bool]]:
+        """Walk one stride from ``state``; return its log entry and its transition."""
+        action = model.greedy(state)
+        exploring = rng is not None and self.exploration_sd > 0.0
+        if exploring:
+            noise = rng.normal(0.0, self.exploration_sd, action.shape)
+            action = np.clip(action + noise, self._low, self._high)
+        outcome = walk_stride(
+            walker,
+            self.scaling_,
+            self.representation_,
+            state,
+            action,
+            fall_cost=float(self.fall_cost),
+        )
+        entry = {
+            "knee_rmse_deg": outcome.knee_rmse_deg,
+            "cost": outcome.cost,
+            "fell": outcome.fell,
+            "speed_m_s": outcome.speed_m_s,
+            "duration_s": outcome.duration_s,
+            "exploring": bool(exploring),
+            "state": outcome.next_state,
+            "action": outcome.action,
+            "knee": outcome.knee,
+            "curve_deg": outcome.curve_deg,
+        }
+        # A terminal transition's next state is never bootstrapped; LinearQ needs finite values.
+        stored_next = np.zeros_like(outcome.next_state) if outcome.fell else outcome.next_state
+        return entry, (state, outcome.action, outcome.cost, stored_next, outcome.fell)
+
+    def _resume_state(self, walker: Any, *, count: bool) -> FloatArray:
+        """The state to act from on ``walker``: the last one if still current, else warm up."""
+        same = (
+            getattr(self, "_walker", None) is walker
+            and getattr(self, "_walker_strides", None) == getattr(walker, "n_strides", None)
+            and getattr(self, "_state", None) is not None
+        )
+        if same:
+            return self._state
+        state = self._warm_up(walker)
+        if count:
+            self.n_warmup_strides_ += self._last_warmup_count
+        return state
+
+    # ---------------------------------------------------------------------------------------------
+    # Learning
+    # ---------------------------------------------------------------------------------------------
+
+    def _reset(self) -> None:
+        representation, low, high = self._validate()
+        self.q_ = self._new_q(representation, low, high)
+        self._rng = np.random.default_rng(self._exploration_seed())
+        self._data = {
+            "states": np.empty((0, representation.state_dim)),
+            "actions": np.empty((0, representation.action_dim)),
+            "costs": np.empty(0),
+            "next_states": np.empty((0, representation.state_dim)),
+            "terminal": np.empty(0, dtype=bool),
+        }
+        self.stride_log_ = []
+        self.iteration_log_ = []
+        self.be_initial_ = float("nan")
+        self.be_final_ = float("nan")
+        self.delta_be_pct_ = float("nan")
+        self.delta_be_same_data_pct_ = float("nan")
+        self.iterations_to_convergence_ = 0
+        self.n_iterations_ = 0
+        self.n_strides_seen_ = 0
+        self.n_warmup_strides_ = 0
+        self.n_falls_ = 0
+        self._walker = None
+        self._state = None
+        self._resumable = True
+
+    def _exploration_seed(self) -> np.random.SeedSequence:
+        """The first child of ``SeedSequence(random_state)``, without spawning (no side effect)."""
+        seed = self.random_state
+        parent = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+        return np.random.SeedSequence(parent.entropy, spawn_key=(*parent.spawn_key, 0))
+
+    def _begin(self, walker: Any) -> None:
+        if not getattr(self, "_resumable", False):
+            self._reset()
+        self._prepare(walker)
+        low, high = np.asarray(self.q_.action_low), np.asarray(self.q_.action_high)
+        if not (np.array_equal(low, self._low) and np.array_equal(high, self._high)):
+            raise InputError(
+                "changed since the agent started learning; refit with warm_start=False",
+                field="action_bounds",
+            )
+
+    def _iteration(self, walker: Any, n_strides: int) -> None:
+        """Walk ``n_strides`` exploring strides, then update the weights once."""
+        state = self._resume_state(walker, count=True)
+        transitions = []
+        falls = 0
+        rmse = []
+        for _ in range(n_strides):
+            entry, transition = self._stride(walker, state, self.q_, self._rng)
+            entry = {"stride": self.n_strides_seen_, **entry}
+            self.stride_log_.append(entry)
+            self.n_strides_seen_ += 1
+            transitions.append(transition)
+            if entry["fell"]:
+                falls += 1
+                state = self._warm_up(walker)
+                self.n_warmup_strides_ += self._last_warmup_count
+            else:
+                state = entry["state"]
+                rmse.append(entry["knee_rmse_deg"])
+        self.n_falls_ += falls
+        self._walker, self._state = walker, state
+        self._walker_strides = getattr(walker, "n_strides", None)
+
+        batch = {
+            key: np.array([t[i] for t in transitions], dtype=bool if key == "terminal" else None)
+            for i, key in enumerate(_DATA_KEYS)
+        }
+        data = {
+            key: np.concatenate([self._data[key], batch[key]])[-self.target_samples :]
+            for key in _DATA_KEYS
+        }
+        self._data = data
+        initial = self._new_q(self.representation_, self._low, self._high)
+        if self.n_iterations_ == 0:
+            self.be_initial_ = initial.bellman_error(
+                batch["states"],
+                batch["actions"],
+                batch["costs"],
+                batch["next_states"],
+                terminal=batch["terminal"],
+            )
+        self.q_.ridge = PRIOR_STRENGTH / data["costs"].shape[0]
+        self.q_.fit(
+            data["states"],
+            data["actions"],
+            data["costs"],
+            data["next_states"],
+            terminal=data["terminal"],
+            n_iter=int(self.n_gradient_steps),
+            learning_rate=float(self.learning_rate),
+            momentum=float(self.momentum),
+            warm_start=True,
+        )
+        self.n_iterations_ += 1
+        be = float(self.q_.bellman_errors_[-1])
+        be_naive = initial.bellman_error(
+            data["states"],
+            data["actions"],
+            data["costs"],
+            data["next_states"],
+            terminal=data["terminal"],
+        )
+        self.iteration_log_.append(
+            {
+                "iteration": self.n_iterations_,
+                "strides_seen": self.n_strides_seen_,
+                "bellman_error": be,
+                "delta_be_pct": _percent_drop(self.be_initial_, be),
+                "delta_be_same_data_pct": _percent_drop(be_naive, be),
+                "mean_rmse_deg": float(np.mean(rmse)) if rmse else float("nan"),
+                "bellman_error_initial_weights": be_naive,
+                "falls": falls,
+            }
+        )
+        self._summarise()
+
+    def _summarise(self) -> None:
+        last = self.iteration_log_[-1]
+        self.be_final_ = last["bellman_error"]
+        self.delta_be_pct_ = last["delta_be_pct"]
+        self.delta_be_same_data_pct_ = last["delta_be_same_data_pct"]
+        self.iterations_to_convergence_ = iterations_to_convergence(
+            [row["bellman_error"] for row in self.iteration_log_]
+        )
+
+    def fit(self, walker: Any, n_strides: int) -> HarmonicQAgent:
+        """Learn online for ``n_strides`` learning strides on ``walker``.
+
+        Runs ``ceil(n_strides / batch_size)`` iterations (the last one shorter if ``batch_size``
+        does not divide ``n_strides``). A second call continues: same weights, dataset, logs and
+        exploration stream, and, on the same walker, the same walking state.
+
+        Args:
+            walker: a ``gait.Walker`` (or any object with its ``step_stride`` and ``body.mass_kg``).
+            n_strides: learning strides to walk (>= 1); warm-up strides come on top.
+
+        Returns:
+            ``self``.
+
+        Raises:
+            InputError: for bad parameters or ``n_strides``.
+            RuntimeError: if the walker cannot walk with the naive controller.
+            FloatingPointError: if the weights diverge.
+        """
+        if isinstance(n_strides, bool) or not isinstance(n_strides, int | np.integer):
+            raise InputError(f"must be a positive integer, got {n_strides!r}", field="n_strides")
+        if n_strides < 1:
+            raise InputError(f"must be >= 1, got {n_strides}", field="n_strides")
+        self._begin(walker)
+        remaining = int(n_strides)
+        while remaining > 0:
+            size = min(int(self.batch_size), remaining)
+            self._iteration(walker, size)
+            remaining -= size
+        return self
+
+    def partial_fit(self, walker: Any) -> HarmonicQAgent:
+        """One iteration: ``batch_size`` exploring strides, then one weight update.
+
+        Returns:
+            ``self``.
+        """
+        self._begin(walker)
+        self._iteration(walker, int(self.batch_size))
+        return self
+
+    def evaluate(self, walker: Any, n_strides: int) -> list[dict[str, Any]]:
+        """Walk ``n_strides`` greedy strides: no exploration, no learning.
+
+        Starts with the naive warm-up (also after a fall); before fitting it walks the naive
+        controller (the initial Q's greedy action is 0). Draws no random numbers, so evaluations
+        on walkers with equal seeds compare controllers under common random numbers.
+
+        Args:
+            walker: as for :meth:`fit`.
+            n_strides: strides to walk and report (>= 1).
+
+        Returns:
+            One dict per stride with the keys of ``stride_log_`` (``stride`` counts from 0 and
+            ``exploring`` is False).
+        """
+        if isinstance(n_strides, bool) or not isinstance(n_strides, int | np.integer):
+            raise InputError(f"must be a positive integer, got {n_strides!r}", field="n_strides")
+        if n_strides < 1:
+            raise InputError(f"must be >= 1, got {n_strides}", field="n_strides")
+        self._prepare(walker)
+        model = self._model()
+        if getattr(self, "_walker", None) is walker:
+            self._walker = None  # the learning state on this walker goes stale
+        state = self._warm_up(walker)
+        log = []
+        for index in range(int(n_strides)):
+            entry, _ = self._stride(walker, state, model, None)
+            log.append({"stride": index, **entry})
+            state = self._warm_up(walker) if entry["fell"] else entry["state"]
+        return log
+
+    # ---------------------------------------------------------------------------------------------
+    # Persistence
+    # ---------------------------------------------------------------------------------------------
+
+    def _params_to_json(self) -> dict[str, Any]:
+        params = self.get_params()
+        params["phases"] = list(check_phases(self.phases))
+        for key in ("r_u", "target_deg"):
+            if params[key] is not None:
+                params[key] = np.asarray(params[key], dtype=np.float64).tolist()
+        if params["action_bounds"] is not None:
+            params["action_bounds"] = [
+                np.asarray(b, dtype=np.float64).tolist() for b in params["action_bounds"]
+            ]
+        seed = params["random_state"]
+        if isinstance(seed, np.random.SeedSequence):
+            params["random_state"] = {
+                "entropy": seed.entropy,
+                "spawn_key": list(seed.spawn_key),
+            }
+        elif seed is not None:
+            params["random_state"] = int(seed)
+        for key in ("n_harmonics", "batch_size", "target_samples", "n_gradient_steps"):
+            params[key] = int(params[key])
+        params["warmup_strides"] = int(params["warmup_strides"])
+        for key in ("gamma", "learning_rate", "momentum", "exploration_sd", "fall_cost"):
+            params[key] = float(params[key])
+        params["warm_start"] = bool(params["warm_start"])
+        return params
+
+    @staticmethod
+    def _params_from_json(params: dict[str, Any]) -> dict[str, Any]:
+        params = dict(params)
+        params["phases"] = tuple(params["phases"])
+        if isinstance(params.get("r_u"), list):
+            params["r_u"] = np.asarray(params["r_u"])
+        if params.get("target_deg") is not None:
+            params["target_deg"] = np.asarray(params["target_deg"])
+        if params.get("action_bounds") is not None:
+            params["action_bounds"] = tuple(np.asarray(b) for b in params["action_bounds"])
+        seed = params.get("random_state")
+        if isinstance(seed, dict):
+            sequence = np.random.SeedSequence(seed["entropy"], spawn_key=tuple(seed["spawn_key"]))
+            params["random_state"] = sequence
+        return params
+
+    def save(self, path: str | Path) -> Path:
+        """Write the agent to ``path`` (``.npz`` appended if missing): arrays + JSON metadata.
+
+        The file holds the parameters, the Q weights, the dataset, both logs, the counters and the
+        exploration stream's state, as plain arrays and one JSON string (no pickle), so
+        :meth:`load` restores identical actions and, with ``warm_start``, the learner itself.
+
+        Returns:
+            The path written.
+        """
+        path = Path(path)
+        if path.suffix != ".npz":
+            path = path.with_name(path.name + ".npz")
+        metadata: dict[str, Any] = {
+            "format": _FILE_FORMAT,
+            "type": "HarmonicQAgent",
+            "params": self._params_to_json(),
+            "fitted": None,
+        }
+        arrays: dict[str, np.ndarray] = {}
+        if hasattr(self, "q_"):
+            metadata["fitted"] = {
+                "q": self.q_.to_dict(),
+                "mass_kg": float(self.scaling_.mass_kg) if hasattr(self, "scaling_") else None,
+                "iteration_log": self.iteration_log_,
+                "be_initial": self.be_initial_,
+                "be_final": self.be_final_,
+                "delta_be_pct": self.delta_be_pct_,
+                "delta_be_same_data_pct": self.delta_be_same_data_pct_,
+                "iterations_to_convergence": self.iterations_to_convergence_,
+                "n_iterations": self.n_iterations_,
+                "n_strides_seen": self.n_strides_seen_,
+                "n_warmup_strides": self.n_warmup_strides_,
+                "n_falls": self.n_falls_,
+                "rng_state": self._rng.bit_generator.state,
+            }
+            for key in _DATA_KEYS:
+                arrays[f"data_{key}"] = self._data[key]
+            arrays.update(_log_to_arrays(self.stride_log_, self.q_))
+        elif hasattr(self, "scaling_"):
+            metadata["mass_kg"] = float(self.scaling_.mass_kg)
+        arrays["metadata"] = np.array(json.dumps(metadata))
+        with path.open("wb") as handle:
+            np.savez_compressed(handle, **arrays)
+        return path
+
+    @classmethod
+    def load(cls, path: str | Path, *, warm_start: bool | None = None) -> HarmonicQAgent:
+        """Read an agent written by :meth:`save`.
+
+        Args:
+            path: the ``.npz`` file.
+            warm_start: override the saved ``warm_start`` parameter (True: a later :meth:`fit`
+                continues from the saved learner).
+
+        Returns:
+            The agent, with every fitted attribute restored.
+
+        Raises:
+            InputError: if the file is missing or is not an agent file.
+        """
+        path = Path(path)
+        if not path.exists():
+            raise InputError("no such file", source=str(path))
+        try:
+            with np.load(path, allow_pickle=False) as archive:
+                arrays = {key: archive[key] for key in archive.files}
+            metadata = json.loads(str(arrays["metadata"]))
+        except (OSError, ValueError, KeyError) as error:
+            raise InputError(f"is not a HarmonicQAgent file ({error})", source=str(path)) from None
+        if metadata.get("type") != "HarmonicQAgent" or metadata.get("format") != _FILE_FORMAT:
+            raise InputError(
+                f"is not a HarmonicQAgent file of format {_FILE_FORMAT}", source=str(path)
+            )
+        agent = cls(**cls._params_from_json(metadata["params"]))
+        if warm_start is not None:
+            agent.warm_start = bool(warm_start)
+        fitted = metadata.get("fitted")
+        mass = fitted.get("mass_kg") if fitted else metadata.get("mass_kg")
+        if fitted:
+            representation, low, high = agent._validate()
+            agent.representation_ = representation
+            agent._low, agent._high = low, high
+            agent.q_ = LinearQ.from_dict(fitted["q"])
+            agent._data = {key: arrays[f"data_{key}"] for key in _DATA_KEYS}
+            agent.stride_log_ = _log_from_arrays(arrays)
+            agent.iteration_log_ = fitted["iteration_log"]
+            agent.be_initial_ = fitted["be_initial"]
+            agent.be_final_ = fitted["be_final"]
+            agent.delta_be_pct_ = fitted["delta_be_pct"]
+            agent.delta_be_same_data_pct_ = fitted["delta_be_same_data_pct"]
+            agent.iterations_to_convergence_ = fitted["iterations_to_convergence"]
+            agent.n_iterations_ = fitted["n_iterations"]
+            agent.n_strides_seen_ = fitted["n_strides_seen"]
+            agent.n_warmup_strides_ = fitted["n_warmup_strides"]
+            agent.n_falls_ = fitted["n_falls"]
+            agent._rng = np.random.default_rng()
+            agent._rng.bit_generator.state = fitted["rng_state"]
+            agent._walker, agent._state = None, None
+            agent._resumable = agent.warm_start
+        if mass is not None:
+            agent.scaling_ = ActionScaling(check_phases(agent.phases), mass)
+        return agent
+
+
+def _log_to_arrays(log: list[dict[str, Any]], model: LinearQ) -> dict[str, np.ndarray]:
+    """Column arrays of a stride log (``knee`` as ``(S, 4, 3)`` in ``gait.PHASES`` order)."""
+    n, m = model.state_dim, model.action_dim
+    knee = np.array(
+        [
+            [
+                [
+                    e["knee"][p].stiffness_nm_per_rad,
+                    e["knee"][p].equilibrium_deg,
+                    e["knee"][p].damping_nms_per_rad,
+                ]
+                for p in PHASES
+            ]
+            for e in log
+        ]
+    ).reshape(len(log), len(PHASES), 3)
+    columns = {
+        "log_stride": np.array([e["stride"] for e in log], dtype=np.int64),
+        "log_knee_rmse_deg": np.array([e["knee_rmse_deg"] for e in log], dtype=np.float64),
+        "log_cost": np.array([e["cost"] for e in log], dtype=np.float64),
+        "log_fell": np.array([e["fell"] for e in log], dtype=bool),
+        "log_speed_m_s": np.array([e["speed_m_s"] for e in log], dtype=np.float64),
+        "log_duration_s": np.array([e["duration_s"] for e in log], dtype=np.float64),
+        "log_exploring": np.array([e["exploring"] for e in log], dtype=bool),
+        "log_state": np.array([e["state"] for e in log], dtype=np.float64).reshape(len(log), n),
+        "log_action": np.array([e["action"] for e in log], dtype=np.float64).reshape(len(log), m),
+        "log_knee": knee,
+        "log_curve_deg": np.array([e["curve_deg"] for e in log], dtype=np.float64).reshape(
+            len(log), CURVE_POINTS
+        ),
+    }
+    return columns
+
+
+def _log_from_arrays(arrays: Mapping[str, np.ndarray]) -> list[dict[str, Any]]:
+    log = []
+    for i in range(arrays["log_stride"].shape[0]):
+        log.append(
+            {
+                "stride": int(arrays["log_stride"][i]),
+                "knee_rmse_deg": float(arrays["log_knee_rmse_deg"][i]),
+                "cost": float(arrays["log_cost"][i]),
+                "fell": bool(arrays["log_fell"][i]),
+                "speed_m_s": float(arrays["log_speed_m_s"][i]),
+                "duration_s": float(arrays["log_duration_s"][i]),
+                "exploring": bool(arrays["log_exploring"][i]),
+                "state": arrays["log_state"][i].copy(),
+                "action": arrays["log_action"][i].copy(),
+                "knee": {
+                    p: KneeImpedance(*(float(v) for v in arrays["log_knee"][i, j]))
+                    for j, p in enumerate(PHASES)
+                },
+                "curve_deg": arrays["log_curve_deg"][i].copy(),
+            }
+        )
+    return log

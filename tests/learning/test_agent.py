@@ -1,0 +1,324 @@
+"""Tests of learning/agent.py: the online HarmonicQAgent on a fake and on the MuJoCo walker."""
+
+from __future__ import annotations
+
+import itertools
+
+import numpy as np
+import pytest
+
+from cohort import Subject
+from cohort.errors import InputError
+from gait import PHASES, KneeImpedance, Walker
+from learning.agent import (
+    ITERATION_LOG_KEYS,
+    STRIDE_LOG_KEYS,
+    HarmonicQAgent,
+    iterations_to_convergence,
+)
+from learning.qfunction import naive_q_matrix
+from learning.representation import StrideRepresentation
+
+from .fakes import FakeWalker, bumps
+
+
+@pytest.fixture(scope="module")
+def subject() -> Subject:
+    return Subject.from_anthropometry(1.75, 75.0, "male")
+
+
+def mean_rmse(log):
+    return float(np.mean([e["knee_rmse_deg"] for e in log if not e["fell"]]))
+
+
+# --------------------------------------------------------------------------------------------------
+# The naive start
+# --------------------------------------------------------------------------------------------------
+
+
+@pytest.mark.parametrize(
+    ("representation", "phases"),
+    [("fourier", ("swe",)), ("time", ("swe",)), ("fourier", PHASES), ("time", ("swf", "swe"))],
+)
+def test_initial_agent_is_greedy_at_zero(representation, phases):
+    agent = HarmonicQAgent(representation, phases=phases)
+    rep = StrideRepresentation(representation, action_dim=3 * len(phases))
+    states = np.random.default_rng(0).normal(0.0, 2.0, (50, rep.state_dim))
+    np.testing.assert_array_equal(agent.act(states), np.zeros((50, 3 * len(phases))))
+    # The naive controller is what it walks, and its Q is naive_q_matrix.
+    walker = FakeWalker(0)
+    log = agent.evaluate(walker, 3)
+    assert all(np.array_equal(e["action"], np.zeros(3 * len(phases))) for e in log)
+    h0 = naive_q_matrix(rep.state_cost_matrix, rep.r_u_matrix, gamma=0.7)
+    np.testing.assert_allclose(agent._model().q_matrix(), h0, atol=1e-15)
+
+
+def test_knee_for_needs_a_walker_then_maps_the_action():
+    agent = HarmonicQAgent()
+    with pytest.raises(RuntimeError, match="needs the user's body mass"):
+        agent.knee_for(np.zeros(3))
+    agent.evaluate(FakeWalker(0, mass_kg=90.0), 1)
+    knee = agent.knee_for(np.array([1.0, 0.0, 0.0]))
+    assert set(knee) == {"swe"}
+    assert knee["swe"].stiffness_nm_per_rad == pytest.approx(2 * 15.899 * 90 / 60)
+
+
+# --------------------------------------------------------------------------------------------------
+# Learning a known optimum
+# --------------------------------------------------------------------------------------------------
+
+
+def fake_optimum(walker: FakeWalker, gamma: float = 0.7, r_u: float = 0.01) -> np.ndarray:
+    """The exact optimal action of the fake walker without carry-over, Fourier representation.
+
+    ``s⁺ = A (u - u*) + w`` does not depend on ``s``, so ``Q*(s, u) = sᵀSs + uᵀRu +
+    γ (u - u*)ᵀ AᵀSA (u - u*) + const`` and ``u_opt = (R + γ M)⁻¹ γ M u*`` with ``M = AᵀSA``.
+    """
+    rep = StrideRepresentation("fourier", action_dim=3, r_u=r_u)
+    a = np.stack([rep.state(walker.target + walker.gain_deg * b) for b in bumps()], axis=1)
+    m = a.T @ rep.state_cost_matrix @ a
+    return np.linalg.solve(rep.r_u_matrix + gamma * m, gamma * m @ walker.optimum)
+
+
+def test_fourier_agent_approaches_the_known_optimum():
+    walker = FakeWalker(0)
+    u_opt = fake_optimum(walker)
+    agent = HarmonicQAgent("fourier", random_state=1).fit(walker, 1000)
+    greedy = agent.act(np.array([e["state"] for e in agent.stride_log_[-100:]]))
+    # From u = 0 (error |u_opt| = 0.63) to within a quarter of that on average and 40 % in every
+    # recent state. The prior toward the naive Q (PRIOR_STRENGTH) is what keeps it from closer:
+    # it fades as 1/K (see the slow test below).
+    size = np.linalg.norm(u_opt)
+    assert np.linalg.norm(greedy.mean(axis=0) - u_opt) < 0.25 * size
+    assert np.max(np.linalg.norm(greedy - u_opt, axis=1)) < 0.4 * size
+    naive = HarmonicQAgent("fourier").evaluate(FakeWalker(5), 50)
+    learned = agent.evaluate(FakeWalker(5), 50)
+    assert mean_rmse(learned) < 0.5 * mean_rmse(naive)
+    assert agent.delta_be_same_data_pct_ > 90.0
+
+
+@pytest.mark.slow
+def test_fourier_agent_converges_to_the_known_optimum():
+    walker = FakeWalker(0)
+    u_opt = fake_optimum(walker)
+    agent = HarmonicQAgent("fourier", random_state=1).fit(walker, 3000)
+    greedy = agent.act(np.array([e["state"] for e in agent.stride_log_[-100:]]))
+    assert np.linalg.norm(greedy.mean(axis=0) - u_opt) < 0.1 * np.linalg.norm(u_opt)
+
+
+def test_time_agent_improves_tracking():
+    agent = HarmonicQAgent("time", random_state=2).fit(FakeWalker(1), 600)
+    naive = HarmonicQAgent("time").evaluate(FakeWalker(6), 50)
+    learned = agent.evaluate(FakeWalker(6), 50)
+    assert mean_rmse(learned) < 0.6 * mean_rmse(naive)
+
+
+# --------------------------------------------------------------------------------------------------
+# Logs, bookkeeping, falls
+# --------------------------------------------------------------------------------------------------
+
+
+def test_logs_and_bellman_bookkeeping():
+    agent = HarmonicQAgent("fourier", batch_size=50, random_state=3).fit(FakeWalker(2), 120)
+    assert [row["strides_seen"] for row in agent.iteration_log_] == [50, 100, 120]
+    assert agent.n_iterations_ == 3 and agent.n_strides_seen_ == 120
+    assert all(set(row) == set(ITERATION_LOG_KEYS) for row in agent.iteration_log_)
+    assert all(set(e) == set(STRIDE_LOG_KEYS) for e in agent.stride_log_)
+    assert [e["stride"] for e in agent.stride_log_] == list(range(120))
+    assert all(e["exploring"] for e in agent.stride_log_)
+    entry = agent.stride_log_[7]
+    assert entry["state"].shape == (13,) and entry["curve_deg"].shape == (101,)
+    assert set(entry["knee"]) == set(PHASES)
+    assert all(isinstance(v, KneeImpedance) for v in entry["knee"].values())
+    assert entry["speed_m_s"] == 1.2 and entry["duration_s"] == 1.1
+
+    # The BEs recomputed from the dataset: initial weights on the first batch, initial and final
+    # weights on the final data.
+    initial = agent._new_q(agent.representation_, agent._low, agent._high)
+    data = agent._data
+    first = slice(0, 50)
+    be_i = initial.bellman_error(
+        data["states"][first],
+        data["actions"][first],
+        data["costs"][first],
+        data["next_states"][first],
+        terminal=data["terminal"][first],
+    )
+    assert agent.be_initial_ == pytest.approx(be_i, rel=1e-12)
+    args = (data["states"], data["actions"], data["costs"], data["next_states"])
+    be_f = agent.q_.bellman_error(*args, terminal=data["terminal"])
+    be_0 = initial.bellman_error(*args, terminal=data["terminal"])
+    assert agent.be_final_ == pytest.approx(be_f, rel=1e-9)
+    assert agent.delta_be_pct_ == pytest.approx(100 * (be_i - be_f) / be_i, rel=1e-9)
+    assert agent.delta_be_same_data_pct_ == pytest.approx(100 * (be_0 - be_f) / be_0, rel=1e-9)
+    # Costs are eq. (9) of the state the action was chosen in.
+    s, u = data["states"][10], data["actions"][10]
+    assert data["costs"][10] == pytest.approx(agent.representation_.cost(s, u))
+    np.testing.assert_array_equal(data["next_states"][10], agent.stride_log_[10]["state"])
+    np.testing.assert_array_equal(data["states"][11], agent.stride_log_[10]["state"])
+
+
+def test_iterations_to_convergence():
+    assert iterations_to_convergence([]) == 0
+    assert iterations_to_convergence([1.0]) == 1
+    assert iterations_to_convergence([5.0, 2.0, 1.03, 0.97, 1.0]) == 3
+    assert iterations_to_convergence([5.0, 1.0, 1.0, 2.0, 1.0]) == 5
+
+
+def test_falls_end_the_transition_and_are_followed_by_naive_warm_up():
+    walker = FakeWalker(3, fall_every=10)
+    agent = HarmonicQAgent("fourier", batch_size=40, warmup_strides=3, fall_cost=25.0)
+    agent.set_params(random_state=4).fit(walker, 80)
+    fell = [e for e in agent.stride_log_ if e["fell"]]
+    assert len(fell) == agent.n_falls_ >= 5
+    for entry in fell:
+        assert entry["cost"] == 25.0
+        assert np.isnan(entry["knee_rmse_deg"]) and np.all(np.isnan(entry["state"]))
+    terminal = agent._data["terminal"]
+    assert terminal.sum() == len(fell)
+    np.testing.assert_array_equal(agent._data["costs"][terminal], 25.0)
+    # Warm-ups: 3 naive strides at the start and after every fall; a warm-up stride may fall too,
+    # which restarts the count. None of them is learned from or logged.
+    assert walker.n_strides == 80 + agent.n_warmup_strides_
+    assert walker.naive_strides == agent.n_warmup_strides_ >= 3 * (1 + len(fell))
+    assert len(agent.stride_log_) == len(agent._data["costs"]) == 80
+    # The terminal target is the cost itself: the TD residual there is Q(s, u) - fall_cost.
+    q = agent.q_
+    states, actions = agent._data["states"][terminal], agent._data["actions"][terminal]
+    residual = q.td_residuals(
+        states,
+        actions,
+        agent._data["costs"][terminal],
+        agent._data["next_states"][terminal],
+        terminal=terminal[terminal],
+    )
+    np.testing.assert_allclose(residual, q.value(states, actions) - 25.0)
+
+
+def test_walker_that_cannot_walk_naively_raises():
+    with pytest.raises(RuntimeError, match="cannot walk with the naive controller"):
+        HarmonicQAgent().fit(FakeWalker(0, fall_every=1), 10)
+
+
+# --------------------------------------------------------------------------------------------------
+# Determinism, continuation, evaluation
+# --------------------------------------------------------------------------------------------------
+
+
+def test_same_seeds_same_run_and_a_second_fit_continues():
+    one = HarmonicQAgent(batch_size=30, random_state=7).fit(FakeWalker(1), 60)
+    two = HarmonicQAgent(batch_size=30, random_state=7)
+    walker = FakeWalker(1)
+    two.fit(walker, 30).fit(walker, 30)
+    np.testing.assert_array_equal(one.q_.weights_, two.q_.weights_)
+    actions = [e["action"] for e in one.stride_log_]
+    np.testing.assert_array_equal(actions, [e["action"] for e in two.stride_log_])
+    other = HarmonicQAgent(batch_size=30, random_state=8).fit(FakeWalker(1), 60)
+    assert not np.array_equal(one.q_.weights_, other.q_.weights_)
+    # A SeedSequence works the same and is not consumed.
+    sequence = np.random.SeedSequence(7)
+    three = HarmonicQAgent(batch_size=30, random_state=sequence).fit(FakeWalker(1), 60)
+    np.testing.assert_array_equal(one.q_.weights_, three.q_.weights_)
+    assert sequence.n_children_spawned == 0
+
+
+def test_evaluate_is_greedy_learns_nothing_and_uses_common_random_numbers():
+    agent = HarmonicQAgent(batch_size=50, random_state=1).fit(FakeWalker(0), 100)
+    weights = agent.q_.weights_.copy()
+    rng_state = agent._rng.bit_generator.state
+    log = agent.evaluate(FakeWalker(9), 20)
+    assert [e["stride"] for e in log] == list(range(20))
+    assert all(set(e) == set(STRIDE_LOG_KEYS) and not e["exploring"] for e in log)
+    np.testing.assert_array_equal(agent.q_.weights_, weights)
+    assert agent._rng.bit_generator.state == rng_state
+    assert len(agent.stride_log_) == 100
+    for before, after in itertools.pairwise(log):  # greedy in the previous stride's state
+        np.testing.assert_array_equal(after["action"], agent.act(before["state"]))
+    again = agent.evaluate(FakeWalker(9), 20)
+    for a, b in zip(log, again, strict=True):
+        np.testing.assert_array_equal(a["curve_deg"], b["curve_deg"])
+
+
+def test_save_load_gives_identical_actions_and_warm_start_continues(tmp_path):
+    agent = HarmonicQAgent("time", batch_size=40, phases=("swf", "swe"), random_state=5)
+    agent.fit(FakeWalker(4), 80)
+    path = agent.save(tmp_path / "agent")
+    assert path.name == "agent.npz"
+    loaded = HarmonicQAgent.load(path)
+    states = np.random.default_rng(1).normal(0.0, 1.0, (30, 8))
+    np.testing.assert_array_equal(loaded.act(states), agent.act(states))
+    u = agent.act(states[0])
+    assert loaded.knee_for(u) == agent.knee_for(u)
+    assert loaded.get_params()["phases"] == ("swf", "swe")
+    assert loaded.iteration_log_ == agent.iteration_log_
+    for a, b in zip(agent.stride_log_, loaded.stride_log_, strict=True):
+        assert a["knee"] == b["knee"]
+        np.testing.assert_array_equal(a["curve_deg"], b["curve_deg"])
+        assert a["cost"] == b["cost"] and a["fell"] == b["fell"]
+    for name in ("be_initial_", "be_final_", "delta_be_pct_", "n_strides_seen_"):
+        assert getattr(loaded, name) == getattr(agent, name)
+
+    # warm_start: fitting continues from the saved learner (weights, data, logs, exploration).
+    resumed = HarmonicQAgent.load(path, warm_start=True)
+    assert resumed._rng.bit_generator.state == agent._rng.bit_generator.state
+    resumed.fit(FakeWalker(5), 40)
+    assert resumed.n_iterations_ == 3 and resumed.n_strides_seen_ == 120
+    assert len(resumed._data["costs"]) == 120
+    assert resumed.be_initial_ == agent.be_initial_
+    # Without it, fitting a loaded agent starts from the naive weights.
+    fresh = HarmonicQAgent.load(path).fit(FakeWalker(5), 40)
+    assert fresh.n_iterations_ == 1 and len(fresh.stride_log_) == 40
+
+
+def test_load_refuses_other_files(tmp_path):
+    with pytest.raises(InputError, match="no such file"):
+        HarmonicQAgent.load(tmp_path / "missing.npz")
+    bogus = tmp_path / "bogus.npz"
+    np.savez(bogus, metadata=np.array('{"type": "Other"}'))
+    with pytest.raises(InputError, match="is not a HarmonicQAgent file"):
+        HarmonicQAgent.load(bogus)
+
+
+@pytest.mark.parametrize(
+    ("params", "message"),
+    [
+        ({"representation": "wavelet"}, "representation must be one of"),
+        ({"phases": ("swx",)}, "unknown phase"),
+        ({"batch_size": 0}, "batch_size must be a positive integer"),
+        ({"target_samples": 50}, "target_samples must be >= batch_size = 100"),
+        ({"gamma": 1.0}, r"gamma must lie in \[0, 1\)"),
+        ({"exploration_sd": -0.1}, "exploration_sd must be a finite number >= 0"),
+        ({"action_bounds": ([-2, 0, 0], [1, 1, 1])}, "action_bounds must satisfy"),
+        ({"action_bounds": ([0, 0], [1, 1])}, "length-3 sequences"),
+    ],
+)
+def test_bad_parameters(params, message):
+    with pytest.raises(InputError, match=message):
+        HarmonicQAgent(**params).fit(FakeWalker(0), 10)
+
+
+def test_tighter_action_bounds_are_respected():
+    agent = HarmonicQAgent(action_bounds=([-0.1, -0.1, -0.1], [0.1, 0.1, 0.1]), random_state=0)
+    agent.fit(FakeWalker(0), 100)
+    actions = np.array([e["action"] for e in agent.stride_log_])
+    assert np.all(np.abs(actions) <= 0.1 + 1e-12) and np.any(np.abs(actions) > 0.09)
+
+
+# --------------------------------------------------------------------------------------------------
+# On the MuJoCo walker
+# --------------------------------------------------------------------------------------------------
+
+
+def test_short_fit_on_the_walker(subject):
+    walker = Walker(subject, seed=11)
+    agent = HarmonicQAgent("fourier", batch_size=15, warmup_strides=2, random_state=0)
+    agent.fit(walker, 30)
+    assert len(agent.stride_log_) == 30 and agent.n_iterations_ == 2
+    standing = [e for e in agent.stride_log_ if not e["fell"]]
+    assert standing, "the default subject should walk"
+    for e in standing:
+        assert 5.0 < e["knee_rmse_deg"] < 40.0
+        assert 0.3 < e["speed_m_s"] < 2.5 and 0.6 < e["duration_s"] < 2.0
+    assert np.isfinite(agent.be_final_) and agent.be_initial_ > 0
+    u = agent.act(agent.stride_log_[-1]["state"])
+    assert agent.knee_for(u)["swe"] == agent.scaling_.to_knee(u)["swe"]

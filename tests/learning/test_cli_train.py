@@ -1,0 +1,51 @@
+"""Tests of ``kneestudy train`` (kneestudy/commands/train.py): JSON keys, files, errors."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+
+from kneestudy.cli import main
+from learning.agent import HarmonicQAgent
+
+JSON_KEYS = {
+    "be_initial", "be_final", "delta_be_pct", "iterations", "iterations_to_convergence",
+    "delta_be_same_data_pct", "rmse_naive_deg", "rmse_learned_deg", "falls", "strides_per_s",
+}  # fmt: skip
+
+
+def test_json_has_every_documented_key_and_the_agent_is_saved(tmp_path, capsys):
+    agent_file, png = tmp_path / "agent.npz", tmp_path / "train.png"
+    args = ["train", "--representation", "time", "--strides", "12", "--eval-strides", "3"]
+    assert main([*args, "--json", "--save-agent", str(agent_file), "--plot", str(png)]) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert set(result) >= JSON_KEYS
+    assert result["iterations"] == 1 and result["representation"] == "time"
+    assert result["be_initial"] > 0 and np.isfinite(result["be_final"])
+    assert 3.0 < result["rmse_naive_deg"] < 40.0 and 3.0 < result["rmse_learned_deg"] < 40.0
+    assert result["strides_per_s"] > 0 and isinstance(result["falls"], int)
+    assert set(result["knee_learned"]) == {"swe"}
+    assert png.stat().st_size > 10_000
+    agent = HarmonicQAgent.load(agent_file)
+    assert agent.n_strides_seen_ == 12 and agent.representation == "time"
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--strides", "0"], "--strides must be >= 1, got 0"),
+        (["--eval-strides", "0"], "--eval-strides must be >= 1, got 0"),
+        (["--seed", "-1"], "--seed must be >= 0, got -1"),
+        (["--plot", "out.jpg"], "--plot must name a .png file, got 'out.jpg'"),
+        (["--save-agent", "no/such/dir/a.npz"], "--save-agent folder 'no/such/dir' does not exist"),
+        (["--representation", "wavelet"], "argument --representation: invalid choice"),
+        (["--subject", "S001"], "--cohort and --subject go together"),
+    ],
+)
+def test_bad_arguments_exit_2_with_one_line(args, message, capsys):
+    assert main(["train", *args]) == 2
+    err = capsys.readouterr().err
+    assert message in err
+    assert err.count("\n") == 1
