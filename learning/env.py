@@ -187,7 +187,9 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
         self.scaling: ActionScaling | None = None
         self._state: NDArray[np.float64] | None = None
 
-    def _observe(self, state: NDArray[np.float64], curve: NDArray[np.float64]):
+    def _observe(
+        self, state: NDArray[np.float64], curve: NDArray[np.float64]
+    ) -> NDArray[np.float64]:
         return (state if self.observation == "features" else curve).astype(np.float64)
 
     def reset(

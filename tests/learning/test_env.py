@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
 import warnings
 
 import gymnasium
@@ -124,3 +126,18 @@ def test_registered_with_a_time_limit():
     assert env.step(env.action_space.sample())[3] is True
     assert env.spec.max_episode_steps == 2
     assert gymnasium.spec(ENV_ID).max_episode_steps == 200
+
+
+def test_learning_imports_without_gymnasium():
+    code = (
+        "import sys; sys.modules['gymnasium'] = None\n"
+        "import learning\n"
+        "assert learning.HarmonicQAgent and learning.LinearQ\n"
+        "try:\n"
+        "    learning.KneeStrideEnv\n"
+        "except ImportError as error:\n"
+        "    print(error)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert result.returncode == 0, result.stderr
+    assert "needs gymnasium: pip install 'kneestudy[rl]'" in result.stdout
