@@ -71,38 +71,38 @@ class GaitParameters:
     reference body.
     """
 
-    swing_flex_s: float = 0.3162
-    swing_extend_s: float = 0.09034
-    thigh_flex_rad: float = 0.7103
-    thigh_extend_rad: float = 0.4757
-    thigh_retract_rad: float = 0.1303
-    knee_swing_flex_rad: float = 1.017
-    knee_swing_extend_rad: float = 0.4197
-    knee_swing_retract_rad: float = 0.01572
-    ankle_swing_rad: float = 0.06202
-    knee_extended_rad: float = 0.422
-    extension_wait_s: float = 0.188
-    knee_load_rad: float = 0.4892
-    load_s: float = 0.08544
-    knee_stance_rad: float = 0.2485
-    ankle_stance_rad: float = -0.07214
-    ankle_pushoff_rad: float = -0.2006
-    pushoff_start_s: float = 0.2892
-    torso_lean_rad: float = 0.1717
-    balance_cd: float = 0.4452
-    balance_cv: float = 0.2213
-    speed_ref_m_s: float = 0.9073
-    hip_swing_kp: float = 330.9
-    hip_swing_kd: float = 38.42
-    torso_kp: float = 495.4
-    torso_kd: float = 28.73
-    knee_swing_kp: float = 71.59
-    knee_swing_kd: float = 4.141
-    knee_load_kp: float = 247.9
-    knee_stance_kp: float = 288
-    knee_stance_kd: float = 20.7
-    ankle_kp: float = 260.2
-    ankle_kd: float = 19.95
+    swing_flex_s: float = 0.2952
+    swing_extend_s: float = 0.07866
+    thigh_flex_rad: float = 0.7546
+    thigh_extend_rad: float = 0.5503
+    thigh_retract_rad: float = 0.09012
+    knee_swing_flex_rad: float = 1.036
+    knee_swing_extend_rad: float = 0.4514
+    knee_swing_retract_rad: float = 0.03277
+    ankle_swing_rad: float = 0.06898
+    knee_extended_rad: float = 0.4786
+    extension_wait_s: float = 0.18
+    knee_load_rad: float = 0.4863
+    load_s: float = 0.07355
+    knee_stance_rad: float = 0.2271
+    ankle_stance_rad: float = -0.06582
+    ankle_pushoff_rad: float = -0.1759
+    pushoff_start_s: float = 0.2598
+    torso_lean_rad: float = 0.1665
+    balance_cd: float = 0.3706
+    balance_cv: float = 0.2469
+    speed_ref_m_s: float = 0.8845
+    hip_swing_kp: float = 319.7
+    hip_swing_kd: float = 48.73
+    torso_kp: float = 520.1
+    torso_kd: float = 30.1
+    knee_swing_kp: float = 66.02
+    knee_swing_kd: float = 4.1
+    knee_load_kp: float = 250.8
+    knee_stance_kp: float = 290.4
+    knee_stance_kd: float = 22.59
+    ankle_kp: float = 271.4
+    ankle_kd: float = 20.47
 
     def with_values(self, **changes: float) -> GaitParameters:
         """A copy with some parameters changed."""

@@ -14,6 +14,10 @@ Gait noise comes from the subject and the walker's seed:
 * measurement noise: N(0, ``subject.knee_noise_sd_deg``) on every recorded knee
   sample (the simulation itself sees the true angle).
 
+Walking speed follows the controller's Froude-scaled speed reference (plus the
+day offset); ``subject.preferred_speed_m_s`` is not imposed on the walker, so a
+subject's speed is an outcome of its body and its prosthesis, recorded per stride.
+
 A fall (HAT too low or pitched too far), a stalled stride or a diverging
 simulation ends the stride with ``fell=True`` (and ``diverged`` for the latter)
 and the walker restarts from the steady walking state saved after warm-up.
