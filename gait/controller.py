@@ -60,6 +60,10 @@ GRAVITY_M_S2 = 9.81
 CONTACT_THRESHOLD_BW = 0.05
 #: Swing knee angle above which a velocity reversal counts as peak flexion, rad.
 PEAK_FLEXION_MIN_RAD = math.radians(20.0)
+#: Swing extension starts when the flexing knee slows below this rate, rad/s: at the
+#: velocity reversal of an underdamped swing, or on the plateau of an overdamped one
+#: (which never reverses by itself and would otherwise stay in swing flexion).
+SWE_ONSET_RATE_RAD_S = 0.5
 
 
 @dataclass(frozen=True, slots=True)
@@ -173,6 +177,15 @@ class GaitController:
         self.prosthetic = body.prosthetic_side
         self.healthy = "left" if self.prosthetic == "right" else "right"
         self._actuator = {name: i for i, name in enumerate(actuated_joints(self.prosthetic))}
+        self._act_healthy_knee = self._actuator[joint_name(self.healthy, "knee")]
+        self._act_healthy_ankle = self._actuator[joint_name(self.healthy, "ankle")]
+        self._act_prosthetic_knee = self._actuator[joint_name(self.prosthetic, "knee")]
+        g = self.gait
+        self._fall_z = -0.35 * body.leg_length_m
+        self._swing_ab_s = g.swing_flex_s + g.swing_extend_s
+        self._swing_wait_s = self._swing_ab_s + g.extension_wait_s
+        self._swing_hip_kd_over_kp = g.hip_swing_kd / g.hip_swing_kp
+        self._torso_kd_over_kp = g.torso_kd / g.torso_kp
         self.contact_threshold_n = CONTACT_THRESHOLD_BW * body.mass_kg * GRAVITY_M_S2
         self.ctrl = [0.0] * model.nu
         self.knee: dict[str, KneeImpedance] | None = None
@@ -193,8 +206,17 @@ class GaitController:
         self.swing = "right" if stance == "left" else "left"
         self.step_start_s = time_s
         self.knee_phase = PHASE_INDEX["stf"] if stance == self.prosthetic else PHASE_INDEX["ste"]
-        self.previous_knee_rad = 0.0
         self.swing_state = 0
+        self._loaded = False
+        # Indices of this step's roles, so the 200 Hz update does no name look-ups.
+        self._sw = LEG_QPOS[self.swing]
+        self._st = LEG_QPOS[stance]
+        self._touch_swing = SENSOR_TOUCH[self.swing]
+        self._ankle_stance = SENSOR_ANKLE_X[stance]
+        self._act_swing_hip = self._actuator[joint_name(self.swing, "hip")]
+        self._act_stance_hip = self._actuator[joint_name(stance, "hip")]
+        self._swing_is_prosthetic = self.swing == self.prosthetic
+        self._healthy_in_stance = stance == self.healthy
         self._set_role_gains()
 
     def set_knee(self, knee: dict[str, KneeImpedance]) -> None:
@@ -202,30 +224,28 @@ class GaitController:
         self.knee = knee
         self._write_knee_gains()
 
-    def _set_gains(self, joint: str, kp: float, kd: float) -> None:
-        i = self._actuator[joint]
+    def _set_gains(self, i: int, kp: float, kd: float) -> None:
+        """Write stiffness ``kp`` and damping ``kd`` into actuator ``i``."""
         self.model.actuator_gainprm[i, 0] = kp
         self.model.actuator_biasprm[i, 1] = -kp
         self.model.actuator_biasprm[i, 2] = -kd
 
     def _set_role_gains(self) -> None:
         g = self.gait
-        stance, swing = self.stance, self.swing
-        self._set_gains(joint_name(stance, "hip"), g.torso_kp, g.torso_kd)
-        self._set_gains(joint_name(swing, "hip"), g.hip_swing_kp, g.hip_swing_kd)
-        healthy_knee = joint_name(self.healthy, "knee")
-        if stance == self.healthy:
-            self._set_gains(healthy_knee, g.knee_load_kp, g.knee_stance_kd)
+        self._set_gains(self._act_stance_hip, g.torso_kp, g.torso_kd)
+        self._set_gains(self._act_swing_hip, g.hip_swing_kp, g.hip_swing_kd)
+        if self._healthy_in_stance:
+            self._set_gains(self._act_healthy_knee, g.knee_load_kp, g.knee_stance_kd)
         else:
-            self._set_gains(healthy_knee, g.knee_swing_kp, g.knee_swing_kd)
-        self._set_gains(joint_name(self.healthy, "ankle"), g.ankle_kp, g.ankle_kd)
+            self._set_gains(self._act_healthy_knee, g.knee_swing_kp, g.knee_swing_kd)
+        self._set_gains(self._act_healthy_ankle, g.ankle_kp, g.ankle_kd)
 
     def _write_knee_gains(self) -> None:
         if self.knee is None:
             return
         imp = self.knee[PHASES[self.knee_phase]]
         self._set_gains(
-            joint_name(self.prosthetic, "knee"), imp.stiffness_nm_per_rad, imp.damping_nms_per_rad
+            self._act_prosthetic_knee, imp.stiffness_nm_per_rad, imp.damping_nms_per_rad
         )
         self._knee_setpoint_rad = math.radians(imp.equilibrium_deg)
 
@@ -246,104 +266,87 @@ class GaitController:
         g = self.gait
         pitch = qpos[ROOT_PITCH]
         pitch_rate = qvel[ROOT_PITCH]
-        if (
-            qpos[ROOT_Z] < -0.35 * self.body.leg_length_m
-            or pitch > 1.0
-            or pitch < -0.8
-            or pitch != pitch  # NaN
-        ):
-            return -1
-        stance, swing = self.stance, self.swing
+        if qpos[ROOT_Z] < self._fall_z or pitch > 1.0 or pitch < -0.8 or pitch != pitch:
+            return -1  # (pitch != pitch: NaN)
         t = (time_s - self.step_start_s) / self.duration_factor
         event = 0
 
         # Swing states: A -> B on time; B -> C on time once the swing knee has extended
         # (a user waits for a slow prosthetic knee before loading it, up to a limit).
-        sw = LEG_QPOS[swing]
-        if self.swing_state == 0 and t >= g.swing_flex_s:
-            self.swing_state = 1
+        swing_state = self.swing_state
+        if swing_state == 0 and t >= g.swing_flex_s:
+            swing_state = 1
         if (
-            self.swing_state == 1
-            and t >= g.swing_flex_s + g.swing_extend_s
-            and (
-                qpos[sw + KNEE] < g.knee_extended_rad
-                or t >= g.swing_flex_s + g.swing_extend_s + g.extension_wait_s
-            )
+            swing_state == 1
+            and t >= self._swing_ab_s
+            and (qpos[self._sw + KNEE] < g.knee_extended_rad or t >= self._swing_wait_s)
         ):
-            self.swing_state = 2
+            swing_state = 2
+        self.swing_state = swing_state
         # Heel strike of the swing foot in state C ends the step.
-        if self.swing_state == 2 and sensor[SENSOR_TOUCH[swing]] > self.contact_threshold_n:
-            event = 1 if swing == self.prosthetic else 0
-            self.reset_state(stance=swing, time_s=time_s)
+        if swing_state == 2 and sensor[self._touch_swing] > self.contact_threshold_n:
+            event = 1 if self._swing_is_prosthetic else 0
+            self.reset_state(stance=self.swing, time_s=time_s)
             if self.knee is not None:
                 self._write_knee_gains()
-            stance, swing = self.stance, self.swing
-            sw = LEG_QPOS[swing]
+            swing_state = 0
             t = 0.0
 
         ctrl = self.ctrl
-        act = self._actuator
+        sw, st = self._sw, self._st
         com_x = sensor[SENSOR_COM_X]
-        com_vx = sensor[SENSOR_COM_VX]
-        stance_ankle_x = sensor[SENSOR_ANKLE_X[stance]]
-        balance = g.balance_cd * (com_x - stance_ankle_x) + g.balance_cv * (
-            com_vx - self.speed_ref_m_s
+        balance = g.balance_cd * (com_x - sensor[self._ankle_stance]) + g.balance_cv * (
+            sensor[SENSOR_COM_VX] - self.speed_ref_m_s
         )
-
-        if self.swing_state == 0:
+        if swing_state == 0:
             thigh_target, knee_target = g.thigh_flex_rad, g.knee_swing_flex_rad
-        elif self.swing_state == 1:
+        elif swing_state == 1:
             thigh_target, knee_target = g.thigh_extend_rad, g.knee_swing_extend_rad
         else:
             thigh_target, knee_target = g.thigh_retract_rad, g.knee_swing_retract_rad
-        thigh_target += balance
 
-        st = LEG_QPOS[stance]
         # Swing hip: world-frame thigh angle (thigh = hip - pitch) as a joint set-point.
-        swing_hip_setpoint = thigh_target + pitch
-        swing_hip_rate_setpoint = pitch_rate
-        swing_hip_torque = g.hip_swing_kp * (
-            swing_hip_setpoint - qpos[sw + HIP]
-        ) + g.hip_swing_kd * (swing_hip_rate_setpoint - qvel[sw + HIP])
-        ctrl[act[joint_name(swing, "hip")]] = (
-            swing_hip_setpoint + g.hip_swing_kd / g.hip_swing_kp * swing_hip_rate_setpoint
+        swing_hip_setpoint = thigh_target + balance + pitch
+        swing_hip_torque = g.hip_swing_kp * (swing_hip_setpoint - qpos[sw + HIP]) + (
+            g.hip_swing_kd * (pitch_rate - qvel[sw + HIP])
         )
+        ctrl[self._act_swing_hip] = swing_hip_setpoint + self._swing_hip_kd_over_kp * pitch_rate
         # Stance hip: trunk PD minus the swing hip's torque, as an impedance on the joint.
-        stance_thigh = qpos[st + HIP] - pitch
-        stance_thigh_rate = qvel[st + HIP] - pitch_rate
-        stance_setpoint = stance_thigh + g.torso_lean_rad - swing_hip_torque / g.torso_kp
-        ctrl[act[joint_name(stance, "hip")]] = (
-            stance_setpoint + g.torso_kd / g.torso_kp * stance_thigh_rate
+        stance_setpoint = qpos[st + HIP] - pitch + g.torso_lean_rad - swing_hip_torque / g.torso_kp
+        ctrl[self._act_stance_hip] = stance_setpoint + self._torso_kd_over_kp * (
+            qvel[st + HIP] - pitch_rate
         )
 
         # Healthy knee and ankle.
-        healthy_knee = act[joint_name(self.healthy, "knee")]
-        healthy_ankle = act[joint_name(self.healthy, "ankle")]
-        if stance == self.healthy:
+        if self._healthy_in_stance:
             if t < g.load_s:
-                ctrl[healthy_knee] = g.knee_load_rad
+                ctrl[self._act_healthy_knee] = g.knee_load_rad
             else:
-                if t - 0.005 / self.duration_factor < g.load_s:
-                    self._set_gains(
-                        joint_name(self.healthy, "knee"), g.knee_stance_kp, g.knee_stance_kd
-                    )
-                ctrl[healthy_knee] = g.knee_stance_rad
-            ctrl[healthy_ankle] = (
+                if not self._loaded:
+                    self._loaded = True
+                    self._set_gains(self._act_healthy_knee, g.knee_stance_kp, g.knee_stance_kd)
+                ctrl[self._act_healthy_knee] = g.knee_stance_rad
+            ctrl[self._act_healthy_ankle] = (
                 g.ankle_pushoff_rad if t > g.pushoff_start_s else g.ankle_stance_rad
             )
         else:
-            ctrl[healthy_knee] = knee_target
-            ctrl[healthy_ankle] = g.ankle_swing_rad
+            ctrl[self._act_healthy_knee] = knee_target
+            ctrl[self._act_healthy_ankle] = g.ankle_swing_rad
 
         # Prosthetic knee phases.
         if self.knee is not None:
-            self._update_knee_phase(time_s, qpos, sensor, com_x)
-            ctrl[act[joint_name(self.prosthetic, "knee")]] = self._knee_setpoint_rad
+            self._update_knee_phase(time_s, qpos, qvel, sensor, com_x)
+            ctrl[self._act_prosthetic_knee] = self._knee_setpoint_rad
         self.data.ctrl[:] = ctrl
         return event
 
     def _update_knee_phase(
-        self, time_s: float, qpos: list[float], sensor: list[float], com_x: float
+        self,
+        time_s: float,
+        qpos: list[float],
+        qvel: list[float],
+        sensor: list[float],
+        com_x: float,
     ) -> None:
         phase = self.knee_phase
         side = self.prosthetic
@@ -351,7 +354,7 @@ class GaitController:
         new_phase = phase
         # stf -> ste when the COM passes ahead of the prosthetic ankle;
         # ste -> swf at toe-off (prosthetic leg in swing and unloaded);
-        # swf -> swe at peak flexion (knee velocity reverses above 20 degrees).
+        # swf -> swe at peak flexion (above 20 degrees the knee stops flexing).
         if phase == 0 and com_x > sensor[SENSOR_ANKLE_X[side]]:
             new_phase = 1
         elif (
@@ -361,10 +364,13 @@ class GaitController:
         ):
             new_phase = 2
             self.toe_off_s = time_s
-        elif phase == 2 and self.previous_knee_rad > knee_rad > PEAK_FLEXION_MIN_RAD:
+        elif (
+            phase == 2
+            and knee_rad > PEAK_FLEXION_MIN_RAD
+            and qvel[LEG_QPOS[side] + KNEE] < SWE_ONSET_RATE_RAD_S
+        ):
             new_phase = 3
             self.swe_onset_s = time_s
-        self.previous_knee_rad = knee_rad
         if new_phase != phase:
             self.knee_phase = new_phase
             self._write_knee_gains()

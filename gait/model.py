@@ -50,7 +50,7 @@ HIP, KNEE, ANKLE = 0, 1, 2
 TIMESTEP_S = 0.001
 #: Contact time constant of the foot spheres, s (softer than MuJoCo's 0.02 s default,
 #: standing in for the heel pad and shoe).
-FOOT_SOLREF = (0.045, 1.0)
+FOOT_SOLREF = (0.055, 1.0)
 FOOT_SPHERE_RADIUS_FRACTION = 0.012  # of stature
 FOOT_FRICTION = 1.0
 JOINT_RANGE_DEG = {"hip": (-60.0, 120.0), "knee": (-2.0, 130.0), "ankle": (-45.0, 40.0)}

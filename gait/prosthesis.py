@@ -16,7 +16,8 @@ controller is the Open Source Leg's published defaults for a ~60 kg user
 (Azocar et al. 2020, "Design and clinical implementation of an open-source bionic
 leg", Nat Biomed Eng 4:941-953, and its public controller), scaled linearly with
 body mass (stiffness and damping ``* mass/60``; equilibria unchanged), which is
-the standard practice of normalising impedance by body proportions.
+the standard practice of normalising impedance by body proportions, with one
+adjustment for all subjects (``SWF_DAMPING_ADJUSTMENT``).
 """
 
 from __future__ import annotations
@@ -65,31 +66,62 @@ OSL_DEFAULTS_60KG: Mapping[str, KneeImpedance] = {
 }
 
 
+#: The one adjustment of the OSL defaults, made once for every subject: swing-flexion
+#: damping x20 (0.063 -> 1.26 N·m·s/rad at 60 kg). The OSL's published 0.063 is the
+#: controller's share on top of a real knee actuator's transmission friction and
+#: reflected inertia, which the model does not have; with it alone the modelled knee
+#: swings through to 80 degrees (Winter: 60) and, with swing-flexion parameters drawn
+#: within the bounds, to the 130-degree joint limit. x20 brings the naive swing peak
+#: to about 70 degrees of the default subject (measured by ``kneestudy walk``).
+SWF_DAMPING_ADJUSTMENT = 20.0
+
+
+def _naive_60kg() -> dict[str, KneeImpedance]:
+    naive = dict(OSL_DEFAULTS_60KG)
+    swf = naive["swf"]
+    naive["swf"] = replace(
+        swf, damping_nms_per_rad=swf.damping_nms_per_rad * SWF_DAMPING_ADJUSTMENT
+    )
+    return naive
+
+
+#: The naive controller for a 60 kg user: the OSL defaults with the one adjustment above.
+NAIVE_60KG: Mapping[str, KneeImpedance] = _naive_60kg()
+
+
 def naive_knee_for_mass(mass_kg: float) -> dict[str, KneeImpedance]:
     """The naive (body-mass normalised) impedance of every phase for a user of ``mass_kg``."""
     factor = mass_kg / OSL_REFERENCE_MASS_KG
-    return {phase: imp.scaled(factor) for phase, imp in OSL_DEFAULTS_60KG.items()}
+    return {phase: imp.scaled(factor) for phase, imp in NAIVE_60KG.items()}
 
 
 def _bounds_for(
-    reference: KneeImpedance, equilibrium_deg: tuple[float, float]
+    reference: KneeImpedance,
+    equilibrium_deg: tuple[float, float],
+    *,
+    damping_high: float = 2.0,
 ) -> tuple[KneeImpedance, KneeImpedance]:
     factor = BOUNDS_REFERENCE_MASS_KG / OSL_REFERENCE_MASS_KG
     k, b = reference.stiffness_nm_per_rad * factor, reference.damping_nms_per_rad * factor
     return (
         KneeImpedance(0.5 * k, equilibrium_deg[0], 0.5 * b),
-        KneeImpedance(2.0 * k, equilibrium_deg[1], 2.0 * b),
+        KneeImpedance(2.0 * k, equilibrium_deg[1], damping_high * b),
     )
 
 
 #: Per-phase (low, high) impedance an RL policy may choose, for a 75 kg user (scale
-#: stiffness and damping by mass/75 with ``scaled_bounds``): stiffness and damping
-#: from half to twice the naive value, equilibria in a band around the naive one.
+#: stiffness and damping by mass/75 with ``scaled_bounds``): stiffness from half to
+#: twice the naive value, damping from half to twice (stance) or 1.5 times (swing)
+#: the naive value, equilibria in a band around the naive one. The swing damping cap
+#: is what keeps the walker on its feet: a swing knee damped at twice the naive value
+#: with a soft extension spring cannot extend before heel strike, and with every phase
+#: redrawn each stride the 1.50 m/45 kg walker then fell 0-4 times per 200 strides
+#: (0-1 with the cap; 3 walker seeds x 3 bodies, ``tests/gait/test_walker.py``).
 KNEE_PARAMETER_BOUNDS: Mapping[str, tuple[KneeImpedance, KneeImpedance]] = {
-    "stf": _bounds_for(OSL_DEFAULTS_60KG["stf"], (0.0, 15.0)),
-    "ste": _bounds_for(OSL_DEFAULTS_60KG["ste"], (0.0, 20.0)),
-    "swf": _bounds_for(OSL_DEFAULTS_60KG["swf"], (45.0, 75.0)),
-    "swe": _bounds_for(OSL_DEFAULTS_60KG["swe"], (0.0, 20.0)),
+    "stf": _bounds_for(NAIVE_60KG["stf"], (0.0, 15.0)),
+    "ste": _bounds_for(NAIVE_60KG["ste"], (0.0, 20.0)),
+    "swf": _bounds_for(NAIVE_60KG["swf"], (45.0, 75.0), damping_high=1.5),
+    "swe": _bounds_for(NAIVE_60KG["swe"], (0.0, 20.0), damping_high=1.5),
 }
 
 

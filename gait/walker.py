@@ -59,8 +59,9 @@ WARMUP_STRIDES = 6
 #: A stride longer than this (seconds, reference body) counts as a stall.
 MAX_STRIDE_S = 2.5
 #: Ratio of the per-stride duration-factor SD to the stride-time CV it produces
-#: (measured: the contact-terminated swing dilutes the timing noise).
-DURATION_NOISE_PER_CV = 1.3
+#: (measured on the default subject: 2.7 x 0.03 gives a stride-time CV of 0.030; the
+#: contact-terminated swing dilutes the timing noise).
+DURATION_NOISE_PER_CV = 2.7
 #: Moving-average window for GRF peaks, s.
 GRF_SMOOTHING_S = 0.020
 #: Standing starts tried before a subject is declared unable to walk.
