@@ -1,0 +1,133 @@
+"""``kneestudy run``: run a study protocol into a study folder."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from cohort.errors import InputError
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``run`` subcommand."""
+    parser = subparsers.add_parser(
+        "run",
+        help="run a study protocol and write its study folder",
+        description=(
+            "Run a virtual clinical study: draw the cohort, expand the design into independent "
+            "jobs, run them in parallel and write the study folder (manifest.json, "
+            "subjects.csv, sessions.csv, strides.parquet, ..., see protocols/STUDY_FOLDER.md). "
+            "Results do not depend on the executor or the number of workers."
+        ),
+        epilog=(
+            "Example: kneestudy run quickstart --out study. An interrupted run continues with "
+            "--resume; it loses at most the jobs that were running."
+        ),
+    )
+    parser.add_argument(
+        "protocol", metavar="FILE", help="protocol YAML, or the name of a shipped protocol"
+    )
+    parser.add_argument("--out", required=True, type=Path, metavar="DIR", help="study folder")
+    parser.add_argument(
+        "--workers",
+        type=_positive_int,
+        metavar="N",
+        help="jobs at once (default: one per core; with --scheduler, the cluster's threads)",
+    )
+    parser.add_argument(
+        "--executor",
+        choices=("serial", "process", "dask"),
+        help="where jobs run (default: process, or dask with --scheduler)",
+    )
+    parser.add_argument(
+        "--scheduler",
+        metavar="ADDR",
+        help="dask scheduler address, e.g. tcp://10.0.0.5:8786 (default: a local cluster)",
+    )
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the study in DIR, skipping finished jobs (the protocol must be unchanged)",
+    )
+    parser.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Handler of ``kneestudy run``: run the study, then write its report if available.
+
+    Returns:
+        0 on success, 1 if a job failed (finished jobs are kept for ``--resume``).
+
+    Raises:
+        InputError: an invalid protocol, study folder or executor option.
+    """
+    from protocols.progress import ProgressDisplay, format_duration
+    from protocols.runner import StudyError, run_study
+    from protocols.validation import load_protocol
+
+    executor = args.executor or ("dask" if args.scheduler else "process")
+    if args.scheduler and executor != "dask":
+        raise InputError(f"needs --executor dask, got --executor {executor}", field="--scheduler")
+    loaded = load_protocol(args.protocol)
+    display = ProgressDisplay(sys.stderr)
+    try:
+        result = run_study(
+            loaded,
+            args.out,
+            executor=executor,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            resume=args.resume,
+            progress=display,
+        )
+    except StudyError as error:
+        display.close()
+        print(f"kneestudy run: error: {error}", file=sys.stderr)
+        return 1
+    finally:
+        display.close()
+    settings = loaded.settings
+    print(
+        f"Study '{settings.study.name}' ({settings.kind}): {len(result.design.jobs)} jobs "
+        f"({result.jobs_run} run now, {result.discontinued} discontinued), {result.walked} "
+        f"strides in {format_duration(result.elapsed_s)} on {result.executor} "
+        f"x{result.workers}; wrote {result.out}"
+    )
+    return _write_report(result.out)
+
+
+def _write_report(out: Path) -> int:
+    """Write the study's report with ``reports.write_report``; return the exit code.
+
+    The study folder is complete before the report starts, so a failing report is reported in
+    one line (exit 1) and can be redone with ``kneestudy report DIR``.
+    """
+    try:
+        from reports import write_report  # type: ignore[attr-defined]
+    except ImportError:
+        print(f"(no report: the reports package has no write_report yet; the data are in {out})")
+        return 0
+    try:
+        report = write_report(out)
+    except Exception as error:  # the data are safe; say so instead of a traceback
+        print(
+            f"kneestudy run: error: the study finished but its report failed: "
+            f"{type(error).__name__}: {error} (the data are complete in {out}; retry with "
+            f"'kneestudy report {out}')",
+            file=sys.stderr,
+        )
+        return 1
+    if report is not None:
+        print(f"Report: {report}")
+    return 0
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
+    return value

@@ -1,0 +1,216 @@
+"""Where jobs run: in this process, in a process pool, or on a dask.distributed cluster.
+
+Every executor has the same small interface: :meth:`Executor.submit` a job (with the results
+of the jobs it needs) and get a future; :meth:`Executor.wait` for at least one of several
+futures; :meth:`Executor.close`. ``capacity`` is how many jobs to keep in flight. Jobs are pure
+and pin BLAS to one thread (:func:`protocols.jobs.run_job`), so which executor ran a job never
+changes its result; the runner writes every result itself, so workers need no access to the
+study folder.
+
+* ``serial``: one job at a time in this process (a job runs when it is waited for).
+* ``process`` (default): a ``ProcessPoolExecutor`` of ``spawn``-ed workers, one per core.
+  A worker exits when the runner that started it dies, so a killed run leaves no orphans
+  computing.
+* ``dask``: ``dask.distributed``; ``scheduler`` is the address of a running scheduler
+  (``tcp://host:8786``), otherwise a ``LocalCluster`` of ``workers`` single-threaded worker
+  processes. Needs the ``dask`` extra (``pip install 'kneestudy[dask]'``); remote workers need
+  kneestudy installed.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import logging
+import multiprocessing
+import os
+import threading
+import time
+import uuid
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+from cohort.errors import InputError
+from protocols.design import Job
+from protocols.jobs import run_job
+
+EXECUTORS: tuple[str, ...] = ("serial", "process", "dask")
+
+
+def default_workers() -> int:
+    """One worker per core available to this process."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except AttributeError:  # not on Linux
+        return max(1, os.cpu_count() or 1)
+
+
+class Executor:
+    """Runs jobs; see the module docstring.
+
+    Attributes:
+        name: ``serial``, ``process`` or ``dask``.
+        capacity: jobs to keep in flight.
+    """
+
+    name = "serial"
+    capacity = 1
+
+    def submit(self, job: Job, inputs: Mapping[str, Any]) -> Any:
+        """Start ``job``; return a future whose ``result()`` is the job's result."""
+        raise NotImplementedError
+
+    def wait(self, futures: Sequence[Any]) -> set[Any]:
+        """Block until at least one of ``futures`` is done; return those done."""
+        raise NotImplementedError
+
+    def close(self, *, cancel: bool = False) -> None:
+        """Release the workers (``cancel``: drop jobs not yet started)."""
+
+    def __enter__(self) -> Executor:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close(cancel=exc[0] is not None)
+
+
+class SerialExecutor(Executor):
+    """One job at a time in this process; a job runs when :meth:`wait` reaches it."""
+
+    name = "serial"
+    capacity = 1
+
+    def __init__(self) -> None:
+        self._queue: list[tuple[concurrent.futures.Future, Job, Mapping[str, Any]]] = []
+
+    def submit(self, job: Job, inputs: Mapping[str, Any]) -> concurrent.futures.Future:
+        future: concurrent.futures.Future = concurrent.futures.Future()
+        self._queue.append((future, job, inputs))
+        return future
+
+    def wait(self, futures: Sequence[Any]) -> set[Any]:
+        done = {f for f in futures if f.done()}
+        if done:
+            return done
+        for index, (future, job, inputs) in enumerate(self._queue):
+            if future in futures:
+                del self._queue[index]
+                try:
+                    future.set_result(run_job(job, inputs))
+                except Exception as error:  # handed to the runner via the future
+                    future.set_exception(error)
+                return {future}
+        raise RuntimeError("wait() on futures this executor did not submit")
+
+
+def _watch_parent(parent_pid: int) -> None:
+    """In a worker: exit as soon as the runner that started it is gone."""
+    while True:
+        if os.getppid() != parent_pid:
+            os._exit(1)
+        time.sleep(1.0)
+
+
+def _init_worker(parent_pid: int) -> None:
+    threading.Thread(target=_watch_parent, args=(parent_pid,), daemon=True).start()
+
+
+class ProcessExecutor(Executor):
+    """A pool of ``workers`` spawned worker processes."""
+
+    name = "process"
+
+    def __init__(self, workers: int) -> None:
+        self.capacity = workers
+        self._pool = concurrent.futures.ProcessPoolExecutor(
+            max_workers=workers,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_init_worker,
+            initargs=(os.getpid(),),
+        )
+
+    def submit(self, job: Job, inputs: Mapping[str, Any]) -> concurrent.futures.Future:
+        return self._pool.submit(run_job, job, inputs)
+
+    def wait(self, futures: Sequence[Any]) -> set[Any]:
+        done, _ = concurrent.futures.wait(futures, return_when=concurrent.futures.FIRST_COMPLETED)
+        return set(done)
+
+    def close(self, *, cancel: bool = False) -> None:
+        self._pool.shutdown(wait=not cancel, cancel_futures=cancel)
+
+
+class DaskExecutor(Executor):
+    """Jobs on a ``dask.distributed`` cluster: a scheduler's, or a fresh ``LocalCluster``."""
+
+    name = "dask"
+
+    def __init__(self, workers: int | None, scheduler: str | None) -> None:
+        try:
+            import distributed
+        except ImportError:
+            raise InputError(
+                "needs dask.distributed; install the extra: pip install 'kneestudy[dask]'",
+                field="--executor dask",
+            ) from None
+        self._distributed = distributed
+        self._cluster = None
+        if scheduler:
+            try:
+                self._client = distributed.Client(scheduler, timeout="10s")
+            except (OSError, TimeoutError, ValueError) as error:
+                raise InputError(
+                    f"cannot reach the dask scheduler {scheduler!r}: {error}", field="--scheduler"
+                ) from None
+            threads = sum(self._client.nthreads().values())
+            self.capacity = workers or max(1, threads)
+        else:
+            n = workers or default_workers()
+            self._cluster = distributed.LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=None,
+                silence_logs=logging.ERROR,
+            )
+            self._client = distributed.Client(self._cluster)
+            self.capacity = n
+
+    @property
+    def address(self) -> str:
+        """The scheduler's address."""
+        return str(self._client.scheduler.address)
+
+    def submit(self, job: Job, inputs: Mapping[str, Any]) -> Any:
+        key = f"kneestudy-{job.job_id}-{uuid.uuid4().hex[:8]}"
+        return self._client.submit(run_job, job, inputs, pure=False, key=key)
+
+    def wait(self, futures: Sequence[Any]) -> set[Any]:
+        done, _ = self._distributed.wait(list(futures), return_when="FIRST_COMPLETED")
+        return set(done)
+
+    def close(self, *, cancel: bool = False) -> None:
+        self._client.close()
+        if self._cluster is not None:
+            self._cluster.close()
+
+
+def make_executor(
+    name: str, *, workers: int | None = None, scheduler: str | None = None
+) -> Executor:
+    """The executor ``name`` with ``workers`` workers (default: one per core).
+
+    Raises:
+        InputError: an unknown name, ``workers < 1``, ``scheduler`` without dask, dask not
+            installed or its scheduler unreachable.
+    """
+    if name not in EXECUTORS:
+        raise InputError(f"must be one of {', '.join(EXECUTORS)}, got {name!r}", field="--executor")
+    if workers is not None and workers < 1:
+        raise InputError(f"must be >= 1, got {workers}", field="--workers")
+    if scheduler and name != "dask":
+        raise InputError(f"needs --executor dask, got --executor {name}", field="--scheduler")
+    if name == "serial":
+        return SerialExecutor()
+    if name == "process":
+        return ProcessExecutor(workers or default_workers())
+    return DaskExecutor(workers, scheduler)

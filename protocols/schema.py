@@ -1,0 +1,478 @@
+"""The protocol file as frozen dataclasses: one per block and one per protocol kind.
+
+A protocol YAML has the blocks ``study``, ``cohort``, ``learning``, ``outcome``, ``safety`` and
+``protocol``; ``protocol.kind`` picks the kind's dataclass. Every field carries its meaning in
+``metadata["doc"]`` (and, where the type does not say it, ``metadata["allowed"]``), from which
+``protocols/README.md`` is generated (:mod:`protocols.docs`), so the reference cannot drift from
+the code. The defaults of ``learning`` are the paper's Table I (harmonic-rl, Section IV-B).
+
+Each dataclass checks its own values in ``__post_init__`` and raises
+:class:`~cohort.errors.InputError` naming the field; :mod:`protocols.validation` completes the
+message with the file, the line and the dotted field path. Checks that span blocks (a session
+must be a whole number of learning batches, ...) live in :mod:`protocols.validation`.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+from cohort.errors import InputError
+from cohort.validation import require_between, require_non_negative, require_positive
+from gait.prosthesis import PHASES
+
+Representation = Literal["fourier", "time"]
+Kind = Literal[
+    "blinded_crossover", "pretrained_vs_scratch", "step_budget", "representation_comparison"
+]
+KINDS: tuple[str, ...] = (
+    "blinded_crossover",
+    "pretrained_vs_scratch",
+    "step_budget",
+    "representation_comparison",
+)
+REPRESENTATIONS: tuple[str, ...] = ("fourier", "time")
+
+#: Upper limits that keep a typo from starting a study of a billion strides.
+MAX_SUBJECTS = 1000
+MAX_STRIDES = 100_000
+MAX_DAYS = 366
+
+
+def doc(meaning: str, *, allowed: str = "") -> dict[str, str]:
+    """Field metadata for the generated reference: what the field means and what it allows.
+
+    Args:
+        meaning: what the field means, with its unit.
+        allowed: the values allowed, where the type alone does not say it.
+    """
+    return {"doc": meaning, "allowed": allowed}
+
+
+def require_int(obj: Any, name: str, low: int, high: int | None = None, what: str = "") -> int:
+    """Return field ``name`` if it is an integer in ``[low, high]`` (``high=None``: no limit).
+
+    Raises:
+        InputError: not an integer, or out of range; the message names the range.
+    """
+    value = getattr(obj, name)
+    aside = f" ({what})" if what else ""
+    if isinstance(value, bool) or not isinstance(value, int):
+        raise InputError(f"must be an integer, got {value!r}", field=name)
+    if value < low or (high is not None and value > high):
+        bound = f">= {low}" if high is None else f"in [{low}, {high}]"
+        raise InputError(f"must be an integer {bound}{aside}, got {value!r}", field=name)
+    return value
+
+
+def _require_items(obj: Any, name: str, allowed: tuple[str, ...]) -> tuple[str, ...]:
+    values = getattr(obj, name)
+    if not values:
+        raise InputError(f"must list at least one of {', '.join(allowed)}, got []", field=name)
+    for index, value in enumerate(values):
+        if value not in allowed:
+            raise InputError(
+                f"must be one of {', '.join(allowed)}, got {value!r}", field=f"{name}[{index}]"
+            )
+        if value in values[:index]:
+            raise InputError(f"repeats {value!r}; list each once", field=f"{name}[{index}]")
+    return values
+
+
+# ------------------------------------------------------------------------------------- blocks
+@dataclass(frozen=True, slots=True, kw_only=True)
+class StudyBlock:
+    """Who the study is and where its randomness comes from."""
+
+    name: str = field(
+        metadata=doc("name of the study, recorded in the manifest", allowed="non-empty")
+    )
+    seed: int = field(
+        metadata=doc(
+            "seed of the whole study: the cohort is drawn with it (the same as `kneestudy cohort "
+            "--seed`), and every other seed (randomisation, gait noise, agents) is a child of "
+            "`numpy.random.SeedSequence(seed)` keyed by its position in the design",
+            allowed=">= 0",
+        )
+    )
+    description: str = field(default="", metadata=doc("free text, recorded in the manifest"))
+
+    def __post_init__(self) -> None:
+        if not self.name.strip():
+            raise InputError("must be a non-empty name, got ''", field="name")
+        require_int(self, "seed", 0)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class CohortBlock:
+    """The subjects: drawn from a cohort spec, or read from a cohort CSV."""
+
+    n: int | None = field(
+        default=None,
+        metadata=doc(
+            "number of subjects to enrol; `pretrained_vs_scratch` may omit it (then "
+            "`test_subjects + pretrain.pool_size`); with `csv`, the first `n` subjects of the file "
+            "(default: all)",
+            allowed=f"1 to {MAX_SUBJECTS}",
+        ),
+    )
+    spec: str = field(
+        default="default",
+        metadata=doc(
+            "`default` (the built-in population of `cohort.CohortSpec`) or the path of a cohort "
+            "spec YAML, relative to the protocol file"
+        ),
+    )
+    overrides: Mapping[str, Any] | None = field(
+        default=None,
+        metadata=doc(
+            "cohort-spec fields merged into `spec` (nested mappings change only what they name, "
+            "e.g. `{inclusion: {bmi: {max: 35}}}`); `population: {...}` groups the spec's "
+            "top-level fields (`male_fraction`, `right_side_fraction`)",
+            allowed="a mapping of cohort-spec fields",
+        ),
+    )
+    csv: str | None = field(
+        default=None,
+        metadata=doc(
+            "a cohort CSV written by `kneestudy cohort`, relative to the protocol file; "
+            "excludes `spec` and `overrides`"
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        if self.n is not None:
+            require_int(self, "n", 1, MAX_SUBJECTS)
+        if not self.spec.strip():
+            raise InputError("must be 'default' or a file path, got ''", field="spec")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class LearningBlock:
+    """The Harmonic-RL agent's hyper-parameters; defaults are the paper's Table I."""
+
+    representation: Representation = field(
+        default="fourier",
+        metadata=doc(
+            "state representation: `fourier` (harmonic coefficients of the knee curve, "
+            "Section II-B) or `time` (knee extrema, Section II-A)"
+        ),
+    )
+    n_harmonics: int = field(
+        default=6, metadata=doc("harmonics N of the Fourier state (Table I)", allowed="1 to 49")
+    )
+    gamma: float = field(default=0.7, metadata=doc("discount factor γ (Table I)", allowed="[0, 1)"))
+    learning_rate: float = field(
+        default=0.7, metadata=doc("learning rate η (Table I)", allowed="> 0")
+    )
+    momentum: float = field(
+        default=0.9, metadata=doc("momentum rate μ (Table I)", allowed="[0, 1)")
+    )
+    batch_size: int = field(
+        default=100,
+        metadata=doc("strides per learning iteration K_b (Table I)", allowed=f"1 to {MAX_STRIDES}"),
+    )
+    target_samples: int = field(
+        default=8000,
+        metadata=doc(
+            "transitions kept for the Bellman targets N_s (Table I)",
+            allowed=f">= batch_size, <= {10 * MAX_STRIDES}",
+        ),
+    )
+    exploration_sd: float = field(
+        default=0.2,
+        metadata=doc("SD of the exploration noise on the agent's (scaled) actions", allowed=">= 0"),
+    )
+    phases: tuple[str, ...] = field(
+        default=("swe",),
+        metadata=doc(
+            "knee phases whose impedance the agent tunes (the paper tunes swing extension)",
+            allowed=f"a list of distinct {', '.join(PHASES)}",
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        require_int(self, "n_harmonics", 1, 49, "below the Nyquist limit of 100 samples")
+        require_between(self, "gamma", 0.0, 1.0, "a discount factor")
+        if self.gamma >= 1.0:
+            raise InputError(f"must be < 1 (a discount factor), got {self.gamma!r}", field="gamma")
+        require_positive(self, "learning_rate")
+        require_between(self, "momentum", 0.0, 1.0, "a momentum rate")
+        if self.momentum >= 1.0:
+            raise InputError(f"must be < 1, got {self.momentum!r}", field="momentum")
+        require_int(self, "batch_size", 1, MAX_STRIDES)
+        require_int(self, "target_samples", self.batch_size, 10 * MAX_STRIDES, ">= batch_size")
+        require_non_negative(self, "exploration_sd", "a standard deviation")
+        _require_items(self, "phases", PHASES)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class OutcomeBlock:
+    """The primary outcome and how a session's value is computed."""
+
+    primary: Literal["knee_rmse_deg"] = field(
+        default="knee_rmse_deg",
+        metadata=doc(
+            "per-stride RMSE of the prosthetic knee curve vs the target over the gait cycle, deg"
+        ),
+    )
+    window_strides: int = field(
+        default=50,
+        metadata=doc(
+            "a session's outcome is the mean over its last `window_strides` non-fallen strides "
+            "(`step_budget`: over its evaluation strides)",
+            allowed=f"1 to {MAX_STRIDES}",
+        ),
+    )
+    target: Literal["normative", "contralateral"] = field(
+        default="normative",
+        metadata=doc(
+            "target knee curve: `normative` (Winter's healthy knee, the same for everyone) or "
+            "`contralateral` (the subject's own healthy knee under the naive controller)"
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        require_int(self, "window_strides", 1, MAX_STRIDES)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class SafetyBlock:
+    """When a job stops early and is recorded as a discontinuation."""
+
+    max_consecutive_falls: int = field(
+        default=10,
+        metadata=doc(
+            "discontinue a job once this many strides in a row end in a fall (checked after "
+            "every `learning.batch_size` strides, in every arm alike)",
+            allowed=f"1 to {MAX_STRIDES}",
+        ),
+    )
+    max_divergences: int = field(
+        default=1,
+        metadata=doc(
+            "discontinue a job once the simulation has diverged this many times",
+            allowed=f"1 to {MAX_STRIDES}",
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        require_int(self, "max_consecutive_falls", 1, MAX_STRIDES)
+        require_int(self, "max_divergences", 1, MAX_STRIDES)
+
+
+# ------------------------------------------------------------------------------ protocol kinds
+@dataclass(frozen=True, slots=True, kw_only=True)
+class BlindedCrossover:
+    """Daily sessions, half with the agent adapting and half naive, under arm codes A/B.
+
+    The agent of a subject continues from its previous agent day. The code → arm key is
+    written only to ``allocation_key.json``.
+    """
+
+    kind: Literal["blinded_crossover"] = field(metadata=doc("the protocol kind"))
+    days: int = field(
+        default=4,
+        metadata=doc(
+            "sessions per subject, one a day; half in each arm", allowed=f"even, 2 to {MAX_DAYS}"
+        ),
+    )
+    strides_per_day: int = field(
+        default=500,
+        metadata=doc(
+            "strides per session",
+            allowed="a multiple of learning.batch_size, >= outcome.window_strides",
+        ),
+    )
+    design: Literal["abab", "random_balanced"] = field(
+        default="random_balanced",
+        metadata=doc(
+            "sequence design: `abab` (alternating; half the subjects start with each code) or "
+            "`random_balanced` (random orders with days/2 sessions per code, each order used "
+            "with its mirror image so that every day has as many A as B sessions, ±1)"
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        days = self.days
+        if isinstance(days, bool) or not isinstance(days, int) or days < 2 or days % 2:
+            raise InputError(f"must be an even integer >= 2, got {days!r}", field="days")
+        require_int(self, "days", 2, MAX_DAYS)
+        require_int(self, "strides_per_day", 1, MAX_STRIDES)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PretrainBlock:
+    """The pool an agent is pretrained on before it meets a test subject."""
+
+    pool_size: int = field(
+        default=12,
+        metadata=doc(
+            "subjects in the pretraining pool, disjoint from the test subjects",
+            allowed=f"1 to {MAX_SUBJECTS}",
+        ),
+    )
+    strides_per_subject: int = field(
+        default=1000,
+        metadata=doc(
+            "pretraining strides per pool subject; the agent visits the pool round-robin, one "
+            "learning batch per subject in turn",
+            allowed="a multiple of learning.batch_size",
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        require_int(self, "pool_size", 1, MAX_SUBJECTS)
+        require_int(self, "strides_per_subject", 1, MAX_STRIDES)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ConvergenceBlock:
+    """The stride at which a learning run counts as converged."""
+
+    metric: Literal["knee_rmse_deg"] = field(
+        default="knee_rmse_deg", metadata=doc("the per-stride metric")
+    )
+    window: int = field(
+        default=50,
+        metadata=doc(
+            "strides of the rolling mean; the run's plateau is the mean over its last `window` "
+            "non-fallen strides",
+            allowed="1 to budget_strides",
+        ),
+    )
+    tolerance: float = field(
+        default=0.05,
+        metadata=doc(
+            "relative band around the plateau: the run has converged at the first stride from "
+            "which the rolling mean stays within `tolerance × plateau`; if that happens only "
+            "inside the final window, the run is censored at the budget",
+            allowed="> 0",
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        require_int(self, "window", 1, MAX_STRIDES)
+        require_positive(self, "tolerance", "a relative tolerance")
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class PretrainedVsScratch:
+    """Each test subject trains once from pretrained weights and once from scratch."""
+
+    kind: Literal["pretrained_vs_scratch"] = field(metadata=doc("the protocol kind"))
+    test_subjects: int = field(
+        default=12, metadata=doc("subjects tested", allowed=f"1 to {MAX_SUBJECTS}")
+    )
+    budget_strides: int = field(
+        default=1000,
+        metadata=doc(
+            "training strides of each test run (the clinical limit; 1000 strides ≈ 17 min)",
+            allowed="a multiple of learning.batch_size, >= outcome.window_strides",
+        ),
+    )
+    pretrain: PretrainBlock = field(
+        default_factory=PretrainBlock, metadata=doc("the pretraining pool")
+    )
+    convergence: ConvergenceBlock = field(
+        default_factory=ConvergenceBlock, metadata=doc("the convergence criterion")
+    )
+
+    def __post_init__(self) -> None:
+        require_int(self, "test_subjects", 1, MAX_SUBJECTS)
+        require_int(self, "budget_strides", 1, MAX_STRIDES)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class StepBudget:
+    """Each subject × budget trains that many strides, then is evaluated without exploration."""
+
+    kind: Literal["step_budget"] = field(metadata=doc("the protocol kind"))
+    budgets: tuple[int, ...] = field(
+        default=(250, 500, 1000, 2000, 4000),
+        metadata=doc(
+            "training budgets, strides", allowed="distinct multiples of learning.batch_size"
+        ),
+    )
+    eval_strides: int = field(
+        default=100,
+        metadata=doc(
+            "greedy evaluation strides after training, on a fresh walker whose noise is the "
+            "same for every budget and for the naive comparison",
+            allowed=f"1 to {MAX_STRIDES}",
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        if not self.budgets:
+            raise InputError("must list at least one budget, got []", field="budgets")
+        for index, budget in enumerate(self.budgets):
+            if not 1 <= budget <= MAX_STRIDES:
+                raise InputError(
+                    f"must be in [1, {MAX_STRIDES}] strides, got {budget!r}",
+                    field=f"budgets[{index}]",
+                )
+            if budget in self.budgets[:index]:
+                raise InputError(f"repeats {budget!r}; list each once", field=f"budgets[{index}]")
+        require_int(self, "eval_strides", 1, MAX_STRIDES)
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class RepresentationComparison:
+    """Each subject trains with each state representation on the same gait noise."""
+
+    kind: Literal["representation_comparison"] = field(metadata=doc("the protocol kind"))
+    representations: tuple[str, ...] = field(
+        default=("fourier", "time"),
+        metadata=doc(
+            "representations compared (`learning.representation` is ignored)",
+            allowed="a list of distinct fourier, time",
+        ),
+    )
+    strides: int = field(
+        default=4000,
+        metadata=doc(
+            "training strides of each run (the paper: about 40 iterations of 100)",
+            allowed="a multiple of learning.batch_size, >= outcome.window_strides",
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        _require_items(self, "representations", REPRESENTATIONS)
+        require_int(self, "strides", 1, MAX_STRIDES)
+
+
+ProtocolKind = BlindedCrossover | PretrainedVsScratch | StepBudget | RepresentationComparison
+
+#: The dataclass of each ``protocol.kind``.
+KIND_CLASSES: dict[str, type] = {
+    "blinded_crossover": BlindedCrossover,
+    "pretrained_vs_scratch": PretrainedVsScratch,
+    "step_budget": StepBudget,
+    "representation_comparison": RepresentationComparison,
+}
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class StudyProtocol:
+    """A whole validated protocol file, every default filled in."""
+
+    study: StudyBlock = field(metadata=doc("the study's name and seed"))
+    cohort: CohortBlock = field(metadata=doc("the subjects"))
+    learning: LearningBlock = field(
+        default_factory=LearningBlock, metadata=doc("the agent's hyper-parameters")
+    )
+    outcome: OutcomeBlock = field(default_factory=OutcomeBlock, metadata=doc("the primary outcome"))
+    safety: SafetyBlock = field(default_factory=SafetyBlock, metadata=doc("discontinuation rules"))
+    protocol: ProtocolKind = field(metadata=doc("the design; `kind` selects the fields it takes"))
+
+    @property
+    def kind(self) -> str:
+        """The protocol kind, e.g. ``"blinded_crossover"``."""
+        return self.protocol.kind
+
+
+#: The blocks of a protocol file, in file order.
+BLOCKS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(StudyProtocol))

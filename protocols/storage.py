@@ -1,0 +1,505 @@
+"""The study folder: atomic job files, resume, the manifest and the final tables.
+
+Layout and columns are the contract of ``protocols/STUDY_FOLDER.md``. Every file is written to
+a temporary name in its folder and renamed into place (``os.replace``), so a reader or a killed
+run never sees half a file; a kill loses at most the jobs in flight.
+
+A job file ``jobs/<job_id>.json`` holds ``{"format", "job_id", "result_sha256", "result"}``:
+the result as canonical JSON (sorted keys, shortest float text, so it reads back to the same
+floats) and the SHA-256 of exactly those bytes. A file whose hash does not match is treated as
+unfinished and its job runs again.
+
+Tables are assembled from the job results in design order, rows sorted by subject (cohort
+order), session and stride, and written with fixed columns and number formats, so the same
+results give the same bytes whatever executor produced them.
+"""
+
+from __future__ import annotations
+
+import csv
+import dataclasses
+import hashlib
+import io
+import json
+import math
+import os
+import subprocess
+import sys
+import tempfile
+from collections.abc import Iterable, Mapping, Sequence
+from datetime import UTC, datetime
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from cohort.errors import InputError
+from cohort.validation import to_plain
+from protocols.design import Design
+from protocols.jobs import parameter_phases, state_width
+
+JOB_FORMAT = 1
+JOBS_DIR = "jobs"
+MANIFEST = "manifest.json"
+ALLOCATION_KEY = "allocation_key.json"
+
+#: Packages whose versions the manifest records (those installed).
+VERSIONED_PACKAGES: tuple[str, ...] = (
+    "kneestudy",
+    "numpy",
+    "scipy",
+    "mujoco",
+    "pandas",
+    "pyarrow",
+    "pyyaml",
+    "dask",
+    "distributed",
+)
+
+SESSION_COLUMNS: tuple[str, ...] = (
+    "subject_id",
+    "session",
+    "period",
+    "sequence",
+    "arm_code",
+    "strides",
+    "falls",
+    "knee_rmse_deg",
+    "speed_m_s",
+    "discontinued",
+    "discontinuation_reason",
+)
+#: Columns ``sessions.csv`` adds for each kind.
+SESSION_CONDITION_COLUMNS: dict[str, tuple[str, ...]] = {
+    "blinded_crossover": (),
+    "pretrained_vs_scratch": ("init", "budget_strides", "converged_stride", "converged"),
+    "step_budget": ("budget_strides", "eval_strides", "rmse_naive_deg"),
+    "representation_comparison": (
+        "representation",
+        "be_initial",
+        "be_final",
+        "delta_be_pct",
+        "delta_be_same_data_pct",
+        "iterations",
+        "iterations_to_convergence",
+    ),
+}
+#: Columns that identify a session's condition in the per-stride and per-iteration tables.
+IDENTIFYING_COLUMNS: dict[str, tuple[str, ...]] = {
+    "blinded_crossover": (),
+    "pretrained_vs_scratch": ("init",),
+    "step_budget": ("budget_strides",),
+    "representation_comparison": ("representation",),
+}
+LEARNING_CURVE_COLUMNS: tuple[str, ...] = (
+    "subject_id",
+    "session",
+    "arm_code",
+    "iteration",
+    "strides_seen",
+    "bellman_error",
+    "bellman_error_normalised",
+    "delta_be_pct",
+    "mean_rmse_deg",
+)
+KNEE_CURVE_COLUMNS: tuple[str, ...] = (
+    "subject_id",
+    "session",
+    "arm_code",
+    "cycle_pct",
+    "knee_mean_deg",
+    "knee_sd_deg",
+    "n_strides",
+)
+TARGET_COLUMNS: tuple[str, ...] = ("subject_id", "cycle_pct", "knee_deg")
+PRETRAINING_COLUMNS: tuple[str, ...] = (
+    "iteration",
+    "subject_id",
+    "strides_seen",
+    "bellman_error",
+    "subject_strides",
+    "subject_falls",
+    "mean_rmse_deg",
+    "note",
+)
+
+_STRING_COLUMNS = {"subject_id", "arm_code", "init", "phase", "representation"}
+_BOOL_COLUMNS = {"fell", "exploring"}
+_INT_COLUMNS = {"session", "stride", "budget_strides"}
+
+
+# ---------------------------------------------------------------------------- atomic writing
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``data`` to ``path`` via a temporary file and a rename (never half a file)."""
+    temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
+    with open(temporary, "wb") as handle:
+        handle.write(data)
+        handle.flush()
+        os.fsync(handle.fileno())
+    os.replace(temporary, path)
+
+
+def canonical_json(data: Any) -> bytes:
+    """Plain data as canonical JSON bytes: sorted keys, no spaces, floats as ``repr``."""
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=True).encode()
+
+
+# --------------------------------------------------------------------------------- job files
+def job_path(out: Path, job_id: str) -> Path:
+    """The file of job ``job_id`` in study folder ``out``."""
+    return out / JOBS_DIR / f"{job_id}.json"
+
+
+def write_job(out: Path, job_id: str, result: Mapping[str, Any]) -> str:
+    """Write a finished job's result atomically; return its SHA-256."""
+    payload = canonical_json(result)
+    digest = hashlib.sha256(payload).hexdigest()
+    header = canonical_json({"format": JOB_FORMAT, "job_id": job_id, "result_sha256": digest})
+    # {"format":1,"job_id":...,"result_sha256":...,"result":<payload>}
+    text = header[:-1] + b',"result":' + payload + b"}\n"
+    write_atomic(job_path(out, job_id), text)
+    return digest
+
+
+def read_job(out: Path, job_id: str) -> dict[str, Any] | None:
+    """A finished job's result, or ``None`` if its file is missing, unreadable or corrupt."""
+    try:
+        document = json.loads(job_path(out, job_id).read_bytes())
+        result = document["result"]
+        if document.get("format") != JOB_FORMAT or document.get("job_id") != job_id:
+            return None
+        if hashlib.sha256(canonical_json(result)).hexdigest() != document["result_sha256"]:
+            return None
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return result
+
+
+def finished_jobs(out: Path, job_ids: Iterable[str]) -> dict[str, dict[str, Any]]:
+    """The results of the jobs in ``job_ids`` that have a valid file."""
+    found = {}
+    for job_id in job_ids:
+        result = read_job(out, job_id)
+        if result is not None:
+            found[job_id] = result
+    return found
+
+
+def prepare_folder(out: Path, design: Design, *, resume: bool) -> dict[str, Any] | None:
+    """Make the study folder ready; return the existing manifest when resuming.
+
+    Raises:
+        InputError: ``out`` holds a study and ``resume`` is false; or it holds a study of a
+            different protocol text (hash) and ``resume`` is true; or it cannot be created.
+    """
+    manifest_path = out / MANIFEST
+    previous = None
+    if manifest_path.exists():
+        if not resume:
+            raise InputError(
+                "already holds a study (manifest.json); pass --resume to continue it, or "
+                "choose another --out",
+                source=str(out),
+            )
+        try:
+            previous = json.loads(manifest_path.read_text(encoding="utf-8"))
+            old_hash = previous["protocol"]["sha256"]
+        except (OSError, ValueError, KeyError, TypeError):
+            raise InputError(
+                "has an unreadable manifest.json; cannot resume", source=str(out)
+            ) from None
+        if old_hash != design.loaded.sha256:
+            raise InputError(
+                f"was run with a different protocol text (SHA-256 {old_hash[:12]}…, now "
+                f"{design.loaded.sha256[:12]}…); refusing to resume. Restore the protocol "
+                "file or choose another --out",
+                source=str(out),
+            )
+    elif out.exists() and not out.is_dir():
+        raise InputError("exists and is not a folder", source=str(out))
+    try:
+        (out / JOBS_DIR).mkdir(parents=True, exist_ok=True)
+    except OSError as error:
+        raise InputError(f"cannot be created: {error.strerror}", source=str(out)) from None
+    for leftover in (out / JOBS_DIR).glob(".*.tmp-*"):
+        leftover.unlink(missing_ok=True)
+    for leftover in out.glob(".*.tmp-*"):
+        leftover.unlink(missing_ok=True)
+    return previous
+
+
+# --------------------------------------------------------------------------------- manifest
+def utc_now() -> str:
+    """The current time, ISO 8601 UTC, to the second."""
+    return datetime.now(UTC).replace(microsecond=0).isoformat().replace("+00:00", "Z")
+
+
+def package_versions() -> dict[str, str]:
+    """Versions of Python and of the installed :data:`VERSIONED_PACKAGES`."""
+    versions = {"python": sys.version.split()[0]}
+    for name in VERSIONED_PACKAGES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            continue
+    return versions
+
+
+def git_commit() -> tuple[str | None, bool | None]:
+    """The commit of the source checkout the code runs from, and whether it has changes."""
+    here = Path(__file__).resolve().parent
+
+    def git(*args: str) -> str | None:
+        try:
+            done = subprocess.run(
+                ["git", *args], cwd=here, capture_output=True, text=True, timeout=10, check=True
+            )
+        except (OSError, subprocess.SubprocessError):
+            return None
+        return done.stdout.strip()
+
+    commit = git("rev-parse", "HEAD")
+    if not commit:
+        return None, None
+    status = git("status", "--porcelain", "--untracked-files=no")
+    return commit, None if status is None else bool(status)
+
+
+def build_manifest(
+    design: Design,
+    *,
+    executor: str,
+    workers: int,
+    started_at: str,
+    finished_at: str | None,
+    completed: int,
+    discontinued: int,
+    previous: Mapping[str, Any] | None = None,
+) -> dict[str, Any]:
+    """The manifest as plain data (see STUDY_FOLDER.md).
+
+    A resumed study keeps its first ``started_at`` and lists each resumption in ``resumed_at``.
+    """
+    loaded = design.loaded
+    settings = loaded.settings
+    commit, dirty = git_commit()
+    key = design.allocation_key_bytes()
+    resumed = list((previous or {}).get("resumed_at", []))
+    first_start = (previous or {}).get("started_at") or started_at
+    if previous is not None:
+        resumed.append(started_at)
+    return {
+        "kneestudy_version": package_versions().get("kneestudy", "unknown"),
+        "study": to_plain(settings.study),
+        "protocol": {
+            "kind": settings.kind,
+            "path": loaded.path,
+            "text": loaded.text,
+            "sha256": loaded.sha256,
+            "settings": _plain(to_plain(settings)),
+            "cohort_spec": None if loaded.cohort_spec is None else loaded.cohort_spec.to_dict(),
+        },
+        "outcome": to_plain(settings.outcome),
+        "allocation_key_sha256": None if key is None else hashlib.sha256(key).hexdigest(),
+        "seeds": design.seeds(),
+        "versions": package_versions(),
+        "git_commit": commit,
+        "git_dirty": dirty,
+        "executor": executor,
+        "workers": workers,
+        "started_at": first_start,
+        "resumed_at": resumed,
+        "finished_at": finished_at,
+        "jobs": {"total": len(design.jobs), "completed": completed, "discontinued": discontinued},
+    }
+
+
+def write_manifest(out: Path, manifest: Mapping[str, Any]) -> None:
+    """Write ``manifest.json`` atomically."""
+    text = json.dumps(manifest, indent=2, ensure_ascii=False, allow_nan=False) + "\n"
+    write_atomic(out / MANIFEST, text.encode("utf-8"))
+
+
+def _plain(data: Any) -> Any:
+    if isinstance(data, tuple | list):
+        return [_plain(item) for item in data]
+    if isinstance(data, Mapping):
+        return {key: _plain(value) for key, value in data.items()}
+    if dataclasses.is_dataclass(data) and not isinstance(data, type):
+        return _plain(to_plain(data))
+    return data
+
+
+# ------------------------------------------------------------------------ files at the start
+def write_start_files(out: Path, design: Design) -> None:
+    """``subjects.csv`` and (crossovers) ``allocation_key.json``: known before any job runs."""
+    write_atomic(out / "subjects.csv", subjects_csv(design))
+    key = design.allocation_key_bytes()
+    if key is not None:
+        write_atomic(out / ALLOCATION_KEY, key)
+
+
+def subjects_csv(design: Design) -> bytes:
+    """The cohort as ``Cohort.to_csv`` writes it, plus ``role`` when there is a pretrain pool."""
+    with tempfile.TemporaryDirectory(prefix="kneestudy-") as folder:
+        path = Path(folder) / "subjects.csv"
+        design.cohort.to_csv(path)
+        text = path.read_text(encoding="utf-8")
+    if all(plan.role == "test" for plan in design.subjects):
+        return text.encode("utf-8")
+    roles = iter(plan.role for plan in design.subjects)
+    lines, header_done = [], False
+    for line in text.splitlines():
+        if line.startswith("#") or not line:
+            lines.append(line)
+        elif not header_done:
+            lines.append(line + ",role")
+            header_done = True
+        else:
+            lines.append(line + "," + next(roles))
+    return ("\n".join(lines) + "\n").encode("utf-8")
+
+
+# ----------------------------------------------------------------------------- final tables
+def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]) -> None:
+    """Write every table of the study folder from the finished jobs' results.
+
+    Args:
+        out: the study folder.
+        design: the study's design.
+        results: every job's result, by job id.
+    """
+    kind = design.kind
+    order = {plan.subject_id: plan.index for plan in design.subjects}
+    ordered = [results[job.job_id] for job in design.jobs]
+
+    def sort_rows(rows: list[dict[str, Any]], *keys: str) -> list[dict[str, Any]]:
+        return sorted(rows, key=lambda r: (order[r["subject_id"]], *(r[k] for k in keys)))
+
+    sessions = sort_rows([row for r in ordered for row in r["sessions"]], "session")
+    write_atomic(out / "sessions.csv", csv_bytes(sessions, session_columns(kind)))
+
+    identifying = IDENTIFYING_COLUMNS[kind]
+    curves = sort_rows(
+        [row for r in ordered for row in r["learning_curves"]], "session", "iteration"
+    )
+    write_atomic(
+        out / "learning_curves.csv", csv_bytes(curves, (*LEARNING_CURVE_COLUMNS, *identifying))
+    )
+    knees = sort_rows([row for r in ordered for row in r["knee_curves"]], "session", "cycle_pct")
+    write_atomic(out / "knee_curves.csv", csv_bytes(knees, (*KNEE_CURVE_COLUMNS, *identifying)))
+
+    targets: dict[str, list[dict[str, Any]]] = {}
+    for r in ordered:
+        for row in r["targets"]:
+            rows = targets.setdefault(row["subject_id"], [])
+            if len(rows) < 101:
+                rows.append(row)
+    target_rows = [row for plan in design.subjects for row in targets.get(plan.subject_id, [])]
+    write_atomic(out / "target_knee.csv", csv_bytes(target_rows, TARGET_COLUMNS))
+
+    if kind == "pretrained_vs_scratch":
+        pool_rows = [row for r in ordered for row in r.get("pretraining", [])]
+        write_atomic(out / "pretraining.csv", csv_bytes(pool_rows, PRETRAINING_COLUMNS))
+
+    write_atomic(out / "strides.parquet", strides_parquet(design, ordered, order))
+
+
+def session_columns(kind: str) -> tuple[str, ...]:
+    """The columns of ``sessions.csv`` for protocol ``kind``."""
+    return (*SESSION_COLUMNS, *SESSION_CONDITION_COLUMNS[kind])
+
+
+def stride_columns(design: Design) -> tuple[str, ...]:
+    """The columns of ``strides.parquet`` for a design (fixed by the protocol, not the data)."""
+    settings = design.loaded.settings
+    learning = settings.learning
+    representations: Sequence[str] = (learning.representation,)
+    if design.kind == "representation_comparison":
+        representations = ("fourier", "time")
+    parameters = [
+        f"{phase}_{name}"
+        for phase in parameter_phases(learning.phases)
+        for name in ("stiffness_nm_per_rad", "equilibrium_deg", "damping_nms_per_rad")
+    ]
+    conditions = list(IDENTIFYING_COLUMNS[design.kind])
+    if design.kind == "step_budget":
+        conditions.append("phase")
+    width = state_width(representations, learning.n_harmonics)
+    return (
+        "subject_id",
+        "session",
+        "arm_code",
+        "stride",
+        "knee_rmse_deg",
+        "fell",
+        "cost",
+        "speed_m_s",
+        "duration_s",
+        *parameters,
+        "exploring",
+        *conditions,
+        *(f"state_{i}" for i in range(width)),
+    )
+
+
+def strides_parquet(
+    design: Design, ordered: Sequence[Mapping[str, Any]], order: Mapping[str, int]
+) -> bytes:
+    """``strides.parquet`` bytes: one row per stride, sorted by subject, session and stride."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    names = stride_columns(design)
+    columns: dict[str, list[Any]] = {name: [] for name in names}
+    for result in ordered:
+        block = result["strides"]
+        if not block:
+            continue
+        for name in names:
+            columns[name].extend(block[name])
+    n = len(columns["subject_id"])
+    if n:
+        keys = (
+            np.asarray(columns["stride"]),
+            np.asarray(columns["session"]),
+            np.asarray([order[s] for s in columns["subject_id"]]),
+        )
+        permutation = np.lexsort(keys)
+        columns = {name: [values[i] for i in permutation] for name, values in columns.items()}
+    arrays = {}
+    for name in names:
+        if name in _STRING_COLUMNS:
+            kind = pa.string()
+        elif name in _BOOL_COLUMNS:
+            kind = pa.bool_()
+        elif name in _INT_COLUMNS:
+            kind = pa.int64()
+        else:
+            kind = pa.float64()
+        arrays[name] = pa.array(columns[name], type=kind)
+    table = pa.table(arrays)
+    buffer = io.BytesIO()
+    pq.write_table(table, buffer, compression="zstd")
+    return buffer.getvalue()
+
+
+def csv_bytes(rows: Sequence[Mapping[str, Any]], columns: Sequence[str]) -> bytes:
+    """Rows as CSV bytes: fixed columns, floats as ``repr``, NaN empty, ``true``/``false``."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(columns)
+    for row in rows:
+        writer.writerow([_cell(row.get(name)) for name in columns])
+    return buffer.getvalue().encode("utf-8")
+
+
+def _cell(value: Any) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, bool | np.bool_):
+        return "true" if value else "false"
+    if isinstance(value, float | np.floating):
+        return "" if math.isnan(value) else repr(float(value))
+    return str(value)

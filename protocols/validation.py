@@ -1,0 +1,404 @@
+"""Read a protocol YAML into validated dataclasses, with file:line: field messages.
+
+The blocks are built with :func:`cohort.validation.build`, the same validator as cohort specs,
+so every message reads the same: ``protocols/x.yaml:14: protocol.days must be an even integer
+>= 2, got 3``. This module adds what protocols need beyond it: list fields (``budgets``,
+``phases``), the choice of the ``protocol`` dataclass by ``kind``, the cohort ``overrides``
+merged into a cohort spec, and checks that span blocks (a session must be a whole number of
+learning batches). Unknown fields are errors with a did-you-mean, at every level.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import hashlib
+import typing
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+from cohort import CohortSpec
+from cohort.errors import InputError
+from cohort.validation import _describe, _line_of, _unknown_field_message, build
+from cohort.yamlfile import YamlDocument, join_path, parse_yaml
+from protocols.schema import (
+    BLOCKS,
+    KIND_CLASSES,
+    KINDS,
+    BlindedCrossover,
+    CohortBlock,
+    LearningBlock,
+    OutcomeBlock,
+    PretrainedVsScratch,
+    RepresentationComparison,
+    SafetyBlock,
+    StepBudget,
+    StudyBlock,
+    StudyProtocol,
+)
+
+#: Blocks a protocol file must have; the others default.
+REQUIRED_BLOCKS: tuple[str, ...] = ("study", "cohort", "protocol")
+
+#: Key under ``cohort.overrides`` that groups the cohort spec's top-level fields.
+POPULATION_GROUP = "population"
+
+
+@dataclass(frozen=True, slots=True)
+class LoadedProtocol:
+    """A validated protocol file and where it came from.
+
+    Attributes:
+        settings: the validated protocol, every default filled in.
+        text: the file's text, verbatim.
+        sha256: hex SHA-256 of the file's bytes.
+        path: the file as named in messages and the manifest.
+        base_dir: the folder that relative paths in the file (``cohort.spec``, ``cohort.csv``)
+            are resolved against.
+        cohort_spec: the cohort spec with ``overrides`` applied (``None`` with ``cohort.csv``).
+        cohort_csv: the cohort CSV to read (``None`` when drawing from ``cohort_spec``).
+        lines: 1-based line of every field path written in the file.
+    """
+
+    settings: StudyProtocol
+    text: str
+    sha256: str
+    path: str
+    base_dir: Path
+    cohort_spec: CohortSpec | None
+    cohort_csv: Path | None
+    lines: Mapping[str, int] = field(default_factory=dict)
+
+    def error(self, message: str, field_path: str) -> InputError:
+        """An ``InputError`` about ``field_path``, located at its line (or its block's)."""
+        return InputError(
+            message, source=self.path, line=_line_of(field_path, self.lines), field=field_path
+        )
+
+
+def shipped_protocols() -> tuple[str, ...]:
+    """Names of the protocols in ``protocols/library/`` (``quickstart``, ...), sorted."""
+    library = resources.files("protocols").joinpath("library")
+    return tuple(
+        sorted(p.name[: -len(".yaml")] for p in library.iterdir() if p.name.endswith(".yaml"))
+    )
+
+
+def resolve_protocol(name_or_path: str | Path) -> Path:
+    """The protocol file a command line names: a path, or the name of a shipped protocol.
+
+    Args:
+        name_or_path: a file path, or a shipped name such as ``quickstart``.
+
+    Returns:
+        The file's path.
+
+    Raises:
+        InputError: neither an existing file nor a shipped protocol's name.
+    """
+    path = Path(name_or_path)
+    if path.exists():
+        return path
+    name = str(name_or_path)
+    stem = name[: -len(".yaml")] if name.endswith(".yaml") else name
+    if "/" not in name and stem in shipped_protocols():
+        return Path(str(resources.files("protocols").joinpath("library", f"{stem}.yaml")))
+    raise InputError(
+        f"no such file, and not a shipped protocol (shipped: {', '.join(shipped_protocols())})",
+        source=name,
+    )
+
+
+def load_protocol(name_or_path: str | Path) -> LoadedProtocol:
+    """Read and validate a protocol file (a path or a shipped name).
+
+    Raises:
+        InputError: a missing or unreadable file, invalid YAML, or any invalid field; the
+            message names the file, the line, the field path and what was expected.
+    """
+    path = resolve_protocol(name_or_path)
+    source = _display_path(path)
+    try:
+        raw = path.read_bytes()
+    except IsADirectoryError:
+        raise InputError("is a directory, expected a protocol file", source=source) from None
+    except OSError as error:
+        raise InputError(f"cannot be read: {error.strerror}", source=source) from None
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as error:
+        raise InputError(f"is not UTF-8 text ({error.reason})", source=source) from None
+    loaded = parse_protocol(text, source=source, base_dir=path.parent)
+    return dataclasses.replace(loaded, sha256=hashlib.sha256(raw).hexdigest())
+
+
+def parse_protocol(
+    text: str, *, source: str = "<protocol>", base_dir: str | Path = "."
+) -> LoadedProtocol:
+    """Validate protocol YAML text.
+
+    Args:
+        text: the YAML document.
+        source: its name in messages.
+        base_dir: folder for the relative paths ``cohort.spec`` and ``cohort.csv``.
+
+    Returns:
+        The validated protocol (``sha256`` of ``text`` encoded as UTF-8).
+
+    Raises:
+        InputError: invalid YAML or an invalid field, naming file, line, field and expectation.
+    """
+    try:
+        document = parse_yaml(text, source=source)
+    except RecursionError:
+        raise InputError("invalid YAML: an alias refers to itself", source=source) from None
+    except yaml.reader.ReaderError as error:
+        # cohort.yamlfile creates its loader outside its own error handling, so a character
+        # YAML does not allow (e.g. NUL) arrives here as a bare ReaderError.
+        line = text[: error.position].count("\n") + 1
+        raise InputError(
+            f"invalid YAML: character #x{error.character:04x} is not allowed ({error.reason})",
+            source=source,
+            line=line,
+        ) from None
+    data = document.data
+    if data is None:
+        raise InputError(
+            f"is empty; expected a protocol with the blocks {', '.join(BLOCKS)}", source=source
+        )
+    if not isinstance(data, Mapping):
+        raise _fail(
+            document,
+            f"must be a mapping of blocks ({', '.join(BLOCKS)}), got {_describe(data)}",
+            "",
+        )
+    for key in data:
+        if not isinstance(key, str):
+            raise _fail(document, f"has a key {key!r}; expected block names (text)", "")
+        if key not in BLOCKS:
+            raise _fail(document, _unknown_field_message(key, list(BLOCKS)), key)
+    for block in REQUIRED_BLOCKS:
+        if block not in data:
+            raise _fail(document, "is missing; expected a mapping of fields", block)
+
+    study = _build(StudyBlock, data.get("study"), "study", document)
+    cohort = _build(CohortBlock, data.get("cohort"), "cohort", document)
+    learning = _build(LearningBlock, data.get("learning"), "learning", document)
+    outcome = _build(OutcomeBlock, data.get("outcome"), "outcome", document)
+    safety = _build(SafetyBlock, data.get("safety"), "safety", document)
+    kind_class = _kind_class(data.get("protocol"), document)
+    protocol = _build(kind_class, data.get("protocol"), "protocol", document)
+    settings = StudyProtocol(
+        study=study,
+        cohort=cohort,
+        learning=learning,
+        outcome=outcome,
+        safety=safety,
+        protocol=protocol,
+    )
+    _check_across_blocks(settings, document)
+    base = Path(base_dir)
+    spec, csv = _cohort_source(cohort, document, base)
+    return LoadedProtocol(
+        settings=settings,
+        text=text,
+        sha256=hashlib.sha256(text.encode("utf-8")).hexdigest(),
+        path=source,
+        base_dir=base,
+        cohort_spec=spec,
+        cohort_csv=csv,
+        lines=dict(document.lines),
+    )
+
+
+# ------------------------------------------------------------------------------------ helpers
+def _display_path(path: Path) -> str:
+    """A shipped protocol is named ``protocols/library/NAME.yaml``; others as given."""
+    library = Path(str(resources.files("protocols").joinpath("library")))
+    try:
+        if path.resolve().parent == library.resolve():
+            return f"protocols/library/{path.name}"
+    except OSError:
+        pass
+    return str(path)
+
+
+def _fail(document: YamlDocument, message: str, field_path: str) -> InputError:
+    return InputError(
+        message,
+        source=document.source,
+        line=_line_of(field_path, document.lines),
+        field=field_path or None,
+    )
+
+
+def _sequence_item_type(annotation: Any) -> type | None:
+    """``int`` for ``tuple[int, ...]``, ``str`` for ``tuple[str, ...]``, else ``None``."""
+    if typing.get_origin(annotation) is tuple:
+        args = typing.get_args(annotation)
+        if len(args) == 2 and args[1] is Ellipsis:
+            return args[0]
+    return None
+
+
+def _build(cls: type, data: Any, path: str, document: YamlDocument) -> Any:
+    """:func:`cohort.validation.build` plus list fields and free mappings (``overrides``)."""
+    hints = typing.get_type_hints(cls)
+    special: dict[str, Any] = {}
+    rest = data
+    if isinstance(data, Mapping):
+        rest = dict(data)
+        for spec_field in dataclasses.fields(cls):
+            name = spec_field.name
+            if name not in rest:
+                continue
+            item_type = _sequence_item_type(hints[name])
+            if item_type is not None:
+                special[name] = _sequence(
+                    rest.pop(name), item_type, join_path(path, name), document
+                )
+            elif name == "overrides":
+                special[name] = _mapping(rest.pop(name), join_path(path, name), document)
+    instance = build(cls, rest, path=path, source=document.source, lines=document.lines)
+    if not special:
+        return instance
+    try:
+        return dataclasses.replace(instance, **special)
+    except InputError as error:
+        where = join_path(path, error.field) if error.field else path
+        raise _fail(document, error.message, where) from None
+
+
+def _sequence(value: Any, item_type: type, path: str, document: YamlDocument) -> tuple[Any, ...]:
+    noun = {int: "integers", str: "names"}[item_type]
+    if not isinstance(value, list):
+        raise _fail(document, f"must be a list of {noun}, got {_describe(value)}", path)
+    items = []
+    for index, item in enumerate(value):
+        wrong = isinstance(item, bool) or not isinstance(item, item_type)
+        if wrong:
+            what = "an integer" if item_type is int else "a name (text)"
+            raise _fail(document, f"must be {what}, got {_describe(item)}", join_path(path, index))
+        items.append(item)
+    return tuple(items)
+
+
+def _mapping(value: Any, path: str, document: YamlDocument) -> dict[str, Any] | None:
+    if value is None:
+        return None
+    if not isinstance(value, Mapping):
+        raise _fail(
+            document, f"must be a mapping of cohort-spec fields, got {_describe(value)}", path
+        )
+    return dict(value)
+
+
+def _kind_class(data: Any, document: YamlDocument) -> type:
+    if not isinstance(data, Mapping):
+        raise _fail(
+            document,
+            f"must be a mapping of fields with a 'kind', got {_describe(data)}",
+            "protocol",
+        )
+    if "kind" not in data:
+        options = " or ".join(repr(k) for k in KINDS)
+        raise _fail(document, f"is missing; expected {options}", "protocol.kind")
+    kind = data["kind"]
+    if not isinstance(kind, str) or kind not in KIND_CLASSES:
+        close = difflib.get_close_matches(str(kind), KINDS, n=1, cutoff=0.6)
+        hint = f"; did you mean '{close[0]}'?" if close else ""
+        options = " or ".join(repr(k) for k in KINDS)
+        raise _fail(document, f"must be {options}, got {_describe(kind)}{hint}", "protocol.kind")
+    return KIND_CLASSES[kind]
+
+
+def _check_across_blocks(settings: StudyProtocol, document: YamlDocument) -> None:
+    """Checks that involve two blocks: whole learning batches, windows that fit."""
+    batch = settings.learning.batch_size
+    window = settings.outcome.window_strides
+    protocol = settings.protocol
+
+    def multiple(name: str, value: int) -> None:
+        if value % batch:
+            raise _fail(
+                document,
+                f"must be a multiple of learning.batch_size ({batch}), got {value}",
+                f"protocol.{name}",
+            )
+
+    def holds_window(name: str, value: int) -> None:
+        if value < window:
+            raise _fail(
+                document,
+                f"must be >= outcome.window_strides ({window}), got {value}",
+                f"protocol.{name}",
+            )
+
+    if isinstance(protocol, BlindedCrossover):
+        multiple("strides_per_day", protocol.strides_per_day)
+        holds_window("strides_per_day", protocol.strides_per_day)
+    elif isinstance(protocol, PretrainedVsScratch):
+        multiple("budget_strides", protocol.budget_strides)
+        holds_window("budget_strides", protocol.budget_strides)
+        multiple("pretrain.strides_per_subject", protocol.pretrain.strides_per_subject)
+        if protocol.convergence.window > protocol.budget_strides:
+            raise _fail(
+                document,
+                f"must be <= protocol.budget_strides ({protocol.budget_strides}), "
+                f"got {protocol.convergence.window}",
+                "protocol.convergence.window",
+            )
+    elif isinstance(protocol, StepBudget):
+        for index, budget in enumerate(protocol.budgets):
+            multiple(f"budgets[{index}]", budget)
+    elif isinstance(protocol, RepresentationComparison):
+        multiple("strides", protocol.strides)
+        holds_window("strides", protocol.strides)
+
+    cohort = settings.cohort
+    if isinstance(protocol, PretrainedVsScratch):
+        needed = protocol.test_subjects + protocol.pretrain.pool_size
+        if cohort.n is not None and cohort.n != needed:
+            raise _fail(
+                document,
+                f"must equal protocol.test_subjects + protocol.pretrain.pool_size = {needed} "
+                f"(or be left out), got {cohort.n}",
+                "cohort.n",
+            )
+    elif cohort.n is None and cohort.csv is None:
+        raise _fail(
+            document, "is missing; expected an integer (the number of subjects)", "cohort.n"
+        )
+
+
+def _cohort_source(
+    cohort: CohortBlock, document: YamlDocument, base_dir: Path
+) -> tuple[CohortSpec | None, Path | None]:
+    """The cohort spec to draw from (overrides applied), or the cohort CSV to read."""
+    if cohort.csv is not None:
+        if cohort.spec != "default" or cohort.overrides:
+            raise _fail(
+                document,
+                "excludes cohort.spec and cohort.overrides; give the cohort one way",
+                "cohort.csv",
+            )
+        return None, base_dir / cohort.csv
+    spec = CohortSpec()
+    if cohort.spec != "default":
+        spec = CohortSpec.from_yaml(base_dir / cohort.spec)
+    overrides = dict(cohort.overrides or {})
+    source, lines = document.source, document.lines
+    if POPULATION_GROUP in overrides:
+        group = overrides.pop(POPULATION_GROUP)
+        path = f"cohort.overrides.{POPULATION_GROUP}"
+        spec = build(CohortSpec, group, base=spec, path=path, source=source, lines=lines)
+    if overrides:
+        spec = build(
+            CohortSpec, overrides, base=spec, path="cohort.overrides", source=source, lines=lines
+        )
+    return spec, None

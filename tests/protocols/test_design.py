@@ -1,0 +1,137 @@
+"""Design expansion: balanced, reproducible randomisation; seeds by position; disjoint pool."""
+
+from __future__ import annotations
+
+from collections import Counter
+
+import numpy as np
+import pytest
+
+from protocols import expand, load_protocol
+from protocols.design import allocation_key, child_seed, crossover_sequences
+
+from .conftest import TINY_CROSSOVER, write
+
+
+def _crossover(tmp_path, *, n: int, days: int, design: str = "random_balanced", seed: int = 7):
+    text = (
+        TINY_CROSSOVER.replace("  n: 3\n", f"  n: {n}\n")
+        .replace("  days: 2\n", f"  days: {days}\n")
+        .replace("design: random_balanced", f"design: {design}")
+        .replace("  seed: 7\n", f"  seed: {seed}\n")
+    )
+    return expand(load_protocol(write(tmp_path, text, f"x{n}-{days}-{design}-{seed}.yaml")))
+
+
+@pytest.mark.parametrize("design", ["abab", "random_balanced"])
+@pytest.mark.parametrize(("n", "days"), [(2, 2), (5, 4), (8, 6), (7, 10)])
+def test_sequences_are_balanced_within_subjects_and_days(design, n, days):
+    for seed in range(20):
+        sequences = crossover_sequences(n, days, design, np.random.default_rng(seed))
+        assert len(sequences) == n
+        for sequence in sequences:
+            assert len(sequence) == days
+            assert sequence.count("A") == sequence.count("B") == days // 2
+            if design == "abab":
+                assert sequence in ("AB" * (days // 2), "BA" * (days // 2))
+        for day in range(days):
+            on_day = Counter(sequence[day] for sequence in sequences)
+            assert abs(on_day["A"] - on_day["B"]) <= n % 2
+        if design == "random_balanced" and n >= 4 and days >= 4:
+            assert len(set(sequences)) > 2
+
+
+def test_random_balanced_uses_orders_evenly():
+    counts = Counter(crossover_sequences(60, 4, "random_balanced", np.random.default_rng(1)))
+    assert set(counts) == {"AABB", "ABAB", "ABBA", "BAAB", "BABA", "BBAA"}
+    assert set(counts.values()) == {10}
+
+
+def test_the_key_is_either_way_round_and_the_design_is_reproducible(tmp_path):
+    keys = {tuple(sorted(allocation_key(np.random.default_rng(s)).items())) for s in range(20)}
+    assert keys == {(("A", "rl"), ("B", "naive")), (("A", "naive"), ("B", "rl"))}
+    first = _crossover(tmp_path, n=6, days=4)
+    again = _crossover(tmp_path, n=6, days=4)
+    assert [p.sequence for p in first.subjects] == [p.sequence for p in again.subjects]
+    assert first.allocation_key == again.allocation_key
+    assert first.seeds() == again.seeds()
+    other = [_crossover(tmp_path, n=6, days=4, seed=s) for s in (8, 9, 10)]
+    assert any(
+        [p.sequence for p in d.subjects] != [p.sequence for p in first.subjects] for d in other
+    )
+
+
+def test_jobs_are_blind_and_seeded_by_position(tmp_path):
+    design = _crossover(tmp_path, n=3, days=2)
+    assert [job.job_id for job in design.jobs] == [
+        f"S00{k}-{code}" for k in (1, 2, 3) for code in "AB"
+    ]
+    for job in design.jobs:
+        plan = job.entry.subject
+        assert job.seed == child_seed(7, 5, plan.index, 0)
+        assert plan.walker_seed == child_seed(7, 2, plan.index)
+        sessions = [d + 1 for d, c in enumerate(plan.sequence) if c == job.entry.arm_code]
+        assert list(job.entry.sessions) == sessions
+        assert job.entry.arm == design.allocation_key[job.entry.arm_code]
+    # the cohort is drawn with the study seed itself
+    from cohort import CohortSpec, generate
+
+    assert list(design.cohort) == list(generate(CohortSpec(), 3, seed=7))
+
+
+def test_seeds_are_distinct_across_purposes_and_positions():
+    seeds = {child_seed(7, purpose, k) for purpose in range(1, 6) for k in range(50)}
+    assert len(seeds) == 250
+
+
+PVS = """\
+study: {name: pvs, seed: 11}
+cohort: {n: 7}
+learning: {batch_size: 10, target_samples: 100}
+outcome: {window_strides: 10}
+protocol:
+  kind: pretrained_vs_scratch
+  test_subjects: 3
+  budget_strides: 20
+  pretrain: {pool_size: 4, strides_per_subject: 10}
+  convergence: {window: 5}
+"""
+
+
+def test_pretraining_pool_is_disjoint_from_test_subjects(tmp_path):
+    design = expand(load_protocol(write(tmp_path, PVS)))
+    roles = Counter(plan.role for plan in design.subjects)
+    assert roles == {"test": 3, "pretrain_pool": 4}
+    pretrain = design.jobs[0]
+    assert pretrain.job_id == "pretrain" and not pretrain.needs
+    pool = {plan.subject_id for plan in pretrain.entry.pool}
+    tested = {job.entry.subject.subject_id for job in design.jobs[1:]}
+    assert len(pool) == 4 and len(tested) == 3 and not pool & tested
+    for job in design.jobs[1:]:
+        assert job.needs == (("pretrain",) if job.entry.init == "pretrained" else ())
+    # both runs of a subject share their seeds (common random numbers)
+    by_subject: dict[str, set[int]] = {}
+    for job in design.jobs[1:]:
+        by_subject.setdefault(job.entry.subject.subject_id, set()).add(job.seed)
+    assert all(len(seeds) == 1 for seeds in by_subject.values())
+    # the split is random: over seeds, every subject is sometimes tested, sometimes pooled
+    tested_ever: Counter[str] = Counter()
+    for seed in range(12):
+        text = PVS.replace("seed: 11", f"seed: {seed}")
+        other = expand(load_protocol(write(tmp_path, text, f"o{seed}.yaml")))
+        tested_ever.update(p.subject_id for p in other.subjects if p.role == "test")
+    assert set(tested_ever) == {f"S00{k}" for k in range(1, 8)}
+    assert max(tested_ever.values()) < 12
+
+
+def test_validate_prints_subjects_sequences_and_jobs(tmp_path, capsys):
+    from kneestudy.cli import main
+
+    path = write(tmp_path, TINY_CROSSOVER)
+    assert main(["validate", str(path)]) == 0
+    printed = capsys.readouterr().out
+    assert printed.startswith(f"{path}: valid blinded_crossover protocol 'tiny-crossover'")
+    assert "Subjects: 3" in printed and "sequence " in printed
+    assert "Jobs: 6, 120 strides planned" in printed
+    assert "S003-B" in printed
+    assert "rl" not in printed.split() and "naive" not in printed

@@ -1,0 +1,433 @@
+"""Running studies: identical bytes across executors, blinding, kill and resume, the kinds."""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pandas as pd
+import pyarrow.parquet as pq
+import pytest
+
+from cohort.errors import InputError
+from gait import WalkerError
+from kneestudy.cli import main
+from protocols import load_protocol, run_study
+from protocols.storage import job_path, read_job, session_columns
+
+from .conftest import REPO, TINY_CROSSOVER, write
+
+#: Files compared byte for byte between runs (the manifest differs: times, executor).
+COMPARED = (
+    "subjects.csv",
+    "sessions.csv",
+    "strides.parquet",
+    "learning_curves.csv",
+    "knee_curves.csv",
+    "target_knee.csv",
+    "allocation_key.json",
+)
+
+
+def same_files(a: Path, b: Path, names=COMPARED) -> list[str]:
+    """Names of the files that differ between two study folders."""
+    return [name for name in names if (a / name).read_bytes() != (b / name).read_bytes()]
+
+
+# ------------------------------------------------------------------------------ executors
+def test_serial_study_has_every_file_of_the_contract(serial_study):
+    for name in (
+        "manifest.json",
+        "subjects.csv",
+        "sessions.csv",
+        "strides.parquet",
+        "learning_curves.csv",
+        "knee_curves.csv",
+        "target_knee.csv",
+        "allocation_key.json",
+    ):
+        assert (serial_study / name).is_file(), name
+    manifest = json.loads((serial_study / "manifest.json").read_text())
+    assert manifest["protocol"]["kind"] == "blinded_crossover"
+    assert manifest["protocol"]["text"] == TINY_CROSSOVER
+    assert manifest["finished_at"] is not None
+    assert manifest["jobs"] == {"total": 6, "completed": 6, "discontinued": 0}
+    assert manifest["executor"] == "serial"
+    import hashlib
+
+    key_bytes = (serial_study / "allocation_key.json").read_bytes()
+    assert manifest["allocation_key_sha256"] == hashlib.sha256(key_bytes).hexdigest()
+    assert manifest["protocol"]["settings"]["learning"]["gamma"] == 0.7
+    sessions = pd.read_csv(serial_study / "sessions.csv")
+    assert list(sessions.columns) == list(session_columns("blinded_crossover"))
+    assert len(sessions) == 3 * 2
+    assert (sessions.period == sessions.session).all()
+    assert set(sessions.arm_code) == {"A", "B"}
+    assert sessions.discontinued.dtype == bool
+    strides = pq.read_table(serial_study / "strides.parquet").to_pandas()
+    assert len(strides) == 3 * 2 * 20
+    assert list(strides.columns[:4]) == ["subject_id", "session", "arm_code", "stride"]
+    assert {"swe_stiffness_nm_per_rad", "exploring", "state_0", "state_12", "cost"} <= set(
+        strides.columns
+    )
+    # the session outcome is the mean over the last window of non-fallen strides
+    first = sessions.iloc[0]
+    rows = strides[(strides.subject_id == first.subject_id) & (strides.session == first.session)]
+    expected = rows[~rows.fell].knee_rmse_deg.iloc[-10:].mean()
+    assert first.knee_rmse_deg == pytest.approx(expected, rel=1e-12)
+    knees = pd.read_csv(serial_study / "knee_curves.csv")
+    assert len(knees) == 6 * 101 and knees.cycle_pct.max() == 100
+    targets = pd.read_csv(serial_study / "target_knee.csv")
+    assert len(targets) == 3 * 101
+
+
+@pytest.mark.parametrize("executor", ["process", "dask"])
+def test_executors_give_identical_bytes(executor, serial_study, tiny_protocol, tmp_path):
+    if executor == "dask":
+        pytest.importorskip("distributed")
+    out = tmp_path / executor
+    result = run_study(tiny_protocol, out, executor=executor, workers=2)
+    assert result.workers == 2
+    assert same_files(serial_study, out) == []
+    for job in result.design.jobs:
+        assert (
+            job_path(out, job.job_id).read_bytes()
+            == job_path(serial_study, job.job_id).read_bytes()
+        )
+
+
+# ------------------------------------------------------------------------------- blinding
+ARM_WORDS = re.compile(rb"(?<![a-z0-9])(rl|naive)(?![a-z0-9])", re.IGNORECASE)
+
+
+def test_only_the_key_reveals_which_code_is_the_agent(serial_study):
+    key = json.loads((serial_study / "allocation_key.json").read_text())
+    assert sorted(key.values()) == ["naive", "rl"]
+    checked = 0
+    for path in sorted(serial_study.rglob("*")):
+        if not path.is_file() or path.name == "allocation_key.json" or "report" in path.parts:
+            continue
+        data = path.read_bytes()
+        if path.suffix == ".parquet":
+            table = pq.read_table(path)
+            texts = [*table.column_names, str(table.schema.metadata or "")]
+            for name in table.column_names:
+                if str(table.schema.field(name).type) in ("string", "large_string"):
+                    texts += [str(v) for v in table.column(name).to_pylist()]
+            assert not ARM_WORDS.search("\n".join(texts).encode()), path
+            assert b'"rl"' not in data and b'"naive"' not in data
+        else:
+            assert not ARM_WORDS.search(data), (path, ARM_WORDS.search(data))
+        checked += 1
+    assert checked == 7 + 6  # manifest, six tables and the six job files
+
+
+# --------------------------------------------------------------------------- kill, resume
+def test_a_killed_run_resumes_to_the_same_files(tiny_protocol, serial_study, tmp_path):
+    out = tmp_path / "killed"
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), env.get("PYTHONPATH", "")]))
+    command = [sys.executable, "-m", "kneestudy", "run", str(tiny_protocol), "--out", str(out)]
+    runner = subprocess.Popen(
+        [*command, "--workers", "2"],
+        env=env,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        start_new_session=True,
+    )
+    try:
+        deadline = time.monotonic() + 180
+        while not list((out / "jobs").glob("*.json")):
+            assert runner.poll() is None, "the run ended before any job finished"
+            assert time.monotonic() < deadline, "no job finished in time"
+            time.sleep(0.02)
+        workers = _children(runner.pid)
+        runner.send_signal(signal.SIGKILL)
+        runner.wait(timeout=30)
+        _wait_gone(workers, timeout_s=15)  # workers notice the runner is gone and exit
+    finally:
+        if runner.poll() is None:
+            runner.kill()
+    manifest = json.loads((out / "manifest.json").read_text())
+    done = len(list((out / "jobs").glob("*.json")))
+    assert manifest["finished_at"] is None
+    assert 1 <= done < 6, done
+    assert not (out / "sessions.csv").exists()
+    assert main(
+        ["run", str(tiny_protocol), "--out", str(out), "--resume", "--executor", "serial"]
+    ) in (0, 1)
+    assert same_files(serial_study, out) == []
+    resumed = json.loads((out / "manifest.json").read_text())
+    assert resumed["finished_at"] is not None and len(resumed["resumed_at"]) == 1
+
+
+def _children(pid: int) -> list[int]:
+    try:
+        import psutil
+    except ImportError:
+        return []
+    return [child.pid for child in psutil.Process(pid).children(recursive=True)]
+
+
+def _wait_gone(pids: list[int], *, timeout_s: float) -> None:
+    deadline = time.monotonic() + timeout_s
+    for pid in pids:
+        while _alive(pid):
+            if time.monotonic() > deadline:
+                os.kill(pid, signal.SIGKILL)
+                pytest.fail(f"worker {pid} outlived its runner")
+            time.sleep(0.1)
+
+
+def _alive(pid: int) -> bool:
+    try:
+        with open(f"/proc/{pid}/stat") as handle:
+            return handle.read().split()[2] != "Z"
+    except OSError:
+        return False
+
+
+def test_resume_reruns_missing_and_corrupt_jobs_only(serial_study, tiny_protocol, tmp_path):
+    out = tmp_path / "copy"
+    shutil.copytree(serial_study, out)
+    (out / "sessions.csv").unlink()
+    job_path(out, "S001-A").unlink()
+    corrupt = job_path(out, "S002-B")
+    corrupt.write_bytes(corrupt.read_bytes().replace(b'"falls":0', b'"falls":9', 1))
+    assert read_job(out, "S002-B") is None
+    untouched = job_path(out, "S003-A").stat().st_mtime_ns
+    result = run_study(tiny_protocol, out, executor="serial", resume=True)
+    assert result.jobs_run == 2
+    assert job_path(out, "S003-A").stat().st_mtime_ns == untouched
+    assert same_files(serial_study, out) == []
+
+
+def test_resume_refuses_a_changed_protocol_and_run_refuses_a_used_folder(
+    serial_study, tmp_path, capsys
+):
+    out = tmp_path / "copy"
+    shutil.copytree(serial_study, out)
+    changed = write(tmp_path, TINY_CROSSOVER + "# a comment\n", "changed.yaml")
+    assert main(["run", str(changed), "--out", str(out), "--resume"]) == 2
+    message = capsys.readouterr().err
+    assert message.startswith(f"kneestudy run: error: {out}: was run with a different protocol")
+    assert "refusing to resume" in message and message.count("\n") == 1
+    assert main(["run", str(changed), "--out", str(out)]) == 2
+    assert "already holds a study (manifest.json); pass --resume" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("arguments", "expected"),
+    [
+        (["--executor", "serial", "--scheduler", "tcp://x:1"], "--scheduler needs --executor dask"),
+        (["--workers", "0"], "argument --workers: must be an integer >= 1, got '0'"),
+        (["--executor", "threads"], "argument --executor: invalid choice: 'threads'"),
+    ],
+)
+def test_bad_run_options_are_one_line_and_exit_2(
+    tiny_protocol, tmp_path, capsys, arguments, expected
+):
+    code = main(["run", str(tiny_protocol), "--out", str(tmp_path / "o"), *arguments])
+    assert code == 2
+    err = capsys.readouterr().err
+    assert expected in err and err.count("\n") == 1
+
+
+# -------------------------------------------------------------------------- discontinuation
+def test_a_subject_who_cannot_walk_is_a_discontinuation(tiny_protocol, tmp_path, monkeypatch):
+    import protocols.jobs
+
+    real_walker = protocols.jobs.Walker
+
+    def walker(subject, **kwargs):
+        if subject.subject_id == "S002":
+            raise WalkerError("subject S002 could not start walking (test)", 0.0)
+        return real_walker(subject, **kwargs)
+
+    monkeypatch.setattr(protocols.jobs, "Walker", walker)
+    out = tmp_path / "study"
+    result = run_study(tiny_protocol, out, executor="serial")
+    assert result.discontinued == 2
+    sessions = pd.read_csv(out / "sessions.csv", keep_default_na=False)
+    s2 = sessions[sessions.subject_id == "S002"]
+    assert s2.discontinued.all() and (s2.strides == 0).all()
+    for session, reason in zip(s2.session, s2.discontinuation_reason, strict=True):
+        # one session per arm in this protocol: each is the arm's first, where it stopped
+        assert (
+            reason == f"cannot walk on day {session}: subject S002 could not start walking (test)"
+        )
+    others = sessions[sessions.subject_id != "S002"]
+    assert not others.discontinued.any() and (others.strides == 20).all()
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["jobs"]["discontinued"] == 2
+
+
+def test_repeated_falls_stop_a_session():
+    import numpy as np
+
+    from gait import naive_knee
+    from protocols.jobs import SessionLog
+
+    log = SessionLog(np.zeros(101), ("swe",), 3)
+    knee = naive_knee(__import__("cohort").Subject.from_anthropometry(1.75, 75.0, "male"))
+    for fell in [False, True, True, True, False]:
+        log.add(
+            curve_deg=np.zeros(101),
+            fell=fell,
+            diverged=False,
+            speed_m_s=1.0,
+            duration_s=1.0,
+            knee=knee,
+            exploring=False,
+            state=[0.0],
+            cost=0.0,
+        )
+    assert log.stop_reason(3, 1) == "3 consecutive falls"
+    assert log.stop_reason(4, 1) == ""
+    assert log.rows[1]["knee_rmse_deg"] != log.rows[1]["knee_rmse_deg"]  # NaN for a fall
+    assert log.rows[0]["state_1"] != log.rows[0]["state_1"]  # padded with NaN
+    log.add(
+        curve_deg=np.zeros(101),
+        fell=True,
+        diverged=True,
+        speed_m_s=1.0,
+        duration_s=float("nan"),
+        knee=knee,
+        exploring=False,
+        state=None,
+        cost=0.0,
+    )
+    assert log.stop_reason(10, 1) == "the simulation diverged 1 time(s)"
+
+
+# ------------------------------------------------------------------------ the other kinds
+PVS = """\
+study: {name: pvs, seed: 11}
+cohort: {n: 4}
+learning: {batch_size: 10, target_samples: 100}
+outcome: {window_strides: 10}
+protocol:
+  kind: pretrained_vs_scratch
+  test_subjects: 2
+  budget_strides: 20
+  pretrain: {pool_size: 2, strides_per_subject: 10}
+  convergence: {window: 5}
+"""
+STEP = """\
+study: {name: step, seed: 12}
+cohort: {n: 2}
+learning: {batch_size: 10, target_samples: 100}
+outcome: {window_strides: 10}
+protocol: {kind: step_budget, budgets: [10, 20], eval_strides: 10}
+"""
+REPRESENTATIONS = """\
+study: {name: reps, seed: 13}
+cohort: {n: 2}
+learning: {batch_size: 10, target_samples: 100}
+outcome: {window_strides: 10}
+protocol: {kind: representation_comparison, representations: [fourier, time], strides: 20}
+"""
+
+
+@pytest.mark.parametrize(
+    ("text", "kind", "rows", "conditions"),
+    [
+        (PVS, "pretrained_vs_scratch", 4, {"init": {"pretrained", "scratch"}}),
+        (STEP, "step_budget", 4, {"budget_strides": {10, 20}}),
+        (REPRESENTATIONS, "representation_comparison", 4, {"representation": {"fourier", "time"}}),
+    ],
+)
+def test_each_kind_writes_its_condition_columns(tmp_path, text, kind, rows, conditions):
+    out = tmp_path / "study"
+    run_study(load_protocol(write(tmp_path, text)), out, executor="serial")
+    sessions = pd.read_csv(out / "sessions.csv", keep_default_na=False)
+    assert list(sessions.columns) == list(session_columns(kind))
+    assert len(sessions) == rows
+    assert (sessions.period == 1).all() and (sessions.arm_code == "").all()
+    strides = pq.read_table(out / "strides.parquet").to_pandas()
+    curves = pd.read_csv(out / "learning_curves.csv")
+    for column, values in conditions.items():
+        assert set(sessions[column]) == values
+        assert set(strides[column]) == values
+        assert set(curves[column]) == values
+    assert (curves.groupby(["subject_id", "session"]).iteration.min() == 1).all()
+    if kind == "pretrained_vs_scratch":
+        subjects = pd.read_csv(out / "subjects.csv", comment="#")
+        assert sorted(subjects.role) == ["pretrain_pool"] * 2 + ["test"] * 2
+        assert set(sessions.subject_id) == set(subjects[subjects.role == "test"].subject_id)
+        assert sessions.converged.dtype == bool
+        assert (sessions.converged_stride <= 20).all()
+        pool = pd.read_csv(out / "pretraining.csv", keep_default_na=False)
+        assert set(pool.subject_id) == set(subjects[subjects.role == "pretrain_pool"].subject_id)
+        learned = pool[pool.note == ""]
+        assert (learned.iteration > 0).all() and learned.bellman_error.notna().all()
+    if kind == "step_budget":
+        assert set(strides.phase) == {"train", "eval"}
+        assert sessions.rmse_naive_deg.notna().all()
+        assert (sessions.eval_strides == 10).all()
+        evaluation = strides[strides.phase == "eval"]
+        assert not evaluation.exploring.any()
+    if kind == "representation_comparison":
+        widths = strides.filter(like="state_").notna().sum(axis=1)
+        by_rep = dict(zip(strides.representation, widths, strict=True))
+        assert by_rep["fourier"] == 13 or strides[strides.representation == "fourier"].fell.all()
+        assert sessions.iterations.eq(2).all()
+
+
+# ---------------------------------------------------------------------------- quickstart
+def test_the_quickstart_runs_end_to_end(tmp_path, capsys):
+    out = tmp_path / "study"
+    code = main(["run", "quickstart", "--out", str(out)])
+    printed = capsys.readouterr()
+    assert code == 0, printed.err
+    assert "Study 'quickstart' (blinded_crossover): 8 jobs" in printed.out
+    assert (out / "report" / "report.html").is_file()
+    sessions = pd.read_csv(out / "sessions.csv")
+    assert len(sessions) == 16
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["protocol"]["path"] == "protocols/library/quickstart.yaml"
+    assert manifest["executor"] == "process" and manifest["finished_at"]
+
+
+def test_a_protocol_file_that_vanished_is_an_input_error(tmp_path):
+    with pytest.raises(InputError, match="no such file, and not a shipped protocol"):
+        run_study(tmp_path / "nope.yaml", tmp_path / "out")
+
+
+def test_after_a_discontinuation_the_arm_s_later_sessions_are_not_walked(tmp_path, monkeypatch):
+    import protocols.jobs
+    from protocols import expand
+    from protocols.jobs import run_job
+
+    real_walker = protocols.jobs.Walker
+
+    def walker(subject, **kwargs):
+        if kwargs.get("day", 0) >= 2:
+            raise WalkerError("fell during warm-up (test)", 0.0)
+        return real_walker(subject, **kwargs)
+
+    monkeypatch.setattr(protocols.jobs, "Walker", walker)
+    text = TINY_CROSSOVER.replace("  days: 2\n", "  days: 4\n").replace("  n: 3\n", "  n: 1\n")
+    design = expand(load_protocol(write(tmp_path, text)))
+    for job in design.jobs:
+        result = run_job(job)
+        rows = result["sessions"]
+        assert [r["session"] for r in rows] == list(job.entry.sessions)
+        first_bad = next(r for r in rows if r["session"] >= 2)
+        assert first_bad["discontinuation_reason"] == (
+            f"cannot walk on day {first_bad['session']}: fell during warm-up (test)"
+        )
+        for row in rows:
+            if row["session"] > first_bad["session"]:
+                assert row["discontinuation_reason"] == (
+                    f"not walked: {first_bad['discontinuation_reason']}"
+                )
+                assert row["strides"] == 0
+        assert result["discontinued"]

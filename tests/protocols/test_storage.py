@@ -1,0 +1,62 @@
+"""Study-folder storage: job files with hashes, CSV formats, the generated field reference."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from protocols import docs
+from protocols.storage import csv_bytes, job_path, read_job, write_job
+
+
+def test_job_files_round_trip_exactly_and_detect_corruption(tmp_path):
+    (tmp_path / "jobs").mkdir()
+    result = {
+        "sessions": [{"x": 0.1 + 0.2, "nan": math.nan, "b": True}],
+        "strides": {"s": [1e-300]},
+    }
+    digest = write_job(tmp_path, "S001-A", result)
+    assert len(digest) == 64
+    back = read_job(tmp_path, "S001-A")
+    assert back["sessions"][0]["x"] == 0.1 + 0.2
+    assert math.isnan(back["sessions"][0]["nan"])
+    assert back["strides"]["s"] == [1e-300]
+    path = job_path(tmp_path, "S001-A")
+    assert not list((tmp_path / "jobs").glob(".*tmp*"))  # the temporary file was renamed
+    path.write_bytes(path.read_bytes().replace(b"true", b"false"))
+    assert read_job(tmp_path, "S001-A") is None
+    path.write_bytes(b'{"format": 1, "job_id": "S001-A", "res')  # a torn file
+    assert read_job(tmp_path, "S001-A") is None
+    assert read_job(tmp_path, "S009-B") is None
+
+
+def test_csv_cells_follow_the_contract():
+    rows = [{"a": 0.1, "b": True, "c": math.nan, "d": "x,y", "e": 3}]
+    assert csv_bytes(rows, ["a", "b", "c", "d", "e", "missing"]) == (
+        b'a,b,c,d,e,missing\n0.1,true,,"x,y",3,\n'
+    )
+
+
+def test_the_readme_field_reference_matches_the_schema():
+    text = docs.README.read_text(encoding="utf-8")
+    assert docs.with_reference(text) == text, "run: python -m protocols.docs"
+
+
+@pytest.mark.parametrize(
+    "path",
+    [
+        "study.seed",
+        "cohort.overrides",
+        "learning.batch_size",
+        "outcome.window_strides",
+        "safety.max_consecutive_falls",
+        "protocol.days",
+        "protocol.pretrain.pool_size",
+        "protocol.convergence.tolerance",
+        "protocol.budgets",
+        "protocol.representations",
+    ],
+)
+def test_the_reference_documents_every_field(path):
+    assert f"| `{path}` |" in docs.reference()

@@ -1,0 +1,423 @@
+"""Protocol validation: each rule's message and line, shipped protocols, malformed files."""
+
+from __future__ import annotations
+
+import contextlib
+import copy
+import io
+import tempfile
+from pathlib import Path
+from typing import Any
+
+import pytest
+import yaml
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from cohort.errors import InputError
+from kneestudy.cli import main
+from protocols import expand, load_protocol, shipped_protocols
+from protocols.schema import BlindedCrossover, StepBudget
+
+from .conftest import write
+
+BASE = """\
+study:
+  name: demo
+  seed: 20261213
+cohort:
+  n: 2
+learning:
+  batch_size: 10
+outcome:
+  window_strides: 10
+protocol:
+  kind: blinded_crossover
+  days: 2
+  strides_per_day: 20
+"""
+
+
+def error_of(tmp_path: Path, text: str) -> str:
+    path = write(tmp_path, text, "x.yaml")
+    with pytest.raises(InputError) as caught:
+        load_protocol(path)
+    return str(caught.value).replace(str(path), "x.yaml")
+
+
+def replace_line(text: str, old: str, new: str) -> str:
+    assert old in text
+    return text.replace(old, new, 1)
+
+
+def test_the_base_protocol_is_valid(tmp_path):
+    loaded = load_protocol(write(tmp_path, BASE))
+    assert isinstance(loaded.settings.protocol, BlindedCrossover)
+    assert loaded.settings.learning.gamma == 0.7  # Table I default
+    assert loaded.settings.protocol.design == "random_balanced"
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "expected"),
+    [
+        (
+            "  days: 2\n",
+            "  days: 3\n",
+            "x.yaml:12: protocol.days must be an even integer >= 2, got 3",
+        ),
+        (
+            "  batch_size: 10\n",
+            "  batch_size: ten\n",
+            "x.yaml:7: learning.batch_size must be an integer, got 'ten' (str)",
+        ),
+        (
+            "  batch_size: 10\n",
+            "  batch_size: 10\n  gama: 0.5\n",
+            "x.yaml:8: learning.gama is not a known field; did you mean 'gamma'? (expected one "
+            "of: representation, n_harmonics, gamma, learning_rate, momentum, batch_size, "
+            "target_samples, exploration_sd, phases)",
+        ),
+        (
+            "outcome:\n",
+            "outcomes:\n",
+            "x.yaml:8: outcomes is not a known field; did you mean 'outcome'? (expected one of: "
+            "study, cohort, learning, outcome, safety, protocol)",
+        ),
+        (
+            "  kind: blinded_crossover\n",
+            "  kind: blinded_crosover\n",
+            "x.yaml:11: protocol.kind must be 'blinded_crossover' or 'pretrained_vs_scratch' or "
+            "'step_budget' or 'representation_comparison', got 'blinded_crosover' (str); did "
+            "you mean 'blinded_crossover'?",
+        ),
+        (
+            "  seed: 20261213\n",
+            "",
+            "x.yaml:1: study.seed is missing; expected an integer",
+        ),
+        (
+            "  seed: 20261213\n",
+            "  seed: -1\n",
+            "x.yaml:3: study.seed must be an integer >= 0, got -1",
+        ),
+        (
+            "  n: 2\n",
+            "  n: 0\n",
+            "x.yaml:5: cohort.n must be an integer in [1, 1000], got 0",
+        ),
+        (
+            "  n: 2\n",
+            "  spec: default\n",
+            "x.yaml:4: cohort.n is missing; expected an integer (the number of subjects)",
+        ),
+        (
+            "  strides_per_day: 20\n",
+            "  strides_per_day: 25\n",
+            "x.yaml:13: protocol.strides_per_day must be a multiple of learning.batch_size (10), "
+            "got 25",
+        ),
+        (
+            "  window_strides: 10\n",
+            "  window_strides: 30\n",
+            "x.yaml:13: protocol.strides_per_day must be >= outcome.window_strides (30), got 20",
+        ),
+        (
+            "  batch_size: 10\n",
+            "  batch_size: 10\n  gamma: 1\n",
+            "x.yaml:8: learning.gamma must be < 1 (a discount factor), got 1.0",
+        ),
+        (
+            "  batch_size: 10\n",
+            "  batch_size: 10\n  target_samples: 5\n",
+            "x.yaml:8: learning.target_samples must be an integer in [10, 1000000] "
+            "(>= batch_size), got 5",
+        ),
+        (
+            "  batch_size: 10\n",
+            "  batch_size: 10\n  phases: [swe, knee]\n",
+            "x.yaml:8: learning.phases[1] must be one of stf, ste, swf, swe, got 'knee'",
+        ),
+        (
+            "  batch_size: 10\n",
+            "  batch_size: 10\n  phases: swe\n",
+            "x.yaml:8: learning.phases must be a list of names, got 'swe' (str)",
+        ),
+        (
+            "  n: 2\n",
+            "  n: 2\n  overrides: {male_fractoin: 0.5}\n",
+            "x.yaml:6: cohort.overrides.male_fractoin is not a known field; did you mean "
+            "'male_fraction'? (expected one of: male_fraction, right_side_fraction, body, age, "
+            "segments, gait, ankle, inclusion)",
+        ),
+        (
+            "  n: 2\n",
+            "  n: 2\n  overrides:\n    population:\n      male_fraction: 2\n",
+            "x.yaml:8: cohort.overrides.population.male_fraction must be a fraction in [0, 1] "
+            "(a probability), got 2.0",
+        ),
+        (
+            "  n: 2\n",
+            "  n: 2\n  overrides: 3\n",
+            "x.yaml:6: cohort.overrides must be a mapping of cohort-spec fields, got 3 (int)",
+        ),
+        (
+            "  n: 2\n",
+            "  n: 2\n  spec: other.yaml\n  csv: c.csv\n",
+            "x.yaml:7: cohort.csv excludes cohort.spec and cohort.overrides; give the cohort "
+            "one way",
+        ),
+        (
+            "  days: 2\n",
+            "  days: 2\n  days: 4\n",
+            "x.yaml:13: protocol.days appears twice; each key may be given once",
+        ),
+        (
+            "  days: 2\n",
+            "  days: [2\n",
+            "x.yaml:13: invalid YAML: expected ',' or ']', but got ':'",
+        ),
+        (
+            "learning:\n  batch_size: 10\n",
+            "learning: 10\n",
+            "x.yaml:6: learning must be a mapping of field names to values, got 10 (int)",
+        ),
+    ],
+)
+def test_each_rule_names_file_line_field_and_expectation(tmp_path, old, new, expected):
+    assert error_of(tmp_path, replace_line(BASE, old, new)) == expected
+
+
+@pytest.mark.parametrize(
+    ("protocol", "expected"),
+    [
+        (
+            "  kind: step_budget\n  budgets: [10, x]\n",
+            "x.yaml:12: protocol.budgets[1] must be an integer, got 'x' (str)",
+        ),
+        (
+            "  kind: step_budget\n  budgets: [10, 25]\n",
+            "x.yaml:12: protocol.budgets[1] must be a multiple of learning.batch_size (10), got 25",
+        ),
+        (
+            "  kind: step_budget\n  budgets: [10, 10]\n",
+            "x.yaml:12: protocol.budgets[1] repeats 10; list each once",
+        ),
+        (
+            "  kind: representation_comparison\n  representations: [fourier, fourier]\n"
+            "  strides: 20\n",
+            "x.yaml:12: protocol.representations[1] repeats 'fourier'; list each once",
+        ),
+        (
+            "  kind: pretrained_vs_scratch\n  test_subjects: 2\n  budget_strides: 20\n"
+            "  pretrain: {pool_size: 3, strides_per_subject: 10}\n  convergence: {window: 10}\n",
+            "x.yaml:5: cohort.n must equal protocol.test_subjects + protocol.pretrain.pool_size "
+            "= 5 (or be left out), got 2",
+        ),
+        (
+            "  kind: pretrained_vs_scratch\n  test_subjects: 1\n  budget_strides: 20\n"
+            "  pretrain: {pool_size: 1, strides_per_subject: 10}\n"
+            "  convergence: {window: 30}\n",
+            "x.yaml:15: protocol.convergence.window must be <= protocol.budget_strides (20), "
+            "got 30",
+        ),
+        (
+            "  kind: pretrained_vs_scratch\n  test_subjects: 1\n  budget_strides: 20\n"
+            "  pretrain: {pool_size: 1, strides_per_subject: 10}\n"
+            "  convergence: {tolerance: 0}\n",
+            "x.yaml:15: protocol.convergence.tolerance must be > 0 (a relative tolerance), got 0.0",
+        ),
+        (
+            "  budgets: [10]\n",
+            "x.yaml:10: protocol.kind is missing; expected 'blinded_crossover' or "
+            "'pretrained_vs_scratch' or 'step_budget' or 'representation_comparison'",
+        ),
+        (
+            "  kind: step_budget\n  days: 2\n",
+            "x.yaml:12: protocol.days is not a known field (expected one of: kind, budgets, "
+            "eval_strides)",
+        ),
+    ],
+)
+def test_kind_specific_rules(tmp_path, protocol, expected):
+    head = BASE[: BASE.index("protocol:\n")]
+    assert error_of(tmp_path, head + "protocol:\n" + protocol) == expected
+
+
+def test_missing_blocks_and_empty_files(tmp_path):
+    assert error_of(tmp_path, "") == (
+        "x.yaml: is empty; expected a protocol with the blocks study, cohort, learning, "
+        "outcome, safety, protocol"
+    )
+    assert error_of(tmp_path, "- 1\n") == (
+        "x.yaml:1: must be a mapping of blocks (study, cohort, learning, outcome, safety, "
+        "protocol), got [1] (list)"
+    )
+    no_cohort = BASE.replace("cohort:\n  n: 2\n", "")
+    assert error_of(tmp_path, no_cohort) == (
+        "x.yaml:1: cohort is missing; expected a mapping of fields"
+    )
+
+
+def test_cohort_spec_and_csv_paths_are_relative_to_the_protocol(tmp_path):
+    (tmp_path / "spec.yaml").write_text("male_fraction: 0.0\n", encoding="utf-8")
+    loaded = load_protocol(write(tmp_path, BASE.replace("  n: 2\n", "  n: 2\n  spec: spec.yaml\n")))
+    assert {plan.subject.sex for plan in expand(loaded).subjects} == {"female"}
+    message = error_of(tmp_path, BASE.replace("  n: 2\n", "  n: 2\n  spec: nope.yaml\n"))
+    assert message == f"{tmp_path / 'nope.yaml'}: file not found"
+    (tmp_path / "bad.yaml").write_text("male_fraction: x\n", encoding="utf-8")
+    message = error_of(tmp_path, BASE.replace("  n: 2\n", "  n: 2\n  spec: bad.yaml\n"))
+    assert message == f"{tmp_path / 'bad.yaml'}:1: male_fraction must be a number, got 'x' (str)"
+
+
+def test_a_cohort_csv_gives_its_subjects(tmp_path):
+    assert main(["cohort", "--n", "3", "--seed", "5", "--out", str(tmp_path / "c.csv")]) == 0
+    text = BASE.replace("  n: 2\n", "  csv: c.csv\n")
+    design = expand(load_protocol(write(tmp_path, text)))
+    assert [p.subject_id for p in design.subjects] == ["S001", "S002", "S003"]
+    too_many = BASE.replace("  n: 2\n", "  csv: c.csv\n  n: 5\n")
+    with pytest.raises(
+        InputError, match=r"p.yaml:6: cohort.n must be <= 3, the subjects in .*c.csv, got 5"
+    ):
+        expand(load_protocol(write(tmp_path, too_many)))
+
+
+@pytest.mark.parametrize("name", shipped_protocols())
+def test_each_shipped_protocol_validates(name, capsys):
+    assert main(["validate", name]) == 0
+    printed = capsys.readouterr().out
+    assert printed.startswith(f"protocols/library/{name}.yaml: valid ")
+    assert "Jobs: " in printed
+
+
+def test_the_library_ships_the_five_protocols():
+    assert set(shipped_protocols()) == {
+        "quickstart",
+        "blinded_crossover",
+        "pretrained_vs_scratch",
+        "step_budget",
+        "representation_comparison",
+    }
+
+
+def test_an_unknown_name_lists_the_shipped_protocols(capsys):
+    assert main(["validate", "quickstrat"]) == 2
+    assert capsys.readouterr().err == (
+        "kneestudy validate: error: quickstrat: no such file, and not a shipped protocol "
+        f"(shipped: {', '.join(shipped_protocols())})\n"
+    )
+
+
+def test_step_budget_defaults_are_the_issue_s(tmp_path):
+    text = BASE[: BASE.index("protocol:\n")].replace("batch_size: 10", "batch_size: 50")
+    loaded = load_protocol(write(tmp_path, text + "protocol:\n  kind: step_budget\n"))
+    assert isinstance(loaded.settings.protocol, StepBudget)
+    assert loaded.settings.protocol.budgets == (250, 500, 1000, 2000, 4000)
+    assert loaded.settings.protocol.eval_strides == 100
+
+
+# ----------------------------------------------------------------------- malformed protocols
+VALID = yaml.safe_load(BASE)
+#: Fields whose absence is an error.
+REQUIRED = [
+    ("study",),
+    ("cohort",),
+    ("protocol",),
+    ("study", "name"),
+    ("study", "seed"),
+    ("protocol", "kind"),
+    ("cohort", "n"),
+]
+
+
+def _leaves(data: Any, path: tuple = ()) -> list[tuple]:
+    if isinstance(data, dict):
+        found = [path] if path else []
+        for key, value in data.items():
+            found += _leaves(value, (*path, key))
+        return found
+    return [path]
+
+
+def _get(data: Any, path: tuple) -> Any:
+    for key in path:
+        data = data[key]
+    return data
+
+
+def _set(data: Any, path: tuple, value: Any) -> None:
+    for key in path[:-1]:
+        data = data[key]
+    data[path[-1]] = value
+
+
+LEAVES = _leaves(VALID)
+NUMERIC_LEAVES = [p for p in LEAVES if type(_get(VALID, p)) in (int, float)]
+WRONG_TYPE_VALUES = st.sampled_from(["abc", [1, 2], {"zz": 1}, True])
+WRONG_FOR_TEXT = st.sampled_from([12, [1], {"zz": 1}, 1.5])
+
+
+@st.composite
+def malformed(draw: Any) -> str:
+    data = copy.deepcopy(VALID)
+    mutation = draw(st.sampled_from(["type", "missing", "range", "unknown", "garbage", "bytes"]))
+    if mutation == "type":
+        path = draw(st.sampled_from(LEAVES))
+        current = _get(data, path)
+        if isinstance(current, str):
+            value = draw(WRONG_FOR_TEXT)
+        elif isinstance(current, dict):
+            value = draw(st.sampled_from(["abc", 3, [1]]))
+        else:
+            value = draw(WRONG_TYPE_VALUES)
+        _set(data, path, value)
+    elif mutation == "missing":
+        path = draw(st.sampled_from(REQUIRED))
+        parent = _get(data, path[:-1])
+        del parent[path[-1]]
+    elif mutation == "range":
+        path = draw(st.sampled_from(NUMERIC_LEAVES))
+        _set(data, path, draw(st.sampled_from([-1, -0.5, -(10**6)])))
+    elif mutation == "unknown":
+        blocks = [()] + [p for p in LEAVES if isinstance(_get(data, p), dict)]
+        path = draw(st.sampled_from(blocks))
+        key = "zz_" + draw(st.text("abcdefghij_", min_size=1, max_size=8))
+        target = _get(data, path) if path else data
+        target[key] = draw(st.sampled_from([1, "x", None]))
+    elif mutation == "garbage":
+        return draw(st.text(max_size=200))
+    else:
+        return "\x00" + draw(st.text(max_size=50))
+    return yaml.safe_dump(data, sort_keys=False)
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(text=malformed())
+def test_malformed_protocols_give_one_line_and_exit_code_2(text):
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "bad.yaml"
+        path.write_text(text, encoding="utf-8", errors="surrogateescape")
+        stderr, stdout = io.StringIO(), io.StringIO()
+        with contextlib.redirect_stderr(stderr), contextlib.redirect_stdout(stdout):
+            code = main(["validate", str(path)])
+    message = stderr.getvalue()
+    assert code == 2, (text, message, stdout.getvalue())
+    assert message.startswith(f"kneestudy validate: error: {path}")
+    assert message.count("\n") == 1
+
+
+@given(text=st.binary(max_size=100))
+@settings(max_examples=30, deadline=None)
+def test_non_utf8_or_random_bytes_never_crash(text):
+    with tempfile.TemporaryDirectory() as folder:
+        path = Path(folder) / "bad.yaml"
+        path.write_bytes(text)
+        stderr = io.StringIO()
+        with contextlib.redirect_stderr(stderr), contextlib.redirect_stdout(io.StringIO()):
+            code = main(["validate", str(path)])
+    assert code == 2
+    assert stderr.getvalue().count("\n") == 1
+
+
+def test_a_self_referencing_alias_is_an_input_error(tmp_path):
+    message = error_of(tmp_path, "study: &a [*a]\n")
+    assert message.startswith("x.yaml")
