@@ -59,9 +59,12 @@ WARMUP_STRIDES = 6
 #: A stride longer than this (seconds, reference body) counts as a stall.
 MAX_STRIDE_S = 2.5
 #: Ratio of the per-stride duration-factor SD to the stride-time CV it produces
-#: (measured on the default subject: 2.7 x 0.03 gives a stride-time CV of 0.030; the
+#: (measured on the default subject: 2.7 x 0.03 gives a stride-time CV of 0.029-0.030; the
 #: contact-terminated swing dilutes the timing noise).
 DURATION_NOISE_PER_CV = 2.7
+#: The per-stride factor is a normal truncated at this many SDs: a swing cut short by
+#: a 3-SD draw of a high-variability subject (30%) trips any user.
+DURATION_NOISE_CLIP_SD = 2.0
 #: Moving-average window for GRF peaks, s.
 GRF_SMOOTHING_S = 0.020
 #: Standing starts tried before a subject is declared unable to walk.
@@ -275,7 +278,10 @@ class Walker:
         record: bool,
     ) -> StrideRecord | None:
         m, d, ctl = self.model, self.data, self.controller
-        ctl.duration_factor = max(0.5, 1.0 + self._duration_sd * float(self._rng.standard_normal()))
+        z = float(self._rng.standard_normal())
+        ctl.duration_factor = 1.0 + self._duration_sd * max(
+            -DURATION_NOISE_CLIP_SD, min(DURATION_NOISE_CLIP_SD, z)
+        )
         ctl.set_knee(knee)
         start_time = d.time
         start_x = float(d.qpos[ROOT_X])
