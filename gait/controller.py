@@ -75,38 +75,38 @@ class GaitParameters:
     reference body.
     """
 
-    swing_flex_s: float = 0.2952
-    swing_extend_s: float = 0.07866
-    thigh_flex_rad: float = 0.7546
-    thigh_extend_rad: float = 0.5503
-    thigh_retract_rad: float = 0.09012
-    knee_swing_flex_rad: float = 1.036
-    knee_swing_extend_rad: float = 0.4514
-    knee_swing_retract_rad: float = 0.03277
-    ankle_swing_rad: float = 0.06898
-    knee_extended_rad: float = 0.4786
-    extension_wait_s: float = 0.18
-    knee_load_rad: float = 0.4863
-    load_s: float = 0.07355
-    knee_stance_rad: float = 0.2271
-    ankle_stance_rad: float = -0.06582
-    ankle_pushoff_rad: float = -0.1759
-    pushoff_start_s: float = 0.2598
-    torso_lean_rad: float = 0.1665
-    balance_cd: float = 0.3706
-    balance_cv: float = 0.2469
-    speed_ref_m_s: float = 0.8845
-    hip_swing_kp: float = 319.7
-    hip_swing_kd: float = 48.73
-    torso_kp: float = 520.1
-    torso_kd: float = 30.1
-    knee_swing_kp: float = 66.02
-    knee_swing_kd: float = 4.1
-    knee_load_kp: float = 250.8
-    knee_stance_kp: float = 290.4
-    knee_stance_kd: float = 22.59
-    ankle_kp: float = 271.4
-    ankle_kd: float = 20.47
+    swing_flex_s: float = 0.2807
+    swing_extend_s: float = 0.08248
+    thigh_flex_rad: float = 0.7607
+    thigh_extend_rad: float = 0.5599
+    thigh_retract_rad: float = 0.08353
+    knee_swing_flex_rad: float = 1.052
+    knee_swing_extend_rad: float = 0.4467
+    knee_swing_retract_rad: float = 0.04261
+    ankle_swing_rad: float = 0.06331
+    knee_extended_rad: float = 0.4885
+    extension_wait_s: float = 0.1812
+    knee_load_rad: float = 0.4893
+    load_s: float = 0.07112
+    knee_stance_rad: float = 0.2417
+    ankle_stance_rad: float = -0.0769
+    ankle_pushoff_rad: float = -0.1629
+    pushoff_start_s: float = 0.2559
+    torso_lean_rad: float = 0.1623
+    balance_cd: float = 0.3838
+    balance_cv: float = 0.241
+    speed_ref_m_s: float = 0.9168
+    hip_swing_kp: float = 297.2
+    hip_swing_kd: float = 51.95
+    torso_kp: float = 487
+    torso_kd: float = 31.71
+    knee_swing_kp: float = 69.54
+    knee_swing_kd: float = 4.06
+    knee_load_kp: float = 262.9
+    knee_stance_kp: float = 274.8
+    knee_stance_kd: float = 22.75
+    ankle_kp: float = 271.8
+    ankle_kd: float = 18.71
 
     def with_values(self, **changes: float) -> GaitParameters:
         """A copy with some parameters changed."""
