@@ -25,10 +25,11 @@ def test_box_is_scaled_bounds_in_scaled_units(mass_kg):
             assert corner[phase].damping_nms_per_rad == pytest.approx(
                 expected.damping_nms_per_rad, rel=1e-12
             )
-    # K and C from half to twice naive; the SWE set-point band 0-20 deg around the naive 5 deg.
+    # K from half to twice naive, C from half to 1.5x naive (the swing damping cap); the SWE
+    # set-point band 0-20 deg around the naive 5 deg.
     swe = slice(9, 12)
     np.testing.assert_array_equal(scaling.low[swe], [-1.0, -0.5, -1.0])
-    np.testing.assert_array_equal(scaling.high[swe], [1.0, 1.5, 1.0])
+    np.testing.assert_allclose(scaling.high[swe], [1.0, 1.5, np.log2(1.5)], rtol=1e-12)
 
 
 def test_zero_is_the_naive_controller_and_round_trip_is_exact():
