@@ -22,6 +22,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
+from cohort.subject import SegmentParameters
+
 #: Prosthetic shank mass as a fraction of the intact shank mass.
 PROSTHETIC_SHANK_MASS_FRACTION = 0.75
 #: Prosthetic shank COM from the knee, as a fraction of shank length.
@@ -38,26 +40,9 @@ HEEL_BEHIND_ANKLE_FRACTION = 0.22
 TOE_AHEAD_OF_ANKLE_FRACTION = 0.60
 
 
-@dataclass(frozen=True, slots=True)
-class Link:
-    """Inertial and geometric parameters of one rigid link.
-
-    Attributes:
-        length_m: proximal joint to distal joint (foot: heel to toe).
-        mass_kg: link mass.
-        com_from_proximal_m: distance of the COM from the proximal joint, along the link.
-        radius_of_gyration_m: radius of gyration about the COM (sagittal axis).
-    """
-
-    length_m: float
-    mass_kg: float
-    com_from_proximal_m: float
-    radius_of_gyration_m: float
-
-    @property
-    def inertia_kg_m2(self) -> float:
-        """Moment of inertia about the COM, in kg·m²."""
-        return self.mass_kg * self.radius_of_gyration_m**2
+#: One rigid link: length, mass, COM from the proximal joint (foot: from the heel) and
+#: radius of gyration about the COM; the subject's own segment type.
+Link = SegmentParameters
 
 
 @dataclass(frozen=True, slots=True)
@@ -95,19 +80,10 @@ class BodyParameters:
         return self.thigh.length_m + self.shank.length_m + self.ankle_height_m
 
 
-def _link(subject: Any, name: str) -> Link:
-    return Link(
-        length_m=float(getattr(subject, f"{name}_length_m")),
-        mass_kg=float(getattr(subject, f"{name}_mass_kg")),
-        com_from_proximal_m=float(getattr(subject, f"{name}_com_from_proximal_m")),
-        radius_of_gyration_m=float(getattr(subject, f"{name}_radius_of_gyration_m")),
-    )
-
-
 def body_parameters(subject: Any) -> BodyParameters:
     """Derive the walker's link parameters from a ``cohort.Subject``."""
-    shank = _link(subject, "shank")
-    foot = _link(subject, "foot")
+    shank = subject.segment("shank")
+    foot = subject.segment("foot")
     prosthetic_shank = Link(
         length_m=shank.length_m,
         mass_kg=shank.mass_kg * PROSTHETIC_SHANK_MASS_FRACTION,
@@ -120,8 +96,8 @@ def body_parameters(subject: Any) -> BodyParameters:
         com_from_proximal_m=foot.com_from_proximal_m,
         radius_of_gyration_m=foot.radius_of_gyration_m,
     )
-    hat = _link(subject, "hat")
-    thigh = _link(subject, "thigh")
+    hat = subject.segment("hat")
+    thigh = subject.segment("thigh")
     total = (
         hat.mass_kg
         + 2 * thigh.mass_kg

@@ -122,7 +122,7 @@ def _add_leg(spec_hat: Any, body: BodyParameters, side: str, y_m: float) -> None
     foot.mass = foot_link.mass_kg
     heel_x = -HEEL_BEHIND_ANKLE_FRACTION * foot_link.length_m
     toe_x = TOE_AHEAD_OF_ANKLE_FRACTION * foot_link.length_m
-    foot.ipos = [0.5 * (heel_x + toe_x), 0.0, -0.5 * body.ankle_height_m]
+    foot.ipos = [heel_x + foot_link.com_from_proximal_m, 0.0, -0.5 * body.ankle_height_m]
     foot.inertia = [foot_link.inertia_kg_m2] * 3
     ankle = _hinge(foot, joint_name(side, "ankle"), -1.0, JOINT_RANGE_DEG["ankle"])
     if prosthetic:

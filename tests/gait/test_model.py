@@ -40,6 +40,10 @@ def test_lengths_and_inertias_match_the_subject(default_subject):
     expected = default_subject.thigh_mass_kg * default_subject.thigh_radius_of_gyration_m**2
     assert thigh.inertia[1] == pytest.approx(expected)
     assert -thigh.ipos[2] == pytest.approx(default_subject.thigh_com_from_proximal_m)
+    # The foot's COM lies the subject's distance ahead of its heel contact.
+    foot = model.body(f"foot_{side}")
+    heel = model.geom(f"heel_{side}")
+    assert foot.ipos[0] - heel.pos[0] == pytest.approx(default_subject.foot_com_from_proximal_m)
 
 
 def test_structure_joints_actuators_and_passive_ankle(left_subject):
