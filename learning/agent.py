@@ -52,6 +52,8 @@ Randomness: the exploration noise is the agent's only random draw, from
 mutating a ``SeedSequence`` passed in); the walker carries its own
 seed. :meth:`~HarmonicQAgent.evaluate` draws nothing, so two evaluations on walkers with the same
 seed see the same gait noise up to the controllers' effect on it (common random numbers).
+:meth:`~HarmonicQAgent.load` restores the saved stream, so agents loaded from one file explore
+alike unless ``load(..., random_state=...)`` reseeds them (same derivation as above).
 """
 
 from __future__ import annotations
@@ -774,20 +776,50 @@ class HarmonicQAgent:
         return path
 
     @classmethod
-    def load(cls, path: str | Path, *, warm_start: bool | None = None) -> HarmonicQAgent:
+    def load(
+        cls,
+        path: str | Path,
+        *,
+        warm_start: bool | None = None,
+        random_state: int | np.random.SeedSequence | None = None,
+    ) -> HarmonicQAgent:
         """Read an agent written by :meth:`save`.
+
+        Without ``random_state`` the exploration stream continues exactly where the saved agent
+        left it, so every agent loaded from one file draws the same exploration noise when it is
+        fitted. To give each continuation its own noise (for instance each test subject of a
+        pretraining study), pass ``random_state``: it replaces the saved ``random_state``
+        parameter and the exploration generator is rebuilt from it, as the constructor's is
+        (``default_rng`` of the first child of ``SeedSequence(random_state)``). A loaded,
+        reseeded agent therefore draws the same noise as a fresh ``HarmonicQAgent`` with the same
+        ``random_state``, and loading twice with one seed gives identical runs. Weights, dataset
+        and logs are restored either way.
 
         Args:
             path: the ``.npz`` file.
             warm_start: override the saved ``warm_start`` parameter (True: a later :meth:`fit`
                 continues from the saved learner).
+            random_state: reseed the exploration noise: an int >= 0 or a
+                ``numpy.random.SeedSequence`` (not consumed); None keeps the saved stream.
 
         Returns:
             The agent, with every fitted attribute restored.
 
         Raises:
-            InputError: if the file is missing or is not an agent file.
+            InputError: if the file is missing or is not an agent file, or for a bad
+                ``random_state``.
         """
+        if random_state is not None and not isinstance(random_state, np.random.SeedSequence):
+            if (
+                isinstance(random_state, bool)
+                or not isinstance(random_state, int | np.integer)
+                or random_state < 0
+            ):
+                raise InputError(
+                    f"must be an integer >= 0 or a numpy.random.SeedSequence, got {random_state!r}",
+                    field="random_state",
+                )
+            random_state = int(random_state)
         path = Path(path)
         if not path.exists():
             raise InputError("no such file", source=str(path))
@@ -804,6 +836,8 @@ class HarmonicQAgent:
         agent = cls(**cls._params_from_json(metadata["params"]))
         if warm_start is not None:
             agent.warm_start = bool(warm_start)
+        if random_state is not None:
+            agent.random_state = random_state
         fitted = metadata.get("fitted")
         mass = fitted.get("mass_kg") if fitted else metadata.get("mass_kg")
         if fitted:
@@ -823,8 +857,11 @@ class HarmonicQAgent:
             agent.n_strides_seen_ = fitted["n_strides_seen"]
             agent.n_warmup_strides_ = fitted["n_warmup_strides"]
             agent.n_falls_ = fitted["n_falls"]
-            agent._rng = np.random.default_rng()
-            agent._rng.bit_generator.state = fitted["rng_state"]
+            if random_state is None:
+                agent._rng = np.random.default_rng()
+                agent._rng.bit_generator.state = fitted["rng_state"]
+            else:
+                agent._rng = np.random.default_rng(agent._exploration_seed())
             agent._walker, agent._state = None, None
             agent._resumable = agent.warm_start
         if mass is not None:

@@ -270,6 +270,51 @@ def test_save_load_gives_identical_actions_and_warm_start_continues(tmp_path):
     assert fresh.n_iterations_ == 1 and len(fresh.stride_log_) == 40
 
 
+def test_load_can_reseed_the_exploration_noise(tmp_path):
+    """Agents loaded from one file explore alike unless ``random_state`` reseeds them."""
+    pretrained = HarmonicQAgent(batch_size=30, random_state=3).fit(FakeWalker(2), 60)
+    path = pretrained.save(tmp_path / "pretrained")
+    runs = {}
+    for name, seed in (("a", 11), ("a_again", 11), ("b", 12), ("saved_1", None), ("saved_2", None)):
+        agent = HarmonicQAgent.load(path, warm_start=True, random_state=seed)
+        if seed is not None:
+            assert agent.random_state == seed
+        runs[name] = agent.fit(FakeWalker(5), 30)  # the same walker noise for every run
+    # Without reseeding, two continuations (e.g. two subjects) draw the same noise.
+    first = [np.array(e["action"]) for e in runs["saved_1"].stride_log_[60:]]
+    np.testing.assert_array_equal(first, [e["action"] for e in runs["saved_2"].stride_log_[60:]])
+    # Different seeds explore differently; the same seed reproduces the run exactly.
+    a, b = runs["a"].stride_log_[60:], runs["b"].stride_log_[60:]
+    assert not np.allclose([e["action"] for e in a], [e["action"] for e in b])
+    np.testing.assert_array_equal(
+        [e["action"] for e in a], [e["action"] for e in runs["a_again"].stride_log_[60:]]
+    )
+    np.testing.assert_array_equal(runs["a"].q_.weights_, runs["a_again"].q_.weights_)
+    # A reseeded agent draws what a fresh agent with that random_state draws.
+    fresh = HarmonicQAgent(batch_size=30, random_state=11)
+    fresh._reset()
+    reseeded = HarmonicQAgent.load(path, random_state=11)
+    np.testing.assert_array_equal(fresh._rng.normal(size=8), reseeded._rng.normal(size=8))
+    # A SeedSequence is accepted and not consumed; bad seeds are refused.
+    sequence = np.random.SeedSequence(11)
+    by_sequence = HarmonicQAgent.load(path, random_state=sequence)
+    assert by_sequence._rng.bit_generator.state == fresh_state(11)
+    assert sequence.n_children_spawned == 0
+    for bad in (-1, 1.5, True, "1"):
+        with pytest.raises(InputError, match="random_state must be an integer >= 0"):
+            HarmonicQAgent.load(path, random_state=bad)
+    # The reseed survives a save/load round trip.
+    again = HarmonicQAgent.load(runs["a"].save(tmp_path / "a"))
+    assert again.random_state == 11
+    assert again._rng.bit_generator.state == runs["a"]._rng.bit_generator.state
+
+
+def fresh_state(seed):
+    agent = HarmonicQAgent(random_state=seed)
+    agent._reset()
+    return agent._rng.bit_generator.state
+
+
 def test_load_refuses_other_files(tmp_path):
     with pytest.raises(InputError, match="no such file"):
         HarmonicQAgent.load(tmp_path / "missing.npz")
