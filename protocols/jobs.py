@@ -324,14 +324,20 @@ def save_agent(agent: Any) -> dict[str, str]:
         }
 
 
-def load_agent(files: Mapping[str, str]) -> Any:
-    """The agent :func:`save_agent` saved, ready to continue learning (``warm_start``)."""
+def load_agent(files: Mapping[str, str], *, seed: int | None = None) -> Any:
+    """The agent :func:`save_agent` saved, ready to continue learning (``warm_start``).
+
+    Args:
+        files: what :func:`save_agent` returned.
+        seed: reseed the agent's exploration noise with this ``random_state``
+            (``HarmonicQAgent.load(..., random_state=seed)``); None keeps the saved stream.
+    """
     from learning import HarmonicQAgent
 
     with tempfile.TemporaryDirectory(prefix="kneestudy-agent-") as folder:
         for name, text in files.items():
             (Path(folder) / name).write_bytes(base64.b64decode(text))
-        return HarmonicQAgent.load(Path(folder) / "agent.npz", warm_start=True)
+        return HarmonicQAgent.load(Path(folder) / "agent.npz", warm_start=True, random_state=seed)
 
 
 def _stride_log(agent: Any) -> list[dict[str, Any]]:
@@ -809,9 +815,10 @@ def pretrained_run(
         files = None if pretrained is None else pretrained.get("agent")
         if not files:
             return not_run("pretraining failed: no pretrained agent", target)
-        # The pretrained agent keeps its own exploration stream (HarmonicQAgent.load restores
-        # it and offers no reseeding), so ``seed`` serves the scratch run only.
-        agent = load_agent(files)
+        # Reseeded from this job's seed: without it every test subject would continue the
+        # pretraining's exploration stream and draw the same noise. The scratch run of the
+        # subject has the same seed (and walker seed), so the pair shares its random numbers.
+        agent = load_agent(files, seed=seed)
         if outcome.target != "normative":
             agent.set_params(target_deg=target)
     else:

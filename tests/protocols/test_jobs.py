@@ -1,0 +1,75 @@
+"""Job functions (protocols/jobs.py): the pretrained runs' exploration seeds."""
+
+from __future__ import annotations
+
+import copy
+import json
+
+import numpy as np
+
+from protocols import jobs, load_protocol
+from protocols.design import expand
+from protocols.jobs import run_job
+
+from .conftest import write
+
+PVS = """\
+study: {name: pvs, seed: 11}
+cohort: {n: 3}
+learning: {batch_size: 10, target_samples: 100}
+outcome: {window_strides: 10}
+protocol:
+  kind: pretrained_vs_scratch
+  test_subjects: 2
+  budget_strides: 10
+  pretrain: {pool_size: 1, strides_per_subject: 10}
+  convergence: {window: 5}
+"""
+
+
+def test_each_pretrained_run_explores_with_its_own_job_seed(tmp_path, monkeypatch):
+    design = expand(load_protocol(write(tmp_path, PVS)))
+    by_id = {job.job_id: job for job in design.jobs}
+    pretrained = run_job(by_id["pretrain"])
+    runs = [job for job in design.jobs if job.function == "pretrained_run"]
+    tested = sorted({job.entry.subject.subject_id for job in runs})
+    assert len(tested) == 2
+
+    draws: dict[str, np.ndarray] = {}  # the first exploration draws of each run's agent
+    load_agent, make_agent = jobs.load_agent, jobs.make_agent
+
+    def recording_load(files, **kwargs):
+        agent = load_agent(files, **kwargs)
+        draws[current] = copy.deepcopy(agent._rng).normal(size=6)
+        return agent
+
+    def recording_make(settings, **kwargs):
+        agent = make_agent(settings, **kwargs)
+        draws[current] = np.random.default_rng(agent._exploration_seed()).normal(size=6)
+        return agent
+
+    monkeypatch.setattr(jobs, "load_agent", recording_load)
+    monkeypatch.setattr(jobs, "make_agent", recording_make)
+    results = {}
+    for subject_id in tested:
+        for init in ("pretrained", "scratch"):
+            current = f"{subject_id}-{init}"
+            results[current] = run_job(by_id[current], {"pretrain": pretrained})
+            assert results[current]["strides_walked"] == 10, results[current]["reason"]
+    one, two = tested
+    # Two test subjects' pretrained runs explore differently (before the reseed they continued
+    # the pretraining's stream and drew identical noise) ...
+    assert not np.allclose(draws[f"{one}-pretrained"], draws[f"{two}-pretrained"])
+    # ... and each shares its exploration noise with the subject's scratch run, as it shares
+    # the gait noise (the same walker seed): common random numbers within the pair.
+    for subject_id in tested:
+        pair = [by_id[f"{subject_id}-{init}"] for init in ("pretrained", "scratch")]
+        assert pair[0].seed == pair[1].seed
+        assert pair[0].entry.subject.walker_seed == pair[1].entry.subject.walker_seed
+        np.testing.assert_array_equal(
+            draws[f"{subject_id}-pretrained"], draws[f"{subject_id}-scratch"]
+        )
+    # Reseeding is reproducible: the same job gives the same result.
+    current = f"{one}-pretrained"
+    again = run_job(by_id[current], {"pretrain": pretrained})
+    assert json.dumps(again, sort_keys=True) == json.dumps(results[current], sort_keys=True)
