@@ -89,8 +89,10 @@ def parse_yaml(text: str, *, source: str | None = None) -> YamlDocument:
     Raises:
         InputError: a YAML syntax error (with its line) or a repeated key.
     """
-    loader = yaml.SafeLoader(text)
+    loader = None
     try:
+        # Inside the try: the loader's reader rejects unprintable characters (NUL, ...) at once.
+        loader = yaml.SafeLoader(text)
         node = loader.get_single_node()
         if node is None:
             return YamlDocument(data=None, lines={}, source=source)
@@ -100,11 +102,21 @@ def parse_yaml(text: str, *, source: str | None = None) -> YamlDocument:
         line = mark.line + 1 if mark is not None else None
         problem = " ".join(str(error.problem or error.context or "syntax error").split())
         raise InputError(f"invalid YAML: {problem}", source=source, line=line) from None
+    except yaml.reader.ReaderError as error:
+        character = error.character
+        shown = f"#x{character:04x}" if isinstance(character, int) else repr(character)
+        line = text.count("\n", 0, error.position) + 1 if error.position >= 0 else None
+        raise InputError(
+            f"invalid YAML: unacceptable character {shown}: {error.reason}",
+            source=source,
+            line=line,
+        ) from None
     except yaml.YAMLError as error:
         message = " ".join(str(error).split())
         raise InputError(f"invalid YAML: {message}", source=source) from None
     finally:
-        loader.dispose()
+        if loader is not None:
+            loader.dispose()
     lines: dict[str, int] = {}
     _record_lines(node, "", lines, source)
     return YamlDocument(data=data, lines=lines, source=source)

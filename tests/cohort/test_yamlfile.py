@@ -6,6 +6,7 @@ import pytest
 
 from cohort import InputError
 from cohort.yamlfile import parse_yaml
+from kneestudy.cli import main
 
 TEXT = """\
 # a comment
@@ -41,3 +42,25 @@ def test_repeated_key_in_a_nested_mapping():
     with pytest.raises(InputError) as caught:
         parse_yaml("a:\n  b: 1\n  b: 2\n", source="x.yaml")
     assert str(caught.value) == "x.yaml:3: a.b appears twice; each key may be given once"
+
+
+def test_a_nul_character_is_an_input_error_with_its_line():
+    with pytest.raises(InputError) as caught:
+        parse_yaml("a: 1\nb: x\x00y\n", source="x.yaml")
+    assert str(caught.value) == (
+        "x.yaml:2: invalid YAML: unacceptable character #x0000: special characters are not allowed"
+    )
+
+
+def test_cohort_spec_with_a_nul_byte_exits_2_with_one_line(tmp_path, capsys):
+    spec = tmp_path / "spec.yaml"
+    spec.write_bytes(b"male_fraction: 0.5\n\x00\n")
+    out = tmp_path / "c.csv"
+    assert main(["cohort", "--n", "3", "--seed", "1", "--spec", str(spec), "--out", str(out)]) == 2
+    captured = capsys.readouterr()
+    assert captured.out == ""
+    assert captured.err == (
+        f"kneestudy cohort: error: {spec}:2: invalid YAML: unacceptable character #x0000: "
+        "special characters are not allowed\n"
+    )
+    assert not out.exists()
