@@ -76,7 +76,9 @@ def _check_arguments(args: argparse.Namespace) -> None:
 class _Progress:
     """A one-line progress bar on a terminal's stderr (silent elsewhere)."""
 
-    def __init__(self, total: int, label: str, stream: TextIO = sys.stderr) -> None:
+    def __init__(self, total: int, label: str, stream: TextIO | None = None) -> None:
+        # ``sys.stderr`` is looked up now, not bound at import time (it may be replaced since).
+        stream = sys.stderr if stream is None else stream
         self.total, self.label, self.stream = total, label, stream
         self.enabled = stream.isatty()
         self.started = time.perf_counter()
