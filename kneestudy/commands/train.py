@@ -16,6 +16,10 @@ from kneestudy.commands.walk import add_subject_options, resolve_subject
 
 #: Evaluation strides per controller (naive and learned) by default.
 EVAL_STRIDES = 100
+#: Tuned phases by default (the paper's: swing extension only).
+DEFAULT_PHASES = ("swe",)
+#: ``gait.PHASES``, spelled out so that the CLI starts without importing gait (MuJoCo).
+PHASE_NAMES = ("stf", "ste", "swf", "swe")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -31,7 +35,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         epilog=(
             "Seeds: SeedSequence(--seed) spawns the training walker's, the evaluation walker's "
             "and the agent's seeds. Example: kneestudy train --representation fourier "
-            "--strides 4000 --seed 0 --json"
+            "--strides 4000 --seed 0 --phases swf,swe --json"
         ),
     )
     parser.add_argument(
@@ -44,6 +48,15 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--strides", type=int, default=4000, help="learning strides (default 4000 = 40 x 100)"
     )
     parser.add_argument("--seed", type=int, default=0, help="seed of the run (default 0)")
+    parser.add_argument(
+        "--phases",
+        default=",".join(DEFAULT_PHASES),
+        metavar="LIST",
+        help=(
+            f"comma-separated phases whose impedances (K, θs, C) are tuned, any of "
+            f"{','.join(PHASE_NAMES)} (default {','.join(DEFAULT_PHASES)})"
+        ),
+    )
     add_subject_options(parser)
     parser.add_argument(
         "--eval-strides",
@@ -58,6 +71,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--plot", metavar="FILE.png", help="plot the normalised Bellman error and knee curves"
     )
     parser.set_defaults(func=run)
+
+
+def parse_phases(text: str) -> tuple[str, ...]:
+    """The tuned phases of ``--phases`` (``"swf,swe"`` -> ``("swf", "swe")``), in the order given.
+
+    Raises:
+        InputError: an empty, unknown or repeated phase (field ``--phases``).
+    """
+    from learning.actions import check_phases
+
+    try:
+        return check_phases([name.strip() for name in text.split(",")])
+    except InputError as error:
+        raise InputError(f"{error.message}, got {text!r}", field="--phases") from None
 
 
 def _check_arguments(args: argparse.Namespace) -> None:
@@ -115,6 +142,7 @@ def run(args: argparse.Namespace) -> int:
     from learning.agent import HarmonicQAgent
 
     _check_arguments(args)
+    phases = parse_phases(args.phases)
     subject = resolve_subject(args)
     train_seq, eval_seq, agent_seq = np.random.SeedSequence(args.seed).spawn(3)
     train_seed = int(train_seq.generate_state(1, dtype=np.uint64)[0])
@@ -124,7 +152,9 @@ def run(args: argparse.Namespace) -> int:
     except WalkerError as error:
         print(f"kneestudy train: {error}", file=sys.stderr)
         return 1
-    agent = HarmonicQAgent(representation=args.representation, random_state=agent_seq)
+    agent = HarmonicQAgent(
+        representation=args.representation, phases=phases, random_state=agent_seq
+    )
 
     progress = _Progress(args.strides, f"train {args.representation}")
     started = time.perf_counter()
@@ -140,7 +170,7 @@ def run(args: argparse.Namespace) -> int:
     train_s = time.perf_counter() - started
     progress.close()
 
-    naive_log = HarmonicQAgent(representation=args.representation).evaluate(
+    naive_log = HarmonicQAgent(representation=args.representation, phases=phases).evaluate(
         Walker(subject, seed=eval_seed), args.eval_strides
     )
     learned_log = agent.evaluate(Walker(subject, seed=eval_seed), args.eval_strides)
@@ -156,6 +186,7 @@ def run(args: argparse.Namespace) -> int:
     result = {
         "subject_id": subject.subject_id,
         "representation": args.representation,
+        "phases": list(phases),
         "strides": args.strides,
         "seed": args.seed,
         "be_initial": agent.be_initial_,

@@ -9,8 +9,9 @@ import sys
 import numpy as np
 import pytest
 
+from gait import PHASES
 from kneestudy.cli import main
-from kneestudy.commands.train import _Progress
+from kneestudy.commands.train import PHASE_NAMES, _Progress
 from learning.agent import HarmonicQAgent
 
 JSON_KEYS = {
@@ -45,6 +46,8 @@ def test_json_has_every_documented_key_and_the_agent_is_saved(tmp_path, capsys):
         (["--save-agent", "no/such/dir/a.npz"], "--save-agent folder 'no/such/dir' does not exist"),
         (["--representation", "wavelet"], "argument --representation: invalid choice"),
         (["--subject", "S001"], "--cohort and --subject go together"),
+        (["--phases", "swf,swx"], "--phases has unknown phase(s) ['swx']"),
+        (["--phases", "swe,swe"], "--phases repeats a phase: ['swe', 'swe']"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(args, message, capsys):
@@ -68,3 +71,14 @@ def test_progress_bar_writes_to_the_current_stderr(monkeypatch):
     progress.close()
     assert terminal.getvalue().startswith("\rtrain fourier [")
     assert "5/10 strides" in terminal.getvalue() and terminal.getvalue().endswith("\n")
+
+
+def test_phases_choose_the_tuned_phases(capsys):
+    assert PHASE_NAMES == PHASES
+    args = ["train", "--strides", "12", "--eval-strides", "3", "--phases", "swf, swe", "--json"]
+    assert main(args) == 0
+    result = json.loads(capsys.readouterr().out)
+    assert result["phases"] == ["swf", "swe"]
+    assert set(result["knee_learned"]) == {"swf", "swe"}
+    assert main(["train", "--strides", "12", "--eval-strides", "3", "--json"]) == 0
+    assert json.loads(capsys.readouterr().out)["phases"] == ["swe"]
