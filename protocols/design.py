@@ -11,7 +11,8 @@ jobs run in. Purposes:
 purpose                 position                                 seeds
 ======================  =======================================  ============================
 ``RANDOMISATION`` (1)   0: crossover sequences, 1: the sealed     the design's random draws
-                        key, 2: the test / pretrain-pool split
+                        key, 2: the test / pretrain-pool split,
+                        3: the sealed key's nonce
 ``WALKER`` (2)          subject index in the cohort              the subject's gait noise
 ``TARGET`` (3)          subject index                            the contralateral target walk
 ``EVALUATION`` (4)      subject index                            ``step_budget`` evaluations
@@ -208,6 +209,9 @@ class Design:
         subjects: the design's subjects, in cohort order.
         allocation_key: ``{"A": "rl" | "naive", "B": ...}`` for crossovers, else ``None``.
         jobs: the jobs, in design order (the order of every output table).
+        key_nonce: 32 hex digits written into the key file beside the key (crossovers), so
+            that its SHA-256 in the open manifest cannot be matched against the only two
+            possible keys; empty otherwise.
     """
 
     loaded: LoadedProtocol
@@ -215,6 +219,7 @@ class Design:
     subjects: tuple[SubjectPlan, ...]
     allocation_key: dict[str, str] | None
     jobs: tuple[Job, ...]
+    key_nonce: str = ""
 
     @property
     def kind(self) -> str:
@@ -239,10 +244,12 @@ class Design:
         }
 
     def allocation_key_bytes(self) -> bytes | None:
-        """The exact bytes of ``allocation_key.json`` (``None`` if there is no key)."""
+        """The exact bytes of ``sealed/allocation_key.json`` (``None`` if there is no key):
+        ``{"A": ..., "B": ..., "nonce": ...}``."""
         if self.allocation_key is None:
             return None
-        return (json.dumps(self.allocation_key, indent=2, sort_keys=True) + "\n").encode()
+        sealed = {**self.allocation_key, "nonce": self.key_nonce}
+        return (json.dumps(sealed, indent=2, sort_keys=True) + "\n").encode()
 
     def describe(self) -> str:
         """A text description: subjects, sequences and jobs (what ``kneestudy validate`` prints)."""
@@ -274,7 +281,7 @@ class Design:
                 for d in range(settings.protocol.days)
             )
             lines.append(f"Sessions per code and day: {per_day}")
-            lines.append("Arm codes A/B; the key is sealed in allocation_key.json")
+            lines.append("Arm codes A/B; the key is sealed in sealed/allocation_key.json")
         total = sum(job.planned_strides for job in self.jobs)
         lines.append(f"Jobs: {len(self.jobs)}, {total} strides planned")
         for job in self.jobs:
@@ -308,11 +315,13 @@ def expand(loaded: LoadedProtocol) -> Design:
             roles[int(index)] = "pretrain_pool"
     sequences = [""] * len(cohort)
     key: dict[str, str] | None = None
+    nonce = ""
     if isinstance(protocol, BlindedCrossover):
         sequences = crossover_sequences(
             len(cohort), protocol.days, protocol.design, child_rng(seed, RANDOMISATION, 0)
         )
         key = allocation_key(child_rng(seed, RANDOMISATION, 1))
+        nonce = child_rng(seed, RANDOMISATION, 3).bytes(16).hex()
     plans = tuple(
         SubjectPlan(
             subject=subject,
@@ -403,7 +412,7 @@ def expand(loaded: LoadedProtocol) -> Design:
                         planned_strides=protocol.strides,
                     )
                 )
-    return Design(loaded, cohort, plans, key, tuple(jobs))
+    return Design(loaded, cohort, plans, key, tuple(jobs), key_nonce=nonce)
 
 
 def crossover_sequences(

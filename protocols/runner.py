@@ -3,9 +3,10 @@
 :func:`run_study` is the whole of ``kneestudy run`` below the command line. It writes
 ``manifest.json`` (with ``finished_at: null``), ``subjects.csv`` and the sealed key first, then
 runs the jobs not yet finished, writing each result as it arrives, and finally assembles the
-tables and completes the manifest. A job that needs another's result (the pretrained runs need
-the pretraining) starts when that result is in. Progress goes to a callback, one
-:class:`Progress` per finished job.
+tables and completes the manifest (with the SHA-256 of every sealed table). A blinded
+crossover's job files are sealed too (``sealed/jobs/``): each holds its arm's whole record. A
+job that needs another's result (the pretrained runs need the pretraining) starts when that
+result is in. Progress goes to a callback, one :class:`Progress` per finished job.
 """
 
 from __future__ import annotations
@@ -140,7 +141,8 @@ def run_study(
     design = expand(loaded)
     folder = Path(out)
     previous = storage.prepare_folder(folder, design, resume=resume)
-    results = storage.finished_jobs(folder, (job.job_id for job in design.jobs))
+    sealed = storage.is_sealed(design.kind)
+    results = storage.finished_jobs(folder, (job.job_id for job in design.jobs), sealed=sealed)
     started_at = storage.utc_now()
     start = time.perf_counter()
     pool = (
@@ -167,7 +169,7 @@ def run_study(
             ),
         )
         jobs_run, walked = _run_jobs(design, pool, folder, results, start, progress)
-    storage.assemble(folder, design, results)
+    sealed_files = storage.assemble(folder, design, results)
     storage.write_manifest(
         folder,
         storage.build_manifest(
@@ -175,6 +177,7 @@ def run_study(
             finished_at=storage.utc_now(),
             completed=len(results),
             discontinued=_discontinued(results),
+            sealed_files=sealed_files,
             **manifest_args,
         ),
     )
@@ -203,6 +206,7 @@ def _run_jobs(
     progress: Callable[[Progress], None] | None,
 ) -> tuple[int, int]:
     """Run the unfinished jobs, dependencies first; return (jobs run, strides walked)."""
+    sealed = storage.is_sealed(design.kind)
     planned_total = sum(job.planned_strides for job in design.jobs)
     pending: list[Job] = [job for job in design.jobs if job.job_id not in results]
     planned_done = planned_total - sum(job.planned_strides for job in pending)
@@ -243,11 +247,12 @@ def _run_jobs(
             except Exception as error:
                 raise StudyError(
                     f"job {job.job_id} failed: {type(error).__name__}: {error}; the "
-                    f"{len(results)} finished jobs are kept in {folder / storage.JOBS_DIR} "
+                    f"{len(results)} finished jobs are kept in "
+                    f"{storage.jobs_folder(folder, sealed=sealed)} "
                     "(rerun with --resume)",
                     job.job_id,
                 ) from error
-            storage.write_job(folder, job.job_id, result)
+            storage.write_job(folder, job.job_id, result, sealed=sealed)
             results[job.job_id] = result
             jobs_run += 1
             walked += int(result.get("strides_walked", 0))

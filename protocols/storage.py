@@ -12,6 +12,12 @@ unfinished and its job runs again.
 Tables are assembled from the job results in design order, rows sorted by subject (cohort
 order), session and stride, and written with fixed columns and number formats, so the same
 results give the same bytes whatever executor produced them.
+
+A blinded crossover writes everything that could tell the arms apart into ``sealed/``: the key,
+the learning curves, the per-stride detail (cost, exploration, impedances, states), the
+discontinuation reasons and the job files. The open files hold only what both arms have alike;
+the manifest records the SHA-256 of each sealed table (``sealed``) so that unblinding can check
+them.
 """
 
 from __future__ import annotations
@@ -42,7 +48,15 @@ from protocols.jobs import parameter_phases, state_width
 JOB_FORMAT = 1
 JOBS_DIR = "jobs"
 MANIFEST = "manifest.json"
-ALLOCATION_KEY = "allocation_key.json"
+#: The sealed folder of a blinded crossover (relative to the study folder).
+SEALED_DIR = "sealed"
+#: The sealed files, as the manifest's ``sealed`` names them (relative, ``/``-separated).
+ALLOCATION_KEY = f"{SEALED_DIR}/allocation_key.json"
+SEALED_LEARNING_CURVES = f"{SEALED_DIR}/learning_curves.csv"
+SEALED_STRIDES = f"{SEALED_DIR}/strides_detail.parquet"
+SEALED_DISCONTINUATIONS = f"{SEALED_DIR}/discontinuations.csv"
+#: Protocol kinds whose arm-revealing outputs are sealed.
+SEALED_KINDS = frozenset({"blinded_crossover"})
 
 #: Packages whose versions the manifest records (those installed).
 VERSIONED_PACKAGES: tuple[str, ...] = (
@@ -113,6 +127,30 @@ KNEE_CURVE_COLUMNS: tuple[str, ...] = (
     "n_strides",
 )
 TARGET_COLUMNS: tuple[str, ...] = ("subject_id", "cycle_pct", "knee_deg")
+DISCONTINUATION_COLUMNS: tuple[str, ...] = (
+    "subject_id",
+    "session",
+    "arm_code",
+    "discontinuation_reason",
+)
+#: The columns of a sealed study's open ``strides.parquet`` (both arms have them alike); every
+#: other per-stride column goes to ``sealed/strides_detail.parquet``.
+OPEN_STRIDE_COLUMNS: tuple[str, ...] = (
+    "subject_id",
+    "session",
+    "arm_code",
+    "stride",
+    "knee_rmse_deg",
+    "fell",
+    "speed_m_s",
+    "duration_s",
+)
+#: The columns that join the sealed per-stride detail to the open strides.
+STRIDE_KEYS: tuple[str, ...] = ("subject_id", "session", "arm_code", "stride")
+#: The open ``discontinuation_reason`` of a sealed study (the reasons differ by arm: only the
+#: agent's weights can diverge); the reasons themselves are in ``sealed/discontinuations.csv``.
+SEALED_REASON = "discontinued (reason sealed)"
+SEALED_NOT_WALKED = "not walked after an earlier discontinuation (reason sealed)"
 PRETRAINING_COLUMNS: tuple[str, ...] = (
     "iteration",
     "subject_id",
@@ -146,26 +184,37 @@ def canonical_json(data: Any) -> bytes:
 
 
 # --------------------------------------------------------------------------------- job files
-def job_path(out: Path, job_id: str) -> Path:
+def is_sealed(kind: str) -> bool:
+    """Whether a study of protocol ``kind`` seals its arm-revealing outputs (``sealed/``)."""
+    return kind in SEALED_KINDS
+
+
+def jobs_folder(out: Path, *, sealed: bool = False) -> Path:
+    """The job files' folder: ``jobs/``, or ``sealed/jobs/`` in a sealed study (a job's result
+    holds every table's rows, the arm-revealing ones too)."""
+    return out / SEALED_DIR / JOBS_DIR if sealed else out / JOBS_DIR
+
+
+def job_path(out: Path, job_id: str, *, sealed: bool = False) -> Path:
     """The file of job ``job_id`` in study folder ``out``."""
-    return out / JOBS_DIR / f"{job_id}.json"
+    return jobs_folder(out, sealed=sealed) / f"{job_id}.json"
 
 
-def write_job(out: Path, job_id: str, result: Mapping[str, Any]) -> str:
+def write_job(out: Path, job_id: str, result: Mapping[str, Any], *, sealed: bool = False) -> str:
     """Write a finished job's result atomically; return its SHA-256."""
     payload = canonical_json(result)
     digest = hashlib.sha256(payload).hexdigest()
     header = canonical_json({"format": JOB_FORMAT, "job_id": job_id, "result_sha256": digest})
     # {"format":1,"job_id":...,"result_sha256":...,"result":<payload>}
     text = header[:-1] + b',"result":' + payload + b"}\n"
-    write_atomic(job_path(out, job_id), text)
+    write_atomic(job_path(out, job_id, sealed=sealed), text)
     return digest
 
 
-def read_job(out: Path, job_id: str) -> dict[str, Any] | None:
+def read_job(out: Path, job_id: str, *, sealed: bool = False) -> dict[str, Any] | None:
     """A finished job's result, or ``None`` if its file is missing, unreadable or corrupt."""
     try:
-        document = json.loads(job_path(out, job_id).read_bytes())
+        document = json.loads(job_path(out, job_id, sealed=sealed).read_bytes())
         result = document["result"]
         if document.get("format") != JOB_FORMAT or document.get("job_id") != job_id:
             return None
@@ -176,11 +225,13 @@ def read_job(out: Path, job_id: str) -> dict[str, Any] | None:
     return result
 
 
-def finished_jobs(out: Path, job_ids: Iterable[str]) -> dict[str, dict[str, Any]]:
+def finished_jobs(
+    out: Path, job_ids: Iterable[str], *, sealed: bool = False
+) -> dict[str, dict[str, Any]]:
     """The results of the jobs in ``job_ids`` that have a valid file."""
     found = {}
     for job_id in job_ids:
-        result = read_job(out, job_id)
+        result = read_job(out, job_id, sealed=sealed)
         if result is not None:
             found[job_id] = result
     return found
@@ -218,14 +269,14 @@ def prepare_folder(out: Path, design: Design, *, resume: bool) -> dict[str, Any]
             )
     elif out.exists() and not out.is_dir():
         raise InputError("exists and is not a folder", source=str(out))
+    jobs = jobs_folder(out, sealed=is_sealed(design.kind))
     try:
-        (out / JOBS_DIR).mkdir(parents=True, exist_ok=True)
+        jobs.mkdir(parents=True, exist_ok=True)
     except OSError as error:
         raise InputError(f"cannot be created: {error.strerror}", source=str(out)) from None
-    for leftover in (out / JOBS_DIR).glob(".*.tmp-*"):
-        leftover.unlink(missing_ok=True)
-    for leftover in out.glob(".*.tmp-*"):
-        leftover.unlink(missing_ok=True)
+    for folder in {out, jobs, out / SEALED_DIR}:
+        for leftover in folder.glob(".*.tmp-*"):
+            leftover.unlink(missing_ok=True)
     return previous
 
 
@@ -276,15 +327,24 @@ def build_manifest(
     completed: int,
     discontinued: int,
     previous: Mapping[str, Any] | None = None,
+    sealed_files: Mapping[str, str] | None = None,
 ) -> dict[str, Any]:
     """The manifest as plain data (see STUDY_FOLDER.md).
 
     A resumed study keeps its first ``started_at`` and lists each resumption in ``resumed_at``.
+    ``sealed`` maps each sealed file (the key, and ``sealed_files``: the tables
+    :func:`assemble` sealed) to its SHA-256; ``None`` for kinds that seal nothing.
     """
     loaded = design.loaded
     settings = loaded.settings
     commit, dirty = git_commit()
     key = design.allocation_key_bytes()
+    sealed = None
+    if is_sealed(design.kind):
+        sealed = dict(sealed_files or {})
+        if key is not None:
+            sealed[ALLOCATION_KEY] = hashlib.sha256(key).hexdigest()
+        sealed = dict(sorted(sealed.items()))
     resumed = list((previous or {}).get("resumed_at", []))
     first_start = (previous or {}).get("started_at") or started_at
     if previous is not None:
@@ -302,6 +362,7 @@ def build_manifest(
         },
         "outcome": to_plain(settings.outcome),
         "allocation_key_sha256": None if key is None else hashlib.sha256(key).hexdigest(),
+        "sealed": sealed,
         "seeds": design.seeds(),
         "versions": package_versions(),
         "git_commit": commit,
@@ -333,10 +394,12 @@ def _plain(data: Any) -> Any:
 
 # ------------------------------------------------------------------------ files at the start
 def write_start_files(out: Path, design: Design) -> None:
-    """``subjects.csv`` and (crossovers) ``allocation_key.json``: known before any job runs."""
+    """``subjects.csv`` and (crossovers) ``sealed/allocation_key.json``: known before any job
+    runs."""
     write_atomic(out / "subjects.csv", subjects_csv(design))
     key = design.allocation_key_bytes()
     if key is not None:
+        (out / SEALED_DIR).mkdir(exist_ok=True)
         write_atomic(out / ALLOCATION_KEY, key)
 
 
@@ -362,33 +425,58 @@ def subjects_csv(design: Design) -> bytes:
 
 
 # ----------------------------------------------------------------------------- final tables
-def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]) -> None:
+def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]) -> dict[str, str]:
     """Write every table of the study folder from the finished jobs' results.
+
+    In a sealed study (:func:`is_sealed`) the learning curves, the per-stride detail and the
+    discontinuation reasons go to ``sealed/``; the open ``sessions.csv`` says only that a
+    session was discontinued (:data:`SEALED_REASON`) and the open ``strides.parquet`` has the
+    :data:`OPEN_STRIDE_COLUMNS`.
 
     Args:
         out: the study folder.
         design: the study's design.
         results: every job's result, by job id.
+
+    Returns:
+        The SHA-256 of each sealed table written, by its path relative to ``out`` (empty for a
+        study that seals nothing).
     """
     kind = design.kind
+    sealed = is_sealed(kind)
     order = {plan.subject_id: plan.index for plan in design.subjects}
     ordered = [results[job.job_id] for job in design.jobs]
+    hashes: dict[str, str] = {}
+
+    def write(name: str, data: bytes) -> None:
+        write_atomic(out / name, data)
+        if name.startswith(f"{SEALED_DIR}/"):
+            hashes[name] = hashlib.sha256(data).hexdigest()
 
     def sort_rows(rows: list[dict[str, Any]], *keys: str) -> list[dict[str, Any]]:
         return sorted(rows, key=lambda r: (order[r["subject_id"]], *(r[k] for k in keys)))
 
     sessions = sort_rows([row for r in ordered for row in r["sessions"]], "session")
-    write_atomic(out / "sessions.csv", csv_bytes(sessions, session_columns(kind)))
+    if sealed:
+        (out / SEALED_DIR).mkdir(exist_ok=True)
+        stopped = [row for row in sessions if row["discontinuation_reason"]]
+        write(SEALED_DISCONTINUATIONS, csv_bytes(stopped, DISCONTINUATION_COLUMNS))
+        sessions = [
+            {**row, "discontinuation_reason": sealed_reason(row["discontinuation_reason"])}
+            for row in sessions
+        ]
+    write("sessions.csv", csv_bytes(sessions, session_columns(kind)))
 
     identifying = IDENTIFYING_COLUMNS[kind]
     curves = sort_rows(
         [row for r in ordered for row in r["learning_curves"]], "session", "iteration"
     )
-    write_atomic(
-        out / "learning_curves.csv", csv_bytes(curves, (*LEARNING_CURVE_COLUMNS, *identifying))
+    write(
+        SEALED_LEARNING_CURVES if sealed else "learning_curves.csv",
+        csv_bytes(curves, (*LEARNING_CURVE_COLUMNS, *identifying)),
     )
     knees = sort_rows([row for r in ordered for row in r["knee_curves"]], "session", "cycle_pct")
-    write_atomic(out / "knee_curves.csv", csv_bytes(knees, (*KNEE_CURVE_COLUMNS, *identifying)))
+    write("knee_curves.csv", csv_bytes(knees, (*KNEE_CURVE_COLUMNS, *identifying)))
 
     targets: dict[str, list[dict[str, Any]]] = {}
     for r in ordered:
@@ -397,13 +485,28 @@ def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]
             if len(rows) < 101:
                 rows.append(row)
     target_rows = [row for plan in design.subjects for row in targets.get(plan.subject_id, [])]
-    write_atomic(out / "target_knee.csv", csv_bytes(target_rows, TARGET_COLUMNS))
+    write("target_knee.csv", csv_bytes(target_rows, TARGET_COLUMNS))
 
     if kind == "pretrained_vs_scratch":
         pool_rows = [row for r in ordered for row in r.get("pretraining", [])]
-        write_atomic(out / "pretraining.csv", csv_bytes(pool_rows, PRETRAINING_COLUMNS))
+        write("pretraining.csv", csv_bytes(pool_rows, PRETRAINING_COLUMNS))
 
-    write_atomic(out / "strides.parquet", strides_parquet(design, ordered, order))
+    columns = stride_columns(design)
+    strides = stride_table(design, ordered, order)
+    if sealed:
+        detail = [name for name in columns if name not in OPEN_STRIDE_COLUMNS]
+        write("strides.parquet", parquet_bytes(strides.select(list(OPEN_STRIDE_COLUMNS))))
+        write(SEALED_STRIDES, parquet_bytes(strides.select([*STRIDE_KEYS, *detail])))
+    else:
+        write("strides.parquet", parquet_bytes(strides))
+    return hashes
+
+
+def sealed_reason(reason: str) -> str:
+    """The open ``discontinuation_reason`` of a sealed study: whether, not why."""
+    if not reason:
+        return ""
+    return SEALED_NOT_WALKED if reason.startswith("not walked") else SEALED_REASON
 
 
 def session_columns(kind: str) -> tuple[str, ...]:
@@ -444,12 +547,11 @@ def stride_columns(design: Design) -> tuple[str, ...]:
     )
 
 
-def strides_parquet(
+def stride_table(
     design: Design, ordered: Sequence[Mapping[str, Any]], order: Mapping[str, int]
-) -> bytes:
-    """``strides.parquet`` bytes: one row per stride, sorted by subject, session and stride."""
+) -> Any:
+    """Every per-stride column as a ``pyarrow.Table``, sorted by subject, session and stride."""
     import pyarrow as pa
-    import pyarrow.parquet as pq
 
     names = stride_columns(design)
     columns: dict[str, list[Any]] = {name: [] for name in names}
@@ -479,7 +581,13 @@ def strides_parquet(
         else:
             kind = pa.float64()
         arrays[name] = pa.array(columns[name], type=kind)
-    table = pa.table(arrays)
+    return pa.table(arrays)
+
+
+def parquet_bytes(table: Any) -> bytes:
+    """A ``pyarrow.Table`` as Parquet bytes (zstd)."""
+    import pyarrow.parquet as pq
+
     buffer = io.BytesIO()
     pq.write_table(table, buffer, compression="zstd")
     return buffer.getvalue()

@@ -1,10 +1,11 @@
-"""Blinding: the sealed allocation key, arm labels, report hashes and the unblinding log.
+"""Blinding: the sealed files, arm labels, report hashes and the unblinding log.
 
-Until unblinding a blinded crossover's arms are the codes ``A`` and ``B`` and every contrast is
-``"B - A"``; the pre-specified result is stated under both possible keys. Unblinding opens
-``allocation_key.json`` only after its SHA-256 matches ``manifest.json``'s
-``allocation_key_sha256``. Each report ends with the SHA-256 of its own text, so the blinded
-report written before unblinding can be shown unchanged afterwards.
+Until unblinding a blinded crossover's arms are the codes ``A`` and ``B``, every contrast is
+``"B - A"`` and nothing under ``sealed/`` is read; the pre-specified result is stated under both
+possible keys. Unblinding opens ``sealed/allocation_key.json`` only after its SHA-256 matches
+``manifest.json``'s ``allocation_key_sha256``, and reads the other sealed files only after each
+one's SHA-256 matches the manifest's ``sealed``. Each report ends with the SHA-256 of its own
+text, so the blinded report written before unblinding can be shown unchanged afterwards.
 """
 
 from __future__ import annotations
@@ -19,10 +20,12 @@ from pathlib import Path
 
 from cohort.errors import InputError
 from reports.results import Estimate
-from reports.study import Study
+from reports.study import FILES, SEALED_FILES, Study, load_sealed
 
 #: The file holding the sealed key in a study folder.
-KEY_FILE = "allocation_key.json"
+KEY_FILE = SEALED_FILES["key"]
+#: The folder of the sealed files.
+SEALED_FOLDER = "sealed"
 #: Arm codes, in the order blinded analyses use (``A`` is the reference).
 CODES: tuple[str, str] = ("A", "B")
 #: Arm names, in the order unblinded analyses use (``naive`` is the reference).
@@ -71,12 +74,87 @@ def read_allocation_key(study: Study) -> dict[str, str]:
         key = json.loads(data.decode("utf-8"))
     except (UnicodeDecodeError, json.JSONDecodeError):
         raise InputError("is not valid JSON", source=str(path)) from None
-    if not isinstance(key, dict) or set(key) != set(CODES) or set(key.values()) != set(ARMS):
+    if (
+        not isinstance(key, dict)
+        or set(key) - {"nonce"} != set(CODES)
+        or {key[code] for code in CODES} != set(ARMS)
+        or not isinstance(key.get("nonce", ""), str)
+    ):
         raise InputError(
-            f'must be {{"A": "rl" | "naive", "B": "naive" | "rl"}}, got {key!r}',
+            f'must be {{"A": "rl" | "naive", "B": "naive" | "rl", "nonce": "<hex>"}}, got {key!r}',
             source=str(path),
         )
     return {code: str(key[code]) for code in CODES}
+
+
+def verify_sealed(study: Study) -> dict[str, str]:
+    """Check every sealed file's SHA-256 against the manifest's ``sealed`` before any is read.
+
+    Args:
+        study: a blinded-crossover study.
+
+    Returns:
+        The verified ``{path: SHA-256}`` (paths relative to the study folder).
+
+    Raises:
+        InputError: the manifest does not list a sealed file the report needs, names a path
+            outside ``sealed/``, or a listed file is missing or has another SHA-256 (altered,
+            or another study's); one line, and nothing is unblinded.
+    """
+    manifest = study.path / FILES["manifest"]
+    listed = dict(study.manifest.get("sealed") or {})
+    for name in SEALED_FILES.values():
+        if name not in listed:
+            raise InputError(
+                f"does not list the SHA-256 of {name}; the sealed files cannot be checked, "
+                "not unblinding",
+                source=str(manifest),
+                field="sealed",
+            )
+    verified = {}
+    for name, expected in sorted(listed.items()):
+        parts = name.split("/")
+        if len(parts) < 2 or parts[0] != SEALED_FOLDER or any(p in ("", ".", "..") for p in parts):
+            raise InputError(
+                f"names {name!r}, which is not a file under {SEALED_FOLDER}/; not unblinding",
+                source=str(manifest),
+                field="sealed",
+            )
+        path = study.path.joinpath(*parts)
+        if not path.is_file():
+            raise InputError(
+                "is missing; unblinding needs every sealed file manifest.json lists",
+                source=str(path),
+            )
+        digest = hashlib.sha256(path.read_bytes()).hexdigest()
+        if digest != str(expected).lower():
+            raise InputError(
+                f"has SHA-256 {digest[:16]}…, but manifest.json sealed[{name!r}] is "
+                f"{str(expected)[:16]}…: the sealed file was altered or belongs to another "
+                "study; not unblinding",
+                source=str(path),
+            )
+        verified[name] = digest
+    return verified
+
+
+def unseal(study: Study) -> tuple[dict[str, str], Study]:
+    """Open the key and the sealed files of a blinded crossover, each after its hash check.
+
+    Args:
+        study: a blinded-crossover study loaded by :func:`reports.study.load_study`.
+
+    Returns:
+        ``(key, unsealed study)``: the key as :func:`read_allocation_key` returns it, and the
+        study with its sealed tables read (:func:`reports.study.load_sealed`).
+
+    Raises:
+        InputError: as :func:`read_allocation_key` and :func:`verify_sealed`, or a sealed
+            table that cannot be read.
+    """
+    key = read_allocation_key(study)
+    verify_sealed(study)
+    return key, load_sealed(study)
 
 
 def interpretations(estimate: Estimate, *, unit: str = "°") -> tuple[str, str]:
@@ -146,7 +224,7 @@ class UnblindingRecord:
 
     Attributes:
         timestamp_utc: when the key was opened (ISO 8601, UTC).
-        key_sha256: SHA-256 of ``allocation_key.json``, equal to the manifest's.
+        key_sha256: SHA-256 of ``sealed/allocation_key.json``, equal to the manifest's.
         key: the opened key, ``{"A": arm, "B": arm}``.
         blinded_report_sha256: hash of the blinded report regenerated just before unblinding.
         earlier_blinded_sha256: the hash an earlier ``report.md`` recorded, if there was one.
@@ -180,8 +258,9 @@ class UnblindingRecord:
         else:
             earlier = f"DIFFERENT from the earlier report.md's {self.earlier_blinded_sha256}"
         return (
-            f"{self.timestamp_utc} unblinded: allocation_key.json SHA-256 {self.key_sha256} "
-            f"matches manifest.json; key A = {self.key['A']}, B = {self.key['B']}; "
+            f"{self.timestamp_utc} unblinded: {KEY_FILE} SHA-256 {self.key_sha256} "
+            f"matches manifest.json, as do the other sealed files; key A = {self.key['A']}, "
+            f"B = {self.key['B']}; "
             f"blinded report SHA-256 {self.blinded_report_sha256} ({earlier})"
         )
 

@@ -26,9 +26,9 @@ from reports.blinding import (
     UnblindingRecord,
     append_log,
     interpretations,
-    read_allocation_key,
     recorded_blinded_sha256,
     seal,
+    unseal,
 )
 from reports.consort import consort_flow
 from reports.populations import OUTCOME, allocation_groups, outcome_sessions
@@ -65,18 +65,20 @@ def write_report(study_dir: str | Path, *, unblind: bool = False) -> Path:
 
     Args:
         study_dir: a study folder (``protocols/STUDY_FOLDER.md``).
-        unblind: open ``allocation_key.json`` (blinded crossovers only) after checking its
-            SHA-256 against the manifest, log the unblinding and add the unblinded section.
+        unblind: open ``sealed/`` (blinded crossovers only) after checking the SHA-256 of the
+            key and of every sealed file against the manifest, log the unblinding and add the
+            unblinded section.
 
     Returns:
         The path of ``report.html``.
 
     Raises:
         InputError: a malformed study folder, or (with ``unblind``) a study without a key,
-            a missing key, or a key whose SHA-256 differs from the manifest's.
+            a missing sealed file, or a sealed file (the key included) whose SHA-256 differs
+            from the manifest's; nothing is written then.
     """
     study = load_study(study_dir)
-    key = read_allocation_key(study) if unblind else None
+    key, opened = unseal(study) if unblind else (None, None)
     folder = study.path / REPORT_FOLDER
     earlier_md = folder / "report.md"
     earlier = (
@@ -99,7 +101,8 @@ def write_report(study_dir: str | Path, *, unblind: bool = False) -> Path:
             earlier_blinded_sha256=earlier,
         )
         log = append_log(folder, record)
-        unblinded = _unblinded_report(study, writer, key, record, log=log, seed=seed)
+        assert opened is not None
+        unblinded = _unblinded_report(opened, writer, key, record, log=log, seed=seed)
         results = unblinded  # the same analyses, contrast rl - naive
         extra = writer.take()
         markdown, _ = seal(blinded_md + "\n" + to_markdown(extra), label=_label(study, key=key))
@@ -205,8 +208,10 @@ def _blinded_report(study: Study, writer: _Writer, *, seed: int) -> list[Analysi
     if study.blinded_design:
         writer.add(
             Paragraph(
-                "Blinded report: the arms are named by code (A, B) only; the allocation key "
-                f"({KEY_FILE}) is sealed and was not opened. Every contrast is B - A."
+                "Blinded report: the arms are named by code (A, B) only. The sealed files (the "
+                f"allocation key {KEY_FILE}, the learning curves, the per-stride costs, "
+                "exploration, impedances and states, and the discontinuation reasons) were not "
+                "opened. Every contrast is B - A."
             )
         )
     else:
@@ -490,7 +495,8 @@ def _unblinded_report(
         Heading("Unblinded analysis", 2),
         Paragraph(
             f"Unblinded at {record.timestamp_utc}: {KEY_FILE} has SHA-256 {record.key_sha256}, "
-            f"equal to the manifest's; A = {key['A']}, B = {key['B']}. The blinded report above "
+            "equal to the manifest's, as does every other sealed file's; "
+            f"A = {key['A']}, B = {key['B']}. The blinded report above "
             f"is unchanged (SHA-256 {record.blinded_report_sha256}). Every contrast below is "
             "rl - naive."
         ),

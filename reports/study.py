@@ -1,8 +1,10 @@
 """Load a study folder (``protocols/STUDY_FOLDER.md``) into a typed :class:`Study`.
 
 Reports read only the folder's files: ``manifest.json``, ``subjects.csv``, ``sessions.csv``,
-``strides.parquet``, ``knee_curves.csv``, ``target_knee.csv`` and ``learning_curves.csv``
-(``allocation_key.json`` is opened only when unblinding, see :mod:`reports.blinding`). Every
+``strides.parquet``, ``knee_curves.csv``, ``target_knee.csv`` and (open-label kinds)
+``learning_curves.csv``. A blinded crossover's ``sealed/`` folder (the key, the learning curves,
+the per-stride detail and the discontinuation reasons) is read only when unblinding, after
+:mod:`reports.blinding` has checked every sealed file's SHA-256 (:func:`load_sealed`). Every
 problem is an ``InputError`` with one line naming the file, the line or column, and what was
 expected.
 """
@@ -12,7 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 from collections.abc import Mapping
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
@@ -37,7 +39,7 @@ CONDITION_COLUMNS: dict[str, str] = {
     "representation_comparison": "representation",
 }
 
-#: The files a study folder holds, by attribute of :class:`Study`.
+#: The open files every study folder holds, by attribute of :class:`Study`.
 FILES: dict[str, str] = {
     "manifest": "manifest.json",
     "subjects": "subjects.csv",
@@ -45,7 +47,17 @@ FILES: dict[str, str] = {
     "strides": "strides.parquet",
     "knee_curves": "knee_curves.csv",
     "target": "target_knee.csv",
-    "learning_curves": "learning_curves.csv",
+}
+#: The open learning curves of the kinds that seal nothing.
+LEARNING_CURVES = "learning_curves.csv"
+#: The kinds whose arm-revealing files are in ``sealed/``.
+SEALED_KINDS = frozenset({"blinded_crossover"})
+#: The sealed files of a blinded crossover (paths as the manifest's ``sealed`` names them).
+SEALED_FILES: dict[str, str] = {
+    "key": "sealed/allocation_key.json",
+    "learning_curves": "sealed/learning_curves.csv",
+    "strides_detail": "sealed/strides_detail.parquet",
+    "discontinuations": "sealed/discontinuations.csv",
 }
 
 # Column types: "str" (text, empty allowed), "int", "float" (empty = NaN), "bool".
@@ -91,17 +103,12 @@ _KIND_SESSION_COLUMNS = {
         "iterations_to_convergence": "float",
     },
 }
-_STRIDE_COLUMNS = {
-    "subject_id": "str",
-    "session": "int",
-    "arm_code": "str",
-    "stride": "int",
-    "knee_rmse_deg": "float",
-    "fell": "bool",
-    "exploring": "bool",
-}
-# Typed where present: the impedance columns depend on the phases a protocol learns.
+_STRIDE_KEYS = {"subject_id": "str", "session": "int", "arm_code": "str", "stride": "int"}
+_STRIDE_COLUMNS = {**_STRIDE_KEYS, "knee_rmse_deg": "float", "fell": "bool"}
+# Typed where present: the impedance columns depend on the phases a protocol learns; a blinded
+# crossover's detail columns are sealed (``sealed/strides_detail.parquet``).
 _OPTIONAL_STRIDE_COLUMNS = {
+    "exploring": "bool",
     "cost": "float",
     "speed_m_s": "float",
     "duration_s": "float",
@@ -130,6 +137,12 @@ _LEARNING_CURVE_COLUMNS = {
     "delta_be_pct": "float",
     "mean_rmse_deg": "float",
 }
+_DISCONTINUATION_COLUMNS = {
+    "subject_id": "str",
+    "session": "int",
+    "arm_code": "str",
+    "discontinuation_reason": "str",
+}
 _MANIFEST_KEYS = ("kneestudy_version", "study", "protocol", "outcome", "versions")
 _TRUE = frozenset({"true", "1"})
 _FALSE = frozenset({"false", "0"})
@@ -154,7 +167,12 @@ class Study:
         strides: one row per stride (``strides.parquet``).
         knee_curves: mean knee trajectory per session, 101 rows each (``knee_curves.csv``).
         target: each subject's target knee curve (``target_knee.csv``).
-        learning_curves: one row per learning iteration (``learning_curves.csv``).
+        learning_curves: one row per learning iteration (``learning_curves.csv``; in a
+            blinded crossover empty until :func:`load_sealed` reads the sealed one).
+        discontinuations: each discontinued session's reason (``subject_id, session,
+            arm_code, discontinuation_reason``): ``sessions.csv``'s reasons, or in a blinded
+            crossover ``sealed/discontinuations.csv`` once read (``None`` until then).
+        unsealed: whether the sealed files have been read (blinded crossovers).
     """
 
     path: Path
@@ -167,6 +185,8 @@ class Study:
     knee_curves: pd.DataFrame
     target: pd.DataFrame
     learning_curves: pd.DataFrame
+    discontinuations: pd.DataFrame | None = None
+    unsealed: bool = False
 
     @property
     def kind(self) -> str:
@@ -180,8 +200,8 @@ class Study:
 
     @property
     def blinded_design(self) -> bool:
-        """Whether the study has a sealed allocation key (blinded crossovers)."""
-        return self.kind == "blinded_crossover"
+        """Whether the study has a sealed allocation key and sealed files (blinded crossovers)."""
+        return self.kind in SEALED_KINDS
 
     @property
     def test_subject_ids(self) -> tuple[str, ...]:
@@ -211,17 +231,15 @@ def load_study(path: str | Path) -> Study:
     folder = Path(path)
     if not folder.is_dir():
         raise InputError("is not a study folder (no such directory)", source=str(folder))
-    for name in FILES.values():
-        if not (folder / name).is_file():
-            raise InputError(
-                f"is missing; a study folder holds {', '.join(FILES.values())} "
-                "(see protocols/STUDY_FOLDER.md)",
-                source=str(folder / name),
-            )
     manifest_path = folder / FILES["manifest"]
+    if not manifest_path.is_file():
+        _missing(manifest_path, open_files(None))
     manifest_bytes = manifest_path.read_bytes()
     manifest = _parse_manifest(manifest_bytes, source=str(manifest_path))
     kind = manifest["protocol"]["kind"]
+    for name in open_files(kind):
+        if not (folder / name).is_file():
+            _missing(folder / name, open_files(kind))
     kind_columns = _KIND_SESSION_COLUMNS[kind]
 
     subjects, cohort_metadata = _read_subjects(folder / FILES["subjects"])
@@ -236,9 +254,16 @@ def load_study(path: str | Path) -> Study:
         folder / FILES["knee_curves"], _KNEE_CURVE_COLUMNS, optional=condition_types
     )
     target = read_table(folder / FILES["target"], _TARGET_COLUMNS)
-    learning_curves = read_table(
-        folder / FILES["learning_curves"], _LEARNING_CURVE_COLUMNS, optional=condition_types
-    )
+    sealed = kind in SEALED_KINDS
+    if sealed:  # the learning curves are sealed: an empty table with the contract's columns
+        learning_curves = _empty(_LEARNING_CURVE_COLUMNS)
+        discontinuations = None
+    else:
+        learning_curves = read_table(
+            folder / LEARNING_CURVES, _LEARNING_CURVE_COLUMNS, optional=condition_types
+        )
+        stopped = sessions[sessions["discontinuation_reason"] != ""]
+        discontinuations = stopped[list(_DISCONTINUATION_COLUMNS)].reset_index(drop=True)
 
     known = set(subjects["subject_id"])
     for name, table in (
@@ -278,7 +303,77 @@ def load_study(path: str | Path) -> Study:
         knee_curves=knee_curves,
         target=target,
         learning_curves=learning_curves,
+        discontinuations=discontinuations,
     )
+
+
+def open_files(kind: str | None) -> tuple[str, ...]:
+    """The open files a study folder of ``kind`` holds (``None``: kind not known yet)."""
+    names = tuple(FILES.values())
+    if kind is not None and kind not in SEALED_KINDS:
+        names += (LEARNING_CURVES,)
+    return names
+
+
+def load_sealed(study: Study) -> Study:
+    """The study with its sealed files read: learning curves, per-stride detail (joined to
+    the open strides), discontinuation reasons.
+
+    Call only after :func:`reports.blinding.verify_sealed` has checked the files' SHA-256.
+
+    Args:
+        study: a blinded-crossover study loaded by :func:`load_study`.
+
+    Returns:
+        A copy with ``learning_curves`` and ``discontinuations`` from ``sealed/``, ``strides``
+        with the detail columns, and ``unsealed`` true.
+
+    Raises:
+        InputError: a sealed table is unreadable, misses a column or does not match the open
+            strides row for row.
+    """
+    folder = study.path
+    learning_curves = read_table(folder / SEALED_FILES["learning_curves"], _LEARNING_CURVE_COLUMNS)
+    detail_path = folder / SEALED_FILES["strides_detail"]
+    detail = read_table(detail_path, _STRIDE_KEYS, optional=_OPTIONAL_STRIDE_COLUMNS)
+    keys = list(_STRIDE_KEYS)
+    if len(detail) != len(study.strides) or detail.duplicated(keys).any():
+        raise InputError(
+            f"has {len(detail)} rows for the {len(study.strides)} strides of strides.parquet; "
+            "expected one row per stride",
+            source=str(detail_path),
+        )
+    shared = [c for c in detail.columns if c in study.strides.columns and c not in keys]
+    strides = study.strides.merge(
+        detail.drop(columns=shared), on=keys, how="left", validate="one_to_one", indicator=True
+    )
+    if (strides["_merge"] != "both").any():
+        raise InputError(
+            "names strides that strides.parquet does not hold; expected the same strides",
+            source=str(detail_path),
+        )
+    discontinuations = read_table(
+        folder / SEALED_FILES["discontinuations"], _DISCONTINUATION_COLUMNS
+    )
+    return replace(
+        study,
+        strides=strides.drop(columns="_merge"),
+        learning_curves=learning_curves,
+        discontinuations=discontinuations,
+        unsealed=True,
+    )
+
+
+def _missing(path: Path, names: tuple[str, ...]) -> None:
+    raise InputError(
+        f"is missing; a study folder holds {', '.join(names)} (see protocols/STUDY_FOLDER.md)",
+        source=str(path),
+    )
+
+
+def _empty(columns: Mapping[str, str]) -> pd.DataFrame:
+    dtypes = {"str": str, "int": np.int64, "float": float, "bool": bool}
+    return pd.DataFrame({name: pd.Series(dtype=dtypes[kind]) for name, kind in columns.items()})
 
 
 # The sessions columns that identify a session's condition in the other tables.
@@ -452,10 +547,21 @@ def _parse_manifest(data: bytes, *, source: str) -> dict[str, Any]:
             source=source,
             field="protocol.kind",
         )
-    if protocol["kind"] == "blinded_crossover" and not manifest.get("allocation_key_sha256"):
-        raise InputError(
-            "must hold the SHA-256 of allocation_key.json in a blinded crossover",
-            source=source,
-            field="allocation_key_sha256",
-        )
+    if protocol["kind"] in SEALED_KINDS:
+        if not manifest.get("allocation_key_sha256"):
+            raise InputError(
+                "must hold the SHA-256 of sealed/allocation_key.json in a blinded crossover",
+                source=source,
+                field="allocation_key_sha256",
+            )
+        sealed = manifest.get("sealed")
+        if not isinstance(sealed, dict) or not all(
+            isinstance(k, str) and isinstance(v, str) for k, v in sealed.items()
+        ):
+            raise InputError(
+                "must map each sealed file to its SHA-256 in a blinded crossover "
+                '({"sealed/learning_curves.csv": "<hex>", ...})',
+                source=source,
+                field="sealed",
+            )
     return manifest

@@ -20,7 +20,7 @@ from cohort.errors import InputError
 from gait import WalkerError
 from kneestudy.cli import main
 from protocols import load_protocol, run_study
-from protocols.storage import job_path, read_job, session_columns
+from protocols.storage import OPEN_STRIDE_COLUMNS, job_path, read_job, session_columns
 
 from .conftest import REPO, TINY_CROSSOVER, write
 
@@ -29,10 +29,27 @@ COMPARED = (
     "subjects.csv",
     "sessions.csv",
     "strides.parquet",
-    "learning_curves.csv",
     "knee_curves.csv",
     "target_knee.csv",
-    "allocation_key.json",
+    "sealed/allocation_key.json",
+    "sealed/learning_curves.csv",
+    "sealed/strides_detail.parquet",
+    "sealed/discontinuations.csv",
+)
+#: The open files of a blinded crossover, and its sealed ones.
+OPEN = (
+    "manifest.json",
+    "subjects.csv",
+    "sessions.csv",
+    "strides.parquet",
+    "knee_curves.csv",
+    "target_knee.csv",
+)
+SEALED = (
+    "sealed/allocation_key.json",
+    "sealed/learning_curves.csv",
+    "sealed/strides_detail.parquet",
+    "sealed/discontinuations.csv",
 )
 
 
@@ -43,17 +60,12 @@ def same_files(a: Path, b: Path, names=COMPARED) -> list[str]:
 
 # ------------------------------------------------------------------------------ executors
 def test_serial_study_has_every_file_of_the_contract(serial_study):
-    for name in (
-        "manifest.json",
-        "subjects.csv",
-        "sessions.csv",
-        "strides.parquet",
-        "learning_curves.csv",
-        "knee_curves.csv",
-        "target_knee.csv",
-        "allocation_key.json",
-    ):
+    for name in (*OPEN, *SEALED):
         assert (serial_study / name).is_file(), name
+    assert not (serial_study / "learning_curves.csv").exists()
+    assert not (serial_study / "allocation_key.json").exists()
+    assert not (serial_study / "jobs").exists()  # the job files are sealed too
+    assert len(list((serial_study / "sealed" / "jobs").glob("*.json"))) == 6
     manifest = json.loads((serial_study / "manifest.json").read_text())
     assert manifest["protocol"]["kind"] == "blinded_crossover"
     assert manifest["protocol"]["text"] == TINY_CROSSOVER
@@ -62,8 +74,13 @@ def test_serial_study_has_every_file_of_the_contract(serial_study):
     assert manifest["executor"] == "serial"
     import hashlib
 
-    key_bytes = (serial_study / "allocation_key.json").read_bytes()
+    key_bytes = (serial_study / "sealed" / "allocation_key.json").read_bytes()
     assert manifest["allocation_key_sha256"] == hashlib.sha256(key_bytes).hexdigest()
+    assert manifest["sealed"] == {
+        name: hashlib.sha256((serial_study / name).read_bytes()).hexdigest() for name in SEALED
+    }
+    key = json.loads(key_bytes)
+    assert sorted(key) == ["A", "B", "nonce"] and re.fullmatch(r"[0-9a-f]{32}", key["nonce"])
     assert manifest["protocol"]["settings"]["learning"]["gamma"] == 0.7
     sessions = pd.read_csv(serial_study / "sessions.csv")
     assert list(sessions.columns) == list(session_columns("blinded_crossover"))
@@ -73,10 +90,17 @@ def test_serial_study_has_every_file_of_the_contract(serial_study):
     assert sessions.discontinued.dtype == bool
     strides = pq.read_table(serial_study / "strides.parquet").to_pandas()
     assert len(strides) == 3 * 2 * 20
-    assert list(strides.columns[:4]) == ["subject_id", "session", "arm_code", "stride"]
+    assert list(strides.columns) == list(OPEN_STRIDE_COLUMNS)
+    detail = pq.read_table(serial_study / "sealed" / "strides_detail.parquet").to_pandas()
+    assert list(detail.columns[:4]) == ["subject_id", "session", "arm_code", "stride"]
     assert {"swe_stiffness_nm_per_rad", "exploring", "state_0", "state_12", "cost"} <= set(
-        strides.columns
+        detail.columns
     )
+    keys = ["subject_id", "session", "arm_code", "stride"]
+    assert detail[keys].equals(strides[keys])  # row for row the same strides
+    curves = pd.read_csv(serial_study / "sealed" / "learning_curves.csv")
+    agent = next(code for code, arm in key.items() if arm == "rl")
+    assert set(curves.arm_code) == {agent} and len(curves) == 3 * 2  # 20 strides: 2 batches
     # the session outcome is the mean over the last window of non-fallen strides
     first = sessions.iloc[0]
     rows = strides[(strides.subject_id == first.subject_id) & (strides.session == first.session)]
@@ -98,8 +122,8 @@ def test_executors_give_identical_bytes(executor, serial_study, tiny_protocol, t
     assert same_files(serial_study, out) == []
     for job in result.design.jobs:
         assert (
-            job_path(out, job.job_id).read_bytes()
-            == job_path(serial_study, job.job_id).read_bytes()
+            job_path(out, job.job_id, sealed=True).read_bytes()
+            == job_path(serial_study, job.job_id, sealed=True).read_bytes()
         )
 
 
@@ -107,26 +131,65 @@ def test_executors_give_identical_bytes(executor, serial_study, tiny_protocol, t
 ARM_WORDS = re.compile(rb"(?<![a-z0-9])(rl|naive)(?![a-z0-9])", re.IGNORECASE)
 
 
-def test_only_the_key_reveals_which_code_is_the_agent(serial_study):
-    key = json.loads((serial_study / "allocation_key.json").read_text())
-    assert sorted(key.values()) == ["naive", "rl"]
-    checked = 0
-    for path in sorted(serial_study.rglob("*")):
-        if not path.is_file() or path.name == "allocation_key.json" or "report" in path.parts:
-            continue
-        data = path.read_bytes()
-        if path.suffix == ".parquet":
-            table = pq.read_table(path)
-            texts = [*table.column_names, str(table.schema.metadata or "")]
-            for name in table.column_names:
-                if str(table.schema.field(name).type) in ("string", "large_string"):
-                    texts += [str(v) for v in table.column(name).to_pylist()]
-            assert not ARM_WORDS.search("\n".join(texts).encode()), path
-            assert b'"rl"' not in data and b'"naive"' not in data
+def _open_files(folder: Path) -> list[Path]:
+    """Every file of a study folder outside ``sealed/`` (and the report)."""
+    return [
+        path
+        for path in sorted(folder.rglob("*"))
+        if path.is_file() and not {"sealed", "report"} & set(path.relative_to(folder).parts)
+    ]
+
+
+def _texts(path: Path) -> bytes:
+    """A file's bytes, or for Parquet its column names, metadata and text cells."""
+    if path.suffix != ".parquet":
+        return path.read_bytes()
+    table = pq.read_table(path)
+    texts = [*table.column_names, str(table.schema.metadata or "")]
+    for name in table.column_names:
+        if str(table.schema.field(name).type) in ("string", "large_string"):
+            texts += [str(v) for v in table.column(name).to_pylist()]
+    return "\n".join(texts).encode()
+
+
+def test_only_the_sealed_folder_reveals_which_code_is_the_agent(serial_study):
+    key = json.loads((serial_study / "sealed" / "allocation_key.json").read_text())
+    assert sorted(key[code] for code in "AB") == ["naive", "rl"]
+    names = [path.relative_to(serial_study).as_posix() for path in _open_files(serial_study)]
+    assert names == sorted(OPEN)  # nothing else is open: no job file, no learning curve
+    for path in _open_files(serial_study):
+        data = _texts(path)
+        assert not ARM_WORDS.search(data), (path, ARM_WORDS.search(data))
+        assert b'"rl"' not in path.read_bytes() and b'"naive"' not in path.read_bytes()
+    # every open table has the same columns, the same kinds of values and as many rows for
+    # either code: nothing but the outcomes differs between A and B
+    same = {"subject_id", "stride", "strides", "discontinued", "discontinuation_reason"}
+    same |= {"cycle_pct", "n_strides"}
+    for name in ("sessions.csv", "strides.parquet", "knee_curves.csv"):
+        path = serial_study / name
+        if name.endswith(".parquet"):
+            table = pq.read_table(path).to_pandas()
         else:
-            assert not ARM_WORDS.search(data), (path, ARM_WORDS.search(data))
-        checked += 1
-    assert checked == 7 + 6  # manifest, six tables and the six job files
+            table = pd.read_csv(path, keep_default_na=False)
+        a, b = (table[table.arm_code == code] for code in "AB")
+        assert len(a) == len(b) > 0, name
+        for column in table.columns:
+            if column in ("arm_code", "sequence"):
+                continue
+            kinds = {
+                code: {type(v).__name__ for v in part[column]}
+                for code, part in (("A", a), ("B", b))
+            }
+            assert kinds["A"] == kinds["B"], (name, column, kinds)
+            if column in same:
+                assert sorted(a[column]) == sorted(b[column]), (name, column)
+    strides = pq.read_table(serial_study / "strides.parquet").to_pandas()
+    for code, part in strides.groupby("arm_code"):
+        assert part.groupby(["subject_id", "session"]).size().eq(20).all(), code
+    # the job files hold the arm's whole record: they are sealed with the rest
+    assert sorted(p.name for p in (serial_study / "sealed" / "jobs").iterdir()) == [
+        f"S00{i}-{c}.json" for i in (1, 2, 3) for c in "AB"
+    ]
 
 
 # --------------------------------------------------------------------------- kill, resume
@@ -144,7 +207,7 @@ def test_a_killed_run_resumes_to_the_same_files(tiny_protocol, serial_study, tmp
     )
     try:
         deadline = time.monotonic() + 180
-        while not list((out / "jobs").glob("*.json")):
+        while not list((out / "sealed" / "jobs").glob("*.json")):
             assert runner.poll() is None, "the run ended before any job finished"
             assert time.monotonic() < deadline, "no job finished in time"
             time.sleep(0.02)
@@ -156,7 +219,7 @@ def test_a_killed_run_resumes_to_the_same_files(tiny_protocol, serial_study, tmp
         if runner.poll() is None:
             runner.kill()
     manifest = json.loads((out / "manifest.json").read_text())
-    done = len(list((out / "jobs").glob("*.json")))
+    done = len(list((out / "sealed" / "jobs").glob("*.json")))
     assert manifest["finished_at"] is None
     assert 1 <= done < 6, done
     assert not (out / "sessions.csv").exists()
@@ -198,14 +261,14 @@ def test_resume_reruns_missing_and_corrupt_jobs_only(serial_study, tiny_protocol
     out = tmp_path / "copy"
     shutil.copytree(serial_study, out)
     (out / "sessions.csv").unlink()
-    job_path(out, "S001-A").unlink()
-    corrupt = job_path(out, "S002-B")
+    job_path(out, "S001-A", sealed=True).unlink()
+    corrupt = job_path(out, "S002-B", sealed=True)
     corrupt.write_bytes(corrupt.read_bytes().replace(b'"falls":0', b'"falls":9', 1))
-    assert read_job(out, "S002-B") is None
-    untouched = job_path(out, "S003-A").stat().st_mtime_ns
+    assert read_job(out, "S002-B", sealed=True) is None
+    untouched = job_path(out, "S003-A", sealed=True).stat().st_mtime_ns
     result = run_study(tiny_protocol, out, executor="serial", resume=True)
     assert result.jobs_run == 2
-    assert job_path(out, "S003-A").stat().st_mtime_ns == untouched
+    assert job_path(out, "S003-A", sealed=True).stat().st_mtime_ns == untouched
     assert same_files(serial_study, out) == []
 
 
@@ -258,7 +321,10 @@ def test_a_subject_who_cannot_walk_is_a_discontinuation(tiny_protocol, tmp_path,
     sessions = pd.read_csv(out / "sessions.csv", keep_default_na=False)
     s2 = sessions[sessions.subject_id == "S002"]
     assert s2.discontinued.all() and (s2.strides == 0).all()
-    for session, reason in zip(s2.session, s2.discontinuation_reason, strict=True):
+    assert (s2.discontinuation_reason == "discontinued (reason sealed)").all()  # open: whether
+    reasons = pd.read_csv(out / "sealed" / "discontinuations.csv", keep_default_na=False)
+    assert reasons.subject_id.tolist() == ["S002", "S002"]  # sealed: why
+    for session, reason in zip(reasons.session, reasons.discontinuation_reason, strict=True):
         # one session per arm in this protocol: each is the arm's first, where it stopped
         assert (
             reason == f"cannot walk on day {session}: subject S002 could not start walking (test)"
@@ -353,6 +419,10 @@ def test_each_kind_writes_its_condition_columns(tmp_path, text, kind, rows, cond
     assert (sessions.period == 1).all() and (sessions.arm_code == "").all()
     strides = pq.read_table(out / "strides.parquet").to_pandas()
     curves = pd.read_csv(out / "learning_curves.csv")
+    assert not (out / "sealed").exists() and (out / "jobs").is_dir()  # open-label: nothing sealed
+    assert {"exploring", "cost", "state_0"} <= set(strides.columns)
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["sealed"] is None and manifest["allocation_key_sha256"] is None
     for column, values in conditions.items():
         assert set(sessions[column]) == values
         assert set(strides[column]) == values

@@ -11,7 +11,7 @@ import pandas as pd
 import pytest
 
 from reports import write_report
-from tests.reports.synthetic import SyntheticStudy, write_study
+from tests.reports.synthetic import SEALED, SyntheticStudy, write_study
 
 #: Seeds of the synthetic studies (fixed: each analysis's 95% CI covers the truth at these).
 SEEDS = {
@@ -37,14 +37,16 @@ def read_sessions(study: SyntheticStudy) -> pd.DataFrame:
 
 
 def swap_key(source: Path, target: Path) -> None:
-    """Copy a blinded study folder, swapping its allocation key (and the manifest's hash)."""
+    """Copy a blinded study folder, swapping its allocation key (and the manifest's hashes)."""
     shutil.copytree(source, target, ignore=shutil.ignore_patterns("report"))
-    key = json.loads((target / "allocation_key.json").read_text(encoding="utf-8"))
-    swapped = {"A": key["B"], "B": key["A"]}
+    path = target / SEALED["key"]
+    key = json.loads(path.read_text(encoding="utf-8"))
+    swapped = {**key, "A": key["B"], "B": key["A"]}
     data = (json.dumps(swapped, indent=2) + "\n").encode("utf-8")
-    (target / "allocation_key.json").write_bytes(data)
+    path.write_bytes(data)
     manifest = json.loads((target / "manifest.json").read_text(encoding="utf-8"))
     manifest["allocation_key_sha256"] = hashlib.sha256(data).hexdigest()
+    manifest["sealed"][SEALED["key"]] = hashlib.sha256(data).hexdigest()
     (target / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
 
 

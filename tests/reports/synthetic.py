@@ -3,7 +3,9 @@
 ``write_study(folder, kind, seed=...)`` writes every file of the contract for one protocol kind
 from a simple generative model whose parameters are returned as ``SyntheticStudy.truth``, so a
 test can check that each analysis recovers them. The cohort is a real ``cohort.generate`` draw
-written by ``Cohort.to_csv``, as the runner writes it.
+written by ``Cohort.to_csv``, as the runner writes it. A blinded crossover is written as the
+runner seals it: the key, the learning curves, the per-stride detail and the discontinuation
+reasons under ``sealed/``, their SHA-256 in the manifest's ``sealed``.
 
 Models (knee RMSE in degrees; ``u_i`` subject intercept, ``e`` residual noise):
 
@@ -52,6 +54,17 @@ ITERATIONS_TO_CONVERGENCE = {"fourier": (7.0, 1.5), "time": (12.0, 2.5)}
 BE_DECAY = {"fourier": 0.35, "time": 0.15}
 FOURIER_RMSE_SHIFT_DEG = -0.6
 N_ITERATIONS = 20
+# the sealed files of a blinded crossover, as protocols/STUDY_FOLDER.md names them
+SEALED = {
+    "key": "sealed/allocation_key.json",
+    "learning_curves": "sealed/learning_curves.csv",
+    "strides_detail": "sealed/strides_detail.parquet",
+    "discontinuations": "sealed/discontinuations.csv",
+}
+SEALED_REASON = "discontinued (reason sealed)"
+STRIDE_KEYS = ("subject_id", "session", "arm_code", "stride")
+OPEN_STRIDE_COLUMNS = (*STRIDE_KEYS, "knee_rmse_deg", "fell", "speed_m_s", "duration_s")
+DISCONTINUATION_COLUMNS = ("subject_id", "session", "arm_code", "discontinuation_reason")
 
 
 @dataclass(frozen=True)
@@ -133,16 +146,33 @@ def write_study(
         ],
         columns=["subject_id", "cycle_pct", "knee_deg"],
     )
-    _write_csv(sessions, folder / "sessions.csv")
     _write_csv(tables["knee_curves"], folder / "knee_curves.csv")
     _write_csv(target, folder / "target_knee.csv")
-    _write_csv(tables["learning_curves"], folder / "learning_curves.csv")
-    tables["strides"].to_parquet(folder / "strides.parquet", index=False)
-    key_sha = None
-    if key is not None:
-        key_bytes = (json.dumps(key, indent=2) + "\n").encode("utf-8")
-        (folder / "allocation_key.json").write_bytes(key_bytes)
+    key_sha, sealed = None, None
+    if key is None:
+        _write_csv(sessions, folder / "sessions.csv")
+        _write_csv(tables["learning_curves"], folder / "learning_curves.csv")
+        tables["strides"].to_parquet(folder / "strides.parquet", index=False)
+    else:
+        (folder / "sealed").mkdir(exist_ok=True)
+        stopped = sessions[sessions["discontinuation_reason"] != ""]
+        _write_csv(stopped[list(DISCONTINUATION_COLUMNS)], folder / SEALED["discontinuations"])
+        reasons = sessions["discontinuation_reason"].where(
+            sessions["discontinuation_reason"] == "", SEALED_REASON
+        )
+        _write_csv(sessions.assign(discontinuation_reason=reasons), folder / "sessions.csv")
+        _write_csv(tables["learning_curves"], folder / SEALED["learning_curves"])
+        strides = tables["strides"]
+        detail = [c for c in strides.columns if c not in OPEN_STRIDE_COLUMNS]
+        strides[list(OPEN_STRIDE_COLUMNS)].to_parquet(folder / "strides.parquet", index=False)
+        strides[[*STRIDE_KEYS, *detail]].to_parquet(folder / SEALED["strides_detail"], index=False)
+        key_bytes = (json.dumps({**key, "nonce": f"{seed:032x}"}, indent=2) + "\n").encode()
+        (folder / SEALED["key"]).write_bytes(key_bytes)
         key_sha = hashlib.sha256(key_bytes).hexdigest()
+        sealed = {
+            name: hashlib.sha256((folder / name).read_bytes()).hexdigest()
+            for name in sorted(SEALED.values())
+        }
     text = f"kind: {kind}\nname: synthetic-{kind}\nseed: {seed}\n"
     manifest = {
         "kneestudy_version": "0.1.0",
@@ -156,6 +186,7 @@ def write_study(
         },
         "outcome": {"primary": "knee_rmse_deg", "window_strides": window, "target": "normative"},
         "allocation_key_sha256": key_sha,
+        "sealed": sealed,
         "seeds": {
             "study": seed,
             "cohort": seed,
@@ -180,7 +211,7 @@ def write_study(
         },
     }
     (folder / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
-    (folder / "jobs").mkdir(exist_ok=True)
+    (folder / ("sealed/jobs" if key is not None else "jobs")).mkdir(exist_ok=True)
     return SyntheticStudy(folder, kind, truth, key)
 
 

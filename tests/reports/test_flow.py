@@ -32,7 +32,9 @@ def test_crossover_flow_counts(crossover):
     assert sum(flow.allocated.values()) == 24
     sessions = read_sessions(crossover)
     stopped = sessions.loc[sessions["discontinued"], "sequence"].iloc[0]
-    assert flow.discontinued[stopped] == 1 and flow.reasons[stopped] == {"repeated falls": 1}
+    assert flow.discontinued[stopped] == 1 and flow.reasons[stopped] == {
+        "discontinued (reason sealed)": 1  # the reason itself is sealed while blinded
+    }
     assert sum(flow.completed.values()) == 23
     assert sum(flow.analysed.values()) == 24 and sum(flow.complete.values()) == 23
     frame = flow.to_frame()

@@ -143,7 +143,9 @@ def test_unblinded_report(unblinded, crossover, reports_written):
     blinded_text = (reports_written["blinded_crossover"] / "report.md").read_text(encoding="utf-8")
     assert _HEX.sub("<h>", text).startswith(_HEX.sub("<h>", blinded_text))  # blinded part unchanged
     log = (unblinded / "unblinding_log.txt").read_text(encoding="utf-8")
-    assert re.match(r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ unblinded: allocation_key.json SHA-256 ", log)
+    assert re.match(
+        r"\d{4}-\d\d-\d\dT\d\d:\d\d:\d\dZ unblinded: sealed/allocation_key.json SHA-256 ", log
+    )
     assert "equal to the hash the earlier report.md recorded" in log
     assert log.strip() in text and "## Unblinded analysis" in text
     assert (unblinded / "figures" / "knee_trajectory_unblinded.png").stat().st_size > 1000
@@ -155,7 +157,7 @@ def test_unblinded_report(unblinded, crossover, reports_written):
 def test_tampered_key_is_refused(crossover, tmp_path, capsys):
     folder = tmp_path / "tampered"
     shutil.copytree(crossover.path, folder, ignore=shutil.ignore_patterns("report"))
-    key = folder / "allocation_key.json"
+    key = folder / "sealed" / "allocation_key.json"
     key.write_text(key.read_text(encoding="utf-8").replace('"rl"', '"RL" '), encoding="utf-8")
     with pytest.raises(InputError) as caught:
         write_report(folder, unblind=True)
@@ -169,6 +171,37 @@ def test_tampered_key_is_refused(crossover, tmp_path, capsys):
     assert main(["report", str(folder), "--unblind"]) == 2
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "the key was altered" in err
+
+
+@pytest.mark.parametrize(
+    "name", ["learning_curves.csv", "strides_detail.parquet", "discontinuations.csv"]
+)
+def test_a_tampered_sealed_file_is_refused(crossover, tmp_path, capsys, name):
+    folder = tmp_path / "tampered"
+    shutil.copytree(crossover.path, folder, ignore=shutil.ignore_patterns("report"))
+    path = folder / "sealed" / name
+    path.write_bytes(path.read_bytes() + b"\n")  # one byte more: a different SHA-256
+    with pytest.raises(InputError) as caught:
+        write_report(folder, unblind=True)
+    assert re.fullmatch(
+        f"{re.escape(str(path))}: has SHA-256 [0-9a-f]{{16}}…, but manifest.json "
+        f"sealed\\['sealed/{re.escape(name)}'\\] is [0-9a-f]{{16}}…: the sealed file was altered "
+        "or belongs to another study; not unblinding",
+        str(caught.value),
+    )
+    assert not (folder / "report").exists()  # refused before writing anything
+    assert main(["report", str(folder), "--unblind"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "the sealed file was altered" in err
+    assert main(["report", str(folder)]) == 0  # the blinded report reads no sealed file
+
+
+def test_a_missing_sealed_file_is_refused(crossover, tmp_path):
+    folder = tmp_path / "missing"
+    shutil.copytree(crossover.path, folder, ignore=shutil.ignore_patterns("report"))
+    (folder / "sealed" / "learning_curves.csv").unlink()
+    with pytest.raises(InputError, match=r"learning_curves\.csv: is missing; unblinding needs"):
+        write_report(folder, unblind=True)
 
 
 def test_unblinding_an_open_label_study_is_refused(studies):

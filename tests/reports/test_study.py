@@ -11,6 +11,7 @@ import pytest
 
 from cohort.errors import InputError
 from kneestudy.cli import main
+from reports.blinding import unseal
 from reports.study import FILES, load_study
 from tests.reports.synthetic import write_study
 
@@ -58,7 +59,11 @@ def test_loads_typed_tables(folder):
     assert sessions["discontinued"].dtype == bool and sessions["session"].dtype == "int64"
     assert sessions["knee_rmse_deg"].isna().sum() == 1  # the discontinued session
     assert (sessions["discontinuation_reason"] == "").sum() == len(sessions) - 1
-    assert study.strides["exploring"].dtype == bool
+    assert set(sessions["discontinuation_reason"]) == {"", "discontinued (reason sealed)"}
+    # blinded: only the open files are read; the sealed detail is not there yet
+    assert "exploring" not in study.strides.columns and "cost" not in study.strides.columns
+    assert study.learning_curves.empty and study.discontinuations is None
+    assert not study.unsealed
     assert len(study.knee_curves) == 101 * len(sessions)
     assert set(study.subjects["role"]) == {"test"} and len(study.test_subject_ids) == 6
 
@@ -83,9 +88,48 @@ def test_missing_file(folder, name):
         load_study(folder)
     assert str(caught.value) == (
         f"{folder / name}: is missing; a study folder holds manifest.json, subjects.csv, "
-        "sessions.csv, strides.parquet, knee_curves.csv, target_knee.csv, learning_curves.csv "
+        "sessions.csv, strides.parquet, knee_curves.csv, target_knee.csv "
         "(see protocols/STUDY_FOLDER.md)"
     )
+
+
+def test_an_open_label_study_needs_its_learning_curves(tmp_path):
+    folder = write_study(tmp_path / "s", "step_budget", seed=1, n_subjects=3).path
+    (folder / "learning_curves.csv").unlink()
+    with pytest.raises(InputError) as caught:
+        load_study(folder)
+    assert str(caught.value) == (
+        f"{folder / 'learning_curves.csv'}: is missing; a study folder holds manifest.json, "
+        "subjects.csv, sessions.csv, strides.parquet, knee_curves.csv, target_knee.csv, "
+        "learning_curves.csv (see protocols/STUDY_FOLDER.md)"
+    )
+
+
+def test_a_blinded_study_is_read_without_its_sealed_folder(folder):
+    shutil.rmtree(folder / "sealed")
+    study = load_study(folder)  # nothing under sealed/ is needed, or read, while blinded
+    assert len(study.sessions) == 12 and study.learning_curves.empty
+
+
+def test_unsealing_joins_the_sealed_tables(folder):
+    study = load_study(folder)
+    key, opened = unseal(study)
+    assert key == {"A": "rl", "B": "naive"} and opened.unsealed
+    assert (
+        study.strides.columns.tolist()
+        == opened.strides.columns.tolist()[: len(study.strides.columns)]
+    )
+    assert opened.strides["exploring"].dtype == bool and len(opened.strides) == len(study.strides)
+    assert set(opened.learning_curves["arm_code"]) == {"A"}  # only the agent arm learns
+    assert opened.discontinuations["discontinuation_reason"].tolist() == ["repeated falls"]
+
+
+def test_a_blinded_manifest_must_list_the_sealed_files(folder):
+    manifest = json.loads((folder / "manifest.json").read_text(encoding="utf-8"))
+    del manifest["sealed"]
+    (folder / "manifest.json").write_text(json.dumps(manifest), encoding="utf-8")
+    with pytest.raises(InputError, match=r"manifest.json: sealed must map each sealed file"):
+        load_study(folder)
 
 
 def test_missing_column(folder):
