@@ -9,7 +9,8 @@ the pre-specified analyses of its protocol kind and writes ``DIR/report/``: ``re
 Modules: :mod:`~reports.study` (loading), :mod:`~reports.crossover`, :mod:`~reports.survival`,
 :mod:`~reports.budget`, :mod:`~reports.representation` (analyses per protocol kind),
 :mod:`~reports.consort`, :mod:`~reports.baseline`, :mod:`~reports.safety` (every study),
-:mod:`~reports.figures`, :mod:`~reports.render`, :mod:`~reports.blinding` and
+:mod:`~reports.figures`, :mod:`~reports.render`, :mod:`~reports.blinding`,
+:mod:`~reports.unsealed` (a blinded crossover's sealed data, once unblinded) and
 :mod:`~reports.report` (the whole report). This layer imports no simulation code.
 """
 

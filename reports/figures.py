@@ -296,6 +296,52 @@ def plot_be_curves(be_curves: pd.DataFrame, *, ax: Axes | None = None) -> Axes:
     return ax
 
 
+def plot_learning_curve(
+    curve: pd.DataFrame, *, naive_rmse_deg: float = float("nan"), ax: Axes | None = None
+) -> Axes:
+    """The agent arm's knee RMSE per learning iteration against strides learnt (unblinded).
+
+    Args:
+        curve: :func:`reports.unsealed.learning_curve` output.
+        naive_rmse_deg: the naive arm's mean session outcome, drawn as a reference line.
+        ax: where to draw (a new figure if ``None``).
+    """
+    ax = ax or new_axes()
+    x = curve["strides_seen"].to_numpy(float)
+    colour = arm_colour("rl")
+    ax.fill_between(
+        x,
+        curve["rmse_ci_low_deg"].to_numpy(float),
+        curve["rmse_ci_high_deg"].to_numpy(float),
+        color=colour,
+        alpha=0.2,
+        linewidth=0,
+    )
+    ax.plot(
+        x,
+        curve["rmse_mean_deg"],
+        color=colour,
+        linewidth=2,
+        marker="o",
+        markersize=3,
+        label=f"{arm_name('rl')} (mean ± 95% CI across subjects)",
+    )
+    if np.isfinite(naive_rmse_deg):
+        ax.axhline(
+            naive_rmse_deg,
+            color=arm_colour("naive"),
+            linestyle="--",
+            linewidth=1.5,
+            label=f"{arm_name('naive')} (mean session outcome)",
+        )
+    ax.set_xlabel("strides learnt by the agent (all its sessions)")
+    ax.set_ylabel("mean knee RMSE per iteration (deg)")
+    ax.set_title("Learning curve of the RL arm")
+    ax.margins(y=0.2)
+    ax.legend(frameon=False, fontsize=8)
+    return ax
+
+
 def plot_consort(flow: ConsortFlow, *, ax: Axes | None = None) -> Axes:
     """Draw the CONSORT flow: one column per allocation group below enrolment.
 

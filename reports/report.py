@@ -17,7 +17,7 @@ from pathlib import Path
 import pandas as pd
 from matplotlib.axes import Axes
 
-from reports import budget, crossover, figures, representation, survival
+from reports import budget, crossover, figures, representation, survival, unsealed
 from reports.baseline import table_one
 from reports.blinding import (
     ARMS,
@@ -510,8 +510,51 @@ def _unblinded_report(
         name="adverse_events_unblinded",
     )
     _outcome_figures(study, writer, rows, key=key)
+    _sealed_data(study, writer, key)
     writer.add(
         Heading("Unblinding log", 3),
         Bullets(tuple(log.read_text(encoding="utf-8").splitlines())),
     )
     return results
+
+
+def _sealed_data(study: Study, writer: _Writer, key: dict[str, str]) -> None:
+    """The sealed files' content: the RL arm's learning curve, impedances, reasons."""
+    subjects = study.test_subject_ids
+    rl_code = next(code for code, arm in key.items() if arm == "rl")
+    curves = study.learning_curves[study.learning_curves["arm_code"] == rl_code]
+    curve = unsealed.learning_curve(curves, subjects)
+    rows = outcome_sessions(study.test_sessions)
+    naive = rows.loc[rows["arm_code"].map(key) == "naive", OUTCOME].to_numpy(float)
+    writer.add(Heading("Learning and knee impedances (sealed data)", 3))
+    writer.table(curve, "learning_curve_unblinded", show=False)
+    if len(curve):
+        writer.figure(
+            figures.plot_learning_curve(
+                curve, naive_rmse_deg=float(naive.mean()) if len(naive) else float("nan")
+            ),
+            "learning_curve_unblinded",
+            "Mean knee RMSE per learning iteration of the RL arm across subjects (95% CI band), "
+            "against the strides its agent has learnt over all its sessions; dashed: the naive "
+            "arm's mean session outcome.",
+        )
+    strides = study.strides[study.strides["subject_id"].isin(subjects)]
+    window = int((study.manifest.get("outcome") or {}).get("window_strides") or 50)
+    writer.table(
+        unsealed.impedances(
+            strides.assign(arm=strides["arm_code"].map(key)), arm="arm", window=window
+        ),
+        "impedances_unblinded",
+        f"Knee impedances by arm over each session's outcome window (last {window} non-fallen "
+        "strides; mean and SD), and the fraction of exploring strides",
+    )
+    stopped = study.discontinuations
+    if stopped is not None:
+        stopped = stopped[stopped["subject_id"].isin(subjects)]
+        writer.table(
+            unsealed.discontinuation_reasons(
+                stopped.assign(arm=stopped["arm_code"].map(key)), arm="arm"
+            ),
+            "discontinuations_unblinded",
+            "Discontinuation reasons by arm (sealed while blinded)",
+        )

@@ -149,6 +149,12 @@ def test_unblinded_report(unblinded, crossover, reports_written):
     assert "equal to the hash the earlier report.md recorded" in log
     assert log.strip() in text and "## Unblinded analysis" in text
     assert (unblinded / "figures" / "knee_trajectory_unblinded.png").stat().st_size > 1000
+    # the sealed data, once opened: the RL arm's learning curve, impedances, reasons
+    assert (unblinded / "figures" / "learning_curve_unblinded.png").stat().st_size > 1000
+    for name in ("learning_curve", "impedances", "discontinuations"):
+        assert (unblinded / "tables" / f"{name}_unblinded.csv").is_file(), name
+    heading = "Learning and knee impedances (sealed data)"
+    assert heading in text and heading not in blinded_text and "repeated falls" in text
     body, last = text.rstrip("\n").rsplit("\n", 1)
     assert last.startswith("Report SHA-256 (unblinded report;")
     assert last.endswith(hashlib.sha256((body + "\n").encode("utf-8")).hexdigest())
