@@ -269,7 +269,7 @@ class BlindedCrossover:
     """Daily sessions, half with the agent adapting and half naive, under arm codes A/B.
 
     The agent of a subject continues from its previous agent day. The code → arm key is
-    written only to ``allocation_key.json``.
+    written only to ``sealed/allocation_key.json``.
     """
 
     kind: Literal["blinded_crossover"] = field(metadata=doc("the protocol kind"))

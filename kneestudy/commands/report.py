@@ -28,8 +28,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--unblind",
         action="store_true",
         help=(
-            "open allocation_key.json after checking its SHA-256 against manifest.json, "
-            "append to report/unblinding_log.txt and add the unblinded section (rl - naive)"
+            "open sealed/ after checking the SHA-256 of the key and of every sealed file against "
+            "manifest.json, append to report/unblinding_log.txt and add the unblinded section "
+            "(rl - naive)"
         ),
     )
     parser.set_defaults(func=run)

@@ -3,7 +3,7 @@
 #
 # Twelve subjects, ten daily sessions of 500 strides (about 9 minutes of walking each), five
 # per arm in a randomised balanced order. The agent carries over from one of its days to the
-# next. Arms are stored as codes A/B; the key is sealed in allocation_key.json.
+# next. Arms are stored as codes A/B; the key is sealed in sealed/allocation_key.json.
 study:
   name: blinded-crossover
   seed: 20261213

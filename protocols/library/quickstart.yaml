@@ -4,7 +4,7 @@
 # Harmonic-RL agent adapts the knee's swing-extension impedance (continuing from its
 # previous agent day); in the other two the knee keeps its body-mass-normalised impedance.
 # Sessions are stored under the codes A and B only; the key is sealed in
-# allocation_key.json. Run: kneestudy run quickstart --out study
+# sealed/allocation_key.json. Run: kneestudy run quickstart --out study
 study:
   name: quickstart
   seed: 20261213
