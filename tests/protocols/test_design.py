@@ -61,6 +61,25 @@ def test_the_key_is_either_way_round_and_the_design_is_reproducible(tmp_path):
     )
 
 
+def test_the_sealed_key_carries_a_nonce_so_its_hash_names_no_arm(tmp_path):
+    import hashlib
+    import json
+
+    design = _crossover(tmp_path, n=6, days=4)
+    data = design.allocation_key_bytes()
+    sealed = json.loads(data)
+    assert {k: sealed[k] for k in "AB"} == design.allocation_key
+    assert sealed["nonce"] == design.key_nonce and len(bytes.fromhex(sealed["nonce"])) == 16
+    assert _crossover(tmp_path, n=6, days=4).allocation_key_bytes() == data  # reproducible
+    assert _crossover(tmp_path, n=6, days=4, seed=8).key_nonce != design.key_nonce
+    # the two keys without a nonce, as the file would hold them: neither matches the hash
+    bare = [
+        (json.dumps(key, indent=2, sort_keys=True) + "\n").encode()
+        for key in ({"A": "rl", "B": "naive"}, {"A": "naive", "B": "rl"})
+    ]
+    assert hashlib.sha256(data).digest() not in {hashlib.sha256(b).digest() for b in bare}
+
+
 def test_jobs_are_blind_and_seeded_by_position(tmp_path):
     design = _crossover(tmp_path, n=3, days=2)
     assert [job.job_id for job in design.jobs] == [

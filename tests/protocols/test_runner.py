@@ -229,6 +229,8 @@ def test_a_killed_run_resumes_to_the_same_files(tiny_protocol, serial_study, tmp
     assert same_files(serial_study, out) == []
     resumed = json.loads((out / "manifest.json").read_text())
     assert resumed["finished_at"] is not None and len(resumed["resumed_at"]) == 1
+    reference = json.loads((serial_study / "manifest.json").read_text())
+    assert resumed["sealed"] == reference["sealed"] and len(resumed["sealed"]) == 4
 
 
 def _children(pid: int) -> list[int]:
