@@ -557,6 +557,43 @@ def _identified(rows: list[dict[str, Any]], identity: Mapping[str, Any]) -> list
     return [{**identity, **row} for row in rows]
 
 
+def _not_walked(
+    plan: SubjectPlan,
+    *,
+    sessions: Sequence[int],
+    arm_code: str,
+    reason: str,
+    target: np.ndarray | None = None,
+    extra: Mapping[str, Any] | None = None,
+    crossover: bool = False,
+) -> dict[str, Any]:
+    """The result of a job that could not walk: one discontinued row per session, no data.
+
+    ``crossover`` sessions are also their periods; other kinds have one period.
+    """
+    rows = [
+        _session_row(
+            plan,
+            session=session,
+            period=session if crossover else 1,
+            arm_code=arm_code,
+            log=None,
+            outcome=None,
+            reason=reason,
+            extra=extra,
+        )
+        for session in sessions
+    ]
+    return _result(
+        sessions=rows,
+        strides=[],
+        learning_curves=[],
+        knee_curves=[],
+        targets=_target_rows(plan.subject_id, target),
+        reason=reason,
+    )
+
+
 # ------------------------------------------------------------------------- the job functions
 def crossover_arm(entry: CrossoverArmEntry, seed: int) -> dict[str, Any]:
     """All sessions of one subject in one crossover arm.
@@ -574,26 +611,12 @@ def crossover_arm(entry: CrossoverArmEntry, seed: int) -> dict[str, Any]:
     try:
         target = target_curve(plan, outcome.target)
     except WalkerError as error:
-        reason = f"cannot walk: {error}"
-        rows = [
-            _session_row(
-                plan,
-                session=s,
-                period=s,
-                arm_code=entry.arm_code,
-                log=None,
-                outcome=None,
-                reason=reason,
-            )
-            for s in entry.sessions
-        ]
-        return _result(
-            sessions=rows,
-            strides=[],
-            learning_curves=[],
-            knee_curves=[],
-            targets=_target_rows(plan.subject_id, None),
-            reason=reason,
+        return _not_walked(
+            plan,
+            sessions=entry.sessions,
+            arm_code=entry.arm_code,
+            reason=f"cannot walk: {error}",
+            crossover=True,
         )
     agent = None
     if entry.arm == "rl":
@@ -787,23 +810,13 @@ def pretrained_run(
     condition = {"init": entry.init, "budget_strides": entry.budget_strides}
 
     def not_run(reason: str, target: np.ndarray | None) -> dict[str, Any]:
-        row = _session_row(
+        return _not_walked(
             plan,
-            session=entry.session,
-            period=1,
+            sessions=[entry.session],
             arm_code="",
-            log=None,
-            outcome=None,
             reason=reason,
+            target=target,
             extra={**condition, "converged_stride": entry.budget_strides, "converged": False},
-        )
-        return _result(
-            sessions=[row],
-            strides=[],
-            learning_curves=[],
-            knee_curves=[],
-            targets=_target_rows(plan.subject_id, target),
-            reason=reason,
         )
 
     try:
@@ -873,24 +886,12 @@ def step_budget_run(entry: StepBudgetEntry, seed: int) -> dict[str, Any]:
         target = target_curve(plan, outcome.target)
         walker = Walker(plan.subject, seed=plan.walker_seed)
     except WalkerError as error:
-        reason = f"cannot walk: {error}"
-        row = _session_row(
+        return _not_walked(
             plan,
-            session=entry.session,
-            period=1,
+            sessions=[entry.session],
             arm_code="",
-            log=None,
-            outcome=None,
-            reason=reason,
+            reason=f"cannot walk: {error}",
             extra={**condition, "rmse_naive_deg": math.nan},
-        )
-        return _result(
-            sessions=[row],
-            strides=[],
-            learning_curves=[],
-            knee_curves=[],
-            targets=_target_rows(plan.subject_id, None),
-            reason=reason,
         )
     phases = parameter_phases(learning.phases)
     width = state_width([learning.representation], learning.n_harmonics)
@@ -979,24 +980,12 @@ def representation_run(entry: RepresentationEntry, seed: int) -> dict[str, Any]:
         target = target_curve(plan, outcome.target)
         walker = Walker(plan.subject, seed=plan.walker_seed)
     except WalkerError as error:
-        reason = f"cannot walk: {error}"
-        row = _session_row(
+        return _not_walked(
             plan,
-            session=entry.session,
-            period=1,
+            sessions=[entry.session],
             arm_code="",
-            log=None,
-            outcome=None,
-            reason=reason,
+            reason=f"cannot walk: {error}",
             extra={**condition, **be_missing},
-        )
-        return _result(
-            sessions=[row],
-            strides=[],
-            learning_curves=[],
-            knee_curves=[],
-            targets=_target_rows(plan.subject_id, None),
-            reason=reason,
         )
     agent = make_agent(
         settings,
