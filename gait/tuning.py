@@ -1,7 +1,9 @@
 """Search for healthy-gait parameters with CMA-ES (rerunnable: ``python -m gait.tuning``).
 
-The objective walks a few bodies spanning the cohort (1.50 m/45 kg, 1.75 m/75 kg,
-2.00 m/130 kg) with one parameter set scaled by body, and scores:
+The objective walks bodies spanning the cohort (``TUNING_BODIES``: 1.50 m/45 kg,
+1.75 m/75 kg, 2.00 m/130 kg, 1.55 m/90 kg, 1.95 m/70 kg, each a nominal subject with
+the default population's gait noise) with one parameter set scaled by body, and
+scores (time and speed targets Froude-scaled by leg length):
 
 * falls (heavily), and strides not walked;
 * distance from human gait targets: stride time, speed, vertical GRF peak,
@@ -10,9 +12,12 @@ The objective walks a few bodies spanning the cohort (1.50 m/45 kg, 1.75 m/75 kg
 * robustness: with ``randomise_knee`` the prosthetic knee's phase impedances are
   redrawn within ``KNEE_PARAMETER_BOUNDS`` every stride, as an RL agent would.
 
-Needs the optional ``cma`` package (``pip install -e ".[tune]"``). The search takes
-minutes on 2 cores; its best parameters are printed as a ``GaitParameters(...)``
-literal to paste into ``gait/controller.py``.
+Needs the optional ``cma`` package (``pip install -e ".[tune]"``). The shipped
+defaults came from three stages, each 10-25 minutes on 2 cores, every stage starting
+from the previous one's best (the last: ``python -m gait.tuning --iterations 16
+--strides 30 --random-strides 60 --sigma 0.15 --population 14 --randomise-knee``).
+The best parameters are printed as a ``GaitParameters(...)`` literal to paste into
+``gait/controller.py`` (``--progress-file`` keeps the best so far).
 """
 
 from __future__ import annotations
