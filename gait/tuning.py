@@ -35,7 +35,7 @@ import numpy as np
 from cohort import Subject
 from gait.controller import REFERENCE_LEG_LENGTH_M, GaitParameters
 from gait.metrics import summarise
-from gait.prosthesis import PHASES, KneeImpedance
+from gait.prosthesis import PHASES, KneeImpedance, scaled_bounds
 from gait.walker import Walker, WalkerError
 
 #: (height m, mass kg) of the bodies the search walks.
@@ -107,8 +107,6 @@ def _band(value: float, low: float, high: float, scale: float) -> float:
 
 
 def _knee_sampler(rng: np.random.Generator, walker: Walker) -> Callable[[], dict]:
-    from gait.prosthesis import scaled_bounds
-
     bounds = scaled_bounds(walker.body.mass_kg)
 
     def draw() -> dict[str, KneeImpedance]:

@@ -36,6 +36,7 @@ import numpy as np
 from gait.body import BodyParameters, body_parameters
 from gait.controller import (
     GRAVITY_M_S2,
+    REFERENCE_LEG_LENGTH_M,
     GaitController,
     GaitParameters,
     ScaledGait,
@@ -184,7 +185,9 @@ class Walker:
         self._duration_sd = DURATION_NOISE_PER_CV * float(getattr(subject, "stride_time_cv", 0.0))
         self._knee_noise_sd_deg = float(getattr(subject, "knee_noise_sd_deg", 0.0))
         self._weight_n = self.body.mass_kg * GRAVITY_M_S2
-        self._max_stride_s = MAX_STRIDE_S * math.sqrt(self.body.leg_length_m / 0.9275)
+        self._max_stride_s = MAX_STRIDE_S * math.sqrt(
+            self.body.leg_length_m / REFERENCE_LEG_LENGTH_M
+        )
         self._prosthetic_knee = LEG_QPOS[self.body.prosthetic_side] + KNEE
         healthy = self.controller.healthy
         self._healthy_knee = LEG_QPOS[healthy] + KNEE
