@@ -180,6 +180,9 @@ class GaitController:
         self._act_healthy_knee = self._actuator[joint_name(self.healthy, "knee")]
         self._act_healthy_ankle = self._actuator[joint_name(self.healthy, "ankle")]
         self._act_prosthetic_knee = self._actuator[joint_name(self.prosthetic, "knee")]
+        self._prosthetic_knee_q = LEG_QPOS[self.prosthetic] + KNEE
+        self._prosthetic_ankle_x = SENSOR_ANKLE_X[self.prosthetic]
+        self._prosthetic_touch = SENSOR_TOUCH[self.prosthetic]
         g = self.gait
         self._fall_z = -0.35 * body.leg_length_m
         self._swing_ab_s = g.swing_flex_s + g.swing_extend_s
@@ -349,28 +352,29 @@ class GaitController:
         com_x: float,
     ) -> None:
         phase = self.knee_phase
-        side = self.prosthetic
-        knee_rad = qpos[LEG_QPOS[side] + KNEE]
-        new_phase = phase
         # stf -> ste when the COM passes ahead of the prosthetic ankle;
         # ste -> swf at toe-off (prosthetic leg in swing and unloaded);
         # swf -> swe at peak flexion (above 20 degrees the knee stops flexing).
-        if phase == 0 and com_x > sensor[SENSOR_ANKLE_X[side]]:
-            new_phase = 1
-        elif (
-            phase == 1
-            and self.swing == side
-            and sensor[SENSOR_TOUCH[side]] < self.contact_threshold_n
-        ):
-            new_phase = 2
+        if phase == 0:
+            if com_x <= sensor[self._prosthetic_ankle_x]:
+                return
+            self.knee_phase = 1
+        elif phase == 1:
+            if not (
+                self._swing_is_prosthetic
+                and sensor[self._prosthetic_touch] < self.contact_threshold_n
+            ):
+                return
+            self.knee_phase = 2
             self.toe_off_s = time_s
-        elif (
-            phase == 2
-            and knee_rad > PEAK_FLEXION_MIN_RAD
-            and qvel[LEG_QPOS[side] + KNEE] < SWE_ONSET_RATE_RAD_S
-        ):
-            new_phase = 3
+        elif phase == 2:
+            if not (
+                qpos[self._prosthetic_knee_q] > PEAK_FLEXION_MIN_RAD
+                and qvel[self._prosthetic_knee_q] < SWE_ONSET_RATE_RAD_S
+            ):
+                return
+            self.knee_phase = 3
             self.swe_onset_s = time_s
-        if new_phase != phase:
-            self.knee_phase = new_phase
-            self._write_knee_gains()
+        else:
+            return
+        self._write_knee_gains()
