@@ -4,7 +4,9 @@ After Yin, Loken & van de Panne (2007), "SIMBICON: simple biped locomotion
 control", ACM Trans Graph 26(3):105, with three swing states:
 
 * A (``swing_flex_s``): the swing thigh is driven forward and the swing knee flexes;
-* B (``swing_extend_s``): the knee extends while the thigh is held forward;
+* B (``swing_extend_s``): the knee extends while the thigh is held forward; B lasts
+  until the swing knee is below ``knee_extended_rad`` (a user waits for a slow
+  prosthetic knee before loading it), at most ``extension_wait_s`` longer;
 * C (until the swing foot touches down): the thigh retracts with the knee straight.
 
 The stance hip holds the trunk's pitch (SIMBICON torso control: the stance-hip
@@ -17,6 +19,7 @@ regulates balance and speed when the prosthesis changes under it. The stance kne
 yields to a flexed target just after heel strike (loading response), then holds
 near extension; the stance ankle pushes off late in stance.
 
+The default parameters were found by CMA-ES (``gait/tuning.py``).
 Parameters are stated for a reference body (1.75 m, 75 kg) and scaled by the
 body (not tuned per subject): stiffnesses by ``M*H``, damping by ``M*H*sqrt(L/L0)``,
 state durations by ``sqrt(L/L0)``, ``c_d`` by ``L0/L``, ``c_v`` by ``sqrt(L0/L)`` and
