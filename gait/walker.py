@@ -104,6 +104,9 @@ class StrideRecord:
         fell: the stride ended in a fall, stall or divergence (the walker restarted).
         diverged: the simulation went numerically unstable.
         index: stride number since the walker was created (0-based).
+        heel_strike_healthy_knee_deg: healthy knee angle at its own heel strike
+            (without measurement noise).
+        healthy_heel_strike_pct: healthy heel strike, % of the prosthetic cycle.
     """
 
     duration_s: float
