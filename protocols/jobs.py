@@ -594,6 +594,35 @@ def _not_walked(
     )
 
 
+def _trained_session_result(
+    plan: SubjectPlan,
+    *,
+    row: dict[str, Any],
+    log: SessionLog,
+    identity: Mapping[str, Any],
+    iterations: list[dict[str, Any]],
+    batch_size: int,
+    knee_curves: list[dict[str, Any]],
+    target: np.ndarray,
+    reason: str,
+) -> dict[str, Any]:
+    """The result of a job that trained one session: its row, strides and learning curve."""
+    first_be = float(iterations[0]["bellman_error"]) if iterations else math.nan
+    return _result(
+        sessions=[row],
+        strides=[log.columns(identity)],
+        learning_curves=_identified(
+            learning_curve_rows(
+                iterations, log, batch_size=batch_size, first_bellman_error=first_be
+            ),
+            identity,
+        ),
+        knee_curves=_identified(knee_curves, identity),
+        targets=_target_rows(plan.subject_id, target),
+        reason=reason,
+    )
+
+
 # ------------------------------------------------------------------------- the job functions
 def crossover_arm(entry: CrossoverArmEntry, seed: int) -> dict[str, Any]:
     """All sessions of one subject in one crossover arm.
@@ -849,7 +878,6 @@ def pretrained_run(
     settled = convergence(
         rmse, log.fell, window=entry.convergence.window, tolerance=entry.convergence.tolerance
     )
-    first_be = float(iterations[0]["bellman_error"]) if iterations else math.nan
     converged_stride = settled.converged_stride if settled.converged else entry.budget_strides
     row = _session_row(
         plan,
@@ -861,17 +889,15 @@ def pretrained_run(
         reason=reason,
         extra={**condition, "converged_stride": converged_stride, "converged": settled.converged},
     )
-    return _result(
-        sessions=[row],
-        strides=[log.columns(identity)],
-        learning_curves=_identified(
-            learning_curve_rows(
-                iterations, log, batch_size=learning.batch_size, first_bellman_error=first_be
-            ),
-            identity,
-        ),
-        knee_curves=_identified(log.knee_curve(outcome.window_strides), identity),
-        targets=_target_rows(plan.subject_id, target),
+    return _trained_session_result(
+        plan,
+        row=row,
+        log=log,
+        identity=identity,
+        iterations=iterations,
+        batch_size=learning.batch_size,
+        knee_curves=log.knee_curve(outcome.window_strides),
+        target=target,
         reason=reason,
     )
 
@@ -935,7 +961,6 @@ def step_budget_run(entry: StepBudgetEntry, seed: int) -> dict[str, Any]:
         "arm_code": "",
         "budget_strides": entry.budget_strides,
     }
-    first_be = float(iterations[0]["bellman_error"]) if iterations else math.nan
     row = _session_row(
         plan,
         session=entry.session,
@@ -946,19 +971,17 @@ def step_budget_run(entry: StepBudgetEntry, seed: int) -> dict[str, Any]:
         reason=reason,
         extra={**condition, "rmse_naive_deg": rmse_naive},
     )
-    return _result(
-        sessions=[row],
-        strides=[log.columns(identity)],
-        learning_curves=_identified(
-            learning_curve_rows(
-                iterations, log, batch_size=learning.batch_size, first_bellman_error=first_be
-            ),
-            identity,
-        ),
-        knee_curves=_identified(log.knee_curve(entry.eval_strides, start=trained), identity)
+    return _trained_session_result(
+        plan,
+        row=row,
+        log=log,
+        identity=identity,
+        iterations=iterations,
+        batch_size=learning.batch_size,
+        knee_curves=log.knee_curve(entry.eval_strides, start=trained)
         if evaluated is not None
         else [],
-        targets=_target_rows(plan.subject_id, target),
+        target=target,
         reason=reason,
     )
 
@@ -1004,7 +1027,6 @@ def representation_run(entry: RepresentationEntry, seed: int) -> dict[str, Any]:
         "arm_code": "",
         "representation": entry.representation,
     }
-    first_be = float(iterations[0]["bellman_error"]) if iterations else math.nan
     to_convergence = getattr(agent, "iterations_to_convergence_", None)
     be = {
         "be_initial": _optional_float(getattr(agent, "be_initial_", None)),
@@ -1024,17 +1046,15 @@ def representation_run(entry: RepresentationEntry, seed: int) -> dict[str, Any]:
         reason=reason,
         extra={**condition, **be},
     )
-    return _result(
-        sessions=[row],
-        strides=[log.columns(identity)],
-        learning_curves=_identified(
-            learning_curve_rows(
-                iterations, log, batch_size=learning.batch_size, first_bellman_error=first_be
-            ),
-            identity,
-        ),
-        knee_curves=_identified(log.knee_curve(outcome.window_strides), identity),
-        targets=_target_rows(plan.subject_id, target),
+    return _trained_session_result(
+        plan,
+        row=row,
+        log=log,
+        identity=identity,
+        iterations=iterations,
+        batch_size=learning.batch_size,
+        knee_curves=log.knee_curve(outcome.window_strides),
+        target=target,
         reason=reason,
     )
 
