@@ -1,8 +1,9 @@
 """Stride-level walking API: ``Walker(subject, seed=...).step_stride(knee) -> StrideRecord``.
 
 A stride runs from one heel strike of the prosthetic foot to the next. The
-simulation advances ``mj_step(model, data, nstep=5)`` (5 ms) between 200 Hz
-controller ticks; the impedance laws run inside MuJoCo.
+simulation advances ``mj_step(model, data, nstep=n)`` between 200 Hz controller
+ticks, with ``n = 5 ms / timestep`` (5 steps of the model's default 1 ms timestep);
+the impedance laws run inside MuJoCo.
 
 Gait noise comes from the subject and the walker's seed:
 
@@ -53,7 +54,10 @@ from gait.model import (
 from gait.prosthesis import PHASES, KneeImpedance, naive_knee_for_mass
 
 CONTROL_RATE_HZ = 200
-STEPS_PER_TICK = 5
+#: Controller period, s.
+CONTROL_TICK_S = 1.0 / CONTROL_RATE_HZ
+#: How far ``steps * timestep`` may miss the controller period, s.
+TICK_TOLERANCE_S = 1e-9
 CYCLE_POINTS = 101
 #: Strides walked (and discarded) before the steady state is saved.
 WARMUP_STRIDES = 6
@@ -70,6 +74,37 @@ DURATION_NOISE_CLIP_SD = 2.0
 GRF_SMOOTHING_S = 0.020
 #: Standing starts tried before a subject is declared unable to walk.
 WARMUP_ATTEMPTS = 3
+#: Margins cut from each end of the prosthetic swing (toe-off to heel strike) before toe
+#: clearance and swing GRF are read, % of the cycle: they keep the foot's own lift-off and
+#: landing out of the window.
+SWING_MARGIN_PCT = 5.0
+#: Contact spheres of a foot, by prefix (``heel_right``, ``toe_right``).
+FOOT_SPHERES = ("heel", "toe")
+
+
+def steps_per_tick(timestep_s: float) -> int:
+    """Physics steps per 200 Hz controller tick for a physics timestep.
+
+    Args:
+        timestep_s: physics timestep, s.
+
+    Returns:
+        ``round(CONTROL_TICK_S / timestep_s)``, at least 1.
+
+    Raises:
+        ValueError: ``timestep_s`` is not positive, or does not divide the 5 ms controller
+            period into a whole number of steps (within ``TICK_TOLERANCE_S``).
+    """
+    expected = (
+        f"expected a timestep > 0 s that divides the {1000 * CONTROL_TICK_S:g} ms controller "
+        "period into a whole number of steps (e.g. 0.001 or 0.0005)"
+    )
+    if not (math.isfinite(timestep_s) and timestep_s > 0):
+        raise ValueError(f"timestep_s = {timestep_s!r}: {expected}")
+    steps = round(CONTROL_TICK_S / timestep_s)
+    if steps < 1 or abs(steps * timestep_s - CONTROL_TICK_S) > TICK_TOLERANCE_S:
+        raise ValueError(f"timestep_s = {timestep_s!r}: {expected}")
+    return steps
 
 
 class WalkerError(RuntimeError):
@@ -82,6 +117,11 @@ class WalkerError(RuntimeError):
     def __init__(self, message: str, walked_s: float) -> None:
         super().__init__(message)
         self.walked_s = walked_s
+
+
+def _nan_curve() -> np.ndarray:
+    """A cycle curve with no data, shape ``(101,)``."""
+    return np.full(CYCLE_POINTS, np.nan)
 
 
 @dataclass(frozen=True, slots=True)
@@ -107,6 +147,18 @@ class StrideRecord:
         heel_strike_healthy_knee_deg: healthy knee angle at its own heel strike
             (without measurement noise).
         healthy_heel_strike_pct: healthy heel strike, % of the prosthetic cycle.
+        grf_prosthetic_smooth_bw, grf_healthy_smooth_bw: vertical GRF per foot as the
+            20 ms moving average (the one ``grf_peak_bw`` is taken from), body weights,
+            shape ``(101,)``; GRF peak features are read from these.
+        min_toe_clearance_mm: lowest point of the prosthetic foot's contact spheres
+            (sphere centre height minus radius) above the floor, minimum over the
+            prosthetic swing window, mm; negative if a sphere sinks into the floor. The
+            window runs from toe-off + ``SWING_MARGIN_PCT`` to heel strike -
+            ``SWING_MARGIN_PCT`` (% of the cycle); NaN if toe-off was not detected or
+            the window is empty.
+        swing_grf_max_bw: largest vertical GRF of the prosthetic foot in the same
+            window, body weights, from the raw 200 Hz touch samples (not smoothed);
+            NaN as ``min_toe_clearance_mm``.
     """
 
     duration_s: float
@@ -127,6 +179,10 @@ class StrideRecord:
     index: int = 0
     heel_strike_healthy_knee_deg: float = field(default=float("nan"))
     healthy_heel_strike_pct: float = field(default=float("nan"))
+    grf_prosthetic_smooth_bw: np.ndarray = field(default_factory=_nan_curve)
+    grf_healthy_smooth_bw: np.ndarray = field(default_factory=_nan_curve)
+    min_toe_clearance_mm: float = field(default=float("nan"))
+    swing_grf_max_bw: float = field(default=float("nan"))
 
 
 def _normalise(samples: np.ndarray) -> np.ndarray:
@@ -139,6 +195,21 @@ def _normalise(samples: np.ndarray) -> np.ndarray:
     if samples.ndim == 1:
         return np.interp(target, source, samples)
     return np.stack([np.interp(target, source, col) for col in samples.T], axis=1)
+
+
+def _moving_average(samples: np.ndarray, window: int) -> np.ndarray:
+    """Centred ``window``-sample moving average of ``(n, k)`` samples, same shape.
+
+    The ends are padded with the end values, so the output keeps the input's length
+    and time base (an even window is centred half a sample late).
+    """
+    before = (window - 1) // 2
+    padded = np.pad(samples, ((before, window - 1 - before), (0, 0)), mode="edge")
+    kernel = np.full(window, 1.0 / window)
+    return np.stack(
+        [np.convolve(padded[:, i], kernel, mode="valid") for i in range(samples.shape[1])],
+        axis=1,
+    )
 
 
 def naive_knee(subject: Any) -> dict[str, KneeImpedance]:
@@ -156,6 +227,12 @@ class Walker:
         day: session day; sets the day's speed offset.
         gait: healthy-gait parameters for the reference body (default: tuned).
         warmup_strides: strides walked before the steady state is saved.
+        timestep_s: physics timestep, s (``None``: the model's, ``gait.model.TIMESTEP_S``);
+            the controller stays at 200 Hz, so it must divide 5 ms into whole steps.
+
+    Raises:
+        ValueError: ``timestep_s`` is not a positive divisor of the 5 ms controller period.
+        WalkerError: every warm-up attempt fell.
     """
 
     def __init__(
@@ -166,10 +243,17 @@ class Walker:
         day: int = 0,
         gait: GaitParameters | None = None,
         warmup_strides: int = WARMUP_STRIDES,
+        timestep_s: float | None = None,
     ) -> None:
+        if timestep_s is not None:
+            self.steps_per_tick = steps_per_tick(timestep_s)
         self.subject = subject
         self.body = body_parameters(subject)
         self.model = build_model(self.body)
+        if timestep_s is not None:
+            self.model.opt.timestep = timestep_s
+        else:
+            self.steps_per_tick = steps_per_tick(float(self.model.opt.timestep))
         self.data = mujoco.MjData(self.model)
         self.seed = int(seed)
         self.day = int(day)
@@ -198,6 +282,16 @@ class Walker:
         self._healthy_hip = LEG_QPOS[healthy] + HIP
         self._touch_prosthetic = SENSOR_TOUCH[self.body.prosthetic_side]
         self._touch_healthy = SENSOR_TOUCH[healthy]
+        side = self.body.prosthetic_side
+        sphere_ids = [
+            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"{name}_{side}")
+            for name in FOOT_SPHERES
+        ]
+        if min(sphere_ids) < 0:
+            raise RuntimeError(f"the model has no foot spheres {FOOT_SPHERES} on the {side}")
+        # Offsets of the spheres' z in the flattened ``geom_xpos`` (ngeom x 3).
+        self._sphere_z = [3 * i + 2 for i in sphere_ids]
+        self._sphere_radius_m = np.array([self.model.geom_size[i, 0] for i in sphere_ids])
         self.n_strides = 0
         self.n_falls = 0
         self._steady_state: np.ndarray | None = None
@@ -298,21 +392,35 @@ class Walker:
             self._healthy_hip,
         )
         tp, th = self._touch_prosthetic, self._touch_healthy
-        samples: list[tuple[float, float, float, float, float, float]] = []
+        heel_z, toe_z = self._sphere_z
+        geom_z = d.geom_xpos.reshape(-1).item
+        samples: list[tuple[float, ...]] = []
         append = samples.append
         deadline = start_time + self._max_stride_s
         step = mujoco.mj_step
+        nstep = self.steps_per_tick
         update = ctl.update
         fell = diverged = False
         healthy_hs_knee = float("nan")
         healthy_hs_s = float("-inf")
         previous_stance = ctl.stance
         while True:
-            step(m, d, nstep=STEPS_PER_TICK)
+            step(m, d, nstep=nstep)
             time_s = d.time
             qpos = d.qpos.tolist()
             sensor = d.sensordata.tolist()
-            append((qpos[pk], qpos[hk], qpos[ph], qpos[hh], sensor[tp], sensor[th]))
+            append(
+                (
+                    qpos[pk],
+                    qpos[hk],
+                    qpos[ph],
+                    qpos[hh],
+                    sensor[tp],
+                    sensor[th],
+                    geom_z(heel_z),
+                    geom_z(toe_z),
+                )
+            )
             event = update(time_s, qpos, d.qvel.tolist(), sensor)
             if event == 1:
                 break
@@ -367,13 +475,15 @@ class Walker:
         healthy_hs_s: float,
     ) -> StrideRecord:
         # samples columns: prosthetic knee, healthy knee, prosthetic hip, healthy hip (rad),
-        # prosthetic touch, healthy touch (N); first row is the state 5 ms after heel strike,
-        # so prepend nothing and treat the series as covering the cycle.
+        # prosthetic touch, healthy touch (N), prosthetic heel and toe sphere centre height (m);
+        # row i is the state i + 1 ticks after heel strike, so prepend nothing and treat the
+        # series as covering the cycle.
         if samples.ndim != 2 or samples.shape[0] == 0:
-            samples = np.full((1, 6), np.nan)
+            samples = np.full((1, 8), np.nan)
+        n_samples = len(samples)
         angles_deg = np.rad2deg(samples[:, :4])
         if self._knee_noise_sd_deg > 0:
-            angles_deg[:, :2] += self._rng.normal(0.0, self._knee_noise_sd_deg, (len(samples), 2))
+            angles_deg[:, :2] += self._rng.normal(0.0, self._knee_noise_sd_deg, (n_samples, 2))
         grf_bw = samples[:, 4:6] / self._weight_n
         window = max(1, round(GRF_SMOOTHING_S * CONTROL_RATE_HZ))
         kernel = np.full(window, 1.0 / window)
@@ -384,11 +494,24 @@ class Walker:
             for i in range(2)
         ]
         curves = _normalise(np.column_stack([angles_deg, grf_bw]))
+        smooth_curves = _normalise(_moving_average(grf_bw, window))
 
         def pct(event_s: float) -> float:
             if event_s < start_time or not duration_s > 0:
                 return float("nan")
             return 100.0 * (event_s - start_time) / duration_s
+
+        toe_off_pct = pct(toe_off_s)
+        sample_pct = 100.0 * np.arange(1, n_samples + 1) / n_samples
+        in_swing = (sample_pct >= toe_off_pct + SWING_MARGIN_PCT) & (
+            sample_pct <= 100.0 - SWING_MARGIN_PCT
+        )
+        if in_swing.any():
+            lowest_m = np.min(samples[in_swing, 6:8] - self._sphere_radius_m)
+            min_toe_clearance_mm = 1000.0 * float(lowest_m)
+            swing_grf_max_bw = float(np.max(grf_bw[in_swing, 0]))
+        else:
+            min_toe_clearance_mm = swing_grf_max_bw = float("nan")
 
         return StrideRecord(
             duration_s=duration_s,
@@ -400,7 +523,7 @@ class Walker:
             grf_healthy_bw=curves[:, 5],
             grf_peak_bw=max(peaks),
             prosthetic_knee_200hz_deg=angles_deg[:, 0].copy(),
-            toe_off_pct=pct(toe_off_s),
+            toe_off_pct=toe_off_pct,
             swe_onset_pct=pct(swe_s),
             speed_m_s=speed,
             knee=dict(knee),
@@ -409,4 +532,8 @@ class Walker:
             index=index,
             heel_strike_healthy_knee_deg=math.degrees(healthy_hs_knee_rad),
             healthy_heel_strike_pct=pct(healthy_hs_s),
+            grf_prosthetic_smooth_bw=smooth_curves[:, 0],
+            grf_healthy_smooth_bw=smooth_curves[:, 1],
+            min_toe_clearance_mm=min_toe_clearance_mm,
+            swing_grf_max_bw=swing_grf_max_bw,
         )
