@@ -13,10 +13,16 @@ from kneestudy.cli import main
 JSON_KEYS = {
     "strides", "falls", "stride_time_s", "speed_m_s", "cadence_steps_min", "grf_peak_bw",
     "healthy_knee", "prosthetic_knee", "healthy_knee_corr_normative", "strides_per_s",
+    "toe_off_pct", "double_support_pct", "swing_foot_scuff_fraction", "min_toe_clearance_mm",
+    "prosthetic_foot", "healthy_foot",
 }  # fmt: skip
 KNEE_KEYS = {
-    "stance_peak_deg", "swing_peak_deg", "swing_peak_pct", "heel_strike_deg",
-    "rmse_vs_normative_deg",
+    "stance_peak_deg", "stance_peak_pct", "stance_flexion_deg", "swing_peak_deg",
+    "swing_peak_pct", "heel_strike_deg", "rmse_vs_normative_deg",
+}  # fmt: skip
+FOOT_KEYS = {
+    "stance_pct", "grf_heel_transient_bw", "grf_loading_peak_bw", "grf_loading_peak_pct",
+    "grf_pushoff_peak_bw", "grf_pushoff_peak_pct", "grf_valley_bw",
 }  # fmt: skip
 
 
@@ -26,6 +32,7 @@ def test_json_summary_has_every_documented_key(capsys):
     assert set(summary) >= JSON_KEYS
     assert summary["strides"] == 4
     assert set(summary["healthy_knee"]) == KNEE_KEYS == set(summary["prosthetic_knee"])
+    assert set(summary["healthy_foot"]) == FOOT_KEYS == set(summary["prosthetic_foot"])
     assert set(summary["stride_time_s"]) == {"mean", "cv"}
     assert 0.5 < summary["stride_time_s"]["mean"] < 2.0
 
