@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -64,7 +65,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help="walk one subject in MuJoCo and summarise the gait",
         description=(
             "Walk one subject (a cohort member or a nominal body) with the naive prosthetic "
-            "knee controller and print gait metrics: stride time, speed, GRF, knee features."
+            "knee controller and print gait metrics: stride time, speed, GRF, knee features, "
+            "each foot's stance and GRF peaks, double support, swing scuffs and toe clearance."
         ),
     )
     add_subject_options(parser)
@@ -72,7 +74,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed of the gait noise (default 0)")
     parser.add_argument("--day", type=int, default=0, help="session day (speed varies by day)")
     parser.add_argument("--json", action="store_true", help="print the summary as JSON")
-    parser.add_argument("--plot", metavar="FILE.png", help="plot both knees and the GRF")
+    parser.add_argument("--plot", metavar="FILE.png", help="plot both knees and each foot's GRF")
     parser.add_argument("--save-xml", metavar="FILE", help="write the compiled model as MJCF")
     parser.set_defaults(func=run)
 
@@ -97,16 +99,25 @@ def run(args: argparse.Namespace) -> int:
     started = time.perf_counter()
     records = walker.walk(args.strides)
     summary = summarise(records, elapsed_s=time.perf_counter() - started)
-    summary = {"subject_id": subject.subject_id, **summary}
     if args.plot:
-        from gait.plotting import plot_walk
+        from gait.plotting import plot_walk, walk_title
 
-        plot_walk(records, args.plot, title=f"{subject.subject_id}: {args.strides} strides")
+        plot_walk(records, args.plot, title=walk_title(subject, args.strides), summary=summary)
+    summary = {"subject_id": subject.subject_id, **summary}
     if args.json:
-        print(json.dumps(summary, indent=2))
+        print(json.dumps(_without_nan(summary), indent=2, allow_nan=False))
     else:
         _print_table(summary)
     return 0
+
+
+def _without_nan(value: Any) -> Any:
+    """``value`` with every NaN float (an undefined feature) as ``None``: strict JSON."""
+    if isinstance(value, dict):
+        return {key: _without_nan(item) for key, item in value.items()}
+    if isinstance(value, float) and math.isnan(value):
+        return None
+    return value
 
 
 def _print_table(summary: dict[str, Any]) -> None:
@@ -125,11 +136,26 @@ def _print_table(summary: dict[str, Any]) -> None:
     for side in ("healthy_knee", "prosthetic_knee"):
         k = summary[side]
         print(
-            f"{side:16s} stance {k['stance_peak_deg']:5.1f} deg, "
+            f"{side:16s} stance {k['stance_peak_deg']:5.1f} deg at {k['stance_peak_pct']:.0f}%, "
             f"swing {k['swing_peak_deg']:5.1f} deg "
             f"at {k['swing_peak_pct']:.0f}%, heel strike {k['heel_strike_deg']:5.1f} deg, "
             f"RMSE vs normative {k['rmse_vs_normative_deg']:.1f} deg"
         )
     print(f"healthy knee vs normative: r = {summary['healthy_knee_corr_normative']:.3f}")
+    print(
+        f"toe-off       {summary['toe_off_pct']:.1f}% of the cycle, "
+        f"double support {summary['double_support_pct']:.1f}%"
+    )
+    print(
+        f"swing         {100 * summary['swing_foot_scuff_fraction']:.0f}% of strides scuff, "
+        f"min toe clearance {summary['min_toe_clearance_mm']:.1f} mm (median)"
+    )
+    for side in ("healthy_foot", "prosthetic_foot"):
+        f = summary[side]
+        print(
+            f"{side:16s} stance {f['stance_pct']:4.1f}%, GRF loading {f['grf_loading_peak_bw']:.2f}"
+            f" / valley {f['grf_valley_bw']:.2f} / push-off {f['grf_pushoff_peak_bw']:.2f} BW, "
+            f"heel transient {f['grf_heel_transient_bw']:.2f} BW"
+        )
     if "strides_per_s" in summary:
         print(f"speed of simulation: {summary['strides_per_s']:.0f} strides/s")
