@@ -80,6 +80,8 @@ WARMUP_ATTEMPTS = 3
 SWING_MARGIN_PCT = 5.0
 #: Contact spheres of a foot, by prefix (``heel_right``, ``toe_right``).
 FOOT_SPHERES = ("heel", "toe")
+#: Values recorded each controller tick (see ``Walker._make_record``).
+SAMPLE_COLUMNS = 8
 
 
 def steps_per_tick(timestep_s: float) -> int:
@@ -204,12 +206,14 @@ def _moving_average(samples: np.ndarray, window: int) -> np.ndarray:
     and time base (an even window is centred half a sample late).
     """
     before = (window - 1) // 2
-    padded = np.pad(samples, ((before, window - 1 - before), (0, 0)), mode="edge")
-    kernel = np.full(window, 1.0 / window)
-    return np.stack(
-        [np.convolve(padded[:, i], kernel, mode="valid") for i in range(samples.shape[1])],
-        axis=1,
+    padded = np.concatenate(
+        [samples[:1]] * before + [samples] + [samples[-1:]] * (window - 1 - before)
     )
+    n = len(samples)
+    total = padded[:n].copy()
+    for shift in range(1, window):
+        total += padded[shift : shift + n]
+    return total / window
 
 
 def naive_knee(subject: Any) -> dict[str, KneeImpedance]:
@@ -393,9 +397,11 @@ class Walker:
         )
         tp, th = self._touch_prosthetic, self._touch_healthy
         heel_z, toe_z = self._sphere_z
-        geom_z = d.geom_xpos.reshape(-1).item
-        samples: list[tuple[float, ...]] = []
-        append = samples.append
+        # A memoryview of the flattened geom_xpos reads a Python float in one index.
+        geom_xpos = memoryview(d.geom_xpos.reshape(-1))
+        # One flat list (8 values a tick) is cheaper to fill and to convert than rows.
+        samples: list[float] = []
+        extend = samples.extend
         deadline = start_time + self._max_stride_s
         step = mujoco.mj_step
         nstep = self.steps_per_tick
@@ -409,7 +415,7 @@ class Walker:
             time_s = d.time
             qpos = d.qpos.tolist()
             sensor = d.sensordata.tolist()
-            append(
+            extend(
                 (
                     qpos[pk],
                     qpos[hk],
@@ -417,8 +423,8 @@ class Walker:
                     qpos[hh],
                     sensor[tp],
                     sensor[th],
-                    geom_z(heel_z),
-                    geom_z(toe_z),
+                    geom_xpos[heel_z],
+                    geom_xpos[toe_z],
                 )
             )
             event = update(time_s, qpos, d.qvel.tolist(), sensor)
@@ -444,7 +450,7 @@ class Walker:
         index = self.n_strides
         self.n_strides += 1
         return self._make_record(
-            np.asarray(samples),
+            np.fromiter(samples, float, len(samples)).reshape(-1, SAMPLE_COLUMNS),
             duration_s=duration_s,
             start_time=start_time,
             toe_off_s=toe_off_s,
@@ -478,8 +484,8 @@ class Walker:
         # prosthetic touch, healthy touch (N), prosthetic heel and toe sphere centre height (m);
         # row i is the state i + 1 ticks after heel strike, so prepend nothing and treat the
         # series as covering the cycle.
-        if samples.ndim != 2 or samples.shape[0] == 0:
-            samples = np.full((1, 8), np.nan)
+        if samples.shape[0] == 0:
+            samples = np.full((1, SAMPLE_COLUMNS), np.nan)
         n_samples = len(samples)
         angles_deg = np.rad2deg(samples[:, :4])
         if self._knee_noise_sd_deg > 0:
@@ -493,8 +499,7 @@ class Walker:
             else float("nan")
             for i in range(2)
         ]
-        curves = _normalise(np.column_stack([angles_deg, grf_bw]))
-        smooth_curves = _normalise(_moving_average(grf_bw, window))
+        curves = _normalise(np.column_stack([angles_deg, grf_bw, _moving_average(grf_bw, window)]))
 
         def pct(event_s: float) -> float:
             if event_s < start_time or not duration_s > 0:
@@ -502,16 +507,15 @@ class Walker:
             return 100.0 * (event_s - start_time) / duration_s
 
         toe_off_pct = pct(toe_off_s)
-        sample_pct = 100.0 * np.arange(1, n_samples + 1) / n_samples
-        in_swing = (sample_pct >= toe_off_pct + SWING_MARGIN_PCT) & (
-            sample_pct <= 100.0 - SWING_MARGIN_PCT
-        )
-        if in_swing.any():
-            lowest_m = np.min(samples[in_swing, 6:8] - self._sphere_radius_m)
-            min_toe_clearance_mm = 1000.0 * float(lowest_m)
-            swing_grf_max_bw = float(np.max(grf_bw[in_swing, 0]))
-        else:
-            min_toe_clearance_mm = swing_grf_max_bw = float("nan")
+        min_toe_clearance_mm = swing_grf_max_bw = float("nan")
+        if math.isfinite(toe_off_pct):
+            # Row i is at 100 (i + 1) / n % of the cycle: the rows of the swing window.
+            first = max(0, math.ceil((toe_off_pct + SWING_MARGIN_PCT) * n_samples / 100.0) - 1)
+            stop = math.floor((100.0 - SWING_MARGIN_PCT) * n_samples / 100.0)
+            if first < stop:
+                lowest_m = np.min(samples[first:stop, 6:8] - self._sphere_radius_m)
+                min_toe_clearance_mm = 1000.0 * float(lowest_m)
+                swing_grf_max_bw = float(np.max(grf_bw[first:stop, 0]))
 
         return StrideRecord(
             duration_s=duration_s,
@@ -532,8 +536,8 @@ class Walker:
             index=index,
             heel_strike_healthy_knee_deg=math.degrees(healthy_hs_knee_rad),
             healthy_heel_strike_pct=pct(healthy_hs_s),
-            grf_prosthetic_smooth_bw=smooth_curves[:, 0],
-            grf_healthy_smooth_bw=smooth_curves[:, 1],
+            grf_prosthetic_smooth_bw=curves[:, 6],
+            grf_healthy_smooth_bw=curves[:, 7],
             min_toe_clearance_mm=min_toe_clearance_mm,
             swing_grf_max_bw=swing_grf_max_bw,
         )
