@@ -15,6 +15,21 @@ Prosthesis inertial properties (documented choice, not fitted):
     intact shank mass with the COM at 30% of the shank length from the knee and a
     radius of gyration of 0.30 L about the COM, and 70% of the intact foot mass
     with the foot's own geometry.
+
+Prosthetic foot geometry (documented choice; the lever that gives loading-response
+flexion, measured in ``../shared/FINDINGS.md`` and by ``kneestudy walk``):
+    The pylon of a prosthetic foot stands over the keel, and the heel of foot and
+    shoe reaches further behind it than the calcaneus reaches behind the intact
+    ankle; the shoe's heel also sits lower than the forefoot. We put the prosthetic
+    heel contact 0.37 foot lengths behind the ankle (intact: 0.22) and 0.038 foot
+    lengths (about 1 cm) below the sole. With the intact geometry the ground
+    reaction force passes 3-4.5 cm in front of the knee through loading response
+    and the knee sits on its extension stop from heel strike to toe-off, which is
+    not how users of powered impedance knees walk (they flex about 5-15 degrees in
+    loading response; Azocar et al. 2020, Nat Biomed Eng 4:941-953). With this heel
+    the force passes behind the knee after heel strike and the naive knee yields
+    about 11 degrees at 15-20% of the cycle (default subject). The heel extension is
+    a light keel: the foot's COM stays where the intact foot's is.
 """
 
 from __future__ import annotations
@@ -38,6 +53,10 @@ ANKLE_HEIGHT_FRACTION = 0.039
 #: Heel contact behind the ankle and ball-of-foot contact ahead of it, in foot lengths.
 HEEL_BEHIND_ANKLE_FRACTION = 0.22
 TOE_AHEAD_OF_ANKLE_FRACTION = 0.60
+#: Prosthetic foot: heel contact behind the pylon and its drop below the sole, in foot
+#: lengths (see the module docstring).
+PROSTHETIC_HEEL_BEHIND_ANKLE_FRACTION = 0.37
+PROSTHETIC_HEEL_DROP_FRACTION = 0.038
 
 
 #: One rigid link: length, mass, COM from the proximal joint (foot: from the heel) and
@@ -59,6 +78,8 @@ class BodyParameters:
         ankle_height_m: ankle joint above the sole.
         prosthetic_side: ``"left"`` or ``"right"``.
         ankle_stiffness_nm_per_rad, ankle_damping_nms_per_rad: passive prosthetic ankle.
+        prosthetic_heel_behind_ankle_m: prosthetic heel contact behind the ankle (pylon), m.
+        prosthetic_heel_drop_m: prosthetic heel contact below the intact sole level, m.
     """
 
     height_m: float
@@ -73,6 +94,8 @@ class BodyParameters:
     prosthetic_side: str
     ankle_stiffness_nm_per_rad: float
     ankle_damping_nms_per_rad: float
+    prosthetic_heel_behind_ankle_m: float
+    prosthetic_heel_drop_m: float
 
     @property
     def leg_length_m(self) -> float:
@@ -119,4 +142,6 @@ def body_parameters(subject: Any) -> BodyParameters:
         prosthetic_side=str(subject.amputation_side),
         ankle_stiffness_nm_per_rad=float(subject.prosthetic_ankle_stiffness_nm_per_rad),
         ankle_damping_nms_per_rad=float(subject.prosthetic_ankle_damping_nms_per_rad),
+        prosthetic_heel_behind_ankle_m=PROSTHETIC_HEEL_BEHIND_ANKLE_FRACTION * foot.length_m,
+        prosthetic_heel_drop_m=PROSTHETIC_HEEL_DROP_FRACTION * foot.length_m,
     )

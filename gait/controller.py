@@ -19,15 +19,23 @@ regulates balance and speed when the prosthesis changes under it. The stance kne
 yields to a flexed target just after heel strike (loading response), then holds
 near extension; the stance ankle pushes off late in stance.
 
+The user walks asymmetrically, as transfemoral amputees do: the prosthetic swing
+has its own hip targets (``prosthetic_thigh_flex_rad`` for clearance,
+``prosthetic_thigh_retract_rad`` for the terminal-swing retraction that extends the
+passive knee before heel strike), the intact swing runs on its own clock
+(``healthy_swing_time_scale``: the intact leg swings faster than the prosthesis), and
+the trailing intact leg keeps pushing off for ``pushoff_hold_s`` into double support
+(pre-swing) before it lifts.
+
 The default parameters were found by CMA-ES (``gait/tuning.py``).
 Parameters are stated for a reference body (1.75 m, 75 kg) and scaled by the
 body (not tuned per subject): stiffnesses by ``M*H``, damping by ``M*H*sqrt(L/L0)``,
 state durations by ``sqrt(L/L0)``, ``c_d`` by ``L0/L``, ``c_v`` by ``sqrt(L0/L)`` and
 the speed reference by ``sqrt(L/L0)`` (Froude similarity; ``L`` is leg length).
 
-The controller is called at 200 Hz with plain Python lists of ``qpos``, ``qvel``
-and ``sensordata`` and writes ``data.ctrl``; it is the hot path, so it uses scalar
-arithmetic and no numpy.
+The controller is called at 200 Hz with ``qpos``, ``qvel`` and ``sensordata`` as
+sequences of Python floats (memoryviews of the model's arrays) and writes ``data.ctrl``
+through a memoryview; it is the hot path, so it uses scalar arithmetic and no numpy.
 """
 
 from __future__ import annotations
@@ -78,38 +86,42 @@ class GaitParameters:
     reference body.
     """
 
-    swing_flex_s: float = 0.2807
-    swing_extend_s: float = 0.08248
-    thigh_flex_rad: float = 0.7607
-    thigh_extend_rad: float = 0.5599
-    thigh_retract_rad: float = 0.08353
-    knee_swing_flex_rad: float = 1.052
-    knee_swing_extend_rad: float = 0.4467
-    knee_swing_retract_rad: float = 0.04261
-    ankle_swing_rad: float = 0.06331
-    knee_extended_rad: float = 0.4885
-    extension_wait_s: float = 0.1812
-    knee_load_rad: float = 0.4893
-    load_s: float = 0.07112
-    knee_stance_rad: float = 0.2417
-    ankle_stance_rad: float = -0.0769
-    ankle_pushoff_rad: float = -0.1629
-    pushoff_start_s: float = 0.2559
-    torso_lean_rad: float = 0.1623
-    balance_cd: float = 0.3838
-    balance_cv: float = 0.241
-    speed_ref_m_s: float = 0.9168
-    hip_swing_kp: float = 297.2
-    hip_swing_kd: float = 51.95
-    torso_kp: float = 487
-    torso_kd: float = 31.71
-    knee_swing_kp: float = 69.54
-    knee_swing_kd: float = 4.06
-    knee_load_kp: float = 262.9
-    knee_stance_kp: float = 274.8
-    knee_stance_kd: float = 22.75
-    ankle_kp: float = 271.8
-    ankle_kd: float = 18.71
+    swing_flex_s: float = 0.2743
+    swing_extend_s: float = 0.07756
+    thigh_flex_rad: float = 0.8196
+    thigh_extend_rad: float = 0.547
+    thigh_retract_rad: float = 0.1674
+    knee_swing_flex_rad: float = 1.067
+    knee_swing_extend_rad: float = 0.4283
+    knee_swing_retract_rad: float = 0.07209
+    ankle_swing_rad: float = 0.1047
+    knee_extended_rad: float = 0.4667
+    extension_wait_s: float = 0.1537
+    knee_load_rad: float = 0.5572
+    load_s: float = 0.08922
+    knee_stance_rad: float = 0.2681
+    ankle_stance_rad: float = -0.09029
+    ankle_pushoff_rad: float = -0.141
+    pushoff_start_s: float = 0.2774
+    torso_lean_rad: float = 0.1561
+    balance_cd: float = 0.3046
+    balance_cv: float = 0.2131
+    speed_ref_m_s: float = 1.206
+    hip_swing_kp: float = 308
+    hip_swing_kd: float = 40.08
+    torso_kp: float = 397.5
+    torso_kd: float = 37.22
+    knee_swing_kp: float = 54.95
+    knee_swing_kd: float = 5.332
+    knee_load_kp: float = 285.1
+    knee_stance_kp: float = 292.6
+    knee_stance_kd: float = 30.55
+    ankle_kp: float = 215.7
+    ankle_kd: float = 15.45
+    prosthetic_thigh_flex_rad: float = 0.8997
+    prosthetic_thigh_retract_rad: float = 0.09396
+    pushoff_hold_s: float = 0.05195
+    healthy_swing_time_scale: float = 0.8239
 
     def with_values(self, **changes: float) -> GaitParameters:
         """A copy with some parameters changed."""
@@ -193,7 +205,8 @@ class GaitController:
         self._swing_hip_kd_over_kp = g.hip_swing_kd / g.hip_swing_kp
         self._torso_kd_over_kp = g.torso_kd / g.torso_kp
         self.contact_threshold_n = CONTACT_THRESHOLD_BW * body.mass_kg * GRAVITY_M_S2
-        self.ctrl = [0.0] * model.nu
+        # Writes go straight into data.ctrl (the buffer lives as long as data).
+        self.ctrl = memoryview(data.ctrl)
         self.knee: dict[str, KneeImpedance] | None = None
         self._knee_setpoint_rad = 0.0
         # Per-step variability of the swing state durations (multiplier, set by the walker).
@@ -208,6 +221,7 @@ class GaitController:
     # ----------------------------------------------------------------- state
     def reset_state(self, *, stance: str, time_s: float) -> None:
         """Start a step with ``stance`` as the stance leg at ``time_s``."""
+        g = self.gait
         self.stance = stance
         self.swing = "right" if stance == "left" else "left"
         self.step_start_s = time_s
@@ -222,6 +236,8 @@ class GaitController:
         self._act_swing_hip = self._actuator[joint_name(self.swing, "hip")]
         self._act_stance_hip = self._actuator[joint_name(stance, "hip")]
         self._swing_is_prosthetic = self.swing == self.prosthetic
+        # The intact leg swings faster than the prosthesis (its own time scale).
+        self._swing_clock = 1.0 if self._swing_is_prosthetic else 1.0 / g.healthy_swing_time_scale
         self._healthy_in_stance = stance == self.healthy
         self._set_role_gains()
 
@@ -263,7 +279,7 @@ class GaitController:
 
         Args:
             time_s: simulation time.
-            qpos, qvel, sensordata: the model's arrays as Python lists.
+            qpos, qvel, sensordata: the model's arrays (sequences of floats).
 
         Returns:
             1 if the prosthetic foot struck the ground this tick (a stride boundary),
@@ -280,12 +296,13 @@ class GaitController:
         # Swing states: A -> B on time; B -> C on time once the swing knee has extended
         # (a user waits for a slow prosthetic knee before loading it, up to a limit).
         swing_state = self.swing_state
-        if swing_state == 0 and t >= g.swing_flex_s:
+        t_swing = t * self._swing_clock
+        if swing_state == 0 and t_swing >= g.swing_flex_s:
             swing_state = 1
         if (
             swing_state == 1
-            and t >= self._swing_ab_s
-            and (qpos[self._sw + KNEE] < g.knee_extended_rad or t >= self._swing_wait_s)
+            and t_swing >= self._swing_ab_s
+            and (qpos[self._sw + KNEE] < g.knee_extended_rad or t_swing >= self._swing_wait_s)
         ):
             swing_state = 2
         self.swing_state = swing_state
@@ -305,11 +322,17 @@ class GaitController:
             sensor[SENSOR_COM_VX] - self.speed_ref_m_s
         )
         if swing_state == 0:
-            thigh_target, knee_target = g.thigh_flex_rad, g.knee_swing_flex_rad
+            thigh_target = (
+                g.prosthetic_thigh_flex_rad if self._swing_is_prosthetic else g.thigh_flex_rad
+            )
+            knee_target = g.knee_swing_flex_rad
         elif swing_state == 1:
             thigh_target, knee_target = g.thigh_extend_rad, g.knee_swing_extend_rad
         else:
-            thigh_target, knee_target = g.thigh_retract_rad, g.knee_swing_retract_rad
+            thigh_target = (
+                g.prosthetic_thigh_retract_rad if self._swing_is_prosthetic else g.thigh_retract_rad
+            )
+            knee_target = g.knee_swing_retract_rad
 
         # Swing hip: world-frame thigh angle (thigh = hip - pitch) as a joint set-point.
         swing_hip_setpoint = thigh_target + balance + pitch
@@ -335,6 +358,10 @@ class GaitController:
             ctrl[self._act_healthy_ankle] = (
                 g.ankle_pushoff_rad if t > g.pushoff_start_s else g.ankle_stance_rad
             )
+        elif t < g.pushoff_hold_s:
+            # Pre-swing: the trailing intact leg keeps pushing off into double support.
+            ctrl[self._act_healthy_knee] = g.knee_stance_rad
+            ctrl[self._act_healthy_ankle] = g.ankle_pushoff_rad
         else:
             ctrl[self._act_healthy_knee] = knee_target
             ctrl[self._act_healthy_ankle] = g.ankle_swing_rad
@@ -343,7 +370,6 @@ class GaitController:
         if self.knee is not None:
             self._update_knee_phase(time_s, qpos, qvel, sensor, com_x)
             ctrl[self._act_prosthetic_knee] = self._knee_setpoint_rad
-        self.data.ctrl[:] = ctrl
         return event
 
     def _update_knee_phase(

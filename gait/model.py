@@ -54,6 +54,9 @@ FOOT_SOLREF = (0.055, 1.0)
 FOOT_SPHERE_RADIUS_FRACTION = 0.012  # of stature
 FOOT_FRICTION = 1.0
 JOINT_RANGE_DEG = {"hip": (-60.0, 120.0), "knee": (-2.0, 130.0), "ankle": (-45.0, 40.0)}
+#: Knee stop (time constant s, damping ratio): a hard mechanical stop, stiffer than
+#: MuJoCo's 0.02 s default, which let a loaded knee sink 4-6 degrees past -2 degrees.
+KNEE_LIMIT_SOLREF = (0.004, 1.0)
 #: Actuator torque limit, N·m per kg of body mass (well above human peaks of 1-2 N·m/kg).
 TORQUE_LIMIT_NM_PER_KG = 4.0
 #: Prosthetic knee torque limit, N·m per kg of body mass.
@@ -114,15 +117,24 @@ def _add_leg(spec_hat: Any, body: BodyParameters, side: str, y_m: float) -> None
 
     shank = thigh.add_body(name=f"shank_{side}", pos=[0.0, 0.0, -body.thigh.length_m])
     _inertial(shank, shank_link, -1.0)
-    _hinge(shank, joint_name(side, "knee"), 1.0, JOINT_RANGE_DEG["knee"])
+    knee = _hinge(shank, joint_name(side, "knee"), 1.0, JOINT_RANGE_DEG["knee"])
+    knee.solref_limit = list(KNEE_LIMIT_SOLREF)
     _visual_capsule(shank, shank_link.length_m, 0.04, device if prosthetic else skin)
 
     foot = shank.add_body(name=f"foot_{side}", pos=[0.0, 0.0, -shank_link.length_m])
     foot.explicitinertial = True
     foot.mass = foot_link.mass_kg
-    heel_x = -HEEL_BEHIND_ANKLE_FRACTION * foot_link.length_m
     toe_x = TOE_AHEAD_OF_ANKLE_FRACTION * foot_link.length_m
-    foot.ipos = [heel_x + foot_link.com_from_proximal_m, 0.0, -0.5 * body.ankle_height_m]
+    if prosthetic:
+        heel_x = -body.prosthetic_heel_behind_ankle_m
+        heel_drop_m = body.prosthetic_heel_drop_m
+    else:
+        heel_x = -HEEL_BEHIND_ANKLE_FRACTION * foot_link.length_m
+        heel_drop_m = 0.0
+    # The COM is placed from the anatomical heel on both sides (the prosthetic heel's
+    # extension is a light keel).
+    anatomical_heel_x = -HEEL_BEHIND_ANKLE_FRACTION * foot_link.length_m
+    foot.ipos = [anatomical_heel_x + foot_link.com_from_proximal_m, 0.0, -0.5 * body.ankle_height_m]
     foot.inertia = [foot_link.inertia_kg_m2] * 3
     ankle = _hinge(foot, joint_name(side, "ankle"), -1.0, JOINT_RANGE_DEG["ankle"])
     if prosthetic:
@@ -130,11 +142,11 @@ def _add_leg(spec_hat: Any, body: BodyParameters, side: str, y_m: float) -> None
         ankle.damping = [body.ankle_damping_nms_per_rad, 0.0, 0.0]
     radius = FOOT_SPHERE_RADIUS_FRACTION * body.height_m
     sole_z = -body.ankle_height_m
-    for name, x in (("heel", heel_x), ("toe", toe_x)):
+    for name, x, drop_m in (("heel", heel_x, heel_drop_m), ("toe", toe_x, 0.0)):
         foot.add_geom(
             name=f"{name}_{side}",
             type=mujoco.mjtGeom.mjGEOM_SPHERE,
-            pos=[x, 0.0, sole_z + radius],
+            pos=[x, 0.0, sole_z - drop_m + radius],
             size=[radius, 0.0, 0.0],
             contype=FOOT_GROUP,
             conaffinity=FLOOR_GROUP,

@@ -112,14 +112,19 @@ def _bounds_for(
 #: Per-phase (low, high) impedance an RL policy may choose, for a 75 kg user (scale
 #: stiffness and damping by mass/75 with ``scaled_bounds``): stiffness from half to
 #: twice the naive value, damping from half to twice (stance) or 1.5 times (swing)
-#: the naive value, equilibria in a band around the naive one. The swing damping cap
-#: is what keeps the walker on its feet: a swing knee damped at twice the naive value
-#: with a soft extension spring cannot extend before heel strike, and with every phase
-#: redrawn each stride the 1.50 m/45 kg walker then fell 0-4 times per 200 strides
-#: (0-1 with the cap; 3 walker seeds x 3 bodies, ``tests/gait/test_walker.py``).
+#: the naive value, equilibria in a band around the naive one.
+#:
+#: Two caps keep a user on their feet; both are set by measurement, not by what a tuner
+#: should gain. Swing damping: a swing knee damped at twice the naive value with a soft
+#: extension spring cannot extend before heel strike (with every phase redrawn each
+#: stride the 1.50 m/45 kg walker fell 0-4 times per 200 strides). Stance equilibria,
+#: the naive value +-5 degrees: on a yielding stance knee the equilibrium sets the
+#: loading flexion, and STF at 15 degrees buckled the default subject's knee to 31-45
+#: degrees with 1-10 falls in 30 strides at every stiffness and damping corner (STE at 20
+#: degrees: 2-5 falls in 30), which no user walks on.
 KNEE_PARAMETER_BOUNDS: Mapping[str, tuple[KneeImpedance, KneeImpedance]] = {
-    "stf": _bounds_for(NAIVE_60KG["stf"], (0.0, 15.0)),
-    "ste": _bounds_for(NAIVE_60KG["ste"], (0.0, 20.0)),
+    "stf": _bounds_for(NAIVE_60KG["stf"], (0.0, 10.0)),
+    "ste": _bounds_for(NAIVE_60KG["ste"], (3.0, 13.0)),
     "swf": _bounds_for(NAIVE_60KG["swf"], (45.0, 75.0), damping_high=1.5),
     "swe": _bounds_for(NAIVE_60KG["swe"], (0.0, 20.0), damping_high=1.5),
 }

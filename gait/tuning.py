@@ -6,16 +6,24 @@ the default population's gait noise) with one parameter set scaled by body, and
 scores (time and speed targets Froude-scaled by leg length):
 
 * falls (heavily), and strides not walked;
-* distance from human gait targets: stride time, speed, vertical GRF peak,
-  healthy-knee stance and swing peaks, knee extension at heel strike (both
-  knees), correlation with the normative knee curve, stride alternation;
+* distance from human gait targets (``human_gait_cost``): stride time, speed,
+  vertical GRF peak, healthy-knee stance and swing peaks, heel strike,
+  correlation with the normative knee curve, stride alternation; and the
+  prosthetic side of a powered-knee user: loading-response flexion, toe-off,
+  swing peak and its timing, knee extension at heel strike, no toe scuff, a
+  loading and a push-off GRF peak on both feet with a valley between and no
+  larger heel transient, and the intact side loaded more and longer;
 * robustness: with ``randomise_knee`` the prosthetic knee's phase impedances are
   redrawn within ``KNEE_PARAMETER_BOUNDS`` every stride, as an RL agent would.
 
 Needs the optional ``cma`` package (``pip install -e ".[tune]"``). The shipped
-defaults came from three stages, each 10-25 minutes on 2 cores, every stage starting
-from the previous one's best (the last: ``python -m gait.tuning --iterations 16
---strides 30 --random-strides 60 --sigma 0.15 --population 14 --randomise-knee``).
+defaults came from four stages, each 10-30 minutes on 2 cores, every stage starting
+from the previous one's best. Stages 1-3 had the healthy-side objective and the
+intact-shaped prosthetic heel; stage 4 added the prosthetic-side targets above,
+the prosthetic heel of ``gait.body``, the hard knee stop, the asymmetric user
+parameters and the narrowed stance-equilibrium bounds (``python -m gait.tuning
+--iterations 45 --strides 24 --random-strides 40 --sigma 0.2 --population 12
+--randomise-knee``).
 The best parameters are printed as a ``GaitParameters(...)`` literal to paste into
 ``gait/controller.py`` (``--progress-file`` keeps the best so far).
 """
@@ -125,6 +133,47 @@ def _triple(imp: KneeImpedance) -> tuple[float, float, float]:
     return imp.stiffness_nm_per_rad, imp.equilibrium_deg, imp.damping_nms_per_rad
 
 
+def human_gait_cost(summary: dict, froude: float) -> float:
+    """Distance of a walk's summary (``gait.metrics.summarise``) from human gait targets.
+
+    Bands sit inside the gait issues' ranges so that a walker on a band's edge keeps a
+    margin. Healthy side: stride time and speed (Froude-scaled by ``froude``, the square
+    root of the leg-length ratio), knee stance and swing peaks, heel strike, correlation
+    with Winter. Prosthetic side (a powered-knee user): loading-response flexion, toe-off,
+    swing peak and its timing, heel strike, toe scuff. Both feet: a loading and a push-off
+    GRF peak, a valley below both and no heel transient above the loading peak; the intact
+    side loaded at least as much and as long as the prosthetic side.
+    """
+    healthy = summary["healthy_knee"]
+    prosthetic = summary["prosthetic_knee"]
+    cost = _band(summary["stride_time_s"]["mean"] / froude, 1.0, 1.15, 0.05)
+    cost += _band(summary["speed_m_s"] / froude, 1.05, 1.35, 0.05)
+    cost += _band(summary["grf_peak_bw"], 1.0, 1.32, 0.05)
+    cost += _band(healthy["stance_peak_deg"], 10.0, 20.0, 3.0)
+    cost += _band(healthy["swing_peak_deg"], 55.0, 65.0, 3.0)
+    cost += _band(healthy["heel_strike_deg"], -1.0, 5.0, 2.0)
+    cost += _band(summary["healthy_knee_corr_normative"], 0.95, 1.0, 0.02)
+    cost += _band(prosthetic["stance_peak_deg"], 6.0, 14.0, 1.0)
+    cost += _band(prosthetic["stance_peak_pct"], 8.0, 22.0, 4.0)
+    cost += _band(summary["toe_off_pct"], 58.0, 64.0, 1.5)
+    cost += _band(prosthetic["swing_peak_deg"], 57.0, 68.0, 1.5)
+    cost += _band(prosthetic["swing_peak_pct"], 66.0, 75.0, 2.0)
+    cost += _band(prosthetic["heel_strike_deg"], -1.0, 4.0, 1.0)
+    cost += _band(summary["swing_foot_scuff_fraction"], 0.0, 0.03, 0.05)
+    peaks = {}
+    for side in ("prosthetic_foot", "healthy_foot"):
+        foot = summary[side]
+        loading, pushoff = foot["grf_loading_peak_bw"], foot["grf_pushoff_peak_bw"]
+        cost += _band(loading, 1.03, 1.32, 0.05) + _band(pushoff, 1.03, 1.32, 0.05)
+        cost += _band(min(loading, pushoff) - foot["grf_valley_bw"], 0.1, math.inf, 0.05)
+        cost += _band(loading - foot["grf_heel_transient_bw"], 0.03, math.inf, 0.02)
+        peaks[side] = max(loading, pushoff)
+    cost += _band(peaks["healthy_foot"] - peaks["prosthetic_foot"], 0.0, math.inf, 0.03)
+    stance_gap = summary["healthy_foot"]["stance_pct"] - summary["prosthetic_foot"]["stance_pct"]
+    cost += _band(stance_gap, 0.0, math.inf, 1.5)
+    return cost
+
+
 def score_body(
     params: GaitParameters, height_m: float, mass_kg: float, objective: Objective
 ) -> tuple[float, dict]:
@@ -140,18 +189,7 @@ def score_body(
     cost = 60.0 * falls
     if falls == len(records):
         return cost + 500.0, summary
-    healthy = summary["healthy_knee"]
-    prosthetic = summary["prosthetic_knee"]
-    # Froude similarity: time and speed targets scale with sqrt(leg length).
-    froude = math.sqrt(walker.body.leg_length_m / REFERENCE_LEG_LENGTH_M)
-    cost += _band(summary["stride_time_s"]["mean"] / froude, 1.0, 1.15, 0.05)
-    cost += _band(summary["speed_m_s"] / froude, 1.05, 1.35, 0.05)
-    cost += _band(summary["grf_peak_bw"], 0.0, 1.3, 0.05)
-    cost += _band(healthy["stance_peak_deg"], 10.0, 20.0, 3.0)
-    cost += _band(healthy["swing_peak_deg"], 55.0, 65.0, 3.0)
-    cost += _band(healthy["heel_strike_deg"], -1.0, 5.0, 2.0)
-    cost += _band(prosthetic["heel_strike_deg"], -1.0, 5.0, 2.0)
-    cost += _band(summary["healthy_knee_corr_normative"], 0.95, 1.0, 0.02)
+    cost += human_gait_cost(summary, math.sqrt(walker.body.leg_length_m / REFERENCE_LEG_LENGTH_M))
     ok = [r for r in records if not r.fell]
     if len(ok) > 2:
         hs = np.array([r.heel_strike_healthy_knee_deg for r in ok])

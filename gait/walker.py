@@ -399,6 +399,8 @@ class Walker:
         heel_z, toe_z = self._sphere_z
         # A memoryview of the flattened geom_xpos reads a Python float in one index.
         geom_xpos = memoryview(d.geom_xpos.reshape(-1))
+        # Memoryviews read the live arrays as Python floats without copying them each tick.
+        qpos, qvel, sensor = memoryview(d.qpos), memoryview(d.qvel), memoryview(d.sensordata)
         # One flat list (8 values a tick) is cheaper to fill and to convert than rows.
         samples: list[float] = []
         extend = samples.extend
@@ -413,8 +415,6 @@ class Walker:
         while True:
             step(m, d, nstep=nstep)
             time_s = d.time
-            qpos = d.qpos.tolist()
-            sensor = d.sensordata.tolist()
             extend(
                 (
                     qpos[pk],
@@ -427,7 +427,7 @@ class Walker:
                     geom_xpos[toe_z],
                 )
             )
-            event = update(time_s, qpos, d.qvel.tolist(), sensor)
+            event = update(time_s, qpos, qvel, sensor)
             if event == 1:
                 break
             if event == -1 or time_s > deadline or time_s < start_time:

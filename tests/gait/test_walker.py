@@ -7,8 +7,12 @@ import pytest
 
 from cohort import CohortSpec, Subject, generate
 from gait import KneeImpedance, Walker, naive_knee, scaled_bounds
-from gait.metrics import summarise
+from gait.metrics import knee_summary, summarise
 from gait.prosthesis import PHASES
+
+#: Split of the stance windows of the STF and STE phases, % of the cycle (the knee's
+#: stance-flexion peak falls before it, Winter: 14%; the FSM leaves STF at 20-30%).
+STANCE_SPLIT_PCT = 20
 
 
 def _random_knee(rng: np.random.Generator, mass_kg: float) -> dict[str, KneeImpedance]:
@@ -28,18 +32,66 @@ def default_walk(default_subject):
     return walker.walk(200)
 
 
+def _healthy_side_failures(summary: dict) -> list[str]:
+    """Where a walk's healthy side leaves the human ranges of the gait issues."""
+    healthy = summary["healthy_knee"]
+    checks = {
+        "falls": summary["falls"] == 0,
+        "stride time": 0.95 <= summary["stride_time_s"]["mean"] <= 1.20,
+        "speed": 1.0 <= summary["speed_m_s"] <= 1.4,
+        "healthy stance peak": 5.0 <= healthy["stance_peak_deg"] <= 25.0,
+        "healthy swing peak": 50.0 <= healthy["swing_peak_deg"] <= 70.0,
+        "healthy heel strike": -2.0 <= healthy["heel_strike_deg"] <= 8.0,
+        "correlation with Winter": summary["healthy_knee_corr_normative"] >= 0.85,
+    }
+    return [name for name, ok in checks.items() if not ok]
+
+
+def _prosthetic_side_failures(summary: dict) -> list[str]:
+    """Where a walk's prosthetic side leaves the powered-knee-user ranges (items 1-3)."""
+    knee = summary["prosthetic_knee"]
+    checks = {
+        # 1. A yielding stance: loading-response flexion of 5-15 degrees.
+        "stance flexion": 5.0 <= knee["stance_peak_deg"] <= 15.0
+        and knee["stance_flexion_deg"] >= 3.0,
+        # 2. A timely, clean swing.
+        "toe-off": 57.0 <= summary["toe_off_pct"] <= 65.0,
+        "swing peak": 55.0 <= knee["swing_peak_deg"] <= 70.0,
+        "swing peak timing": 65.0 <= knee["swing_peak_pct"] <= 76.0,
+        "heel strike": knee["heel_strike_deg"] <= 5.0,
+        "toe scuff": summary["swing_foot_scuff_fraction"] <= 0.05,
+    }
+    # 3. Human GRF on both feet; the intact side loaded at least as much.
+    for side in ("prosthetic_foot", "healthy_foot"):
+        foot = summary[side]
+        loading, pushoff = foot["grf_loading_peak_bw"], foot["grf_pushoff_peak_bw"]
+        checks[f"{side} loading peak"] = 1.0 <= loading <= 1.35
+        checks[f"{side} push-off peak"] = 1.0 <= pushoff <= 1.35
+        checks[f"{side} valley"] = foot["grf_valley_bw"] < min(loading, pushoff)
+        checks[f"{side} heel transient"] = foot["grf_heel_transient_bw"] <= loading
+    intact = max(
+        summary["healthy_foot"]["grf_loading_peak_bw"],
+        summary["healthy_foot"]["grf_pushoff_peak_bw"],
+    )
+    prosthetic = max(
+        summary["prosthetic_foot"]["grf_loading_peak_bw"],
+        summary["prosthetic_foot"]["grf_pushoff_peak_bw"],
+    )
+    checks["intact side loaded more"] = intact >= prosthetic
+    return [name for name, ok in checks.items() if not ok]
+
+
 @pytest.mark.slow
 def test_default_subject_walks_like_a_person(default_walk):
     summary = summarise(default_walk)
-    assert summary["falls"] == 0
-    assert 0.95 <= summary["stride_time_s"]["mean"] <= 1.20
-    assert 1.0 <= summary["speed_m_s"] <= 1.4
-    assert summary["grf_peak_bw"] <= 1.4
-    healthy = summary["healthy_knee"]
-    assert 5.0 <= healthy["stance_peak_deg"] <= 25.0
-    assert 50.0 <= healthy["swing_peak_deg"] <= 70.0
-    assert abs(healthy["heel_strike_deg"]) <= 8.0
-    assert summary["healthy_knee_corr_normative"] >= 0.85
+    assert _healthy_side_failures(summary) == []
+    assert summary["grf_peak_bw"] <= 1.35
+
+
+@pytest.mark.slow
+def test_default_subject_walks_like_a_powered_knee_user(default_walk):
+    summary = summarise(default_walk)
+    assert _prosthetic_side_failures(summary) == [], summary
 
 
 def test_one_kind_of_stride_without_noise(default_subject):
@@ -58,10 +110,11 @@ def test_stride_time_variability_follows_the_subject(default_walk, default_subje
 
 @pytest.mark.slow
 @pytest.mark.parametrize(("height_m", "mass_kg"), [(1.50, 45.0), (2.00, 130.0)])
-def test_extreme_bodies_walk(height_m, mass_kg):
+def test_extreme_bodies_walk_like_powered_knee_users(height_m, mass_kg):
     subject = Subject.from_anthropometry(height_m, mass_kg, "male")
-    records = Walker(subject, seed=1).walk(100)
-    assert sum(r.fell for r in records) == 0
+    summary = summarise(Walker(subject, seed=1).walk(100))
+    assert _healthy_side_failures(summary) == []
+    assert _prosthetic_side_failures(summary) == [], summary
 
 
 @pytest.mark.slow
@@ -73,6 +126,17 @@ def test_a_default_cohort_walks():
         if any(r.fell for r in records):
             fallers.append(subject.subject_id)
     assert len(fallers) <= 1, fallers
+
+
+@pytest.mark.slow
+def test_a_default_cohort_walks_like_powered_knee_users():
+    cohort = generate(CohortSpec(), 10, seed=2027)
+    failures = {}
+    for subject in cohort:
+        problems = _prosthetic_side_failures(summarise(Walker(subject, seed=4).walk(60)))
+        if problems:
+            failures[subject.subject_id] = problems
+    assert len(failures) <= 1, failures
 
 
 def test_the_knee_responds_to_swing_extension(default_subject):
@@ -93,14 +157,71 @@ def test_the_knee_responds_to_swing_extension(default_subject):
     assert difference > 3 * default_subject.knee_noise_sd_deg
 
 
+#: (height m, mass kg) of the default and the two extreme bodies.
+BODIES = [(1.75, 75.0), (1.50, 45.0), (2.00, 130.0)]
+
+
 @pytest.mark.slow
-@pytest.mark.parametrize(("height_m", "mass_kg"), [(1.75, 75.0), (1.50, 45.0), (2.00, 130.0)])
-def test_robust_user_with_random_knee_every_stride(height_m, mass_kg):
+@pytest.mark.parametrize(("height_m", "mass_kg"), BODIES)
+@pytest.mark.parametrize("seed", [0, 1, 2, 3])
+def test_robust_user_with_random_knee_every_stride(height_m, mass_kg, seed):
     subject = Subject.from_anthropometry(height_m, mass_kg, "male")
-    walker = Walker(subject, seed=7)
-    rng = np.random.default_rng(11)
+    walker = Walker(subject, seed=seed)
+    rng = np.random.default_rng(100 + seed)
     falls = sum(walker.step_stride(_random_knee(rng, walker.body.mass_kg)).fell for _ in range(200))
     assert falls <= 1
+
+
+def _corner(phase: str, mass_kg: float, high: bool) -> KneeImpedance:
+    low_corner, high_corner = scaled_bounds(mass_kg)[phase]
+    return high_corner if high else low_corner
+
+
+def _mean_knee(subject, knee, n_strides: int = 20) -> tuple[np.ndarray, list]:
+    records = [r for r in Walker(subject, seed=5).walk(n_strides, knee=knee) if not r.fell]
+    assert len(records) >= 0.75 * n_strides, f"{n_strides - len(records)} falls with {knee}"
+    return np.mean([r.prosthetic_knee_deg for r in records], axis=0), records
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("height_m", "mass_kg"), BODIES)
+@pytest.mark.parametrize("phase", PHASES)
+def test_every_phase_moves_the_knee_inside_its_window(height_m, mass_kg, phase):
+    """(K, theta_e, C) from the low to the high corner of the bounds moves the mean knee
+    curve inside the phase's window by more than 3x the measurement-noise SD."""
+    subject = Subject.from_anthropometry(height_m, mass_kg, "male")
+    mass = Walker(subject, seed=5, warmup_strides=1).body.mass_kg
+    low, low_records = _mean_knee(subject, {phase: _corner(phase, mass, False)})
+    high, high_records = _mean_knee(subject, {phase: _corner(phase, mass, True)})
+    records = low_records + high_records
+    toe_off = round(float(np.nanmean([r.toe_off_pct for r in records])))
+    swe_onset = round(float(np.nanmean([r.swe_onset_pct for r in records])))
+    window = {
+        "stf": slice(0, STANCE_SPLIT_PCT + 1),
+        "ste": slice(STANCE_SPLIT_PCT, toe_off + 1),
+        "swf": slice(toe_off, swe_onset + 1),
+        "swe": slice(swe_onset, 101),
+    }[phase]
+    difference_deg = float(np.max(np.abs(high[window] - low[window])))
+    assert difference_deg > 3 * subject.knee_noise_sd_deg
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("height_m", "mass_kg"), BODIES)
+def test_stance_flexion_follows_the_stf_stiffness(height_m, mass_kg):
+    """Across its bounds the STF stiffness moves the stance-flexion peak monotonically, >= 6 deg."""
+    subject = Subject.from_anthropometry(height_m, mass_kg, "male")
+    walker = Walker(subject, seed=5, warmup_strides=1)
+    low, high = scaled_bounds(walker.body.mass_kg)["stf"]
+    naive = walker.naive["stf"]
+    peaks = []
+    for stiffness in np.linspace(low.stiffness_nm_per_rad, high.stiffness_nm_per_rad, 4):
+        stf = KneeImpedance(stiffness, naive.equilibrium_deg, naive.damping_nms_per_rad)
+        mean, _ = _mean_knee(subject, {"stf": stf})
+        peaks.append(knee_summary(mean, float(mean[0])).stance_peak_deg)
+    steps = np.diff(peaks)
+    assert np.all(steps > 0) or np.all(steps < 0), peaks
+    assert abs(peaks[-1] - peaks[0]) >= 6.0, peaks
 
 
 def test_same_subject_and_seed_give_identical_records(default_subject):
