@@ -86,42 +86,42 @@ class GaitParameters:
     reference body.
     """
 
-    swing_flex_s: float = 0.2743
-    swing_extend_s: float = 0.07756
-    thigh_flex_rad: float = 0.8196
-    thigh_extend_rad: float = 0.547
-    thigh_retract_rad: float = 0.1674
-    knee_swing_flex_rad: float = 1.067
-    knee_swing_extend_rad: float = 0.4283
-    knee_swing_retract_rad: float = 0.07209
-    ankle_swing_rad: float = 0.1047
-    knee_extended_rad: float = 0.4667
-    extension_wait_s: float = 0.1537
-    knee_load_rad: float = 0.5572
-    load_s: float = 0.08922
-    knee_stance_rad: float = 0.2681
-    ankle_stance_rad: float = -0.09029
-    ankle_pushoff_rad: float = -0.141
-    pushoff_start_s: float = 0.2774
-    torso_lean_rad: float = 0.1561
-    balance_cd: float = 0.3046
-    balance_cv: float = 0.2131
-    speed_ref_m_s: float = 1.206
-    hip_swing_kp: float = 308
-    hip_swing_kd: float = 40.08
+    swing_flex_s: float = 0.2786
+    swing_extend_s: float = 0.07466
+    thigh_flex_rad: float = 0.8384
+    thigh_extend_rad: float = 0.6
+    thigh_retract_rad: float = 0.1412
+    knee_swing_flex_rad: float = 1.058
+    knee_swing_extend_rad: float = 0.4211
+    knee_swing_retract_rad: float = 0.08961
+    ankle_swing_rad: float = 0.1074
+    knee_extended_rad: float = 0.4758
+    extension_wait_s: float = 0.146
+    knee_load_rad: float = 0.5771
+    load_s: float = 0.08202
+    knee_stance_rad: float = 0.2513
+    ankle_stance_rad: float = -0.09321
+    ankle_pushoff_rad: float = -0.1342
+    pushoff_start_s: float = 0.2979
+    torso_lean_rad: float = 0.1474
+    balance_cd: float = 0.3103
+    balance_cv: float = 0.2092
+    speed_ref_m_s: float = 1.251
+    hip_swing_kp: float = 330.5
+    hip_swing_kd: float = 42.06
     torso_kp: float = 397.5
-    torso_kd: float = 37.22
-    knee_swing_kp: float = 54.95
-    knee_swing_kd: float = 5.332
-    knee_load_kp: float = 285.1
-    knee_stance_kp: float = 292.6
-    knee_stance_kd: float = 30.55
-    ankle_kp: float = 215.7
-    ankle_kd: float = 15.45
-    prosthetic_thigh_flex_rad: float = 0.8997
-    prosthetic_thigh_retract_rad: float = 0.09396
-    pushoff_hold_s: float = 0.05195
-    healthy_swing_time_scale: float = 0.8239
+    torso_kd: float = 35.65
+    knee_swing_kp: float = 50.17
+    knee_swing_kd: float = 5.787
+    knee_load_kp: float = 273.8
+    knee_stance_kp: float = 278.7
+    knee_stance_kd: float = 32.38
+    ankle_kp: float = 230.4
+    ankle_kd: float = 17.93
+    prosthetic_thigh_flex_rad: float = 0.8692
+    prosthetic_thigh_retract_rad: float = 0.09554
+    pushoff_hold_s: float = 0.05305
+    healthy_swing_time_scale: float = 0.8102
 
     def with_values(self, **changes: float) -> GaitParameters:
         """A copy with some parameters changed."""

@@ -17,13 +17,17 @@ scores (time and speed targets Froude-scaled by leg length):
   redrawn within ``KNEE_PARAMETER_BOUNDS`` every stride, as an RL agent would.
 
 Needs the optional ``cma`` package (``pip install -e ".[tune]"``). The shipped
-defaults came from four stages, each 10-30 minutes on 2 cores, every stage starting
+defaults came from five stages, each 10-30 minutes on 2 cores, every stage starting
 from the previous one's best. Stages 1-3 had the healthy-side objective and the
-intact-shaped prosthetic heel; stage 4 added the prosthetic-side targets above,
+intact-shaped prosthetic heel. Stage 4 added the prosthetic-side targets above,
 the prosthetic heel of ``gait.body``, the hard knee stop, the asymmetric user
-parameters and the narrowed stance-equilibrium bounds (``python -m gait.tuning
---iterations 45 --strides 24 --random-strides 40 --sigma 0.2 --population 12
---randomise-knee``).
+parameters and the narrowed stance-equilibrium bounds (``--iterations 45 --strides
+24 --random-strides 40 --sigma 0.2 --population 12 --randomise-knee``, with the
+prosthetic stance-peak band at a scale of 2 deg and the swing peak at 3 deg); stage
+5 is this objective as it stands (``python -m gait.tuning --iterations 35 --strides
+24 --random-strides 60 --sigma 0.12 --population 12 --randomise-knee``). A sixth
+stage with heavier swing-peak, stance-timing and intact-loading terms (20
+iterations, sigma 0.1) found nothing better and was not kept.
 The best parameters are printed as a ``GaitParameters(...)`` literal to paste into
 ``gait/controller.py`` (``--progress-file`` keeps the best so far).
 """
