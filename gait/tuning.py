@@ -146,7 +146,10 @@ def human_gait_cost(summary: dict, froude: float) -> float:
     with Winter. Prosthetic side (a powered-knee user): loading-response flexion, toe-off,
     swing peak and its timing, heel strike, toe scuff. Both feet: a loading and a push-off
     GRF peak, a valley below both and no heel transient above the loading peak; the intact
-    side loaded at least as much and as long as the prosthetic side.
+    side loaded at least as much and as long as the prosthetic side (unilateral transfemoral
+    users stand longer on, and load more, the intact limb: e.g. Cutti et al. 2018, J
+    NeuroEng Rehabil, stance and first-peak symmetry of 37 transfemoral users; Schmid-Zalaudek
+    et al. 2022, PMID 35628810, stance time and push-off peak differences in 865 amputees).
     """
     healthy = summary["healthy_knee"]
     prosthetic = summary["prosthetic_knee"]
