@@ -86,6 +86,9 @@ def run(args: argparse.Namespace) -> int:
 
     if args.strides < 1:
         raise InputError(f"must be >= 1, got {args.strides}", field="--strides")
+    for option, path in (("--plot", args.plot), ("--save-xml", args.save_xml)):
+        if path and not Path(path).resolve().parent.is_dir():
+            raise InputError(f"must be a file in an existing folder, got {path}", field=option)
     subject = resolve_subject(args)
     if args.save_xml:
         spec = build_spec(subject)

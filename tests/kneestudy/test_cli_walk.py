@@ -57,6 +57,8 @@ def test_cohort_member_plot_and_xml(tmp_path, capsys):
         (["--cohort", "missing.csv", "--subject", "S001"], "missing.csv: no such file"),
         (["--cohort", "x.csv", "--height", "1.7"], "not both"),
         (["--subject", "S001"], "--cohort and --subject go together"),
+        (["--plot", "no/such/folder/walk.png"], "--plot must"),
+        (["--save-xml", "no/such/folder/walker.xml"], "--save-xml must"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(args, message, capsys):
