@@ -125,15 +125,11 @@ def _add_leg(spec_hat: Any, body: BodyParameters, side: str, y_m: float) -> None
     foot.explicitinertial = True
     foot.mass = foot_link.mass_kg
     toe_x = TOE_AHEAD_OF_ANKLE_FRACTION * foot_link.length_m
-    if prosthetic:
-        heel_x = -body.prosthetic_heel_behind_ankle_m
-        heel_drop_m = body.prosthetic_heel_drop_m
-    else:
-        heel_x = -HEEL_BEHIND_ANKLE_FRACTION * foot_link.length_m
-        heel_drop_m = 0.0
+    anatomical_heel_x = -HEEL_BEHIND_ANKLE_FRACTION * foot_link.length_m
+    heel_x = -body.prosthetic_heel_behind_ankle_m if prosthetic else anatomical_heel_x
+    heel_drop_m = body.prosthetic_heel_drop_m if prosthetic else 0.0
     # The COM is placed from the anatomical heel on both sides (the prosthetic heel's
     # extension is a light keel).
-    anatomical_heel_x = -HEEL_BEHIND_ANKLE_FRACTION * foot_link.length_m
     foot.ipos = [anatomical_heel_x + foot_link.com_from_proximal_m, 0.0, -0.5 * body.ankle_height_m]
     foot.inertia = [foot_link.inertia_kg_m2] * 3
     ankle = _hinge(foot, joint_name(side, "ankle"), -1.0, JOINT_RANGE_DEG["ankle"])

@@ -49,6 +49,7 @@ from gait.model import (
     ROOT_X,
     ROOT_Z,
     SENSOR_TOUCH,
+    TIMESTEP_S,
     build_model,
 )
 from gait.prosthesis import PHASES, KneeImpedance, naive_knee_for_mass
@@ -249,15 +250,13 @@ class Walker:
         warmup_strides: int = WARMUP_STRIDES,
         timestep_s: float | None = None,
     ) -> None:
-        if timestep_s is not None:
-            self.steps_per_tick = steps_per_tick(timestep_s)
+        # Checked before the model is built: a bad timestep fails at once.
+        self.steps_per_tick = steps_per_tick(TIMESTEP_S if timestep_s is None else timestep_s)
         self.subject = subject
         self.body = body_parameters(subject)
         self.model = build_model(self.body)
         if timestep_s is not None:
             self.model.opt.timestep = timestep_s
-        else:
-            self.steps_per_tick = steps_per_tick(float(self.model.opt.timestep))
         self.data = mujoco.MjData(self.model)
         self.seed = int(seed)
         self.day = int(day)
