@@ -16,8 +16,8 @@ Prosthesis inertial properties (documented choice, not fitted):
     radius of gyration of 0.30 L about the COM, and 70% of the intact foot mass
     with the foot's own geometry.
 
-Prosthetic foot geometry (documented choice; the lever that gives loading-response
-flexion, measured in ``../shared/FINDINGS.md`` and by ``kneestudy walk``):
+Prosthetic foot geometry (documented choice; the lever that moves the ground reaction
+force behind the knee, measured in ``../shared/FINDINGS.md`` and by ``kneestudy walk``):
     The pylon of a prosthetic foot stands over the keel, and the heel of foot and
     shoe reaches further behind it than the calcaneus reaches behind the intact
     ankle; the shoe's heel also sits lower than the forefoot. We put the prosthetic
@@ -26,10 +26,13 @@ flexion, measured in ``../shared/FINDINGS.md`` and by ``kneestudy walk``):
     reaction force passes 3-4.5 cm in front of the knee through loading response
     and the knee sits on its extension stop from heel strike to toe-off, which is
     not how users of powered impedance knees walk (they flex about 5-15 degrees in
-    loading response; Azocar et al. 2020, Nat Biomed Eng 4:941-953). With this heel
-    the force passes behind the knee after heel strike and the naive knee yields
-    about 11 degrees at 15-20% of the cycle (default subject). The heel extension is
-    a light keel: the foot's COM stays where the intact foot's is.
+    loading response; Azocar et al. 2020, Nat Biomed Eng 4:941-953). With this heel,
+    on the gait parameters tuned for the intact heel, the naive knee yielded 11.4
+    degrees at 19% of the cycle (default subject) but the user fell when the knee's
+    impedances were redrawn every stride; after the retune with this heel
+    (``gait/tuning.py``) the naive knee holds its stop to about 15% and peaks at about
+    6 degrees near 29%. The heel extension is a light keel: the foot's COM stays where
+    the intact foot's is.
 """
 
 from __future__ import annotations

@@ -22,8 +22,9 @@ from the previous one's best. Stages 1-3 had the healthy-side objective and the
 intact-shaped prosthetic heel. Stage 4 added the prosthetic-side targets above,
 the prosthetic heel of ``gait.body``, the hard knee stop, the asymmetric user
 parameters and the narrowed stance-equilibrium bounds (``--iterations 45 --strides
-24 --random-strides 40 --sigma 0.2 --population 12 --randomise-knee``, with the
-prosthetic stance-peak band at a scale of 2 deg and the swing peak at 3 deg); stage
+24 --random-strides 40 --sigma 0.2 --population 12 --randomise-knee``; its objective
+differed from this one in four scales: prosthetic stance peak 2 deg, swing peak 3 deg,
+prosthetic heel strike 1.5 deg, heel transient a 0.02 BW margin at 0.05 BW). Stage
 5 is this objective as it stands (``python -m gait.tuning --iterations 35 --strides
 24 --random-strides 60 --sigma 0.12 --population 12 --randomise-knee``). A sixth
 stage with heavier swing-peak, stance-timing and intact-loading terms (20

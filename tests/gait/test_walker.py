@@ -261,7 +261,10 @@ def test_every_phase_moves_the_knee_inside_its_window(height_m, mass_kg, phase):
 @pytest.mark.slow
 @pytest.mark.xfail(
     strict=True,
-    reason="issue 9: STF stiffness moves the stance peak 3.9-4.8 deg (not >= 6), not monotonically",
+    reason=(
+        "issue 9: stance peak over 4 STF stiffnesses: 1.75/75 3.5-5.6-8.4-8.3 deg (not monotone), "
+        "1.50/45 4.1-8.1 deg (< 6), 2.00/130 2.3-10.8-10.7 deg (not monotone)"
+    ),
 )
 @pytest.mark.parametrize(("height_m", "mass_kg"), BODIES)
 def test_stance_flexion_follows_the_stf_stiffness(height_m, mass_kg):
