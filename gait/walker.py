@@ -317,6 +317,8 @@ class Walker:
             )
         self.n_falls = 0
         self._steady_state = self._save_state()
+        self._steady_rng_state = self._rng.bit_generator.state
+        self.n_restarts = 0
 
     # ------------------------------------------------------------ state
     def _start_walking(self) -> None:
@@ -347,6 +349,31 @@ class Walker:
         )
         mujoco.mj_forward(self.model, self.data)
         self.controller.reset_state(stance=self.body.prosthetic_side, time_s=self.data.time)
+
+    def restart(self, *, seed: int | None = None) -> None:
+        """Go back to the steady walking state saved after warm-up, without walking again.
+
+        The body, the controller and the stride noise return to where they were when the steady
+        state was saved, so every ``restart()`` is followed by the same strides for the same
+        impedances (common random numbers, at the cost of no warm-up). They are not bit-identical
+        to a fresh walker's first strides, whose controller state carries over from warm-up.
+
+        Args:
+            seed: ``None`` replays the saved noise stream; an integer gives the stride-to-stride
+                and measurement noise a fresh stream of that seed (as ``Walker(seed=seed)``
+                would draw it for this day). The day's speed offset and the saved state stay this
+                walker's.
+
+        Counters (``n_strides``, ``n_falls``) keep running; ``n_restarts`` counts the calls.
+        """
+        if seed is None:
+            self._rng.bit_generator.state = self._steady_rng_state
+        else:
+            self._rng = np.random.default_rng(
+                np.random.SeedSequence(int(seed), spawn_key=(1, self.day))
+            )
+        self._restore_steady_state()
+        self.n_restarts += 1
 
     # ------------------------------------------------------------ walking
     def _resolve_knee(

@@ -318,3 +318,20 @@ def test_record_shapes_and_phase_events(default_subject):
     assert 50.0 < record.toe_off_pct < 75.0
     assert record.toe_off_pct < record.swe_onset_pct < 100.0
     assert set(record.knee) == set(PHASES)
+
+
+def test_restart_replays_the_same_strides_and_reseeds_on_request(default_subject):
+    walker = Walker(default_subject, seed=4)
+    walker.walk(3)
+    stiff = {"swe": KneeImpedance(120.0, 5.0, 3.0)}
+
+    def curves(**restart):
+        walker.restart(**restart)
+        return np.array([r.prosthetic_knee_deg for r in walker.walk(3, stiff)])
+
+    replay, again = curves(), curves()
+    np.testing.assert_array_equal(replay, again)
+    reseeded = curves(seed=11)
+    np.testing.assert_array_equal(reseeded, curves(seed=11))
+    assert not np.array_equal(reseeded, replay)  # the measurement noise differs
+    assert walker.n_restarts == 4 and walker.n_strides == 15
