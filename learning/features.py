@@ -35,7 +35,6 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-import scipy.signal
 from numpy.typing import ArrayLike, NDArray
 
 from cohort.errors import InputError
@@ -403,6 +402,8 @@ def _smooth(x: FloatArray, smooth_frac: float) -> FloatArray:
     window += 1 - window % 2  # odd
     if window < 5:
         return x
+    import scipy.signal  # lazy: scipy.signal pulls in scipy.stats (~0.4 s per process)
+
     return scipy.signal.savgol_filter(
         x, min(window, n_samples - 1 + n_samples % 2), 3, mode="wrap", axis=-1
     )
@@ -468,6 +469,8 @@ def _arc_argmin(y: FloatArray, start: int, stop: int) -> int:
 
 def _extrema_indices(y: FloatArray) -> NDArray[np.intp]:
     """Sample indices of the four knee extrema of one periodic (smoothed) curve, in cycle order."""
+    import scipy.signal  # lazy, see _smooth
+
     n_samples = y.shape[-1]
     tiled = np.concatenate([y, y, y])
     peaks, properties = scipy.signal.find_peaks(tiled, prominence=0.0)
@@ -713,6 +716,8 @@ def extrema_state(
     if y.ndim != 1:
         raise InputError(f"must be one curve of shape (n_samples,), got {y.shape}", field="target")
     if y.shape[-1] != n_samples:
+        import scipy.signal  # lazy, see _smooth
+
         y = scipy.signal.resample(y, n_samples)
     target_extrema = knee_extrema(y, smooth_frac=smooth_frac)
     smoothed_target = _smooth(y, smooth_frac)
