@@ -8,7 +8,7 @@ share the action scaling (:mod:`learning.actions`), the state and cost
 
 from __future__ import annotations
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any, SupportsFloat
 
 import gymnasium
@@ -21,8 +21,15 @@ from gait.metrics import knee_rmse_deg
 from learning.actions import ActionScaling, check_phases
 from learning.representation import CURVE_POINTS, StrideRepresentation
 from learning.strides import FALL_COST, walk_stride, warm_up
+from learning.threads import single_blas_thread
 
-__all__ = ["DEFAULT_MAX_EPISODE_STEPS", "ENV_ID", "OBSERVATIONS", "KneeStrideEnv"]
+__all__ = [
+    "DEFAULT_MAX_EPISODE_STEPS",
+    "ENV_ID",
+    "OBSERVATIONS",
+    "RESET_OPTIONS",
+    "KneeStrideEnv",
+]
 
 #: The registered id.
 ENV_ID = "kneestudy/KneeStride-v0"
@@ -30,6 +37,10 @@ ENV_ID = "kneestudy/KneeStride-v0"
 DEFAULT_MAX_EPISODE_STEPS = 200
 #: What an observation may be.
 OBSERVATIONS: tuple[str, ...] = ("features", "curve")
+#: The keys ``reset(options=...)`` accepts.
+RESET_OPTIONS: tuple[str, ...] = ("day", "subject")
+#: Size of a rendered frame, pixels, and the figure's resolution, dots per inch.
+RENDER_WIDTH_PX, RENDER_HEIGHT_PX, RENDER_DPI = 480, 360, 80
 
 WalkerFactory = Callable[[Any, int, int], Any]
 
@@ -54,14 +65,31 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
     the scaled deviation from the subject's naive (body-mass normalised) impedance
     (:mod:`learning.actions`):
 
-    | Num | Action                              | Min (SWE) | Max (SWE) | Unit                 |
-    |-----|-------------------------------------|-----------|-----------|----------------------|
-    | 0   | log2 of stiffness / naive stiffness | -1        | 1         | octaves              |
-    | 1   | (set-point - naive set-point) / 10° | -0.5      | 1.5       | 10°                  |
-    | 2   | log2 of damping / naive damping     | -1        | 1         | octaves              |
+    | Num | Action                              | Min (SWE) | Max (SWE)            | Unit    |
+    |-----|-------------------------------------|-----------|----------------------|---------|
+    | 0   | log2 of stiffness / naive stiffness | -1        | 1                    | octaves |
+    | 1   | (set-point - naive set-point) / 10° | -0.5      | 1.5                  | 10°     |
+    | 2   | log2 of damping / naive damping     | -1        | log2 1.5 ≈ 0.585     | octaves |
 
-    The box is `gait.scaled_bounds` (K and C from half to twice naive, the phase's set-point band);
-    actions outside it are clipped. `0` is the naive controller. Untuned phases stay naive.
+    The box is `gait.scaled_bounds` in these units, the same for every body mass: stiffness from
+    half to twice naive (`[-1, 1]`), damping from half to twice naive in stance (`[-1, 1]`) and to
+    1.5 times naive in swing (`[-1, log2 1.5]`), the phase's set-point band (STF, STE
+    `[-0.5, 0.5]`, SWF `[-1.5, 1.5]`, SWE `[-0.5, 1.5]`). Actions outside it are clipped. `0` is
+    the naive controller. Untuned phases stay naive.
+
+    With `normalize_actions=True` the action space is `Box(-1, 1, (3 k,), float32)` instead, mapped
+    affinely onto the box above (`-1` to `low`, `+1` to `high`, per component) after clipping to
+    `[-1, 1]`; policies that sample around 0 (SAC's tanh, PPO's N(0, 1)) then cover the whole box.
+    The naive controller is not at the centre: it lies at :attr:`naive_action`, per phase
+
+    | Phase     | log2 K | set-point | log2 C             |
+    |-----------|--------|-----------|--------------------|
+    | STF, STE  | 0      | 0         | 0                  |
+    | SWF       | 0      | 0         | ≈ 0.26185950714292 |
+    | SWE       | 0      | -0.5      | ≈ 0.26185950714292 |
+
+    (`2 (0 - low) / (high - low) - 1`; the swing damping value is `2 / log2 3 - 1`).
+    `info["action"]` is always the scaled action of the table above, whatever the action space.
 
     ## Observation Space
     With `observation="features"` (default), the state of the last stride's prosthetic knee curve
@@ -76,16 +104,38 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
     ## Rewards
     `reward = -g(s, a)`, the stage cost of eq. (13) for the state `s` the action was taken in (the
     previous stride's features) and the action `a`: eq. (9) `½‖s‖²` (with the `a0` term corrected)
-    for `"fourier"`, eq. (7) `sᵀ R_s s` for `"time"`, plus `aᵀ R_u a` with `R_u = r_u I`. The
-    tracking consequence of an action therefore shows in the *next* step's reward (the standard
-    `g(s_k, u_k)` convention of the paper's Q-learning); `info["knee_rmse_deg"]` reports the
-    stride just walked. A fall ends the episode with `reward = -fall_cost`, a fixed cost-to-go.
-    `info` holds the parts: `cost_tracking`, `cost_action`, `cost_fall`.
+    for `"fourier"`, eq. (7) `sᵀ R_s s` for `"time"`, plus `aᵀ R_u a` with `R_u = r_u I` (`a` the
+    scaled action, also with `normalize_actions=True`). The tracking consequence of an action
+    therefore shows in the *next* step's reward (the standard `g(s_k, u_k)` convention of the
+    paper's Q-learning); `info["knee_rmse_deg"]` reports the stride just walked. A fall ends the
+    episode with `reward = -fall_cost`, a fixed cost-to-go. `info` holds the parts:
+    `cost_tracking`, `cost_action`, `cost_fall`.
 
     ## Starting State
-    `reset` builds a fresh walker whose seed is drawn from `self.np_random` (so `reset(seed=...)`
-    fixes the gait noise of the whole episode), walks `warmup_strides` naive strides (at least one)
-    and observes the last.
+    One walker serves many episodes. It is built (`walker_factory(subject, walker_seed, day)`,
+    which for `gait.Walker` walks a standing start and 6 naive strides and saves the steady walking
+    state) at the first reset, when `options` change the subject or the day, and when a seeded
+    `reset(seed=...)` draws a walker seed other than the current walker's. Every reset then calls
+    `walker.restart(seed=episode_seed)` — back to the saved steady state, with stride and
+    measurement noise from a fresh stream — and walks `warmup_strides` naive strides (default 1;
+    more if one falls) and observes the last. Both seeds are drawn from `self.np_random`, so
+    `reset(seed=s)` gives the same episode whatever ran before, and unseeded resets reuse the
+    walker. The day's speed offset belongs to the walker (it changes with the walker, not with
+    every episode).
+
+    One naive stride after the restart is enough: on a noiseless subject the strides after
+    `restart()` are bit-identical to a freshly built walker's first strides, and the first lies
+    within the gait's own stride-to-stride variation (1.5° RMS from the mean curve, against
+    0.4-2.2° over the next 20 strides); walking it gives the first observation the episode's own
+    noise. Strides simulated per reset, measured on `gait.Walker` with the defaults: 13 in v0
+    (standing start, 6 walker warm-up, 6 env warm-up, a new walker every reset); now 1 on a reset
+    that reuses the walker and 8 on one that builds it. A factory walker without a `restart`
+    method is built anew at every reset from `walker_seed` (the `episode_seed` of `info` is then
+    that seed), followed by the same `warmup_strides`.
+
+    `info` of `reset`: `walker_seed`, `episode_seed`, `walker_built` (this reset built the walker),
+    `warmup_strides` (naive strides walked after the restart) and `knee_rmse_deg` (deg, of the
+    observed stride).
 
     ## Episode End
     ### Termination
@@ -96,32 +146,53 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
     By the `TimeLimit` wrapper: `max_episode_steps` strides (200 for the registered id; pass
     `max_episode_steps=` to `gymnasium.make` to change it).
 
+    ## Rendering
+    `render_mode="rgb_array"`: :meth:`render` returns a `(360, 480, 3)` `uint8` frame of the last
+    stride's prosthetic knee curve (deg vs % of the cycle; the observed warm-up stride after a
+    reset) against the target, labelled with the stride's number in the episode and its RMSE.
+    It is drawn with matplotlib's Agg backend, without pyplot: one figure per environment, built
+    at the first call, whose later frames redraw only the curve and the label (about 5 ms against
+    30 ms for a full redraw). Before any stride it shows the target alone.
+    `metadata["render_fps"]` is 1: a stride lasts about a second. `render_mode=None` (default):
+    :meth:`render` returns `None`.
+
     ## Arguments
     ```python
     import gymnasium as gym
     import learning  # registers the id
     env = gym.make("kneestudy/KneeStride-v0", representation="time", max_episode_steps=100)
+    env.reset(seed=0, options={"day": 1})  # another session day: a new walker
     ```
 
-    | Parameter        | Type         | Default      | Description                              |
-    |------------------|--------------|--------------|------------------------------------------|
-    | `subject`        | Subject      | nominal      | the user (default 1.75 m, 75 kg, male)   |
-    | `day`            | **int**      | `0`          | session day (the day's speed offset)     |
-    | `representation` | **str**      | `"fourier"`  | `"fourier"` or `"time"`: state and cost  |
-    | `n_harmonics`    | **int**      | `6`          | `N` of the Fourier state                 |
-    | `phases`         | **tuple**    | `("swe",)`   | tuned phases, of `stf, ste, swf, swe`    |
-    | `r_u`            | **float**    | `0.01`       | action cost weight (`R_u = r_u I`)       |
-    | `observation`    | **str**      | `"features"` | `"features"` or `"curve"`                |
-    | `target_deg`     | **array**    | Winter       | target knee curve, (101,), deg           |
-    | `fall_cost`      | **float**    | `30`         | fixed cost-to-go of a fall               |
-    | `warmup_strides` | **int**      | `6`          | naive strides walked at reset            |
-    | `walker_factory` | **callable** | `Walker`     | `(subject, seed, day) -> walker`         |
+    | Parameter           | Type         | Default      | Description                           |
+    |---------------------|--------------|--------------|---------------------------------------|
+    | `subject`           | Subject      | nominal      | the user (default 1.75 m, 75 kg, male)|
+    | `day`               | **int**      | `0`          | session day (the day's speed offset)  |
+    | `representation`    | **str**      | `"fourier"`  | `"fourier"` or `"time"`: state, cost  |
+    | `n_harmonics`       | **int**      | `6`          | `N` of the Fourier state              |
+    | `phases`            | **tuple**    | `("swe",)`   | tuned phases, of `stf, ste, swf, swe` |
+    | `r_u`               | **float**    | `0.01`       | action cost weight (`R_u = r_u I`)    |
+    | `observation`       | **str**      | `"features"` | `"features"` or `"curve"`             |
+    | `target_deg`        | **array**    | Winter       | target knee curve, (101,), deg        |
+    | `fall_cost`         | **float**    | `30`         | fixed cost-to-go of a fall            |
+    | `warmup_strides`    | **int**      | `1`          | naive strides at reset (0 walks 1)    |
+    | `walker_factory`    | **callable** | `Walker`     | `(subject, seed, day) -> walker`      |
+    | `normalize_actions` | **bool**     | `False`      | action space `[-1, 1]^(3k)`           |
+    | `render_mode`       | **str**      | `None`       | `None` or `"rgb_array"`               |
+
+    `reset(options=...)` takes `subject` and `day` (kept for later resets); other keys are refused.
 
     ## Version History
     * v0: initial version.
+    * v0, revised (same id; a stride's dynamics and costs unchanged): `render_mode="rgb_array"`,
+      `normalize_actions`, `reset(options={"subject": ..., "day": ...})`. `reset` restarts one
+      walker instead of building one per episode (1 stride per reset instead of 13;
+      `warmup_strides` default 6 → 1), so the starting strides, the seeds drawn from
+      `np_random` and the day's speed offset (now per walker, not per episode) differ from the
+      first version's for the same seed.
     """
 
-    metadata = {"render_modes": []}  # noqa: RUF012 (Gymnasium's class attribute)
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 1}  # noqa: RUF012 (Gymnasium's)
 
     def __init__(
         self,
@@ -135,8 +206,9 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
         observation: str = "features",
         target_deg: ArrayLike | None = None,
         fall_cost: float = FALL_COST,
-        warmup_strides: int = 6,
+        warmup_strides: int = 1,
         walker_factory: WalkerFactory | None = None,
+        normalize_actions: bool = False,
         render_mode: str | None = None,
     ) -> None:
         if subject is None:
@@ -147,9 +219,15 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
             raise InputError(
                 f"must be one of {list(OBSERVATIONS)}, got {observation!r}", field="observation"
             )
-        if render_mode is not None:
+        modes = self.metadata["render_modes"]
+        if render_mode is not None and render_mode not in modes:
             raise InputError(
-                f"must be None (no rendering), got {render_mode!r}", field="render_mode"
+                f"must be None (no rendering) or one of {modes}, got {render_mode!r}",
+                field="render_mode",
+            )
+        if not isinstance(normalize_actions, bool):
+            raise InputError(
+                f"must be True or False, got {normalize_actions!r}", field="normalize_actions"
             )
         if not (np.isfinite(fall_cost) and fall_cost >= 0):
             raise InputError(f"must be a finite number >= 0, got {fall_cost!r}", field="fall_cost")
@@ -162,11 +240,12 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
                 f"must be an integer >= 0, got {warmup_strides!r}", field="warmup_strides"
             )
         self.subject = subject
-        self.day = int(day)
+        self.day = _check_day(day, "day")
         self.phases = check_phases(phases)
         self.observation = observation
         self.fall_cost = float(fall_cost)
         self.warmup_strides = warmup_strides
+        self.normalize_actions = normalize_actions
         self.render_mode = render_mode
         self._make_walker = walker_factory or _default_walker
         self.representation = StrideRepresentation(
@@ -177,56 +256,142 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
             target_deg=target_deg,
         )
         box = ActionScaling(self.phases, 75.0)  # the scaled box does not depend on the mass
-        self.action_space = spaces.Box(
-            low=box.low.astype(np.float32), high=box.high.astype(np.float32), dtype=np.float32
-        )
+        self._low, self._high = box.low, box.high
+        if normalize_actions:
+            ones = np.ones(box.dim, dtype=np.float32)
+            self.action_space = spaces.Box(low=-ones, high=ones, dtype=np.float32)
+            naive = 2.0 * (0.0 - box.low) / (box.high - box.low) - 1.0
+        else:
+            self.action_space = spaces.Box(
+                low=box.low.astype(np.float32), high=box.high.astype(np.float32), dtype=np.float32
+            )
+            naive = np.zeros(box.dim)
+        #: The naive controller in the action space's units, shape ``(3 k,)``, float64.
+        self.naive_action: NDArray[np.float64] = naive
         width = self.representation.state_dim if observation == "features" else CURVE_POINTS
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(width,), dtype=np.float64)
-        self._low, self._high = box.low, box.high
         self.walker: Any = None
         self.scaling: ActionScaling | None = None
+        self._walker_seed: int | None = None
         self._state: NDArray[np.float64] | None = None
+        self._last_curve: NDArray[np.float64] | None = None
+        self._last_label = "no stride yet"
+        self._episode_strides = 0
+        self._plot: _CurvePlot | None = None
 
+    # ------------------------------------------------------------------------------ actions
+    def scaled_action(self, action: ArrayLike) -> NDArray[np.float64]:
+        """The scaled action (the table's units) an action of the action space walks.
+
+        Args:
+            action: shape ``(3 k,)``, in the action space's units (finite).
+
+        Returns:
+            The action clipped to the action space and, with ``normalize_actions``, mapped from
+            ``[-1, 1]`` onto ``[low, high]``; shape ``(3 k,)``, float64.
+        """
+        raw = np.asarray(action, dtype=np.float64)
+        if not self.normalize_actions:
+            return np.clip(raw, self._low, self._high)
+        # The interpolation form hits low and high exactly at -1 and +1.
+        t = (np.clip(raw, -1.0, 1.0) + 1.0) / 2.0
+        return np.clip((1.0 - t) * self._low + t * self._high, self._low, self._high)
+
+    # ------------------------------------------------------------------------------ episodes
     def _observe(
         self, state: NDArray[np.float64], curve: NDArray[np.float64]
     ) -> NDArray[np.float64]:
         return (state if self.observation == "features" else curve).astype(np.float64)
 
+    def _options(self, options: dict[str, Any] | None) -> tuple[Any, int]:
+        """The subject and day of ``reset``'s options (the current ones where absent)."""
+        if options is None:
+            return self.subject, self.day
+        if not isinstance(options, Mapping):
+            raise InputError(
+                f"must be a dict with keys among {list(RESET_OPTIONS)}, got {options!r}",
+                field="options",
+            )
+        unknown = sorted(str(key) for key in options if key not in RESET_OPTIONS)
+        if unknown:
+            raise InputError(
+                f"has unknown key(s) {unknown}; allowed: {list(RESET_OPTIONS)}", field="options"
+            )
+        subject = options.get("subject", self.subject)
+        if subject is None:
+            raise InputError("must be a subject, got None", field="options.subject")
+        day = _check_day(options.get("day", self.day), "options.day")
+        return subject, day
+
     def reset(
         self, *, seed: int | None = None, options: dict[str, Any] | None = None
     ) -> tuple[NDArray[np.float64], dict[str, Any]]:
-        """Start an episode on a fresh walker seeded from ``self.np_random``.
+        """Start an episode: restart the walker (building it if needed) and walk the warm-up.
 
         Args:
-            seed: seeds ``self.np_random`` (Gymnasium's convention).
-            options: unused.
+            seed: seeds ``self.np_random`` (Gymnasium's convention); fixes the episode.
+            options: ``{"subject": subject, "day": int}``, either or both: the user and session
+                day of this and later episodes (a new walker when they change).
 
         Returns:
-            The first observation and an ``info`` dict (``walker_seed``, ``warmup_strides``,
-            ``knee_rmse_deg`` of the last warm-up stride).
+            The first observation and an ``info`` dict (``walker_seed``, ``episode_seed``,
+            ``walker_built``, ``warmup_strides``, ``knee_rmse_deg``; see "Starting State").
+
+        Raises:
+            InputError: for an unknown option key, a day that is not an integer >= 0, or a
+                ``None`` subject.
         """
         super().reset(seed=seed)
-        walker_seed = int(self.np_random.integers(0, 2**63 - 1))
-        self.walker = self._make_walker(self.subject, walker_seed, self.day)
-        self.scaling = ActionScaling(self.phases, float(self.walker.body.mass_kg))
-        start = warm_up(self.walker, self.representation, self.warmup_strides)
+        subject, day = self._options(options)
+        walker_seed, episode_seed = (int(s) for s in self.np_random.integers(0, 2**63 - 1, 2))
+        self._state = None
+        restart = getattr(self.walker, "restart", None)
+        build = (
+            not callable(restart)
+            or subject != self.subject
+            or day != self.day
+            or (seed is not None and walker_seed != self._walker_seed)
+        )
+        with single_blas_thread():
+            if build:
+                self.walker = None  # a failed build leaves no stale walker behind
+                walker = self._make_walker(subject, walker_seed, day)
+                self.scaling = ActionScaling(self.phases, float(walker.body.mass_kg))
+                self.walker, self._walker_seed = walker, walker_seed
+                self.subject, self.day = subject, day
+                restart = getattr(walker, "restart", None)
+            if callable(restart):
+                restart(seed=episode_seed)
+            else:
+                episode_seed = walker_seed
+            start = warm_up(self.walker, self.representation, self.warmup_strides)
+            rmse = float(knee_rmse_deg(start.curve_deg, self.representation.target_deg))
         self._state = start.state
+        self._last_curve = start.curve_deg
+        self._episode_strides = 0
+        self._last_label = f"reset (naive stride): RMSE {rmse:.1f}°"
         info = {
-            "walker_seed": walker_seed,
+            "walker_seed": self._walker_seed,
+            "episode_seed": episode_seed,
+            "walker_built": build,
             "warmup_strides": start.n_strides,
-            "knee_rmse_deg": float(knee_rmse_deg(start.curve_deg, self.representation.target_deg)),
+            "knee_rmse_deg": rmse,
         }
         return self._observe(start.state, start.curve_deg), info
 
     def step(
         self, action: ArrayLike
     ) -> tuple[NDArray[np.float64], SupportsFloat, bool, bool, dict[str, Any]]:
-        """Walk one stride with ``action`` (clipped to the box).
+        """Walk one stride with ``action`` (clipped to the action space).
+
+        Args:
+            action: shape ``(3 k,)``, in the action space's units.
 
         Returns:
             ``(observation, reward, terminated, truncated, info)``; ``info`` holds
             ``knee_rmse_deg`` (deg, the stride just walked; NaN on a fall), ``knee`` (phase ->
-            ``gait.KneeImpedance``, all phases), ``action`` (the clipped scaled action, float64),
+            ``gait.KneeImpedance``, all phases), ``action`` (the clipped scaled action walked,
+            float64, in the units of the Action Space table also with ``normalize_actions``),
             ``duration_s``, ``speed_m_s``, ``fell``, ``cost_tracking``, ``cost_action`` and
             ``cost_fall``.
 
@@ -242,15 +407,15 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
                 f"must be {self.action_space.shape[0]} finite numbers, got {raw.tolist()!r}",
                 field="action",
             )
-        clipped = np.clip(raw, self._low, self._high)
-        outcome = walk_stride(
-            self.walker,
-            self.scaling,
-            self.representation,
-            self._state,
-            clipped,
-            fall_cost=self.fall_cost,
-        )
+        with single_blas_thread():
+            outcome = walk_stride(
+                self.walker,
+                self.scaling,
+                self.representation,
+                self._state,
+                self.scaled_action(raw),
+                fall_cost=self.fall_cost,
+            )
         info = {
             "knee_rmse_deg": outcome.knee_rmse_deg,
             "knee": outcome.knee,
@@ -262,6 +427,10 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
             "cost_action": outcome.effort_cost,
             "cost_fall": self.fall_cost if outcome.fell else 0.0,
         }
+        self._episode_strides += 1
+        self._last_curve = outcome.curve_deg
+        result = "fell" if outcome.fell else f"RMSE {outcome.knee_rmse_deg:.1f}°"
+        self._last_label = f"stride {self._episode_strides}: {result}"
         if outcome.fell:
             self._state = None
             width = self.observation_space.shape[0]
@@ -274,6 +443,77 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
             False,
             info,
         )
+
+    # ------------------------------------------------------------------------------ rendering
+    def render(self) -> NDArray[np.uint8] | None:
+        """The last stride as an image (see "Rendering"), or ``None`` without a render mode.
+
+        Returns:
+            For ``render_mode="rgb_array"`` a ``(360, 480, 3)`` ``uint8`` RGB frame; else ``None``.
+        """
+        if self.render_mode is None:
+            return None
+        if self._plot is None:
+            self._plot = _CurvePlot(self.representation.target_deg)
+        return self._plot.frame(self._last_curve, self._last_label)
+
+    def close(self) -> None:
+        """Release the rendering figure (the environment can still be reset and rendered)."""
+        self._plot = None
+
+
+def _check_day(day: Any, field: str) -> int:
+    if isinstance(day, bool) or not isinstance(day, int | np.integer) or day < 0:
+        raise InputError(f"must be an integer >= 0 (a session day), got {day!r}", field=field)
+    return int(day)
+
+
+class _CurvePlot:
+    """One Agg figure of a knee curve against its target.
+
+    The axes, the target and the legend (above the axes, where no curve passes) are drawn once and
+    kept as a background; a frame restores it and draws only the curve and its label on top
+    (blitting: about a sixth of the cost of a full redraw; text is the dearest part).
+    """
+
+    def __init__(self, target_deg: NDArray[np.float64]) -> None:
+        from matplotlib.backends.backend_agg import FigureCanvasAgg
+        from matplotlib.figure import Figure
+
+        figure = Figure(
+            figsize=(RENDER_WIDTH_PX / RENDER_DPI, RENDER_HEIGHT_PX / RENDER_DPI), dpi=RENDER_DPI
+        )
+        self._figure = figure
+        self._canvas = FigureCanvasAgg(figure)
+        axes = figure.add_subplot()
+        cycle_pct = np.linspace(0.0, 100.0, CURVE_POINTS)
+        axes.plot(cycle_pct, target_deg, color="0.4", linestyle="--", label="target")
+        (self._line,) = axes.plot([], [], color="tab:blue", label="prosthetic knee", animated=True)
+        self._cycle_pct = cycle_pct
+        # A fixed range keeps frames comparable and the background valid for every curve.
+        axes.set_xlim(0.0, 100.0)
+        axes.set_ylim(float(np.min(target_deg)) - 20.0, float(np.max(target_deg)) + 30.0)
+        axes.set_xlabel("gait cycle (%)")
+        axes.set_ylabel("knee flexion (deg)")
+        axes.legend(loc="lower left", bbox_to_anchor=(0.0, 1.0), ncols=2, frameon=False)
+        self._label = axes.text(
+            1.0, 1.02, "", transform=axes.transAxes, ha="right", va="bottom", animated=True
+        )
+        figure.tight_layout()
+        self._canvas.draw()
+        self._background = self._canvas.copy_from_bbox(figure.bbox)
+
+    def frame(self, curve_deg: NDArray[np.float64] | None, label: str) -> NDArray[np.uint8]:
+        """The figure with ``curve_deg`` ((101,), deg; ``None``: target only), ``(H, W, 3)``."""
+        if curve_deg is None:
+            self._line.set_data([], [])
+        else:
+            self._line.set_data(self._cycle_pct, curve_deg)
+        self._label.set_text(label)
+        self._canvas.restore_region(self._background)
+        self._figure.draw_artist(self._line)
+        self._figure.draw_artist(self._label)
+        return np.asarray(self._canvas.buffer_rgba())[:, :, :3].copy()
 
 
 def register() -> None:

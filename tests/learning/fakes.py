@@ -9,6 +9,8 @@ the scaled SWE action,
 
 with three Gaussian bumps in swing extension (74, 84, 94 % of the cycle, SD 5 %), so tracking is
 perfect (up to noise) at the known ``u*``. It falls every ``fall_every``-th stride if asked to.
+Like ``gait.Walker`` it can ``restart(seed=None)``: back to no carried-over deviation, with the
+noise stream replayed from its start or reseeded.
 """
 
 from __future__ import annotations
@@ -58,6 +60,17 @@ class FakeWalker:
         self.naive_strides = 0
         self.actions: list[np.ndarray] = []
         self.last_curve = np.full(101, np.nan)
+        self.n_restarts = 0
+        self._start_rng_state = self.rng.bit_generator.state
+
+    def restart(self, *, seed: int | None = None) -> None:
+        """As ``gait.Walker.restart``: ``None`` replays the noise from the start, a seed reseeds."""
+        if seed is None:
+            self.rng.bit_generator.state = self._start_rng_state
+        else:
+            self.rng = np.random.default_rng(seed)
+        self.deviation = np.zeros(101)
+        self.n_restarts += 1
 
     def step_stride(self, knee: dict[str, Any] | None = None) -> SimpleNamespace:
         knee = dict(knee or {})
