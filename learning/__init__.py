@@ -17,10 +17,19 @@ from __future__ import annotations
 from typing import Any
 
 from learning.agent import HarmonicQAgent
+from learning.ceiling import BestFixed, best_fixed
 from learning.features import extrema_state, fourier_state
 from learning.qfunction import LinearQ
 
-__all__ = ["HarmonicQAgent", "KneeStrideEnv", "LinearQ", "extrema_state", "fourier_state"]
+__all__ = [
+    "BestFixed",
+    "HarmonicQAgent",
+    "KneeStrideEnv",
+    "LinearQ",
+    "best_fixed",
+    "extrema_state",
+    "fourier_state",
+]
 
 try:
     from learning.env import KneeStrideEnv, register

@@ -1,0 +1,173 @@
+"""Tests of learning.ceiling.best_fixed: a known optimum, the budget, determinism, falls, inputs."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from types import SimpleNamespace
+from typing import Any
+
+import numpy as np
+import pytest
+
+from cohort import Subject
+from cohort.errors import InputError
+from gait.prosthesis import KneeImpedance
+from gait.targets import normative_knee_deg
+from learning import BestFixed, best_fixed
+from learning.actions import ActionScaling
+from tests.learning.fakes import bumps
+
+#: The quadratic walker's optimum, scaled SWE action (inside the box [-1, 1] x [-0.5, 1.5] x
+#: [-1, 0.585]).
+OPTIMUM = (0.5, 0.3, -0.4)
+NOISE_SD_DEG = 1.0
+
+
+class QuadraticWalker:
+    """A walker whose knee curve is the target plus a deviation linear in the SWE action.
+
+    ``curve = target + gain · Σ_j (u_j - u*_j) bump_j + N(0, noise_sd)`` per sample, so the
+    per-stride RMSE is about ``sqrt(noise_sd² + gain² Δuᵀ G Δu)`` (``G`` the bumps' Gram matrix
+    over the cycle), lowest (≈ ``noise_sd``) at ``u*``. Every stride draws the same number of
+    normals, so ``restart()`` replays exactly the same noise (exact common random numbers). A
+    stride whose action satisfies ``falls_where(u)`` falls.
+    """
+
+    def __init__(
+        self,
+        seed: int,
+        *,
+        optimum: tuple[float, float, float] = OPTIMUM,
+        gain_deg: float = 12.0,
+        noise_sd_deg: float = NOISE_SD_DEG,
+        falls_where: Callable[[np.ndarray], bool] | None = None,
+    ) -> None:
+        self.body = SimpleNamespace(mass_kg=75.0)
+        self.scaling = ActionScaling(("swe",), 75.0)
+        self.optimum = np.asarray(optimum)
+        self.gain_deg, self.noise_sd_deg, self.falls_where = gain_deg, noise_sd_deg, falls_where
+        self.target, self.bumps = normative_knee_deg(), bumps()
+        self.rng = np.random.default_rng(seed)
+        self._saved_rng_state = self.rng.bit_generator.state
+        self.n_strides = 0
+        self.n_restarts = 0
+
+    def restart(self, *, seed: int | None = None) -> None:
+        if seed is None:
+            self.rng.bit_generator.state = self._saved_rng_state
+        else:
+            self.rng = np.random.default_rng(seed)
+        self.n_restarts += 1
+
+    def step_stride(self, knee: dict[str, KneeImpedance] | None = None) -> SimpleNamespace:
+        knee = dict(knee or {})
+        u = self.scaling.from_knee({"swe": knee.get("swe", self.scaling.naive["swe"])})
+        self.n_strides += 1
+        fell = self.falls_where is not None and bool(self.falls_where(u))
+        deviation = self.gain_deg * (u - self.optimum) @ self.bumps
+        curve = self.target + deviation + self.rng.normal(0.0, self.noise_sd_deg, 101)
+        return SimpleNamespace(prosthetic_knee_deg=curve, fell=fell)
+
+
+def run(**kwargs: Any) -> tuple[BestFixed, list[QuadraticWalker]]:
+    """``best_fixed`` on quadratic walkers (built with ``walker_kwargs``); also the walkers."""
+    walker_kwargs = kwargs.pop("walker_kwargs", {})
+    made: list[QuadraticWalker] = []
+
+    def factory(subject: Any, *, seed: int) -> QuadraticWalker:
+        made.append(QuadraticWalker(seed, **walker_kwargs))
+        return made[-1]
+
+    kwargs.setdefault("seed", 0)
+    kwargs.setdefault("budget_strides", 1500)
+    kwargs.setdefault("eval_strides", 10)
+    return best_fixed(None, walker_factory=factory, **kwargs), made
+
+
+def test_finds_the_known_optimum_and_the_noise_floor() -> None:
+    result, _ = run()
+    # The optimum is within 0.1 scaled units (0.07 log2 in stiffness, 1 deg in set-point); the
+    # common-random-number noise moves the sampled optimum by about 0.01.
+    np.testing.assert_allclose(result.action, OPTIMUM, atol=0.1)
+    # The RMSE of pure noise over 100 samples is about the noise SD, 1 deg, known here to about
+    # 0.02 deg (12 re-evaluation strides); naive is about 2.7 deg.
+    assert result.rmse_deg < NOISE_SD_DEG + 0.05
+    assert result.rmse_naive_deg > result.rmse_deg + 1.0
+    assert result.improvement_deg == pytest.approx(result.rmse_naive_deg - result.rmse_deg)
+    assert result.falls == 0
+    assert result.phases == ("swe",)
+    assert set(result.knee) == {"swe"}
+    np.testing.assert_allclose(
+        ActionScaling(("swe",), 75.0).from_knee(result.knee), result.action, atol=1e-12
+    )
+
+
+def test_spends_at_most_the_budget_and_counts_every_stride() -> None:
+    result, (walker,) = run(budget_strides=800)
+    assert result.strides_spent == walker.n_strides <= 800
+    assert result.budget_strides == 800
+    # Every candidate and both re-evaluations start with a restart.
+    assert walker.n_restarts == result.evaluations + 2
+    assert result.evaluations == 1 + 7 * result.generations
+    # The re-evaluation gets what the search leaves: less than one more generation.
+    assert 800 - result.strides_spent < 2 + 7 * 11
+    assert result.final_strides >= result.eval_strides
+
+
+def test_same_seed_same_result_other_seed_other_search() -> None:
+    first, _ = run(seed=3, budget_strides=600)
+    again, _ = run(seed=3, budget_strides=600)
+    other, _ = run(seed=4, budget_strides=600)
+    assert first.to_dict() == again.to_dict()
+    assert not np.array_equal(first.action, other.action)
+
+
+def test_stays_in_the_standing_region() -> None:
+    # The unconstrained optimum (stiffness 0.5) lies where the walker falls.
+    def stiff(u: np.ndarray) -> bool:
+        return u[0] > 0.2
+
+    result, _ = run(walker_kwargs={"falls_where": stiff})
+    assert result.action[0] <= 0.2
+    assert result.falls > 0
+    assert np.isfinite(result.rmse_deg)
+    assert result.rmse_deg < result.rmse_naive_deg
+
+
+def test_summary_and_dict() -> None:
+    result, _ = run(budget_strides=600)
+    data = result.to_dict()
+    assert data["knee"]["swe"]["equilibrium_deg"] == result.knee["swe"].equilibrium_deg
+    assert data["rmse_deg"] == result.rmse_deg
+    assert "best fixed swe" in result.summary()
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"phases": ("xyz",)}, "phases has unknown phase(s) ['xyz']"),
+        ({"phases": "swe"}, "phases must be a sequence of phase names"),
+        ({"phases": ()}, "phases must name at least one"),
+        ({"seed": -1}, "seed must be an integer >= 0, got -1"),
+        ({"seed": 1.5}, "seed must be an integer >= 0, got 1.5"),
+        ({"eval_strides": 0}, "eval_strides must be an integer >= 1, got 0"),
+        ({"budget_strides": 0}, "budget_strides must be an integer >= 1, got 0"),
+        ({"target_deg": np.zeros(100)}, "target_deg must be a finite knee curve of shape (101,)"),
+        # naive 11 + 2 generations x 7 x 11 + re-evaluation 2 x 11 = 187 strides.
+        ({"budget_strides": 186}, "expected at least 187"),
+    ],
+)
+def test_bad_inputs(kwargs: dict[str, Any], message: str) -> None:
+    with pytest.raises(InputError) as error:
+        run(**kwargs)
+    assert message in str(error.value)
+
+
+@pytest.mark.slow
+def test_real_walker_smoke() -> None:
+    subject = Subject.from_anthropometry(1.75, 75.0, "male")
+    result = best_fixed(subject, seed=0, budget_strides=160, eval_strides=5)
+    assert result.strides_spent <= 160
+    assert result.generations >= 2
+    assert set(result.knee) == {"swe"}
+    assert np.isfinite(result.rmse_deg) and np.isfinite(result.rmse_naive_deg)
