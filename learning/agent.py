@@ -33,13 +33,31 @@ total weight, :data:`PRIOR_STRENGTH`), the bootstrapped
 eigenvalues of Q's action block before every minimisation, which keeps the policy off the box's
 corners while ``H_uu`` is poorly fitted.
 
+Safe exploration (``safety``, on by default, :mod:`learning.safety`): every walked action lies in a
+trust box around the naive setting that grows only with fall-free strides, and the greedy action
+moves at most ``max_step`` per batch. The greedy action is the exact minimiser of Q over that
+window (:meth:`learning.qfunction.LinearQ.greedy` with ``within``); exploration noise is added to
+it and clipped to the trust box. :meth:`act` and :meth:`evaluate` use the same window, so the
+deployed policy is the one that was learned safely. ``safety=None`` gives the unconstrained
+learner (the paper's), whose actions range over the whole physical box.
+
 Bellman-error bookkeeping (Section IV-C): ``BE`` is the mean squared TD residual.
 
-* ``be_initial_``: the initial weights on the first batch; ``be_final_``: the final weights on the
-  final dataset; ``delta_be_pct_ = 100 (BE_i - BE_f) / BE_i``, the paper's eq. (18). Because the
-  two BEs are measured on different data, this number mixes learning with the change of data.
-* ``delta_be_same_data_pct_ = 100 (BE(r0; D_f) - BE(r_f; D_f)) / BE(r0; D_f)``: initial (``r0``)
-  and final weights on the same final dataset ``D_f``; it isolates what learning did.
+* ``delta_be_pct_``, the headline (:mod:`learning.bellman`): the learned Q against the fitted
+  no-control baseline ``Q_nc = g(s, u) + c`` on held-out transitions,
+  ``100 (BE(Q_nc; H) - BE(Q; H)) / BE(Q_nc; H)``. At every iteration after the first, the batch
+  just walked is held out: the weights that walked it (fitted on the dataset before it) and the
+  baseline (its constant fitted on that same dataset) are scored on it before it is learned from
+  (progressive validation). ``delta_be_pct_`` is the last iteration's score: the weights after all
+  but the last update, on transitions neither has seen. About 0 means "no better than knowing
+  nothing about control", and it can be negative.
+* ``delta_be_paper_pct_ = 100 (BE_i - BE_f) / BE_i``, eq. (18) as the paper prints it:
+  ``be_initial_`` is the initial weights on the first batch, ``be_final_`` the final weights on
+  the final dataset. The initial weights (:func:`learning.qfunction.naive_q_matrix`) are
+  ``Q0(s, u) = sᵀ (S / (1 - γ)) s + uᵀ (R_u + I) u``: they charge ``|u|²``, 100 times the real
+  action cost ``R_u = 0.01 I``, so ``BE_i`` is mostly their own error, and a Q with no control
+  knowledge at all scores above 95 % on this formula. It is kept to compare with the paper's
+  Table II, not to judge learning.
 * ``iterations_to_convergence_``: the first iteration ``i`` after which the Bellman error stays
   within :data:`CONVERGENCE_BAND` (5 %) of its final value, ``|BE_j - BE_f| <= 0.05 BE_f`` for
   every ``j >= i`` (the same on the normalised curve ``BE_j / BE_i`` of the paper's Fig. 4). A band
@@ -69,12 +87,16 @@ from numpy.typing import ArrayLike, NDArray
 from cohort.errors import InputError
 from gait.prosthesis import PHASES, KneeImpedance
 from learning.actions import ActionScaling, check_phases
+from learning.bellman import Transitions, bellman_error, delta_be_pct, no_control_q
 from learning.qfunction import LinearQ, naive_q_matrix
 from learning.representation import CURVE_POINTS, REPRESENTATIONS, StrideRepresentation
+from learning.safety import SafetyRule, SafetyState
 from learning.strides import FALL_COST, walk_stride, warm_up
+from learning.threads import single_blas_thread
 
 __all__ = [
     "CONVERGENCE_BAND",
+    "DEFAULT_SAFETY",
     "FALL_COST",
     "PRIOR_STRENGTH",
     "Q_OPTIONS",
@@ -103,6 +125,8 @@ Q_OPTIONS: Mapping[str, Any] = {
 PRIOR_STRENGTH = 0.1
 #: Relative half-width of the band around the final BE that defines convergence.
 CONVERGENCE_BAND = 0.05
+#: Safe exploration is on by default (see :mod:`learning.safety`).
+DEFAULT_SAFETY = SafetyRule()
 #: Keys of each entry of ``stride_log_`` and of :meth:`HarmonicQAgent.evaluate`'s list.
 STRIDE_LOG_KEYS: tuple[str, ...] = (
     "stride",
@@ -123,13 +147,17 @@ ITERATION_LOG_KEYS: tuple[str, ...] = (
     "strides_seen",
     "bellman_error",
     "delta_be_pct",
-    "delta_be_same_data_pct",
+    "bellman_error_heldout",
+    "bellman_error_no_control_heldout",
+    "delta_be_paper_pct",
     "mean_rmse_deg",
-    "bellman_error_initial_weights",
     "falls",
+    "trust_radius",
 )
-#: Version of the files :meth:`HarmonicQAgent.save` writes.
-_FILE_FORMAT = 1
+#: Version of the files :meth:`HarmonicQAgent.save` writes (1: before safe exploration and the
+#: held-out metric; still read, see :meth:`HarmonicQAgent.load`).
+_FILE_FORMAT = 2
+_READABLE_FORMATS = (1, 2)
 _DATA_KEYS = ("states", "actions", "costs", "next_states", "terminal")
 
 FloatArray = NDArray[np.float64]
@@ -182,6 +210,8 @@ class HarmonicQAgent:
         fall_cost: fixed cost-to-go of a fall (stage-cost units, >= 0).
         random_state: seed of the exploration noise: an int, a ``numpy.random.SeedSequence`` or
             None (fresh entropy).
+        safety: the :class:`learning.safety.SafetyRule` of safe exploration (default
+            :data:`DEFAULT_SAFETY`), or None for none.
         warm_start: a :meth:`load`-ed agent continues from its saved weights, dataset and logs
             when it is fitted; without it, fitting a loaded agent starts again from the naive
             weights. (Successive :meth:`fit` calls on one agent always continue.)
@@ -200,11 +230,15 @@ class HarmonicQAgent:
             ``KneeImpedance``, all four phases) and ``curve_deg`` (shape ``(101,)``, deg).
         iteration_log_: one dict per iteration, keys ``ITERATION_LOG_KEYS``: ``iteration``
             (1-based), ``strides_seen``, ``bellman_error`` (the updated weights on the current
-            dataset), ``delta_be_pct`` (eq. 18 against ``be_initial_``), ``delta_be_same_data_pct``
-            (initial vs updated weights on the current dataset), ``mean_rmse_deg`` (the batch's
-            mean tracking RMSE over strides that did not fall), ``bellman_error_initial_weights``,
-            ``falls`` (in the batch).
-        be_initial_, be_final_, delta_be_pct_, delta_be_same_data_pct_: see the module docstring.
+            dataset), ``delta_be_pct`` (held out, against no control; NaN at iteration 1),
+            ``bellman_error_heldout`` and ``bellman_error_no_control_heldout`` (its two BEs),
+            ``delta_be_paper_pct`` (eq. 18 against ``be_initial_``), ``mean_rmse_deg`` (the
+            batch's mean tracking RMSE over strides that did not fall), ``falls`` (in the batch)
+            and ``trust_radius`` (``ρ`` the batch was walked with; inf without safety).
+        delta_be_pct_, be_heldout_, be_no_control_heldout_: the held-out metric and its two BEs
+            (NaN until the second iteration); see the module docstring.
+        delta_be_paper_pct_, be_initial_, be_final_: eq. (18) and its two BEs.
+        safety_state_: the :class:`learning.safety.SafetyState` (evidence and greedy anchor).
         iterations_to_convergence_: see :func:`iterations_to_convergence`.
         n_iterations_: iterations run.
         n_strides_seen_: learning strides walked (warm-ups excluded).
@@ -230,6 +264,7 @@ class HarmonicQAgent:
         warmup_strides: int = 6,
         fall_cost: float = FALL_COST,
         random_state: int | np.random.SeedSequence | None = None,
+        safety: SafetyRule | None = None,
         warm_start: bool = False,
     ) -> None:
         self.representation = representation
@@ -248,6 +283,7 @@ class HarmonicQAgent:
         self.warmup_strides = warmup_strides
         self.fall_cost = fall_cost
         self.random_state = random_state
+        self.safety = safety
         self.warm_start = warm_start
 
     # ---------------------------------------------------------------------------------------------
@@ -271,6 +307,7 @@ class HarmonicQAgent:
         "warmup_strides",
         "fall_cost",
         "random_state",
+        "safety",
         "warm_start",
     )
 
@@ -321,6 +358,11 @@ class HarmonicQAgent:
         if not (np.isfinite(self.fall_cost) and self.fall_cost >= 0.0):
             raise InputError(
                 f"must be a finite number >= 0, got {self.fall_cost!r}", field="fall_cost"
+            )
+        if self.safety is not None and not isinstance(self.safety, SafetyRule):
+            raise InputError(
+                f"must be a learning.safety.SafetyRule or None, got {self.safety!r}",
+                field="safety",
             )
         representation = StrideRepresentation(
             self.representation,
@@ -385,7 +427,9 @@ class HarmonicQAgent:
     # ---------------------------------------------------------------------------------------------
 
     def act(self, state: ArrayLike) -> FloatArray:
-        """The greedy scaled action ``argmin_{u ∈ U} Q(s, u)`` (no exploration).
+        """The greedy scaled action ``argmin_{u ∈ W} Q(s, u)`` (no exploration).
+
+        ``W`` is the safety window (:meth:`greedy_window`), the whole action box without safety.
 
         Args:
             state: ``s``, shape ``(n,)`` or ``(K, n)``.
@@ -393,7 +437,26 @@ class HarmonicQAgent:
         Returns:
             ``u``, shape ``(m,)`` or ``(K, m)``; all zeros (naive) before fitting.
         """
-        return self._model().greedy(state)
+        return self._model().greedy(state, within=self.greedy_window())
+
+    def _safety_state(self) -> SafetyState:
+        state = getattr(self, "safety_state_", None)
+        if state is None:
+            state = SafetyState.start(3 * len(check_phases(self.phases)))
+        return state
+
+    def _box(self) -> tuple[FloatArray, FloatArray]:
+        if not hasattr(self, "_low"):
+            _, self._low, self._high = self._validate()
+        return self._low, self._high
+
+    def trust_box(self) -> tuple[FloatArray, FloatArray]:
+        """``(low, high)`` of the actions the agent may walk now (trust box within the box)."""
+        return self._safety_state().box(self.safety, *self._box())
+
+    def greedy_window(self) -> tuple[FloatArray, FloatArray]:
+        """``(low, high)`` of the greedy action now: the trust box within the step limit."""
+        return self._safety_state().greedy_window(self.safety, *self._box())
 
     def knee_for(self, action: ArrayLike) -> dict[str, KneeImpedance]:
         """The tuned phases' impedances for a scaled action (for the last walker's body mass).
@@ -433,14 +496,22 @@ class HarmonicQAgent:
         return result.state
 
     def _stride(
-        self, walker: Any, state: FloatArray, model: LinearQ, rng: np.random.Generator | None
-    ) -> tuple[dict[str, Any], tuple[FloatArray, FloatArray, float, FloatArray, bool]]:
-        """Walk one stride from ``state``; return its log entry and its transition."""
-        action = model.greedy(state)
+        self,
+        walker: Any,
+        state: FloatArray,
+        model: LinearQ,
+        rng: np.random.Generator | None,
+        window: tuple[FloatArray, FloatArray],
+        box: tuple[FloatArray, FloatArray],
+    ) -> tuple[dict[str, Any], tuple[FloatArray, FloatArray, float, FloatArray, bool], FloatArray]:
+        """Walk one stride from ``state``: the greedy action within ``window``, plus exploration
+        noise clipped to ``box``; return its log entry, its transition and the greedy action."""
+        greedy = model.greedy(state, within=window)
+        action = greedy
         exploring = rng is not None and self.exploration_sd > 0.0
         if exploring:
             noise = rng.normal(0.0, self.exploration_sd, action.shape)
-            action = np.clip(action + noise, self._low, self._high)
+            action = np.clip(action + noise, box[0], box[1])
         outcome = walk_stride(
             walker,
             self.scaling_,
@@ -463,7 +534,7 @@ class HarmonicQAgent:
         }
         # A terminal transition's next state is never bootstrapped; LinearQ needs finite values.
         stored_next = np.zeros_like(outcome.next_state) if outcome.fell else outcome.next_state
-        return entry, (state, outcome.action, outcome.cost, stored_next, outcome.fell)
+        return entry, (state, outcome.action, outcome.cost, stored_next, outcome.fell), greedy
 
     def _resume_state(self, walker: Any, *, count: bool) -> FloatArray:
         """The state to act from on ``walker``: the last one if still current, else warm up."""
@@ -498,8 +569,11 @@ class HarmonicQAgent:
         self.iteration_log_ = []
         self.be_initial_ = float("nan")
         self.be_final_ = float("nan")
+        self.delta_be_paper_pct_ = float("nan")
         self.delta_be_pct_ = float("nan")
-        self.delta_be_same_data_pct_ = float("nan")
+        self.be_heldout_ = float("nan")
+        self.be_no_control_heldout_ = float("nan")
+        self.safety_state_ = SafetyState.start(representation.action_dim)
         self.iterations_to_convergence_ = 0
         self.n_iterations_ = 0
         self.n_strides_seen_ = 0
@@ -527,17 +601,23 @@ class HarmonicQAgent:
             )
 
     def _iteration(self, walker: Any, n_strides: int) -> None:
-        """Walk ``n_strides`` exploring strides, then update the weights once."""
+        """Walk ``n_strides`` exploring strides, score them held out, then update the weights."""
         state = self._resume_state(walker, count=True)
-        transitions = []
+        safety = self.safety_state_
+        box = safety.box(self.safety, self._low, self._high)
+        window = safety.greedy_window(self.safety, self._low, self._high)
+        transitions, greedy_actions = [], []
         falls = 0
         rmse = []
         for _ in range(n_strides):
-            entry, transition = self._stride(walker, state, self.q_, self._rng)
+            entry, transition, greedy = self._stride(
+                walker, state, self.q_, self._rng, window, box
+            )
             entry = {"stride": self.n_strides_seen_, **entry}
             self.stride_log_.append(entry)
             self.n_strides_seen_ += 1
             transitions.append(transition)
+            greedy_actions.append(greedy)
             if entry["fell"]:
                 falls += 1
                 state = self._warm_up(walker)
@@ -548,25 +628,34 @@ class HarmonicQAgent:
         self.n_falls_ += falls
         self._walker, self._state = walker, state
         self._walker_strides = getattr(walker, "n_strides", None)
+        self.safety_state_ = safety.after_batch(
+            self.safety, greedy_actions, n_strides - falls, falls
+        )
 
         batch = {
             key: np.array([t[i] for t in transitions], dtype=bool if key == "terminal" else None)
             for i, key in enumerate(_DATA_KEYS)
         }
+        heldout = Transitions.from_arrays(batch)
+        be_heldout = be_no_control = score = float("nan")
+        if self._data["costs"].shape[0] > 0:  # score the batch before learning from it
+            baseline = no_control_q(
+                self.q_,
+                self.representation_.state_cost_matrix,
+                self.representation_.r_u_matrix,
+                Transitions.from_arrays(self._data),
+            )
+            be_heldout = bellman_error(self.q_, heldout)
+            be_no_control = bellman_error(baseline, heldout)
+            score = delta_be_pct(self.q_, baseline, heldout)
         data = {
             key: np.concatenate([self._data[key], batch[key]])[-self.target_samples :]
             for key in _DATA_KEYS
         }
         self._data = data
-        initial = self._new_q(self.representation_, self._low, self._high)
         if self.n_iterations_ == 0:
-            self.be_initial_ = initial.bellman_error(
-                batch["states"],
-                batch["actions"],
-                batch["costs"],
-                batch["next_states"],
-                terminal=batch["terminal"],
-            )
+            initial = self._new_q(self.representation_, self._low, self._high)
+            self.be_initial_ = bellman_error(initial, heldout)
         self.q_.ridge = PRIOR_STRENGTH / data["costs"].shape[0]
         self.q_.fit(
             data["states"],
@@ -581,23 +670,20 @@ class HarmonicQAgent:
         )
         self.n_iterations_ += 1
         be = float(self.q_.bellman_errors_[-1])
-        be_naive = initial.bellman_error(
-            data["states"],
-            data["actions"],
-            data["costs"],
-            data["next_states"],
-            terminal=data["terminal"],
-        )
         self.iteration_log_.append(
             {
                 "iteration": self.n_iterations_,
                 "strides_seen": self.n_strides_seen_,
                 "bellman_error": be,
-                "delta_be_pct": _percent_drop(self.be_initial_, be),
-                "delta_be_same_data_pct": _percent_drop(be_naive, be),
+                "delta_be_pct": score,
+                "bellman_error_heldout": be_heldout,
+                "bellman_error_no_control_heldout": be_no_control,
+                "delta_be_paper_pct": _percent_drop(self.be_initial_, be),
                 "mean_rmse_deg": float(np.mean(rmse)) if rmse else float("nan"),
-                "bellman_error_initial_weights": be_naive,
                 "falls": falls,
+                "trust_radius": self.safety.radius(safety.evidence_strides)
+                if self.safety is not None
+                else float("inf"),
             }
         )
         self._summarise()
@@ -605,8 +691,10 @@ class HarmonicQAgent:
     def _summarise(self) -> None:
         last = self.iteration_log_[-1]
         self.be_final_ = last["bellman_error"]
+        self.delta_be_paper_pct_ = last["delta_be_paper_pct"]
         self.delta_be_pct_ = last["delta_be_pct"]
-        self.delta_be_same_data_pct_ = last["delta_be_same_data_pct"]
+        self.be_heldout_ = last["bellman_error_heldout"]
+        self.be_no_control_heldout_ = last["bellman_error_no_control_heldout"]
         self.iterations_to_convergence_ = iterations_to_convergence(
             [row["bellman_error"] for row in self.iteration_log_]
         )
@@ -636,10 +724,11 @@ class HarmonicQAgent:
             raise InputError(f"must be >= 1, got {n_strides}", field="n_strides")
         self._begin(walker)
         remaining = int(n_strides)
-        while remaining > 0:
-            size = min(int(self.batch_size), remaining)
-            self._iteration(walker, size)
-            remaining -= size
+        with single_blas_thread():
+            while remaining > 0:
+                size = min(int(self.batch_size), remaining)
+                self._iteration(walker, size)
+                remaining -= size
         return self
 
     def partial_fit(self, walker: Any) -> HarmonicQAgent:
@@ -649,14 +738,16 @@ class HarmonicQAgent:
             ``self``.
         """
         self._begin(walker)
-        self._iteration(walker, int(self.batch_size))
+        with single_blas_thread():
+            self._iteration(walker, int(self.batch_size))
         return self
 
     def evaluate(self, walker: Any, n_strides: int) -> list[dict[str, Any]]:
         """Walk ``n_strides`` greedy strides: no exploration, no learning.
 
         Starts with the naive warm-up (also after a fall); before fitting it walks the naive
-        controller (the initial Q's greedy action is 0). Draws no random numbers, so evaluations
+        controller (the initial Q's greedy action is 0). Actions are :meth:`act`'s: the greedy
+        action within the current safety window. Draws no random numbers, so evaluations
         on walkers with equal seeds compare controllers under common random numbers.
 
         Args:
@@ -676,11 +767,13 @@ class HarmonicQAgent:
         if getattr(self, "_walker", None) is walker:
             self._walker = None  # the learning state on this walker goes stale
         state = self._warm_up(walker)
+        window = self.greedy_window()
         log = []
-        for index in range(int(n_strides)):
-            entry, _ = self._stride(walker, state, model, None)
-            log.append({"stride": index, **entry})
-            state = self._warm_up(walker) if entry["fell"] else entry["state"]
+        with single_blas_thread():
+            for index in range(int(n_strides)):
+                entry, _, _ = self._stride(walker, state, model, None, window, window)
+                log.append({"stride": index, **entry})
+                state = self._warm_up(walker) if entry["fell"] else entry["state"]
         return log
 
     # ---------------------------------------------------------------------------------------------
@@ -711,6 +804,10 @@ class HarmonicQAgent:
         for key in ("gamma", "learning_rate", "momentum", "exploration_sd", "fall_cost"):
             params[key] = float(params[key])
         params["warm_start"] = bool(params["warm_start"])
+        if self.safety is not None:
+            params["safety"] = {
+                name: float(getattr(self.safety, name)) for name in SafetyRule.__slots__
+            }
         return params
 
     @staticmethod
@@ -727,6 +824,9 @@ class HarmonicQAgent:
         if isinstance(seed, dict):
             sequence = np.random.SeedSequence(seed["entropy"], spawn_key=tuple(seed["spawn_key"]))
             params["random_state"] = sequence
+        # Files of format 1 predate safe exploration: their agents learned without it.
+        safety = params.get("safety")
+        params["safety"] = SafetyRule(**safety) if safety is not None else None
         return params
 
     def save(self, path: str | Path) -> Path:
@@ -756,8 +856,12 @@ class HarmonicQAgent:
                 "iteration_log": self.iteration_log_,
                 "be_initial": self.be_initial_,
                 "be_final": self.be_final_,
+                "delta_be_paper_pct": self.delta_be_paper_pct_,
                 "delta_be_pct": self.delta_be_pct_,
-                "delta_be_same_data_pct": self.delta_be_same_data_pct_,
+                "be_heldout": self.be_heldout_,
+                "be_no_control_heldout": self.be_no_control_heldout_,
+                "safety_evidence_strides": self.safety_state_.evidence_strides,
+                "safety_anchor": self.safety_state_.anchor.tolist(),
                 "iterations_to_convergence": self.iterations_to_convergence_,
                 "n_iterations": self.n_iterations_,
                 "n_strides_seen": self.n_strides_seen_,
@@ -829,9 +933,11 @@ class HarmonicQAgent:
             metadata = json.loads(str(arrays["metadata"]))
         except (OSError, ValueError, KeyError) as error:
             raise InputError(f"is not a HarmonicQAgent file ({error})", source=str(path)) from None
-        if metadata.get("type") != "HarmonicQAgent" or metadata.get("format") != _FILE_FORMAT:
+        file_format = metadata.get("format")
+        if metadata.get("type") != "HarmonicQAgent" or file_format not in _READABLE_FORMATS:
+            readable = " or ".join(map(str, _READABLE_FORMATS))
             raise InputError(
-                f"is not a HarmonicQAgent file of format {_FILE_FORMAT}", source=str(path)
+                f"is not a HarmonicQAgent file of format {readable}", source=str(path)
             )
         agent = cls(**cls._params_from_json(metadata["params"]))
         if warm_start is not None:
@@ -839,6 +945,7 @@ class HarmonicQAgent:
         if random_state is not None:
             agent.random_state = random_state
         fitted = metadata.get("fitted")
+        nan = float("nan")
         mass = fitted.get("mass_kg") if fitted else metadata.get("mass_kg")
         if fitted:
             representation, low, high = agent._validate()
@@ -850,8 +957,20 @@ class HarmonicQAgent:
             agent.iteration_log_ = fitted["iteration_log"]
             agent.be_initial_ = fitted["be_initial"]
             agent.be_final_ = fitted["be_final"]
+            if file_format == 1:  # its "delta_be_pct" was eq. 18; it had no held-out metric
+                agent.delta_be_paper_pct_ = fitted["delta_be_pct"]
+                fitted = {**fitted, "delta_be_pct": nan, "be_heldout": nan}
+                fitted.update(be_no_control_heldout=nan, safety_evidence_strides=0.0)
+                fitted["safety_anchor"] = [0.0] * representation.action_dim
+            else:
+                agent.delta_be_paper_pct_ = fitted["delta_be_paper_pct"]
             agent.delta_be_pct_ = fitted["delta_be_pct"]
-            agent.delta_be_same_data_pct_ = fitted["delta_be_same_data_pct"]
+            agent.be_heldout_ = fitted["be_heldout"]
+            agent.be_no_control_heldout_ = fitted["be_no_control_heldout"]
+            agent.safety_state_ = SafetyState(
+                float(fitted["safety_evidence_strides"]),
+                np.asarray(fitted["safety_anchor"], dtype=np.float64),
+            )
             agent.iterations_to_convergence_ = fitted["iterations_to_convergence"]
             agent.n_iterations_ = fitted["n_iterations"]
             agent.n_strides_seen_ = fitted["n_strides_seen"]

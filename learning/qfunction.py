@@ -405,9 +405,17 @@ class LinearQ:
         values = self.features(states, actions) @ self._weights()
         return float(values[0]) if np.ndim(states) == 1 else values
 
-    def _minimise(self, s: FloatArray, weights: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Greedy actions and the floored Q's minimum over the box, shapes ``(K, m)``, ``(K,)``."""
+    def _minimise(
+        self,
+        s: FloatArray,
+        weights: FloatArray,
+        within: tuple[FloatArray, FloatArray] | None = None,
+    ) -> tuple[FloatArray, FloatArray]:
+        """Greedy actions and the floored Q's minimum over the box (or the sub-box ``within``),
+        shapes ``(K, m)``, ``(K,)``."""
         low, high = self._validate()
+        if within is not None:
+            low, high = within
         h = self.q_matrix(weights)
         n, m = self.state_dim, self.action_dim
         h_uu = h[n : n + m, n : n + m]
@@ -421,18 +429,34 @@ class LinearQ:
     def _greedy(self, s: FloatArray, weights: FloatArray) -> FloatArray:
         return self._minimise(s, weights)[0]
 
-    def greedy(self, states: ArrayLike) -> FloatArray:
+    def greedy(
+        self, states: ArrayLike, *, within: tuple[ArrayLike, ArrayLike] | None = None
+    ) -> FloatArray:
         """``argmin_{u ∈ U} Q(s, u)`` over the action box, exactly (see :func:`box_qp`).
 
         Args:
             states: shape ``(K, n)`` or ``(n,)``.
+            within: optional ``(low, high)``, each shape ``(m,)``: minimise over this sub-box of
+                the action box instead (e.g. a trust region; :mod:`learning.safety`).
 
         Returns:
             Greedy actions, shape ``(K, m)`` (``(m,)`` for a single state).
         """
         single = np.ndim(states) == 1
         s = self._check_batch("states", states, self.state_dim)
-        u = self._greedy(s, self._weights())
+        box = None
+        if within is not None:
+            low, high = self._validate()
+            lo = np.broadcast_to(np.asarray(within[0], dtype=np.float64), low.shape)
+            hi = np.broadcast_to(np.asarray(within[1], dtype=np.float64), high.shape)
+            if not np.all((lo >= low - 1e-12) & (hi <= high + 1e-12) & (hi >= lo)):
+                raise InputError(
+                    f"must be a sub-box of [{low.tolist()}, {high.tolist()}], "
+                    f"got [{lo.tolist()}, {hi.tolist()}]",
+                    field="within",
+                )
+            box = (lo, hi)
+        u = self._minimise(s, self._weights(), box)[0]
         return u[0] if single else u
 
     def state_value(self, states: ArrayLike) -> FloatArray | float:

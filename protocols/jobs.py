@@ -310,7 +310,23 @@ def make_agent(
         phases=tuple(learning.phases),
         target_deg=None if target_deg is None else np.asarray(target_deg, dtype=float),
         random_state=seed,
+        safety=exploration_safety(learning.safety),
         warm_start=True,
+    )
+
+
+def exploration_safety(block: Any) -> Any:
+    """The ``learning.safety.SafetyRule`` of a ``learning.safety`` block (None if disabled)."""
+    from learning.safety import SafetyRule
+
+    if not block.enabled:
+        return None
+    return SafetyRule(
+        trust_radius=block.trust_radius,
+        growth_per_100_strides=block.growth_per_100_strides,
+        max_radius=float("inf") if block.max_radius is None else block.max_radius,
+        fall_setback_strides=block.fall_setback_strides,
+        max_step=block.max_step,
     )
 
 
@@ -465,6 +481,8 @@ def learning_curve_rows(
                 if first_bellman_error
                 else math.nan,
                 "delta_be_pct": _float(iteration.get("delta_be_pct", math.nan)),
+                "delta_be_paper_pct": _float(iteration.get("delta_be_paper_pct", math.nan)),
+                "trust_radius": _float(iteration.get("trust_radius", math.inf)),
                 "mean_rmse_deg": float(np.mean(rmse)) if rmse else math.nan,
             }
         )
@@ -992,10 +1010,12 @@ def representation_run(entry: RepresentationEntry, seed: int) -> dict[str, Any]:
     learning, outcome = settings.learning, settings.outcome
     condition: dict[str, Any] = {"representation": entry.representation}
     be_missing = {
+        "delta_be_pct": math.nan,
+        "be_heldout": math.nan,
+        "be_no_control_heldout": math.nan,
+        "delta_be_paper_pct": math.nan,
         "be_initial": math.nan,
         "be_final": math.nan,
-        "delta_be_pct": math.nan,
-        "delta_be_same_data_pct": math.nan,
         "iterations": 0,
         "iterations_to_convergence": math.nan,
     }
@@ -1029,10 +1049,12 @@ def representation_run(entry: RepresentationEntry, seed: int) -> dict[str, Any]:
     }
     to_convergence = getattr(agent, "iterations_to_convergence_", None)
     be = {
+        "delta_be_pct": _optional_float(getattr(agent, "delta_be_pct_", None)),
+        "be_heldout": _optional_float(getattr(agent, "be_heldout_", None)),
+        "be_no_control_heldout": _optional_float(getattr(agent, "be_no_control_heldout_", None)),
+        "delta_be_paper_pct": _optional_float(getattr(agent, "delta_be_paper_pct_", None)),
         "be_initial": _optional_float(getattr(agent, "be_initial_", None)),
         "be_final": _optional_float(getattr(agent, "be_final_", None)),
-        "delta_be_pct": _optional_float(getattr(agent, "delta_be_pct_", None)),
-        "delta_be_same_data_pct": _optional_float(getattr(agent, "delta_be_same_data_pct_", None)),
         "iterations": len(iterations),
         "iterations_to_convergence": _optional_float(to_convergence),
     }

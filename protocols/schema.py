@@ -150,6 +150,65 @@ class CohortBlock:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class ExplorationSafetyBlock:
+    """Safe exploration of the agent (``learning.safety.SafetyRule``): where it may act."""
+
+    enabled: bool = field(
+        default=False,
+        metadata=doc(
+            "keep every walked action in a trust box around the naive setting and limit how far "
+            "the greedy action moves per batch; `false`: the whole box, as in the paper"
+        ),
+    )
+    trust_radius: float = field(
+        default=0.25,
+        metadata=doc(
+            "half-width of the trust box with no evidence, scaled action units (1 = a doubling "
+            "of K or C, or 10° of set-point)",
+            allowed="> 0",
+        ),
+    )
+    growth_per_100_strides: float = field(
+        default=0.05,
+        metadata=doc(
+            "growth of the half-width per 100 fall-free strides of evidence, scaled units",
+            allowed=">= 0",
+        ),
+    )
+    max_radius: float | None = field(
+        default=None,
+        metadata=doc(
+            "largest half-width, scaled units (null: up to the physical box)",
+            allowed=">= trust_radius",
+        ),
+    )
+    fall_setback_strides: float = field(
+        default=500.0,
+        metadata=doc("strides of evidence that one fall takes away", allowed=">= 0"),
+    )
+    max_step: float = field(
+        default=0.1,
+        metadata=doc(
+            "largest move of the greedy action per batch and component, scaled units",
+            allowed="> 0",
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        require_positive(self, "trust_radius")
+        require_non_negative(self, "growth_per_100_strides")
+        require_non_negative(self, "fall_setback_strides")
+        require_positive(self, "max_step")
+        if self.max_radius is not None:
+            require_positive(self, "max_radius")
+            if self.max_radius < self.trust_radius:
+                raise InputError(
+                    f"must be >= trust_radius = {self.trust_radius}, got {self.max_radius!r}",
+                    field="max_radius",
+                )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class LearningBlock:
     """The Harmonic-RL agent's hyper-parameters; defaults are the paper's Table I."""
 
@@ -191,6 +250,10 @@ class LearningBlock:
             "knee phases whose impedance the agent tunes (the paper tunes swing extension)",
             allowed=f"a list of distinct {', '.join(PHASES)}",
         ),
+    )
+    safety: ExplorationSafetyBlock = field(
+        default_factory=ExplorationSafetyBlock,
+        metadata=doc("safe exploration: the trust box and the step limit (`learning/safety.py`)"),
     )
 
     def __post_init__(self) -> None:

@@ -91,10 +91,12 @@ SESSION_CONDITION_COLUMNS: dict[str, tuple[str, ...]] = {
     "step_budget": ("budget_strides", "eval_strides", "rmse_naive_deg"),
     "representation_comparison": (
         "representation",
+        "delta_be_pct",
+        "be_heldout",
+        "be_no_control_heldout",
+        "delta_be_paper_pct",
         "be_initial",
         "be_final",
-        "delta_be_pct",
-        "delta_be_same_data_pct",
         "iterations",
         "iterations_to_convergence",
     ),
@@ -115,6 +117,8 @@ LEARNING_CURVE_COLUMNS: tuple[str, ...] = (
     "bellman_error",
     "bellman_error_normalised",
     "delta_be_pct",
+    "delta_be_paper_pct",
+    "trust_radius",
     "mean_rmse_deg",
 )
 KNEE_CURVE_COLUMNS: tuple[str, ...] = (

@@ -314,9 +314,11 @@ _PLANS = {
         "improvement (tau·ln 10), with the smallest tested budget at or beyond it." + _MISSING
     ),
     "representation_comparison": (
-        "Table II across the cohort: per representation, ΔBE% (eq. 18), ΔBE% on the final "
-        "dataset, iterations to convergence and knee RMSE as means with t 95% CIs; paired "
-        "differences (Fourier - time) in ΔBE% and in knee RMSE by paired t-tests; normalised "
+        "Table II across the cohort: per representation, ΔBE% (the learned Q against the fitted "
+        "no-control baseline on held-out transitions; about 0 = no control knowledge), ΔBE% "
+        "by eq. (18) as the paper prints it (dominated by the initial weights' error), "
+        "iterations to convergence and knee RMSE as means with t 95% CIs; paired differences "
+        "(Fourier - time) in the held-out ΔBE% and in knee RMSE by paired t-tests; normalised "
         "Bellman-error curves as mean ± 95% band across subjects." + _MISSING
     ),
 }

@@ -1,10 +1,12 @@
 """Analyses of a representation comparison: the paper's Table II across the cohort.
 
-Per representation (``fourier``, ``time``): the relative change in Bellman error ΔBE% (eq. 18,
-as the study folder gives it), the same on the final dataset, and the iterations to
-convergence, each as a cohort mean with a t 95% CI; then the paired differences
-(``fourier - time``) in ΔBE% and in tracking RMSE; and the normalised Bellman-error curves
-(mean ± 95% band across subjects per iteration).
+Per representation (``fourier``, ``time``): the headline ΔBE% (the learned Q against the fitted
+no-control baseline on held-out transitions, :mod:`learning.bellman`), then the paper's eq. (18)
+as printed (initial weights on the first batch against final weights on the final data, which
+mostly measures how wrong the initial weights are), the iterations to convergence and the knee
+RMSE beside both, each as a cohort mean with a t 95% CI; then the paired differences
+(``fourier - time``) in the headline ΔBE% and in tracking RMSE; and the normalised Bellman-error
+curves (mean ± 95% band across subjects per iteration).
 """
 
 from __future__ import annotations
@@ -24,8 +26,8 @@ ALPHA = 0.05
 
 # Table II rows: column of sessions.csv → (label, unit).
 _MEASURES = {
-    "delta_be_pct": ("ΔBE (eq. 18)", "%"),
-    "delta_be_same_data_pct": ("ΔBE on the final dataset", "%"),
+    "delta_be_pct": ("ΔBE vs no control, held out", "%"),
+    "delta_be_paper_pct": ("ΔBE (eq. 18 as printed)", "%"),
     "iterations_to_convergence": ("iterations to convergence", "iterations"),
     OUTCOME: ("knee RMSE", "deg"),
 }
@@ -44,13 +46,14 @@ def _mean_ci(values: np.ndarray) -> tuple[float, float, float, int]:
 
 
 def table_two(rows: pd.DataFrame) -> AnalysisResult:
-    """Table II: per representation, ΔBE%, ΔBE% on the final data, iterations, RMSE.
+    """Table II: per representation, ΔBE% (held out), ΔBE% (eq. 18), iterations, RMSE.
 
     Args:
         rows: outcome sessions with ``representation`` and the Table II columns.
 
     Returns:
-        Estimates ``delta_be_pct_<rep>`` and ``iterations_to_convergence_<rep>``; table
+        Estimates ``delta_be_pct_<rep>``, ``delta_be_paper_pct_<rep>`` and
+        ``iterations_to_convergence_<rep>``; table
         ``table_ii`` with every measure's mean and 95% CI per representation.
     """
     records, estimates = [], []
@@ -70,7 +73,7 @@ def table_two(rows: pd.DataFrame) -> AnalysisResult:
                     "sd": float(np.nanstd(group[column].to_numpy(float), ddof=1)),
                 }
             )
-            if column in ("delta_be_pct", "iterations_to_convergence"):
+            if column in ("delta_be_pct", "delta_be_paper_pct", "iterations_to_convergence"):
                 estimates.append(
                     Estimate(
                         name=f"{column}_{representation}",

@@ -95,10 +95,12 @@ _KIND_SESSION_COLUMNS = {
     "step_budget": {"budget_strides": "int", "rmse_naive_deg": "float", "eval_strides": "int"},
     "representation_comparison": {
         "representation": "str",
+        "delta_be_pct": "float",
+        "be_heldout": "float",
+        "be_no_control_heldout": "float",
+        "delta_be_paper_pct": "float",
         "be_initial": "float",
         "be_final": "float",
-        "delta_be_pct": "float",
-        "delta_be_same_data_pct": "float",
         "iterations": "int",
         "iterations_to_convergence": "float",
     },
@@ -135,6 +137,8 @@ _LEARNING_CURVE_COLUMNS = {
     "bellman_error": "float",
     "bellman_error_normalised": "float",
     "delta_be_pct": "float",
+    "delta_be_paper_pct": "float",
+    "trust_radius": "float",
     "mean_rmse_deg": "float",
 }
 _DISCONTINUATION_COLUMNS = {

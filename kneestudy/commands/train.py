@@ -65,6 +65,11 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="N",
         help=f"evaluation strides per controller (default {EVAL_STRIDES})",
     )
+    parser.add_argument(
+        "--no-safety",
+        action="store_true",
+        help="learn without safe exploration (the whole action box, as in the paper)",
+    )
     parser.add_argument("--save-agent", metavar="FILE", help="write the trained agent (.npz)")
     parser.add_argument("--json", action="store_true", help="print the results as JSON")
     parser.add_argument(
@@ -138,10 +143,25 @@ def _summary(log: list[dict[str, Any]]) -> tuple[float, int, float, np.ndarray]:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``kneestudy train``."""
-    from gait import Walker, WalkerError
-    from learning.agent import HarmonicQAgent
+    from learning.threads import single_blas_thread
 
     _check_arguments(args)
+    with single_blas_thread():
+        return _run(args)
+
+
+def _policy_spread(log: list[dict[str, Any]]) -> tuple[list[float], float]:
+    """Mean walked action per component and the mean over components of its SD across strides."""
+    actions = np.array([e["action"] for e in log if not e["fell"]])
+    if actions.shape[0] < 2:
+        return [float("nan")] * (actions.shape[1] if actions.ndim == 2 else 0), float("nan")
+    return actions.mean(axis=0).tolist(), float(actions.std(axis=0, ddof=1).mean())
+
+
+def _run(args: argparse.Namespace) -> int:
+    from gait import Walker, WalkerError
+    from learning.agent import DEFAULT_SAFETY, HarmonicQAgent
+
     phases = parse_phases(args.phases)
     subject = resolve_subject(args)
     train_seq, eval_seq, agent_seq = np.random.SeedSequence(args.seed).spawn(3)
@@ -153,7 +173,10 @@ def run(args: argparse.Namespace) -> int:
         print(f"kneestudy train: {error}", file=sys.stderr)
         return 1
     agent = HarmonicQAgent(
-        representation=args.representation, phases=phases, random_state=agent_seq
+        representation=args.representation,
+        phases=phases,
+        random_state=agent_seq,
+        safety=None if args.no_safety else DEFAULT_SAFETY,
     )
 
     progress = _Progress(args.strides, f"train {args.representation}")
@@ -165,7 +188,7 @@ def run(args: argparse.Namespace) -> int:
         done += size
         last = agent.iteration_log_[-1]
         progress.update(
-            done, f"BE {last['bellman_error']:.3g} RMSE {last['mean_rmse_deg']:.1f} deg"
+            done, f"ΔBE {last['delta_be_pct']:.0f}% RMSE {last['mean_rmse_deg']:.1f} deg"
         )
     train_s = time.perf_counter() - started
     progress.close()
@@ -183,16 +206,20 @@ def run(args: argparse.Namespace) -> int:
         }
         for phase in agent.scaling_.phases
     }
+    action_mean, action_sd = _policy_spread(learned_log)
     result = {
         "subject_id": subject.subject_id,
         "representation": args.representation,
         "phases": list(phases),
         "strides": args.strides,
         "seed": args.seed,
+        "safety": not args.no_safety,
+        "delta_be_pct": agent.delta_be_pct_,
+        "be_heldout": agent.be_heldout_,
+        "be_no_control_heldout": agent.be_no_control_heldout_,
+        "delta_be_paper_pct": agent.delta_be_paper_pct_,
         "be_initial": agent.be_initial_,
         "be_final": agent.be_final_,
-        "delta_be_pct": agent.delta_be_pct_,
-        "delta_be_same_data_pct": agent.delta_be_same_data_pct_,
         "iterations": agent.n_iterations_,
         "iterations_to_convergence": agent.iterations_to_convergence_,
         "rmse_naive_deg": rmse_naive,
@@ -203,6 +230,9 @@ def run(args: argparse.Namespace) -> int:
         "speed_naive_m_s": speed_naive,
         "speed_learned_m_s": speed_learned,
         "knee_learned": learned_knee,
+        "policy_action_mean": action_mean,
+        "policy_action_sd": action_sd,
+        "trust_radius_final": agent.iteration_log_[-1]["trust_radius"],
         "falls": agent.n_falls_,
         "warmup_strides": agent.n_warmup_strides_,
         "train_s": train_s,
@@ -250,8 +280,9 @@ def _plot(
 def _print_table(result: dict[str, Any]) -> None:
     print(_title(result))
     print(
-        f"Bellman error  {result['be_initial']:.4g} -> {result['be_final']:.4g}: "
-        f"ΔBE {result['delta_be_pct']:.1f}% (same data {result['delta_be_same_data_pct']:.1f}%), "
+        f"Bellman error  ΔBE {result['delta_be_pct']:.1f}% against no control, held out "
+        f"({result['be_no_control_heldout']:.4g} -> {result['be_heldout']:.4g}); "
+        f"eq. 18 as printed {result['delta_be_paper_pct']:.1f}%; "
         f"{result['iterations']} iterations, converged after {result['iterations_to_convergence']}"
     )
     print(
@@ -267,6 +298,11 @@ def _print_table(result: dict[str, Any]) -> None:
             f"learned {phase:4s}   K {knee['stiffness_nm_per_rad']:.1f} N·m/rad, "
             f"θs {knee['equilibrium_deg']:.1f} deg, C {knee['damping_nms_per_rad']:.2f} N·m·s/rad"
         )
+    print(
+        f"policy         action SD {result['policy_action_sd']:.3f} scaled units across "
+        f"evaluation strides; safety {'on' if result['safety'] else 'off'}, trust radius "
+        f"{result['trust_radius_final']:.2f}"
+    )
     print(
         f"falls          {result['falls']} while learning, {result['eval_falls_naive']} / "
         f"{result['eval_falls_learned']} in naive / learned evaluation"

@@ -94,7 +94,9 @@ def test_fourier_agent_approaches_the_known_optimum():
     naive = HarmonicQAgent("fourier").evaluate(FakeWalker(5), 50)
     learned = agent.evaluate(FakeWalker(5), 50)
     assert mean_rmse(learned) < 0.5 * mean_rmse(naive)
-    assert agent.delta_be_same_data_pct_ > 90.0
+    # The learned Q explains held-out transitions better than "no control" does (≈ 20 % here,
+    # ≈ 60 % after 3000 strides: see the slow test below).
+    assert agent.delta_be_pct_ > 10.0
 
 
 @pytest.mark.slow
@@ -104,6 +106,7 @@ def test_fourier_agent_converges_to_the_known_optimum():
     agent = HarmonicQAgent("fourier", random_state=1).fit(walker, 3000)
     greedy = agent.act(np.array([e["state"] for e in agent.stride_log_[-100:]]))
     assert np.linalg.norm(greedy.mean(axis=0) - u_opt) < 0.1 * np.linalg.norm(u_opt)
+    assert agent.delta_be_pct_ > 50.0
 
 
 def test_time_agent_improves_tracking():
@@ -132,7 +135,7 @@ def test_logs_and_bellman_bookkeeping():
     assert all(isinstance(v, KneeImpedance) for v in entry["knee"].values())
     assert entry["speed_m_s"] == 1.2 and entry["duration_s"] == 1.1
 
-    # The BEs recomputed from the dataset: initial weights on the first batch, initial and final
+    # The BEs of eq. (18) recomputed from the dataset: initial weights on the first batch, final
     # weights on the final data.
     initial = agent._new_q(agent.representation_, agent._low, agent._high)
     data = agent._data
@@ -147,10 +150,16 @@ def test_logs_and_bellman_bookkeeping():
     assert agent.be_initial_ == pytest.approx(be_i, rel=1e-12)
     args = (data["states"], data["actions"], data["costs"], data["next_states"])
     be_f = agent.q_.bellman_error(*args, terminal=data["terminal"])
-    be_0 = initial.bellman_error(*args, terminal=data["terminal"])
     assert agent.be_final_ == pytest.approx(be_f, rel=1e-9)
-    assert agent.delta_be_pct_ == pytest.approx(100 * (be_i - be_f) / be_i, rel=1e-9)
-    assert agent.delta_be_same_data_pct_ == pytest.approx(100 * (be_0 - be_f) / be_0, rel=1e-9)
+    assert agent.delta_be_paper_pct_ == pytest.approx(100 * (be_i - be_f) / be_i, rel=1e-9)
+    # The held-out metric: none at the first iteration (nothing learned from yet), then the batch
+    # scored before it is learned from, against the no-control baseline.
+    first_row, *rows = agent.iteration_log_
+    assert np.isnan(first_row["delta_be_pct"]) and np.isnan(first_row["bellman_error_heldout"])
+    for row in rows:
+        be_nc, be_h = row["bellman_error_no_control_heldout"], row["bellman_error_heldout"]
+        assert row["delta_be_pct"] == pytest.approx(100 * (be_nc - be_h) / be_nc, rel=1e-12)
+    assert agent.delta_be_pct_ == rows[-1]["delta_be_pct"]
     # Costs are eq. (9) of the state the action was chosen in.
     s, u = data["states"][10], data["actions"][10]
     assert data["costs"][10] == pytest.approx(agent.representation_.cost(s, u))
@@ -250,7 +259,7 @@ def test_save_load_gives_identical_actions_and_warm_start_continues(tmp_path):
     u = agent.act(states[0])
     assert loaded.knee_for(u) == agent.knee_for(u)
     assert loaded.get_params()["phases"] == ("swf", "swe")
-    assert loaded.iteration_log_ == agent.iteration_log_
+    np.testing.assert_equal(loaded.iteration_log_, agent.iteration_log_)  # NaN == NaN
     for a, b in zip(agent.stride_log_, loaded.stride_log_, strict=True):
         assert a["knee"] == b["knee"]
         np.testing.assert_array_equal(a["curve_deg"], b["curve_deg"])

@@ -15,8 +15,10 @@ from kneestudy.commands.train import PHASE_NAMES, _Progress
 from learning.agent import HarmonicQAgent
 
 JSON_KEYS = {
-    "be_initial", "be_final", "delta_be_pct", "iterations", "iterations_to_convergence",
-    "delta_be_same_data_pct", "rmse_naive_deg", "rmse_learned_deg", "falls", "strides_per_s",
+    "delta_be_pct", "be_heldout", "be_no_control_heldout", "delta_be_paper_pct", "be_initial",
+    "be_final", "iterations", "iterations_to_convergence", "rmse_naive_deg", "rmse_learned_deg",
+    "falls", "strides_per_s", "safety", "policy_action_sd", "policy_action_mean",
+    "trust_radius_final",
 }  # fmt: skip
 
 

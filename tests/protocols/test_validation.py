@@ -75,7 +75,7 @@ def test_the_base_protocol_is_valid(tmp_path):
             "  batch_size: 10\n  gama: 0.5\n",
             "x.yaml:8: learning.gama is not a known field; did you mean 'gamma'? (expected one "
             "of: representation, n_harmonics, gamma, learning_rate, momentum, batch_size, "
-            "target_samples, exploration_sd, phases)",
+            "target_samples, exploration_sd, phases, safety)",
         ),
         (
             "outcome:\n",

@@ -49,7 +49,7 @@ BUDGETS = (25, 50, 100, 200, 400, 800)
 DELTA_MAX_DEG = 2.5
 TAU_STRIDES = 120.0
 # representation_comparison
-DELTA_BE_PCT = {"fourier": (-80.0, 6.0), "time": (-55.0, 10.0)}
+DELTA_BE_PCT = {"fourier": (60.0, 8.0), "time": (15.0, 10.0)}
 ITERATIONS_TO_CONVERGENCE = {"fourier": (7.0, 1.5), "time": (12.0, 2.5)}
 BE_DECAY = {"fourier": 0.35, "time": 0.15}
 FOURIER_RMSE_SHIFT_DEG = -0.6
@@ -402,10 +402,12 @@ def _representation(
                     "discontinued": False,
                     "discontinuation_reason": "",
                     "representation": str(representation),
-                    "be_initial": be_initial,
-                    "be_final": be_initial * (1 + delta / 100),
                     "delta_be_pct": delta,
-                    "delta_be_same_data_pct": delta + rng.normal(5.0, 2.0),
+                    "be_heldout": be_initial * 0.05 * (1 - delta / 100),
+                    "be_no_control_heldout": be_initial * 0.05,
+                    "delta_be_paper_pct": float(rng.normal(97.0, 1.0)),
+                    "be_initial": be_initial,
+                    "be_final": be_initial * 0.03,
                     "iterations": N_ITERATIONS,
                     "iterations_to_convergence": float(max(1, round(rng.normal(it_mean, it_sd)))),
                 }
@@ -503,7 +505,9 @@ def _per_session_tables(
                     "strides_seen": iterations * 25,
                     "bellman_error": first * normalised,
                     "bellman_error_normalised": normalised,
-                    "delta_be_pct": (normalised - 1.0) * 100.0,
+                    "delta_be_pct": (1.0 - normalised) * 50.0,
+                    "delta_be_paper_pct": (1.0 - normalised) * 100.0,
+                    "trust_radius": 0.25 + 0.05 * (iterations - 1),
                     "mean_rmse_deg": outcome + rng.normal(0.0, 0.3, n_iterations),
                 }
             )
