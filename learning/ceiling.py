@@ -52,6 +52,7 @@ __all__ = [
     "SIGMA0_BOX_FRACTION",
     "BestFixed",
     "best_fixed",
+    "minimum_budget_strides",
 ]
 
 #: Scored strides per candidate. Measured on the default subject (1.75 m, 75 kg, male; 24 noise
@@ -190,6 +191,25 @@ def _check_target(target_deg: ArrayLike | None) -> FloatArray:
     return target
 
 
+def minimum_budget_strides(
+    phases: Sequence[str] = ("swe",),
+    *,
+    eval_strides: int = DEFAULT_EVAL_STRIDES,
+    warmup_strides: int = 1 + WARMUP_STRIDES,
+) -> int:
+    """The smallest ``budget_strides`` :func:`best_fixed` accepts (checkable before any walking).
+
+    Args:
+        phases: the tuned phases.
+        eval_strides: scored strides per candidate.
+        warmup_strides: the walker's warm-up (a ``gait.Walker``'s by default).
+    """
+    dim = 3 * len(check_phases(phases))
+    popsize = 4 + int(3 * math.log(dim))
+    per_candidate = SETTLE_STRIDES + int(eval_strides)
+    return warmup_strides + per_candidate * (1 + MIN_GENERATIONS * popsize + 2)
+
+
 def _int_seed(sequence: np.random.SeedSequence) -> int:
     return int(sequence.generate_state(1, dtype=np.uint32)[0])
 
@@ -311,7 +331,7 @@ def best_fixed(
     per_candidate = SETTLE_STRIDES + n_eval
     reserve = 2 * per_candidate
     warmup = _warmup_strides(walker)
-    needed = warmup + per_candidate + MIN_GENERATIONS * popsize * per_candidate + reserve
+    needed = minimum_budget_strides(tuned, eval_strides=n_eval, warmup_strides=warmup)
     if budget < needed:
         raise InputError(
             f"= {budget} cannot hold the warm-up ({warmup}), the naive score, {MIN_GENERATIONS} "

@@ -16,6 +16,8 @@ from kneestudy.commands.walk import add_subject_options, resolve_subject
 
 #: Evaluation strides per controller (naive and learned) by default.
 EVAL_STRIDES = 100
+#: Strides the search for the best fixed setting (the ceiling) may walk by default.
+CEILING_STRIDES = 1500
 #: Tuned phases by default (the paper's: swing extension only).
 DEFAULT_PHASES = ("swe",)
 #: ``gait.PHASES``, spelled out so that the CLI starts without importing gait (MuJoCo).
@@ -66,6 +68,16 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=f"evaluation strides per controller (default {EVAL_STRIDES})",
     )
     parser.add_argument(
+        "--ceiling-strides",
+        type=int,
+        default=CEILING_STRIDES,
+        metavar="N",
+        help=(
+            "stride budget of the search for the best fixed setting of the tuned phases, the "
+            f"learner's ceiling (CMA-ES, learning.best_fixed; default {CEILING_STRIDES}, 0: skip)"
+        ),
+    )
+    parser.add_argument(
         "--no-safety",
         action="store_true",
         help="learn without safe exploration (the whole action box, as in the paper)",
@@ -96,6 +108,17 @@ def _check_arguments(args: argparse.Namespace) -> None:
     for option, value in (("--strides", args.strides), ("--eval-strides", args.eval_strides)):
         if value < 1:
             raise InputError(f"must be >= 1, got {value}", field=option)
+    if args.ceiling_strides != 0:
+        from learning.ceiling import minimum_budget_strides
+
+        least = minimum_budget_strides(parse_phases(args.phases))
+        if args.ceiling_strides < least:
+            raise InputError(
+                f"must be 0 (no ceiling) or at least {least} for phases {args.phases} (the "
+                f"walker's warm-up, the naive score, 2 CMA-ES generations and the "
+                f"re-evaluation), got {args.ceiling_strides}",
+                field="--ceiling-strides",
+            )
     if args.seed < 0:
         raise InputError(f"must be >= 0, got {args.seed}", field="--seed")
     if args.plot is not None and Path(args.plot).suffix.lower() != ".png":
@@ -164,7 +187,8 @@ def _run(args: argparse.Namespace) -> int:
 
     phases = parse_phases(args.phases)
     subject = resolve_subject(args)
-    train_seq, eval_seq, agent_seq = np.random.SeedSequence(args.seed).spawn(3)
+    # A fourth child leaves the first three (and so every earlier result) as they were.
+    train_seq, eval_seq, agent_seq, ceiling_seq = np.random.SeedSequence(args.seed).spawn(4)
     train_seed = int(train_seq.generate_state(1, dtype=np.uint64)[0])
     eval_seed = int(eval_seq.generate_state(1, dtype=np.uint64)[0])
     try:
@@ -207,6 +231,7 @@ def _run(args: argparse.Namespace) -> int:
         for phase in agent.scaling_.phases
     }
     action_mean, action_sd = _policy_spread(learned_log)
+    ceiling = _ceiling(args, subject, phases, ceiling_seq, eval_seed, rmse_naive, rmse_learned)
     result = {
         "subject_id": subject.subject_id,
         "representation": args.representation,
@@ -230,6 +255,7 @@ def _run(args: argparse.Namespace) -> int:
         "speed_naive_m_s": speed_naive,
         "speed_learned_m_s": speed_learned,
         "knee_learned": learned_knee,
+        **ceiling,
         "policy_action_mean": action_mean,
         "policy_action_sd": action_sd,
         "trust_radius_final": agent.iteration_log_[-1]["trust_radius"],
@@ -247,6 +273,55 @@ def _run(args: argparse.Namespace) -> int:
     else:
         _print_table(result)
     return 0
+
+
+def _ceiling(
+    args: argparse.Namespace,
+    subject: Any,
+    phases: tuple[str, ...],
+    sequence: np.random.SeedSequence,
+    eval_seed: int,
+    rmse_naive: float,
+    rmse_learned: float,
+) -> dict[str, Any]:
+    """The best fixed setting (searched on its own walker), walked on the evaluation strides.
+
+    Its RMSE comes from the same evaluation walker seed as the naive and the learned controller
+    (common random numbers), so ``gain_fraction_of_ceiling = (naive - learned) / (naive - best
+    fixed)`` compares three controllers on one footing: 1 means the learner did as well as the
+    best constant setting, more than 1 that it beat it (it adapts), 0 that it did no better than
+    naive. NaN when the best fixed setting is no better than naive.
+    """
+    from gait import Walker
+    from learning.ceiling import best_fixed
+
+    if args.ceiling_strides == 0:
+        return {
+            "rmse_best_fixed_deg": None,
+            "gain_fraction_of_ceiling": None,
+            "best_fixed": None,
+        }
+    seed = int(sequence.generate_state(1, dtype=np.uint32)[0])
+    found = best_fixed(subject, phases=phases, seed=seed, budget_strides=args.ceiling_strides)
+    walker = Walker(subject, seed=eval_seed)
+    log = [walker.step_stride(found.knee) for _ in range(args.eval_strides)]
+    from gait.metrics import knee_rmse_deg
+    from gait.targets import normative_knee_deg
+
+    target = normative_knee_deg()
+    standing = [knee_rmse_deg(r.prosthetic_knee_deg, target) for r in log if not r.fell]
+    rmse_best = float(np.mean(standing)) if standing else float("nan")
+    room = rmse_naive - rmse_best
+    return {
+        "rmse_best_fixed_deg": rmse_best,
+        "gain_fraction_of_ceiling": float((rmse_naive - rmse_learned) / room)
+        if room > 0
+        else float("nan"),
+        "best_fixed": {
+            **found.to_dict(),
+            "eval_falls": len(log) - len(standing),
+        },
+    }
 
 
 def _title(result: dict[str, Any]) -> str:
@@ -297,6 +372,12 @@ def _print_table(result: dict[str, Any]) -> None:
         print(
             f"learned {phase:4s}   K {knee['stiffness_nm_per_rad']:.1f} N·m/rad, "
             f"θs {knee['equilibrium_deg']:.1f} deg, C {knee['damping_nms_per_rad']:.2f} N·m·s/rad"
+        )
+    if result["rmse_best_fixed_deg"] is not None:
+        print(
+            f"ceiling        best fixed setting {result['rmse_best_fixed_deg']:.2f} deg on the "
+            f"same strides: the learner reached {100 * result['gain_fraction_of_ceiling']:.0f}% "
+            f"of its gain over naive ({result['best_fixed']['strides_spent']} strides of search)"
         )
     print(
         f"policy         action SD {result['policy_action_sd']:.3f} scaled units across "

@@ -18,16 +18,18 @@ JSON_KEYS = {
     "delta_be_pct", "be_heldout", "be_no_control_heldout", "delta_be_paper_pct", "be_initial",
     "be_final", "iterations", "iterations_to_convergence", "rmse_naive_deg", "rmse_learned_deg",
     "falls", "strides_per_s", "safety", "policy_action_sd", "policy_action_mean",
-    "trust_radius_final",
+    "trust_radius_final", "rmse_best_fixed_deg", "gain_fraction_of_ceiling", "best_fixed",
 }  # fmt: skip
 
 
 def test_json_has_every_documented_key_and_the_agent_is_saved(tmp_path, capsys):
     agent_file, png = tmp_path / "agent.npz", tmp_path / "train.png"
     args = ["train", "--representation", "time", "--strides", "12", "--eval-strides", "3"]
+    args += ["--ceiling-strides", "0"]
     assert main([*args, "--json", "--save-agent", str(agent_file), "--plot", str(png)]) == 0
     result = json.loads(capsys.readouterr().out)
     assert set(result) >= JSON_KEYS
+    assert result["rmse_best_fixed_deg"] is None and result["safety"] is True
     assert result["iterations"] == 1 and result["representation"] == "time"
     assert result["be_initial"] > 0 and np.isfinite(result["be_final"])
     assert 3.0 < result["rmse_naive_deg"] < 40.0 and 3.0 < result["rmse_learned_deg"] < 40.0
@@ -50,6 +52,7 @@ def test_json_has_every_documented_key_and_the_agent_is_saved(tmp_path, capsys):
         (["--subject", "S001"], "--cohort and --subject go together"),
         (["--phases", "swf,swx"], "--phases has unknown phase(s) ['swx']"),
         (["--phases", "swe,swe"], "--phases repeats a phase: ['swe', 'swe']"),
+        (["--ceiling-strides", "500"], "--ceiling-strides must be 0 (no ceiling) or at least 704"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(args, message, capsys):
@@ -84,3 +87,18 @@ def test_phases_choose_the_tuned_phases(capsys):
     assert set(result["knee_learned"]) == {"swf", "swe"}
     assert main(["train", "--strides", "12", "--eval-strides", "3", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["phases"] == ["swe"]
+
+
+@pytest.mark.slow
+def test_the_ceiling_is_walked_on_the_evaluation_strides(capsys):
+    args = ["train", "--strides", "100", "--eval-strides", "20", "--ceiling-strides", "704"]
+    assert main([*args, "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    best = result["best_fixed"]
+    assert best["strides_spent"] <= 704 and len(best["action"]) == 3
+    assert 3.0 < result["rmse_best_fixed_deg"] < 40.0
+    room = result["rmse_naive_deg"] - result["rmse_best_fixed_deg"]
+    gain = result["rmse_naive_deg"] - result["rmse_learned_deg"]
+    if room > 0:
+        assert result["gain_fraction_of_ceiling"] == pytest.approx(gain / room)
+    assert result["policy_action_sd"] >= 0.0
