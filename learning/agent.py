@@ -264,7 +264,7 @@ class HarmonicQAgent:
         warmup_strides: int = 6,
         fall_cost: float = FALL_COST,
         random_state: int | np.random.SeedSequence | None = None,
-        safety: SafetyRule | None = None,
+        safety: SafetyRule | None = DEFAULT_SAFETY,
         warm_start: bool = False,
     ) -> None:
         self.representation = representation

@@ -154,7 +154,7 @@ class ExplorationSafetyBlock:
     """Safe exploration of the agent (``learning.safety.SafetyRule``): where it may act."""
 
     enabled: bool = field(
-        default=False,
+        default=True,
         metadata=doc(
             "keep every walked action in a trust box around the naive setting and limit how far "
             "the greedy action moves per batch; `false`: the whole box, as in the paper"

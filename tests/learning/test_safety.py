@@ -87,7 +87,7 @@ def test_the_greedy_action_moves_at_most_max_step_per_batch():
 
 
 def test_without_safety_the_whole_box_is_open_and_the_default_is_on():
-    assert HarmonicQAgent().safety is None
+    assert HarmonicQAgent().safety == DEFAULT_SAFETY
     agent = HarmonicQAgent(batch_size=50, random_state=0, safety=None, exploration_sd=1.0)
     agent.fit(FakeWalker(0), 100)
     actions = np.array([e["action"] for e in agent.stride_log_])
