@@ -355,8 +355,9 @@ class Walker:
 
         The body, the controller and the stride noise return to where they were when the steady
         state was saved, so every ``restart()`` is followed by the same strides for the same
-        impedances (common random numbers, at the cost of no warm-up). They are not bit-identical
-        to a fresh walker's first strides, whose controller state carries over from warm-up.
+        impedances (common random numbers, at the cost of no warm-up): the strides the walker
+        walked first after it was built (measured bit-identical on the default subject, noise
+        included, seed 0, 10 strides).
 
         Args:
             seed: ``None`` replays the saved noise stream; an integer gives the stride-to-stride

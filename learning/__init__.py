@@ -4,8 +4,11 @@
 stage costs; ``learning.qfunction`` the quadratic Q-function fitted by the projected Bellman
 equation; ``learning.actions`` the scaled impedance actions; ``learning.representation`` the chosen
 state and cost of a stride; ``learning.strides`` one learning stride and the naive warm-up;
-``learning.agent`` the online :class:`HarmonicQAgent`; ``learning.env`` the Gymnasium
-:class:`KneeStrideEnv`.
+``learning.agent`` the online :class:`HarmonicQAgent`, with safe exploration from
+``learning.safety`` (:class:`SafetyRule`) and the held-out Bellman-error metric against a
+no-control baseline from ``learning.bellman``; ``learning.ceiling`` the best fixed setting a
+learner is measured against (:func:`best_fixed`); ``learning.threads`` the one-BLAS-thread limit;
+``learning.env`` the Gymnasium :class:`KneeStrideEnv`.
 
 Importing this package registers ``kneestudy/KneeStride-v0`` with Gymnasium when gymnasium (the
 ``rl`` extra) is installed; without it everything but :class:`KneeStrideEnv` works, and
@@ -20,12 +23,14 @@ from learning.agent import HarmonicQAgent
 from learning.ceiling import BestFixed, best_fixed
 from learning.features import extrema_state, fourier_state
 from learning.qfunction import LinearQ
+from learning.safety import SafetyRule
 
 __all__ = [
     "BestFixed",
     "HarmonicQAgent",
     "KneeStrideEnv",
     "LinearQ",
+    "SafetyRule",
     "best_fixed",
     "extrema_state",
     "fourier_state",

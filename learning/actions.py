@@ -10,9 +10,11 @@ damping (N·m·s/rad) and ``K0, θ0, C0`` the naive values of that phase
 (:func:`gait.prosthesis.naive_knee_for_mass`). ``u = 0`` is the naive controller. The logarithm
 makes "twice as stiff" and "half as stiff" equally far from naive, and one unit of every component
 is a comparable change (a doubling, or 10°), so one exploration SD and one ``R_u = r·I`` fit all
-three. The action box is :func:`gait.scaled_bounds` in these units: stiffness and damping from half
-to twice naive (``[-1, 1]``, for every body mass, since bounds and naive values both scale with
-mass) and the phase's set-point band (SWE: 0-20° around the naive 5°, i.e. ``[-0.5, 1.5]``).
+three. The action box is :func:`gait.scaled_bounds` in these units, the same for every body mass
+(bounds and naive values both scale with mass): stiffness from half to twice naive (``[-1, 1]``),
+damping from half naive to twice naive in stance and to 1.5 times naive in swing (``[-1, 1]`` and
+``[-1, log2 1.5 ≈ 0.585]``), and the phase's set-point band (SWE: 0-20° around the naive 5°, i.e.
+``[-0.5, 1.5]``).
 """
 
 from __future__ import annotations
