@@ -76,7 +76,6 @@ alike unless ``load(..., random_state=...)`` reseeds them (same derivation as ab
 
 from __future__ import annotations
 
-import json
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -85,11 +84,12 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from cohort.errors import InputError
-from gait.prosthesis import PHASES, KneeImpedance
+from gait.prosthesis import KneeImpedance
 from learning.actions import ActionScaling, check_phases
 from learning.bellman import Transitions, bellman_error, delta_be_pct, no_control_q
+from learning.persistence import DATA_KEYS, load_agent, save_agent
 from learning.qfunction import LinearQ, naive_q_matrix
-from learning.representation import CURVE_POINTS, REPRESENTATIONS, StrideRepresentation
+from learning.representation import REPRESENTATIONS, StrideRepresentation
 from learning.safety import SafetyRule, SafetyState
 from learning.strides import FALL_COST, walk_stride, warm_up
 from learning.threads import single_blas_thread
@@ -154,11 +154,6 @@ ITERATION_LOG_KEYS: tuple[str, ...] = (
     "falls",
     "trust_radius",
 )
-#: Version of the files :meth:`HarmonicQAgent.save` writes (1: before safe exploration and the
-#: held-out metric; still read, see :meth:`HarmonicQAgent.load`).
-_FILE_FORMAT = 2
-_READABLE_FORMATS = (1, 2)
-_DATA_KEYS = ("states", "actions", "costs", "next_states", "terminal")
 
 FloatArray = NDArray[np.float64]
 
@@ -249,6 +244,7 @@ class HarmonicQAgent:
     def __init__(
         self,
         representation: str = "fourier",
+        *,
         n_harmonics: int = 6,
         gamma: float = 0.7,
         learning_rate: float = 0.7,
@@ -610,9 +606,7 @@ class HarmonicQAgent:
         falls = 0
         rmse = []
         for _ in range(n_strides):
-            entry, transition, greedy = self._stride(
-                walker, state, self.q_, self._rng, window, box
-            )
+            entry, transition, greedy = self._stride(walker, state, self.q_, self._rng, window, box)
             entry = {"stride": self.n_strides_seen_, **entry}
             self.stride_log_.append(entry)
             self.n_strides_seen_ += 1
@@ -634,7 +628,7 @@ class HarmonicQAgent:
 
         batch = {
             key: np.array([t[i] for t in transitions], dtype=bool if key == "terminal" else None)
-            for i, key in enumerate(_DATA_KEYS)
+            for i, key in enumerate(DATA_KEYS)
         }
         heldout = Transitions.from_arrays(batch)
         be_heldout = be_no_control = score = float("nan")
@@ -650,7 +644,7 @@ class HarmonicQAgent:
             score = delta_be_pct(self.q_, baseline, heldout)
         data = {
             key: np.concatenate([self._data[key], batch[key]])[-self.target_samples :]
-            for key in _DATA_KEYS
+            for key in DATA_KEYS
         }
         self._data = data
         if self.n_iterations_ == 0:
@@ -777,107 +771,17 @@ class HarmonicQAgent:
         return log
 
     # ---------------------------------------------------------------------------------------------
-    # Persistence
+    # Persistence (learning.persistence)
     # ---------------------------------------------------------------------------------------------
 
-    def _params_to_json(self) -> dict[str, Any]:
-        params = self.get_params()
-        params["phases"] = list(check_phases(self.phases))
-        for key in ("r_u", "target_deg"):
-            if params[key] is not None:
-                params[key] = np.asarray(params[key], dtype=np.float64).tolist()
-        if params["action_bounds"] is not None:
-            params["action_bounds"] = [
-                np.asarray(b, dtype=np.float64).tolist() for b in params["action_bounds"]
-            ]
-        seed = params["random_state"]
-        if isinstance(seed, np.random.SeedSequence):
-            params["random_state"] = {
-                "entropy": seed.entropy,
-                "spawn_key": list(seed.spawn_key),
-            }
-        elif seed is not None:
-            params["random_state"] = int(seed)
-        for key in ("n_harmonics", "batch_size", "target_samples", "n_gradient_steps"):
-            params[key] = int(params[key])
-        params["warmup_strides"] = int(params["warmup_strides"])
-        for key in ("gamma", "learning_rate", "momentum", "exploration_sd", "fall_cost"):
-            params[key] = float(params[key])
-        params["warm_start"] = bool(params["warm_start"])
-        if self.safety is not None:
-            params["safety"] = {
-                name: float(getattr(self.safety, name)) for name in SafetyRule.__slots__
-            }
-        return params
-
-    @staticmethod
-    def _params_from_json(params: dict[str, Any]) -> dict[str, Any]:
-        params = dict(params)
-        params["phases"] = tuple(params["phases"])
-        if isinstance(params.get("r_u"), list):
-            params["r_u"] = np.asarray(params["r_u"])
-        if params.get("target_deg") is not None:
-            params["target_deg"] = np.asarray(params["target_deg"])
-        if params.get("action_bounds") is not None:
-            params["action_bounds"] = tuple(np.asarray(b) for b in params["action_bounds"])
-        seed = params.get("random_state")
-        if isinstance(seed, dict):
-            sequence = np.random.SeedSequence(seed["entropy"], spawn_key=tuple(seed["spawn_key"]))
-            params["random_state"] = sequence
-        # Files of format 1 predate safe exploration: their agents learned without it.
-        safety = params.get("safety")
-        params["safety"] = SafetyRule(**safety) if safety is not None else None
-        return params
-
     def save(self, path: str | Path) -> Path:
-        """Write the agent to ``path`` (``.npz`` appended if missing): arrays + JSON metadata.
-
-        The file holds the parameters, the Q weights, the dataset, both logs, the counters and the
-        exploration stream's state, as plain arrays and one JSON string (no pickle), so
-        :meth:`load` restores identical actions and, with ``warm_start``, the learner itself.
+        """Write the agent to ``path`` (``.npz`` appended if missing); see
+        :func:`learning.persistence.save_agent`.
 
         Returns:
             The path written.
         """
-        path = Path(path)
-        if path.suffix != ".npz":
-            path = path.with_name(path.name + ".npz")
-        metadata: dict[str, Any] = {
-            "format": _FILE_FORMAT,
-            "type": "HarmonicQAgent",
-            "params": self._params_to_json(),
-            "fitted": None,
-        }
-        arrays: dict[str, np.ndarray] = {}
-        if hasattr(self, "q_"):
-            metadata["fitted"] = {
-                "q": self.q_.to_dict(),
-                "mass_kg": float(self.scaling_.mass_kg) if hasattr(self, "scaling_") else None,
-                "iteration_log": self.iteration_log_,
-                "be_initial": self.be_initial_,
-                "be_final": self.be_final_,
-                "delta_be_paper_pct": self.delta_be_paper_pct_,
-                "delta_be_pct": self.delta_be_pct_,
-                "be_heldout": self.be_heldout_,
-                "be_no_control_heldout": self.be_no_control_heldout_,
-                "safety_evidence_strides": self.safety_state_.evidence_strides,
-                "safety_anchor": self.safety_state_.anchor.tolist(),
-                "iterations_to_convergence": self.iterations_to_convergence_,
-                "n_iterations": self.n_iterations_,
-                "n_strides_seen": self.n_strides_seen_,
-                "n_warmup_strides": self.n_warmup_strides_,
-                "n_falls": self.n_falls_,
-                "rng_state": self._rng.bit_generator.state,
-            }
-            for key in _DATA_KEYS:
-                arrays[f"data_{key}"] = self._data[key]
-            arrays.update(_log_to_arrays(self.stride_log_, self.q_))
-        elif hasattr(self, "scaling_"):
-            metadata["mass_kg"] = float(self.scaling_.mass_kg)
-        arrays["metadata"] = np.array(json.dumps(metadata))
-        with path.open("wb") as handle:
-            np.savez_compressed(handle, **arrays)
-        return path
+        return save_agent(self, path)
 
     @classmethod
     def load(
@@ -887,160 +791,11 @@ class HarmonicQAgent:
         warm_start: bool | None = None,
         random_state: int | np.random.SeedSequence | None = None,
     ) -> HarmonicQAgent:
-        """Read an agent written by :meth:`save`.
-
-        Without ``random_state`` the exploration stream continues exactly where the saved agent
-        left it, so every agent loaded from one file draws the same exploration noise when it is
-        fitted. To give each continuation its own noise (for instance each test subject of a
-        pretraining study), pass ``random_state``: it replaces the saved ``random_state``
-        parameter and the exploration generator is rebuilt from it, as the constructor's is
-        (``default_rng`` of the first child of ``SeedSequence(random_state)``). A loaded,
-        reseeded agent therefore draws the same noise as a fresh ``HarmonicQAgent`` with the same
-        ``random_state``, and loading twice with one seed gives identical runs. Weights, dataset
-        and logs are restored either way.
+        """Read an agent written by :meth:`save`; see :func:`learning.persistence.load_agent`.
 
         Args:
             path: the ``.npz`` file.
-            warm_start: override the saved ``warm_start`` parameter (True: a later :meth:`fit`
-                continues from the saved learner).
-            random_state: reseed the exploration noise: an int >= 0 or a
-                ``numpy.random.SeedSequence`` (not consumed); None keeps the saved stream.
-
-        Returns:
-            The agent, with every fitted attribute restored.
-
-        Raises:
-            InputError: if the file is missing or is not an agent file, or for a bad
-                ``random_state``.
+            warm_start: override the saved ``warm_start`` parameter.
+            random_state: reseed the exploration noise (None keeps the saved stream).
         """
-        if random_state is not None and not isinstance(random_state, np.random.SeedSequence):
-            if (
-                isinstance(random_state, bool)
-                or not isinstance(random_state, int | np.integer)
-                or random_state < 0
-            ):
-                raise InputError(
-                    f"must be an integer >= 0 or a numpy.random.SeedSequence, got {random_state!r}",
-                    field="random_state",
-                )
-            random_state = int(random_state)
-        path = Path(path)
-        if not path.exists():
-            raise InputError("no such file", source=str(path))
-        try:
-            with np.load(path, allow_pickle=False) as archive:
-                arrays = {key: archive[key] for key in archive.files}
-            metadata = json.loads(str(arrays["metadata"]))
-        except (OSError, ValueError, KeyError) as error:
-            raise InputError(f"is not a HarmonicQAgent file ({error})", source=str(path)) from None
-        file_format = metadata.get("format")
-        if metadata.get("type") != "HarmonicQAgent" or file_format not in _READABLE_FORMATS:
-            readable = " or ".join(map(str, _READABLE_FORMATS))
-            raise InputError(
-                f"is not a HarmonicQAgent file of format {readable}", source=str(path)
-            )
-        agent = cls(**cls._params_from_json(metadata["params"]))
-        if warm_start is not None:
-            agent.warm_start = bool(warm_start)
-        if random_state is not None:
-            agent.random_state = random_state
-        fitted = metadata.get("fitted")
-        nan = float("nan")
-        mass = fitted.get("mass_kg") if fitted else metadata.get("mass_kg")
-        if fitted:
-            representation, low, high = agent._validate()
-            agent.representation_ = representation
-            agent._low, agent._high = low, high
-            agent.q_ = LinearQ.from_dict(fitted["q"])
-            agent._data = {key: arrays[f"data_{key}"] for key in _DATA_KEYS}
-            agent.stride_log_ = _log_from_arrays(arrays)
-            agent.iteration_log_ = fitted["iteration_log"]
-            agent.be_initial_ = fitted["be_initial"]
-            agent.be_final_ = fitted["be_final"]
-            if file_format == 1:  # its "delta_be_pct" was eq. 18; it had no held-out metric
-                agent.delta_be_paper_pct_ = fitted["delta_be_pct"]
-                fitted = {**fitted, "delta_be_pct": nan, "be_heldout": nan}
-                fitted.update(be_no_control_heldout=nan, safety_evidence_strides=0.0)
-                fitted["safety_anchor"] = [0.0] * representation.action_dim
-            else:
-                agent.delta_be_paper_pct_ = fitted["delta_be_paper_pct"]
-            agent.delta_be_pct_ = fitted["delta_be_pct"]
-            agent.be_heldout_ = fitted["be_heldout"]
-            agent.be_no_control_heldout_ = fitted["be_no_control_heldout"]
-            agent.safety_state_ = SafetyState(
-                float(fitted["safety_evidence_strides"]),
-                np.asarray(fitted["safety_anchor"], dtype=np.float64),
-            )
-            agent.iterations_to_convergence_ = fitted["iterations_to_convergence"]
-            agent.n_iterations_ = fitted["n_iterations"]
-            agent.n_strides_seen_ = fitted["n_strides_seen"]
-            agent.n_warmup_strides_ = fitted["n_warmup_strides"]
-            agent.n_falls_ = fitted["n_falls"]
-            if random_state is None:
-                agent._rng = np.random.default_rng()
-                agent._rng.bit_generator.state = fitted["rng_state"]
-            else:
-                agent._rng = np.random.default_rng(agent._exploration_seed())
-            agent._walker, agent._state = None, None
-            agent._resumable = agent.warm_start
-        if mass is not None:
-            agent.scaling_ = ActionScaling(check_phases(agent.phases), mass)
-        return agent
-
-
-def _log_to_arrays(log: list[dict[str, Any]], model: LinearQ) -> dict[str, np.ndarray]:
-    """Column arrays of a stride log (``knee`` as ``(S, 4, 3)`` in ``gait.PHASES`` order)."""
-    n, m = model.state_dim, model.action_dim
-    knee = np.array(
-        [
-            [
-                [
-                    e["knee"][p].stiffness_nm_per_rad,
-                    e["knee"][p].equilibrium_deg,
-                    e["knee"][p].damping_nms_per_rad,
-                ]
-                for p in PHASES
-            ]
-            for e in log
-        ]
-    ).reshape(len(log), len(PHASES), 3)
-    columns = {
-        "log_stride": np.array([e["stride"] for e in log], dtype=np.int64),
-        "log_knee_rmse_deg": np.array([e["knee_rmse_deg"] for e in log], dtype=np.float64),
-        "log_cost": np.array([e["cost"] for e in log], dtype=np.float64),
-        "log_fell": np.array([e["fell"] for e in log], dtype=bool),
-        "log_speed_m_s": np.array([e["speed_m_s"] for e in log], dtype=np.float64),
-        "log_duration_s": np.array([e["duration_s"] for e in log], dtype=np.float64),
-        "log_exploring": np.array([e["exploring"] for e in log], dtype=bool),
-        "log_state": np.array([e["state"] for e in log], dtype=np.float64).reshape(len(log), n),
-        "log_action": np.array([e["action"] for e in log], dtype=np.float64).reshape(len(log), m),
-        "log_knee": knee,
-        "log_curve_deg": np.array([e["curve_deg"] for e in log], dtype=np.float64).reshape(
-            len(log), CURVE_POINTS
-        ),
-    }
-    return columns
-
-
-def _log_from_arrays(arrays: Mapping[str, np.ndarray]) -> list[dict[str, Any]]:
-    log = []
-    for i in range(arrays["log_stride"].shape[0]):
-        log.append(
-            {
-                "stride": int(arrays["log_stride"][i]),
-                "knee_rmse_deg": float(arrays["log_knee_rmse_deg"][i]),
-                "cost": float(arrays["log_cost"][i]),
-                "fell": bool(arrays["log_fell"][i]),
-                "speed_m_s": float(arrays["log_speed_m_s"][i]),
-                "duration_s": float(arrays["log_duration_s"][i]),
-                "exploring": bool(arrays["log_exploring"][i]),
-                "state": arrays["log_state"][i].copy(),
-                "action": arrays["log_action"][i].copy(),
-                "knee": {
-                    p: KneeImpedance(*(float(v) for v in arrays["log_knee"][i, j]))
-                    for j, p in enumerate(PHASES)
-                },
-                "curve_deg": arrays["log_curve_deg"][i].copy(),
-            }
-        )
-    return log
+        return load_agent(cls, path, warm_start=warm_start, random_state=random_state)

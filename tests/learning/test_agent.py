@@ -376,3 +376,31 @@ def test_short_fit_on_the_walker(subject):
     assert np.isfinite(agent.be_final_) and agent.be_initial_ > 0
     u = agent.act(agent.stride_log_[-1]["state"])
     assert agent.knee_for(u)["swe"] == agent.scaling_.to_knee(u)["swe"]
+
+
+def test_a_format_1_file_still_loads_as_an_agent_without_safety(tmp_path):
+    """Files written before safe exploration: their eq.-18 ΔBE moves to delta_be_paper_pct_."""
+    import json
+
+    agent = HarmonicQAgent("time", batch_size=40, random_state=5, safety=None)
+    agent.fit(FakeWalker(4), 80)
+    path = agent.save(tmp_path / "new.npz")
+    with np.load(path) as archive:
+        arrays = {key: archive[key] for key in archive.files}
+    metadata = json.loads(str(arrays["metadata"]))
+    metadata["format"] = 1
+    del metadata["params"]["safety"]
+    fitted = metadata["fitted"]
+    fitted["delta_be_pct"] = fitted.pop("delta_be_paper_pct")
+    fitted["delta_be_same_data_pct"] = 50.0
+    for key in ("be_heldout", "be_no_control_heldout", "safety_evidence_strides", "safety_anchor"):
+        del fitted[key]
+    arrays["metadata"] = np.array(json.dumps(metadata))
+    old = tmp_path / "old.npz"
+    np.savez_compressed(old, **arrays)
+    loaded = HarmonicQAgent.load(old)
+    assert loaded.safety is None
+    assert loaded.delta_be_paper_pct_ == agent.delta_be_paper_pct_
+    assert np.isnan(loaded.delta_be_pct_)
+    states = np.random.default_rng(2).normal(0.0, 1.0, (20, 8))
+    np.testing.assert_array_equal(loaded.act(states), agent.act(states))
