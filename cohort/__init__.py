@@ -6,11 +6,11 @@ counts. See :mod:`cohort.spec` for the default population and its sources.
 """
 
 from cohort.cohort import Cohort
-from cohort.errors import InputError
 from cohort.sampling import generate
 from cohort.screening import Screening
 from cohort.spec import CohortSpec
 from cohort.subject import SegmentParameters, Subject
+from infra.errors import InputError
 
 __all__ = [
     "Cohort",

@@ -10,11 +10,11 @@ import numpy as np
 import pandas as pd
 
 from cohort import files
-from cohort.errors import InputError
 from cohort.screening import Screening
 from cohort.spec import CRITERIA, CohortSpec
 from cohort.subject import SEXES, SUBJECT_FIELDS, Subject
-from cohort.validation import build
+from infra.build import build
+from infra.errors import InputError
 
 #: How the summary names each criterion and its unit.
 _CRITERION_LABELS = {

@@ -33,10 +33,10 @@ from typing import Any
 
 import yaml
 
-from cohort.errors import InputError
 from cohort.subject import SUBJECT_FIELDS, Subject
-from cohort.validation import build
-from cohort.yamlfile import load_yaml, read_text
+from infra.build import build
+from infra.errors import InputError
+from infra.yamlfile import load_yaml, read_text
 
 FORMAT = "kneestudy cohort, format 1"
 METADATA_KEYS: tuple[str, ...] = ("seed", "screening", "spec")

@@ -19,10 +19,10 @@ import numpy as np
 
 from cohort.cohort import Cohort
 from cohort.distributions import bivariate_lognormal, lognormal
-from cohort.errors import InputError
 from cohort.screening import Screening
 from cohort.spec import CRITERIA, SEGMENT_Z_CLIP, CohortSpec, Lognormal
 from cohort.subject import SEGMENTS, Subject, segment_values
+from infra.errors import InputError
 
 #: Draw at most ``DRAWS_PER_SUBJECT * n + EXTRA_DRAWS`` candidates before giving up.
 DRAWS_PER_SUBJECT = 1000

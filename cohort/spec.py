@@ -31,17 +31,16 @@ from pathlib import Path
 from typing import Any
 
 from cohort.distributions import lognormal_log_correlation, lognormal_log_params
-from cohort.errors import InputError
-from cohort.validation import (
-    build,
+from infra.build import build, to_plain
+from infra.errors import InputError
+from infra.validators import (
     require_between,
     require_fraction,
     require_non_negative,
     require_number,
     require_positive,
-    to_plain,
 )
-from cohort.yamlfile import load_yaml
+from infra.yamlfile import load_yaml
 
 #: Bounds of a physically plausible adult body; inclusion criteria must lie inside them.
 PLAUSIBLE_HEIGHT_M = (1.0, 2.5)

@@ -7,7 +7,6 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-from cohort.errors import InputError
 from cohort.spec import (
     PLAUSIBLE_AGE_Y,
     PLAUSIBLE_BMI,
@@ -15,12 +14,8 @@ from cohort.spec import (
     PLAUSIBLE_MASS_KG,
     CohortSpec,
 )
-from cohort.validation import (
-    require_between,
-    require_non_negative,
-    require_number,
-    require_positive,
-)
+from infra.errors import InputError
+from infra.validators import require_between, require_non_negative, require_number, require_positive
 
 Sex = Literal["female", "male"]
 Side = Literal["left", "right"]

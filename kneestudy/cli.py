@@ -8,7 +8,7 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from cohort.errors import InputError
+from infra.errors import InputError
 from kneestudy import __version__
 
 #: Subcommand modules under ``kneestudy.commands``, in the order ``--help`` lists them.

@@ -25,7 +25,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cohort.errors import InputError
 from gait.prosthesis import (
     BOUNDS_REFERENCE_MASS_KG,
     PHASES,
@@ -33,6 +32,7 @@ from gait.prosthesis import (
     naive_knee_for_mass,
     scaled_bounds,
 )
+from infra.errors import InputError
 
 __all__ = [
     "ACTION_COMPONENTS",

@@ -83,8 +83,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cohort.errors import InputError
 from gait.prosthesis import KneeImpedance
+from infra.errors import InputError
 from learning.actions import ActionScaling, check_phases
 from learning.bellman import Transitions, bellman_error, delta_be_pct, no_control_q
 from learning.persistence import DATA_KEYS, load_agent, save_agent

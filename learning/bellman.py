@@ -33,7 +33,7 @@ import numpy as np
 import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 
-from cohort.errors import InputError
+from infra.errors import InputError
 from learning.qfunction import LinearQ
 
 __all__ = ["Transitions", "bellman_error", "delta_be_pct", "no_control_q"]

@@ -38,11 +38,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cohort.errors import InputError
 from gait.metrics import knee_rmse_deg
 from gait.prosthesis import KneeImpedance
 from gait.targets import normative_knee_deg
 from gait.walker import WARMUP_STRIDES, Walker
+from infra.errors import InputError
 from learning.actions import ActionScaling, check_phases
 
 __all__ = [

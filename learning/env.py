@@ -16,8 +16,8 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
-from cohort.errors import InputError
 from gait.metrics import knee_rmse_deg
+from infra.errors import InputError
 from learning.actions import ActionScaling, check_phases
 from learning.representation import CURVE_POINTS, StrideRepresentation
 from learning.strides import FALL_COST, walk_stride, warm_up

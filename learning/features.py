@@ -37,7 +37,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cohort.errors import InputError
+from infra.errors import InputError
 
 __all__ = [
     "EXTREMA_NAMES",

@@ -16,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from cohort.errors import InputError
 from gait.prosthesis import PHASES, KneeImpedance
+from infra.errors import InputError
 from learning.actions import ActionScaling, check_phases
 from learning.qfunction import LinearQ
 from learning.representation import CURVE_POINTS

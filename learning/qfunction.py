@@ -20,7 +20,7 @@ import scipy.linalg
 import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 
-from cohort.errors import InputError
+from infra.errors import InputError
 
 __all__ = ["LinearQ", "box_qp", "naive_q_matrix"]
 

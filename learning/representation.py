@@ -36,8 +36,8 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cohort.errors import InputError
 from gait.targets import normative_knee_deg
+from infra.errors import InputError
 from learning.features import (
     extrema_cost,
     extrema_state,

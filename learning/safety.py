@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from cohort.errors import InputError
+from infra.errors import InputError
 
 __all__ = ["SafetyRule", "SafetyState"]
 

@@ -36,8 +36,8 @@ from typing import Literal
 import numpy as np
 
 from cohort import Cohort, Subject, generate
-from cohort.errors import InputError
 from cohort.screening import Screening
+from infra.errors import InputError
 from protocols.schema import (
     BlindedCrossover,
     ConvergenceBlock,

@@ -29,7 +29,7 @@ import uuid
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from cohort.errors import InputError
+from infra.errors import InputError
 from protocols.design import Job
 from protocols.jobs import run_job
 

@@ -7,7 +7,7 @@ A protocol YAML has the blocks ``study``, ``cohort``, ``learning``, ``outcome``,
 the code. The defaults of ``learning`` are the paper's Table I (harmonic-rl, Section IV-B).
 
 Each dataclass checks its own values in ``__post_init__`` and raises
-:class:`~cohort.errors.InputError` naming the field; :mod:`protocols.validation` completes the
+:class:`~infra.errors.InputError` naming the field; :mod:`protocols.validation` completes the
 message with the file, the line and the dotted field path. Checks that span blocks (a session
 must be a whole number of learning batches, ...) live in :mod:`protocols.validation`.
 """
@@ -19,9 +19,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from cohort.errors import InputError
-from cohort.validation import require_between, require_non_negative, require_positive
 from gait.prosthesis import PHASES
+from infra.errors import InputError
+from infra.validators import require_between, require_non_negative, require_positive
 
 Representation = Literal["fourier", "time"]
 Kind = Literal[

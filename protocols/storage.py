@@ -40,8 +40,8 @@ from typing import Any
 
 import numpy as np
 
-from cohort.errors import InputError
-from cohort.validation import to_plain
+from infra.build import to_plain
+from infra.errors import InputError
 from protocols.design import Design
 from protocols.jobs import parameter_phases, state_width
 

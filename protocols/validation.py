@@ -1,6 +1,6 @@
 """Read a protocol YAML into validated dataclasses, with file:line: field messages.
 
-The blocks are built with :func:`cohort.validation.build`, the same validator as cohort specs,
+The blocks are built with :func:`infra.build.build`, the same validator as cohort specs,
 so every message reads the same: ``protocols/x.yaml:14: protocol.days must be an even integer
 >= 2, got 3``. This module adds what protocols need beyond it: list fields (``budgets``,
 ``phases``), the choice of the ``protocol`` dataclass by ``kind``, the cohort ``overrides``
@@ -23,9 +23,10 @@ from typing import Any
 import yaml
 
 from cohort import CohortSpec
-from cohort.errors import InputError
-from cohort.validation import _describe, _line_of, _unknown_field_message, build
-from cohort.yamlfile import YamlDocument, join_path, parse_yaml
+from infra.build import build
+from infra.errors import InputError
+from infra.messages import describe, unknown_field_message
+from infra.yamlfile import YamlDocument, join_path, line_of, parse_yaml
 from protocols.schema import (
     BLOCKS,
     KIND_CLASSES,
@@ -77,7 +78,7 @@ class LoadedProtocol:
     def error(self, message: str, field_path: str) -> InputError:
         """An ``InputError`` about ``field_path``, located at its line (or its block's)."""
         return InputError(
-            message, source=self.path, line=_line_of(field_path, self.lines), field=field_path
+            message, source=self.path, line=line_of(field_path, self.lines), field=field_path
         )
 
 
@@ -158,7 +159,7 @@ def parse_protocol(
     except RecursionError:
         raise InputError("invalid YAML: an alias refers to itself", source=source) from None
     except yaml.reader.ReaderError as error:
-        # cohort.yamlfile creates its loader outside its own error handling, so a character
+        # infra.yamlfile creates its loader outside its own error handling, so a character
         # YAML does not allow (e.g. NUL) arrives here as a bare ReaderError.
         line = text[: error.position].count("\n") + 1
         raise InputError(
@@ -174,14 +175,14 @@ def parse_protocol(
     if not isinstance(data, Mapping):
         raise _fail(
             document,
-            f"must be a mapping of blocks ({', '.join(BLOCKS)}), got {_describe(data)}",
+            f"must be a mapping of blocks ({', '.join(BLOCKS)}), got {describe(data)}",
             "",
         )
     for key in data:
         if not isinstance(key, str):
             raise _fail(document, f"has a key {key!r}; expected block names (text)", "")
         if key not in BLOCKS:
-            raise _fail(document, _unknown_field_message(key, list(BLOCKS)), key)
+            raise _fail(document, unknown_field_message(key, list(BLOCKS)), key)
     for block in REQUIRED_BLOCKS:
         if block not in data:
             raise _fail(document, "is missing; expected a mapping of fields", block)
@@ -232,7 +233,7 @@ def _fail(document: YamlDocument, message: str, field_path: str) -> InputError:
     return InputError(
         message,
         source=document.source,
-        line=_line_of(field_path, document.lines),
+        line=line_of(field_path, document.lines),
         field=field_path or None,
     )
 
@@ -247,7 +248,7 @@ def _sequence_item_type(annotation: Any) -> type | None:
 
 
 def _build(cls: type, data: Any, path: str, document: YamlDocument) -> Any:
-    """:func:`cohort.validation.build` plus list fields and free mappings (``overrides``)."""
+    """:func:`infra.build.build` plus list fields and free mappings (``overrides``)."""
     hints = typing.get_type_hints(cls)
     special: dict[str, Any] = {}
     rest = data
@@ -277,13 +278,13 @@ def _build(cls: type, data: Any, path: str, document: YamlDocument) -> Any:
 def _sequence(value: Any, item_type: type, path: str, document: YamlDocument) -> tuple[Any, ...]:
     noun = {int: "integers", str: "names"}[item_type]
     if not isinstance(value, list):
-        raise _fail(document, f"must be a list of {noun}, got {_describe(value)}", path)
+        raise _fail(document, f"must be a list of {noun}, got {describe(value)}", path)
     items = []
     for index, item in enumerate(value):
         wrong = isinstance(item, bool) or not isinstance(item, item_type)
         if wrong:
             what = "an integer" if item_type is int else "a name (text)"
-            raise _fail(document, f"must be {what}, got {_describe(item)}", join_path(path, index))
+            raise _fail(document, f"must be {what}, got {describe(item)}", join_path(path, index))
         items.append(item)
     return tuple(items)
 
@@ -293,7 +294,7 @@ def _mapping(value: Any, path: str, document: YamlDocument) -> dict[str, Any] | 
         return None
     if not isinstance(value, Mapping):
         raise _fail(
-            document, f"must be a mapping of cohort-spec fields, got {_describe(value)}", path
+            document, f"must be a mapping of cohort-spec fields, got {describe(value)}", path
         )
     return dict(value)
 
@@ -302,7 +303,7 @@ def _kind_class(data: Any, document: YamlDocument) -> type:
     if not isinstance(data, Mapping):
         raise _fail(
             document,
-            f"must be a mapping of fields with a 'kind', got {_describe(data)}",
+            f"must be a mapping of fields with a 'kind', got {describe(data)}",
             "protocol",
         )
     if "kind" not in data:
@@ -313,7 +314,7 @@ def _kind_class(data: Any, document: YamlDocument) -> type:
         close = difflib.get_close_matches(str(kind), KINDS, n=1, cutoff=0.6)
         hint = f"; did you mean '{close[0]}'?" if close else ""
         options = " or ".join(repr(k) for k in KINDS)
-        raise _fail(document, f"must be {options}, got {_describe(kind)}{hint}", "protocol.kind")
+        raise _fail(document, f"must be {options}, got {describe(kind)}{hint}", "protocol.kind")
     return KIND_CLASSES[kind]
 
 

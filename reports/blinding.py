@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
 
-from cohort.errors import InputError
+from infra.errors import InputError
 from reports.results import Estimate
 from reports.study import FILES, SEALED_FILES, Study, load_sealed
 

@@ -21,7 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from cohort.errors import InputError
+from infra.errors import InputError
 
 #: The protocol kinds a report knows.
 KINDS: tuple[str, ...] = (

@@ -6,7 +6,8 @@ import argparse
 from collections.abc import Callable
 from pathlib import Path
 
-from cohort import CohortSpec, InputError, generate
+from cohort import CohortSpec, generate
+from infra.errors import InputError
 
 #: Output formats by file suffix.
 _WRITERS = {".csv": "to_csv", ".yaml": "to_yaml", ".yml": "to_yaml"}

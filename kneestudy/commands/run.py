@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from cohort.errors import InputError
+from infra.errors import InputError
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

@@ -11,7 +11,7 @@ from typing import Any, TextIO
 
 import numpy as np
 
-from cohort.errors import InputError
+from infra.errors import InputError
 from kneestudy.commands.walk import add_subject_options, resolve_subject
 
 #: Evaluation strides per controller (naive and learned) by default.

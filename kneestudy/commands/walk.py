@@ -10,7 +10,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from cohort.errors import InputError
+from infra.errors import InputError
 
 
 def add_subject_options(parser: argparse.ArgumentParser) -> None:

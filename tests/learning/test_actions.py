@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cohort.errors import InputError
 from gait import PHASES, KneeImpedance, scaled_bounds
 from gait.prosthesis import naive_knee_for_mass
+from infra.errors import InputError
 from learning.actions import ActionScaling, check_phases
 
 

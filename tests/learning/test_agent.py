@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from cohort import Subject
-from cohort.errors import InputError
 from gait import PHASES, KneeImpedance, Walker
+from infra.errors import InputError
 from learning.agent import (
     ITERATION_LOG_KEYS,
     STRIDE_LOG_KEYS,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cohort.errors import InputError
+from infra.errors import InputError
 from learning.bellman import Transitions, bellman_error, delta_be_pct, no_control_q
 from learning.qfunction import LinearQ, naive_q_matrix
 from tests.learning.test_qfunction import ACTION_BOX, GAMMA, LQ_PROBLEMS

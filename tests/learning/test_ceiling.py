@@ -10,9 +10,9 @@ import numpy as np
 import pytest
 
 from cohort import Subject
-from cohort.errors import InputError
 from gait.prosthesis import KneeImpedance
 from gait.targets import normative_knee_deg
+from infra.errors import InputError
 from learning import BestFixed, best_fixed
 from learning.actions import ActionScaling
 from tests.learning.fakes import bumps

@@ -16,7 +16,7 @@ from gymnasium.utils.env_checker import check_env
 
 import learning
 from cohort import Subject
-from cohort.errors import InputError
+from infra.errors import InputError
 from learning.actions import ActionScaling
 from learning.agent import HarmonicQAgent
 from learning.env import ENV_ID, RENDER_HEIGHT_PX, RENDER_WIDTH_PX, KneeStrideEnv

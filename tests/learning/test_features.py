@@ -11,7 +11,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
 
-from cohort.errors import InputError
+from infra.errors import InputError
 from learning.features import (
     EXTREMA_NAMES,
     extrema_cost,

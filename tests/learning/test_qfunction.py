@@ -11,7 +11,7 @@ import pytest
 import scipy.linalg
 import scipy.optimize
 
-from cohort.errors import InputError
+from infra.errors import InputError
 from learning.qfunction import LinearQ, box_qp, naive_q_matrix
 
 GAMMA = 0.7  # the paper's discount factor (Table I)

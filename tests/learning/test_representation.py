@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cohort.errors import InputError
 from gait.targets import normative_knee_deg
+from infra.errors import InputError
 from learning.features import fourier_reconstruct, trajectory_cost
 from learning.representation import StrideRepresentation, extrema_cost_matrix
 

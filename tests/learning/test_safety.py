@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from cohort.errors import InputError
+from infra.errors import InputError
 from learning.agent import DEFAULT_SAFETY, HarmonicQAgent
 from learning.safety import SafetyRule, SafetyState
 

@@ -16,8 +16,8 @@ import pandas as pd
 import pyarrow.parquet as pq
 import pytest
 
-from cohort.errors import InputError
 from gait import WalkerError
+from infra.errors import InputError
 from kneestudy.cli import main
 from protocols import load_protocol, run_study
 from protocols.storage import OPEN_STRIDE_COLUMNS, job_path, read_job, session_columns

@@ -14,7 +14,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from cohort.errors import InputError
+from infra.errors import InputError
 from kneestudy.cli import main
 from protocols import expand, load_protocol, shipped_protocols
 from protocols.schema import BlindedCrossover, StepBudget

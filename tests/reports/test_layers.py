@@ -9,7 +9,7 @@ from pathlib import Path
 
 import reports
 
-ALLOWED = {"numpy", "pandas", "scipy", "statsmodels", "matplotlib", "cohort", "reports"}
+ALLOWED = {"numpy", "pandas", "scipy", "statsmodels", "matplotlib", "infra", "reports"}
 FORBIDDEN = {"gait", "learning", "protocols", "mujoco"}
 
 
@@ -26,8 +26,6 @@ def test_reports_modules_import_only_the_analysis_stack():
             for name in names:
                 top = name.split(".")[0]
                 assert top in ALLOWED or top in sys.stdlib_module_names, f"{path.name}: {name}"
-                if top == "cohort":
-                    assert name == "cohort.errors", f"{path.name}: {name}"
 
 
 def test_importing_reports_loads_no_simulation_layer():

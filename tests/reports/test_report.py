@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from matplotlib.image import imread
 
-from cohort.errors import InputError
+from infra.errors import InputError
 from kneestudy.cli import main
 from reports import write_report
 from reports.results import ESTIMATE_KEYS

@@ -9,7 +9,7 @@ import shutil
 import pandas as pd
 import pytest
 
-from cohort.errors import InputError
+from infra.errors import InputError
 from kneestudy.cli import main
 from reports.blinding import unseal
 from reports.study import FILES, load_study

@@ -1,24 +1,24 @@
-"""Build validated frozen dataclasses from plain data (a YAML document or a dict).
+"""Build validated frozen dataclasses from plain data (a YAML document or a dict), and back.
 
 Each config dataclass checks its own values in ``__post_init__`` with the ``require_*``
-helpers below, raising :class:`~cohort.errors.InputError` with the field's name. :func:`build`
-walks a nested mapping, rejects unknown keys (suggesting the closest known one) and values of
-the wrong type, constructs the dataclasses bottom-up, and completes every error with the full
-dotted field path, the file and the line of the field.
+helpers of :mod:`infra.validators`, raising :class:`~infra.errors.InputError` with the field's
+name. :func:`build` walks a nested mapping, rejects unknown keys (suggesting the closest known
+one) and values of the wrong type, constructs the dataclasses bottom-up, and completes every
+error with the full dotted field path, the file and the line of the field. :func:`to_plain`
+turns such a dataclass back into plain dicts.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import difflib
-import math
 import types
 import typing
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
-from cohort.errors import InputError
-from cohort.yamlfile import join_path
+from infra.errors import InputError
+from infra.messages import describe, unknown_field_message
+from infra.yamlfile import join_path, line_of
 
 T = TypeVar("T")
 
@@ -45,7 +45,7 @@ def build(
         base: the instance whose values absent fields keep.
         path: dotted path of ``data`` inside the whole document, for messages.
         source: file name for messages.
-        lines: 1-based line of each field path (from :class:`cohort.yamlfile.YamlDocument`).
+        lines: 1-based line of each field path (from :class:`infra.yamlfile.YamlDocument`).
 
     Returns:
         The validated instance.
@@ -61,21 +61,19 @@ def build(
 
     def fail(message: str, field_path: str) -> InputError:
         return InputError(
-            message, source=source, line=_line_of(field_path, lines), field=field_path or None
+            message, source=source, line=line_of(field_path, lines), field=field_path or None
         )
 
     if not isinstance(data, Mapping):
         where = "" if path else " at the top level"
-        raise fail(
-            f"must be a mapping of field names to values{where}, got {_describe(data)}", path
-        )
+        raise fail(f"must be a mapping of field names to values{where}, got {describe(data)}", path)
     init_fields = [f for f in dataclasses.fields(cls) if f.init]
     known = [f.name for f in init_fields]
     for key in data:
         if not isinstance(key, str):
             raise fail(f"has a key {key!r}; expected field names (text)", path)
         if key not in known:
-            raise fail(_unknown_field_message(key, known), join_path(path, key))
+            raise fail(unknown_field_message(key, known), join_path(path, key))
 
     hints = typing.get_type_hints(cls)
     kwargs: dict[str, Any] = {}
@@ -128,80 +126,6 @@ def to_plain(obj: Any) -> Any:
     return obj
 
 
-def require_number(obj: Any, name: str) -> float:
-    """Return field ``name`` of ``obj`` if it is a finite real number (not a bool).
-
-    Raises:
-        InputError: the value is not a finite number.
-    """
-    value = getattr(obj, name)
-    if isinstance(value, bool) or not isinstance(value, int | float):
-        raise InputError(f"must be a number, got {_describe(value)}", field=name)
-    if not math.isfinite(value):
-        raise InputError(f"must be a finite number, got {value!r}", field=name)
-    return float(value)
-
-
-def require_positive(obj: Any, name: str, what: str = "") -> float:
-    """Return field ``name`` if it is a number > 0; ``what`` explains it in the message."""
-    value = require_number(obj, name)
-    if not value > 0:
-        raise InputError(f"must be > 0{_aside(what)}, got {value!r}", field=name)
-    return value
-
-
-def require_non_negative(obj: Any, name: str, what: str = "") -> float:
-    """Return field ``name`` if it is a number >= 0; ``what`` explains it in the message."""
-    value = require_number(obj, name)
-    if value < 0:
-        raise InputError(f"must be >= 0{_aside(what)}, got {value!r}", field=name)
-    return value
-
-
-def require_fraction(obj: Any, name: str, what: str = "") -> float:
-    """Return field ``name`` if it is a number in [0, 1]; ``what`` explains it in the message."""
-    value = require_number(obj, name)
-    if not 0.0 <= value <= 1.0:
-        raise InputError(f"must be a fraction in [0, 1]{_aside(what)}, got {value!r}", field=name)
-    return value
-
-
-def require_between(obj: Any, name: str, low: float, high: float, what: str = "") -> float:
-    """Return field ``name`` if it is a number in [low, high]."""
-    value = require_number(obj, name)
-    if not low <= value <= high:
-        raise InputError(f"must be in [{low}, {high}]{_aside(what)}, got {value!r}", field=name)
-    return value
-
-
-def _aside(what: str) -> str:
-    return f" ({what})" if what else ""
-
-
-def _line_of(path: str, lines: Mapping[str, int]) -> int | None:
-    # A field computed from defaults has no line; fall back to its nearest written ancestor.
-    while True:
-        if path in lines:
-            return lines[path]
-        if not path:
-            return None
-        cut = max(path.rfind("."), path.rfind("["))
-        path = path[:cut] if cut > 0 else ""
-
-
-def _unknown_field_message(key: str, known: list[str]) -> str:
-    close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
-    hint = f"; did you mean '{close[0]}'?" if close else ""
-    return f"is not a known field{hint} (expected one of: {', '.join(known)})"
-
-
-def _describe(value: Any) -> str:
-    text = repr(value)
-    if len(text) > 40:
-        text = text[:37] + "..."
-    return f"{text} ({type(value).__name__})"
-
-
 def _coerce(value: Any, expected: Any, fail: Any) -> Any:
     """Check ``value`` against the annotation ``expected``; ints become floats where needed."""
     if isinstance(expected, types.UnionType) or typing.get_origin(expected) is typing.Union:
@@ -213,22 +137,22 @@ def _coerce(value: Any, expected: Any, fail: Any) -> Any:
         allowed = typing.get_args(expected)
         if value not in allowed or isinstance(value, bool):
             options = " or ".join(repr(option) for option in allowed)
-            raise fail(f"must be {options}, got {_describe(value)}")
+            raise fail(f"must be {options}, got {describe(value)}")
         return value
     if expected is float:
         if isinstance(value, bool) or not isinstance(value, int | float):
-            raise fail(f"must be a number, got {_describe(value)}")
+            raise fail(f"must be a number, got {describe(value)}")
         return float(value)
     if expected is int:
         if isinstance(value, bool) or not isinstance(value, int):
-            raise fail(f"must be an integer, got {_describe(value)}")
+            raise fail(f"must be an integer, got {describe(value)}")
         return value
     if expected is bool:
         if not isinstance(value, bool):
-            raise fail(f"must be true or false, got {_describe(value)}")
+            raise fail(f"must be true or false, got {describe(value)}")
         return value
     if expected is str:
         if not isinstance(value, str):
-            raise fail(f"must be text, got {_describe(value)}")
+            raise fail(f"must be text, got {describe(value)}")
         return value
     raise TypeError(f"build() does not support fields annotated {expected!r}")

@@ -1,11 +1,11 @@
-"""Tests of cohort.yamlfile: line numbers of fields and syntax errors."""
+"""Tests of infra.yamlfile: line numbers of fields and syntax errors."""
 
 from __future__ import annotations
 
 import pytest
 
-from cohort import InputError
-from cohort.yamlfile import parse_yaml
+from infra.errors import InputError
+from infra.yamlfile import parse_yaml
 from kneestudy.cli import main
 
 TEXT = """\

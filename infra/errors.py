@@ -1,7 +1,7 @@
 """The error type every layer raises for bad user input.
 
-It lives in the lowest layer so that gait/, learning/ and protocols/ can raise it
-and the CLI can turn any of them into one line and exit code 2.
+It lives in the infrastructure leaf so that cohort/, gait/, learning/, protocols/ and reports/
+can raise it and the CLI can turn any of them into one line and exit code 2.
 """
 
 from __future__ import annotations

@@ -5,18 +5,20 @@ tree carries a mark (line, column) for every node; this module constructs the pl
 the same node tree and records, for each field path, the line of its key.
 
 Field paths are dotted for mappings and bracketed for sequences: ``body.male.height_sd_m``,
-``subjects[3].mass_kg``. Lines are 1-based.
+``subjects[3].mass_kg`` (:func:`join_path` writes them, :func:`line_of` finds a path's line).
+Lines are 1-based.
 """
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-from cohort.errors import InputError
+from infra.errors import InputError
 
 
 @dataclass(frozen=True, slots=True)
@@ -39,6 +41,26 @@ def join_path(parent: str, key: str | int) -> str:
     if isinstance(key, int):
         return f"{parent}[{key}]"
     return f"{parent}.{key}" if parent else str(key)
+
+
+def line_of(path: str, lines: Mapping[str, int]) -> int | None:
+    """Return the line of field ``path``, or of its nearest ancestor that has one.
+
+    Args:
+        path: a field path (``a.b[3].c``; ``""`` is the root).
+        lines: 1-based line of each field path (:attr:`YamlDocument.lines`).
+
+    Returns:
+        The 1-based line, or ``None`` when neither the path nor any ancestor has one.
+    """
+    # A field computed from defaults has no line; fall back to its nearest written ancestor.
+    while True:
+        if path in lines:
+            return lines[path]
+        if not path:
+            return None
+        cut = max(path.rfind("."), path.rfind("["))
+        path = path[:cut] if cut > 0 else ""
 
 
 def read_text(path: str | Path) -> str:

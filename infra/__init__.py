@@ -1,0 +1,18 @@
+"""Project-wide infrastructure: the leaf every other package may import.
+
+It imports only the standard library and PyYAML, never another package of the project, so any
+layer (cohort, gait, learning, protocols, reports, the CLI) can use it without a cycle
+(``tests/test_layers.py`` checks this).
+
+Modules, one job each:
+
+* :mod:`infra.errors` — :class:`~infra.errors.InputError`, the one bad-input error, which the
+  CLI turns into one line and exit code 2.
+* :mod:`infra.yamlfile` — read YAML while remembering the line of every field path
+  (``parse_yaml``, ``load_yaml``, ``YamlDocument``, ``join_path``, ``line_of``).
+* :mod:`infra.messages` — the shared phrasing of validation messages (``describe``,
+  ``unknown_field_message``).
+* :mod:`infra.validators` — ``require_*`` checks of one field for a dataclass's ``__post_init__``.
+* :mod:`infra.build` — build validated frozen dataclasses from plain data (``build``) and back
+  (``to_plain``).
+"""

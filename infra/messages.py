@@ -1,0 +1,40 @@
+"""The shared phrasing of validation messages.
+
+Cohort specs, protocols and cohort files report a bad value and an unknown field in the same
+words, so every message reads alike wherever the input came from.
+"""
+
+from __future__ import annotations
+
+import difflib
+from typing import Any
+
+
+def describe(value: Any) -> str:
+    """Return ``value`` as shown in a message: its repr (cut to 40 characters) and its type.
+
+    Args:
+        value: the offending value.
+
+    Returns:
+        For example ``'abc' (str)`` or ``[1, 2, 3] (list)``.
+    """
+    text = repr(value)
+    if len(text) > 40:
+        text = text[:37] + "..."
+    return f"{text} ({type(value).__name__})"
+
+
+def unknown_field_message(key: str, known: list[str]) -> str:
+    """Return the message for an unknown field ``key``, with the closest known name if any.
+
+    Args:
+        key: the field name that was given.
+        known: the field names allowed at that place, in the order to list them.
+
+    Returns:
+        For example ``is not a known field; did you mean 'days'? (expected one of: days, arms)``.
+    """
+    close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
+    hint = f"; did you mean '{close[0]}'?" if close else ""
+    return f"is not a known field{hint} (expected one of: {', '.join(known)})"

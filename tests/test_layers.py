@@ -1,0 +1,254 @@
+"""Layer rules checked on the source of every project module (ast, nothing imported).
+
+* No module reaches into another top-level package's private names: ``from cohort.validation
+  import _describe`` inside ``protocols/`` (or ``cohort.validation._describe`` through an
+  imported module, or a private module ``cohort._x``) is an error; what two packages share is
+  public, in the lowest layer that needs it. A test under ``tests/<package>/`` belongs to
+  ``<package>`` and may test its internals.
+* ``infra/`` is the leaf: it imports only the standard library and PyYAML, nothing of the
+  project.
+"""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+#: Folders under the repository root that hold no project source.
+SKIPPED = {"build", "dist", "node_modules"}
+
+#: Offences known and left for their owners, as ``(file, what)`` with the reason. The tree test
+#: fails on any other offence and on an entry that no longer occurs, so the list stays true.
+KNOWN_PRIVATE_IMPORTS: dict[tuple[str, str], str] = {
+    (
+        "tests/learning/test_cli_train.py",
+        "from kneestudy.commands.train import _Progress",
+    ): "a test of kneestudy/commands/train.py filed under tests/learning/; in tests/kneestudy/ "
+    "it would be the CLI's own test",
+}
+
+#: What the infrastructure leaf may import besides the standard library.
+LEAF = "infra"
+LEAF_ALLOWED = {"yaml", LEAF}
+
+
+def project_packages(root: Path = ROOT) -> set[str]:
+    """Return the names of the top-level packages (folders with an ``__init__.py``)."""
+    return {path.parent.name for path in root.glob("*/__init__.py")}
+
+
+def project_files(root: Path = ROOT) -> Iterator[Path]:
+    """Yield every project ``.py`` file, skipping hidden folders, virtual envs and builds."""
+    for path in sorted(root.rglob("*.py")):
+        parts = path.relative_to(root).parts
+        hidden = any(part.startswith(".") for part in parts)
+        if hidden or any(part in SKIPPED or part.endswith(".egg-info") for part in parts):
+            continue
+        yield path
+
+
+def owner_of(path: Path, packages: set[str], root: Path = ROOT) -> str:
+    """Return the top-level package a file belongs to (``tests/<package>/...`` → ``<package>``)."""
+    parts = path.relative_to(root).parts
+    if parts[0] == "tests" and len(parts) > 2 and parts[1] in packages:
+        return parts[1]
+    return parts[0]
+
+
+def _is_private(name: str) -> bool:
+    return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
+
+
+def _dotted(node: ast.expr) -> list[str] | None:
+    """``a.b.c`` as ``["a", "b", "c"]``; ``None`` when the chain does not start at a name."""
+    names: list[str] = []
+    while isinstance(node, ast.Attribute):
+        names.append(node.attr)
+        node = node.value
+    if not isinstance(node, ast.Name):
+        return None
+    names.append(node.id)
+    return names[::-1]
+
+
+def private_imports(source: str, *, owner: str, packages: set[str]) -> list[str]:
+    """Return the places where ``source`` uses a private name of another project package.
+
+    Args:
+        source: a module's Python text.
+        owner: the top-level package the module belongs to.
+        packages: the project's top-level package names.
+
+    Returns:
+        One ``"line N: ..."`` per offence (empty when there is none).
+    """
+    offences: list[tuple[int, str]] = []
+    foreign: set[str] = set()  # local names bound to another project package's modules or objects
+    tree = ast.parse(source)
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            for alias in node.names:
+                parts = alias.name.split(".")
+                if parts[0] not in packages or parts[0] == owner:
+                    continue
+                if any(_is_private(part) for part in parts):
+                    offences.append((node.lineno, f"import {alias.name}"))
+                foreign.add(alias.asname or parts[0])
+        elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
+            parts = node.module.split(".")
+            if parts[0] not in packages or parts[0] == owner:
+                continue
+            for alias in node.names:
+                if any(_is_private(part) for part in parts) or _is_private(alias.name):
+                    offences.append((node.lineno, f"from {node.module} import {alias.name}"))
+                foreign.add(alias.asname or alias.name)
+    # Attribute chains through those names, outermost only (``a.b._c``, not also ``a.b``).
+    inner = {id(node.value) for node in ast.walk(tree) if isinstance(node, ast.Attribute)}
+    for node in ast.walk(tree):
+        if not isinstance(node, ast.Attribute) or id(node) in inner:
+            continue
+        chain = _dotted(node)
+        if chain and chain[0] in foreign and any(_is_private(part) for part in chain[1:]):
+            offences.append((node.lineno, ".".join(chain)))
+    return [f"line {line}: {what}" for line, what in sorted(offences)]
+
+
+def leaf_imports(source: str, *, packages: set[str]) -> list[str]:
+    """Return the imports of ``source`` that the leaf may not make (the project, third party).
+
+    Args:
+        source: a module's Python text.
+        packages: the project's top-level package names (other than the leaf's own).
+
+    Returns:
+        One ``"line N: name"`` per import of anything but the standard library, PyYAML and the
+        leaf itself.
+    """
+    offences: list[str] = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            names = [node.module or ""]
+        elif isinstance(node, ast.ImportFrom):
+            continue  # relative: inside the leaf
+        else:
+            continue
+        for name in names:
+            top = name.split(".")[0]
+            project = top in packages and top != LEAF
+            if project or not (top in LEAF_ALLOWED or top in sys.stdlib_module_names):
+                offences.append(f"line {node.lineno}: {name}")
+    return offences
+
+
+def test_the_tree_has_the_packages_the_checks_assume():
+    packages = project_packages()
+    assert {LEAF, "cohort", "gait", "learning", "protocols", "reports", "kneestudy"} <= packages
+    files = list(project_files())
+    assert ROOT / "protocols" / "validation.py" in files
+    assert not [path for path in files if ".venv" in path.parts]
+
+
+def test_no_module_imports_a_private_name_of_another_package():
+    packages = project_packages()
+    offences = []
+    known_seen = set()
+    for path in project_files():
+        found = private_imports(
+            path.read_text(encoding="utf-8"), owner=owner_of(path, packages), packages=packages
+        )
+        for offence in found:
+            key = (path.relative_to(ROOT).as_posix(), offence.split(": ", 1)[1])
+            if key in KNOWN_PRIVATE_IMPORTS:
+                known_seen.add(key)
+            else:
+                offences.append(f"{key[0]}: {offence}")
+    assert offences == []
+    assert known_seen == set(KNOWN_PRIVATE_IMPORTS), "remove fixed entries from the known list"
+
+
+def test_the_leaf_imports_nothing_of_the_project():
+    packages = project_packages()
+    offences = []
+    for path in sorted((ROOT / LEAF).rglob("*.py")):
+        found = leaf_imports(path.read_text(encoding="utf-8"), packages=packages)
+        offences += [f"{path.relative_to(ROOT)}: {offence}" for offence in found]
+    assert offences == []
+
+
+def test_importing_the_leaf_loads_no_other_package():
+    modules = sorted(f"{LEAF}.{path.stem}" for path in (ROOT / LEAF).glob("[!_]*.py"))
+    others = sorted(project_packages() - {LEAF})
+    code = (
+        f"import sys; import {', '.join(modules)}; "
+        f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({others!r})))"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT
+    )
+    assert out.stdout.strip() == "[]"
+
+
+EXAMPLE_PACKAGES = {"infra", "cohort", "protocols", "tests"}
+
+
+def test_private_imports_catches_a_private_name_from_another_package():
+    source = "from cohort.validation import _describe, build\n"
+    assert private_imports(source, owner="protocols", packages=EXAMPLE_PACKAGES) == [
+        "line 1: from cohort.validation import _describe"
+    ]
+
+
+def test_private_imports_catches_private_modules_and_attributes():
+    source = (
+        "import cohort._internal\n"
+        "from cohort._internal import helper\n"
+        "import cohort.validation\n"
+        "from cohort import validation as checks\n"
+        "cohort.validation._line_of('', {})\n"
+        "checks._describe(1)\n"
+    )
+    assert private_imports(source, owner="protocols", packages=EXAMPLE_PACKAGES) == [
+        "line 1: import cohort._internal",
+        "line 2: from cohort._internal import helper",
+        "line 5: cohort.validation._line_of",
+        "line 6: checks._describe",
+    ]
+
+
+def test_private_imports_allows_own_package_public_names_dunders_and_third_party():
+    source = (
+        "from cohort.validation import _describe\n"
+        "import numpy as np\n"
+        "np._NoValue\n"
+        "from infra.messages import describe\n"
+        "import protocols\n"
+        "protocols.__file__\n"
+        "from __future__ import annotations\n"
+        "from . import _local\n"
+    )
+    assert private_imports(source, owner="cohort", packages=EXAMPLE_PACKAGES) == []
+
+
+def test_leaf_imports_catches_the_project_and_third_party():
+    source = (
+        "import dataclasses\n"
+        "import yaml\n"
+        "from infra.errors import InputError\n"
+        "from cohort import Subject\n"
+        "import numpy\n"
+    )
+    assert leaf_imports(source, packages=EXAMPLE_PACKAGES) == ["line 4: cohort", "line 5: numpy"]
+
+
+def test_owner_of_a_test_is_the_package_it_mirrors():
+    packages = project_packages()
+    assert owner_of(ROOT / "tests" / "cohort" / "test_spec.py", packages) == "cohort"
+    assert owner_of(ROOT / "tests" / "test_layers.py", packages) == "tests"
+    assert owner_of(ROOT / "protocols" / "kinds" / "x.py", packages) == "protocols"
