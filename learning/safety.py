@@ -136,7 +136,9 @@ class SafetyState:
         """The state after a batch: new evidence, the batch's mean greedy action as anchor."""
         greedy = np.atleast_2d(np.asarray(greedy_actions, dtype=np.float64))
         anchor = greedy.mean(axis=0) if greedy.shape[0] else self.anchor
-        evidence = self.evidence_strides if rule is None else rule.evidence_after(
-            self.evidence_strides, standing, falls
+        evidence = (
+            self.evidence_strides
+            if rule is None
+            else rule.evidence_after(self.evidence_strides, standing, falls)
         )
         return SafetyState(evidence, anchor)

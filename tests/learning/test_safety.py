@@ -38,8 +38,13 @@ def test_the_greedy_window_is_the_trust_box_around_the_anchor():
 
 @pytest.mark.parametrize(
     ("field", "value"),
-    [("trust_radius", 0.0), ("max_step", -1.0), ("growth_per_100_strides", float("nan")),
-     ("fall_setback_strides", -5.0), ("max_radius", 0.1)],
+    [
+        ("trust_radius", 0.0),
+        ("max_step", -1.0),
+        ("growth_per_100_strides", float("nan")),
+        ("fall_setback_strides", -5.0),
+        ("max_radius", 0.1),
+    ],
 )
 def test_bad_rules_are_refused(field, value):
     with pytest.raises(InputError, match=f"safety.{field}"):
