@@ -25,7 +25,7 @@ import numpy as np
 
 from cohort import Subject
 from gait import Walker
-from gait.model import ROOT_PITCH, ROOT_Z
+from gait.model import ROOT_PITCH_JOINT, ROOT_Z_JOINT, ModelIndex
 
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
@@ -47,13 +47,17 @@ def time_raw(
     n_steps: int,
     restore_every: int,
     fall_z_m: float,
+    index: ModelIndex,
 ) -> tuple[float, int, int]:
     """Step ``n_steps`` raw, restoring ``state`` and ``ctrl`` every ``restore_every`` steps.
+
+    ``index`` gives the root's qpos addresses for the fall test.
 
     Returns:
         The wall time of the ``mj_step`` calls alone, s; the number of chunks; how many of
         them ended fallen (HAT below ``fall_z_m`` or pitched as the controller's fall test).
     """
+    root_z, root_pitch = index.qpos[ROOT_Z_JOINT], index.qpos[ROOT_PITCH_JOINT]
     elapsed_s, chunks, fallen = 0.0, 0, 0
     left = n_steps
     while left > 0:
@@ -63,7 +67,7 @@ def time_raw(
         started = time.perf_counter()
         mujoco.mj_step(model, data, nstep=nstep)
         elapsed_s += time.perf_counter() - started
-        z, pitch = data.qpos[ROOT_Z], data.qpos[ROOT_PITCH]
+        z, pitch = data.qpos[root_z], data.qpos[root_pitch]
         fallen += bool(z < fall_z_m or pitch > 1.0 or pitch < -0.8)
         chunks += 1
         left -= nstep
@@ -97,6 +101,7 @@ def main() -> None:
             n_steps,
             args.restore_every,
             fall_z_m,
+            walker.index,
         )
         walk_rates.append(args.strides / walk_s)
         raw_rates.append(n_steps / steps_per_stride / raw_s)

@@ -35,7 +35,9 @@ the speed reference by ``sqrt(L/L0)`` (Froude similarity; ``L`` is leg length).
 
 The controller is called at 200 Hz with ``qpos``, ``qvel`` and ``sensordata`` as
 sequences of Python floats (memoryviews of the model's arrays) and writes ``data.ctrl``
-through a memoryview; it is the hot path, so it uses scalar arithmetic and no numpy.
+through a memoryview; it is the hot path, so it uses scalar arithmetic and no numpy, and
+reads the model's elements at addresses resolved by name (``gait.model.ModelIndex``) when
+it is built and when the legs change roles.
 """
 
 from __future__ import annotations
@@ -47,17 +49,15 @@ import mujoco
 
 from gait.body import BodyParameters
 from gait.model import (
-    HIP,
-    KNEE,
-    LEG_QPOS,
-    ROOT_PITCH,
-    ROOT_Z,
-    SENSOR_ANKLE_X,
-    SENSOR_COM_VX,
-    SENSOR_COM_X,
-    SENSOR_TOUCH,
-    actuated_joints,
+    COM_SENSOR,
+    COM_VELOCITY_SENSOR,
+    ROOT_PITCH_JOINT,
+    ROOT_Z_JOINT,
+    SIDES,
+    ModelIndex,
+    ankle_sensor_name,
     joint_name,
+    touch_sensor_name,
 )
 from gait.prosthesis import PHASE_INDEX, PHASES, KneeImpedance
 
@@ -176,6 +176,10 @@ class GaitController:
         data: the walker's ``MjData``.
         body: the subject's body parameters.
         gait: the healthy gait parameters, already scaled to the body.
+        index: the model's element addresses (``None``: resolved from ``model``).
+
+    Raises:
+        KeyError: the model lacks one of the walker's named elements.
     """
 
     def __init__(
@@ -184,6 +188,8 @@ class GaitController:
         data: mujoco.MjData,
         body: BodyParameters,
         gait: ScaledGait,
+        *,
+        index: ModelIndex | None = None,
     ) -> None:
         self.model = model
         self.data = data
@@ -191,13 +197,29 @@ class GaitController:
         self.gait = gait.params
         self.prosthetic = body.prosthetic_side
         self.healthy = "left" if self.prosthetic == "right" else "right"
-        self._actuator = {name: i for i, name in enumerate(actuated_joints(self.prosthetic))}
-        self._act_healthy_knee = self._actuator[joint_name(self.healthy, "knee")]
-        self._act_healthy_ankle = self._actuator[joint_name(self.healthy, "ankle")]
-        self._act_prosthetic_knee = self._actuator[joint_name(self.prosthetic, "knee")]
-        self._prosthetic_knee_q = LEG_QPOS[self.prosthetic] + KNEE
-        self._prosthetic_ankle_x = SENSOR_ANKLE_X[self.prosthetic]
-        self._prosthetic_touch = SENSOR_TOUCH[self.prosthetic]
+        index = ModelIndex.from_model(model) if index is None else index
+        self.index = index
+        qpos, qvel, sensor = index.qpos, index.qvel, index.sensor
+        actuator = index.actuator
+        self._act_hip = {side: actuator[joint_name(side, "hip")] for side in SIDES}
+        self._act_healthy_knee = actuator[joint_name(self.healthy, "knee")]
+        self._act_healthy_ankle = actuator[joint_name(self.healthy, "ankle")]
+        self._act_prosthetic_knee = actuator[joint_name(self.prosthetic, "knee")]
+        self._root_z_q = qpos[ROOT_Z_JOINT]
+        self._root_pitch_q = qpos[ROOT_PITCH_JOINT]
+        self._root_pitch_v = qvel[ROOT_PITCH_JOINT]
+        # x is the first of the COM sensors' xyz.
+        self._com_x = sensor[COM_SENSOR]
+        self._com_vx = sensor[COM_VELOCITY_SENSOR]
+        self._hip_q = {side: qpos[joint_name(side, "hip")] for side in SIDES}
+        self._hip_v = {side: qvel[joint_name(side, "hip")] for side in SIDES}
+        self._knee_q = {side: qpos[joint_name(side, "knee")] for side in SIDES}
+        self._touch = {side: sensor[touch_sensor_name(side)] for side in SIDES}
+        self._ankle_x = {side: sensor[ankle_sensor_name(side)] for side in SIDES}
+        self._prosthetic_knee_q = self._knee_q[self.prosthetic]
+        self._prosthetic_knee_v = qvel[joint_name(self.prosthetic, "knee")]
+        self._prosthetic_ankle_x = self._ankle_x[self.prosthetic]
+        self._prosthetic_touch = self._touch[self.prosthetic]
         g = self.gait
         self._fall_z = -0.35 * body.leg_length_m
         self._swing_ab_s = g.swing_flex_s + g.swing_extend_s
@@ -228,13 +250,16 @@ class GaitController:
         self.knee_phase = PHASE_INDEX["stf"] if stance == self.prosthetic else PHASE_INDEX["ste"]
         self.swing_state = 0
         self._loaded = False
-        # Indices of this step's roles, so the 200 Hz update does no name look-ups.
-        self._sw = LEG_QPOS[self.swing]
-        self._st = LEG_QPOS[stance]
-        self._touch_swing = SENSOR_TOUCH[self.swing]
-        self._ankle_stance = SENSOR_ANKLE_X[stance]
-        self._act_swing_hip = self._actuator[joint_name(self.swing, "hip")]
-        self._act_stance_hip = self._actuator[joint_name(stance, "hip")]
+        # Addresses of this step's roles, so the 200 Hz update does no name look-ups.
+        self._sw_hip_q = self._hip_q[self.swing]
+        self._sw_hip_v = self._hip_v[self.swing]
+        self._sw_knee_q = self._knee_q[self.swing]
+        self._st_hip_q = self._hip_q[stance]
+        self._st_hip_v = self._hip_v[stance]
+        self._touch_swing = self._touch[self.swing]
+        self._ankle_stance = self._ankle_x[stance]
+        self._act_swing_hip = self._act_hip[self.swing]
+        self._act_stance_hip = self._act_hip[stance]
         self._swing_is_prosthetic = self.swing == self.prosthetic
         # The intact leg swings faster than the prosthesis (its own time scale).
         self._swing_clock = 1.0 if self._swing_is_prosthetic else 1.0 / g.healthy_swing_time_scale
@@ -286,9 +311,9 @@ class GaitController:
             -1 if the walker has fallen, else 0.
         """
         g = self.gait
-        pitch = qpos[ROOT_PITCH]
-        pitch_rate = qvel[ROOT_PITCH]
-        if qpos[ROOT_Z] < self._fall_z or pitch > 1.0 or pitch < -0.8 or pitch != pitch:
+        pitch = qpos[self._root_pitch_q]
+        pitch_rate = qvel[self._root_pitch_v]
+        if qpos[self._root_z_q] < self._fall_z or pitch > 1.0 or pitch < -0.8 or pitch != pitch:
             return -1  # (pitch != pitch: NaN)
         t = (time_s - self.step_start_s) / self.duration_factor
         event = 0
@@ -302,7 +327,7 @@ class GaitController:
         if (
             swing_state == 1
             and t_swing >= self._swing_ab_s
-            and (qpos[self._sw + KNEE] < g.knee_extended_rad or t_swing >= self._swing_wait_s)
+            and (qpos[self._sw_knee_q] < g.knee_extended_rad or t_swing >= self._swing_wait_s)
         ):
             swing_state = 2
         self.swing_state = swing_state
@@ -316,10 +341,9 @@ class GaitController:
             t = 0.0
 
         ctrl = self.ctrl
-        sw, st = self._sw, self._st
-        com_x = sensor[SENSOR_COM_X]
+        com_x = sensor[self._com_x]
         balance = g.balance_cd * (com_x - sensor[self._ankle_stance]) + g.balance_cv * (
-            sensor[SENSOR_COM_VX] - self.speed_ref_m_s
+            sensor[self._com_vx] - self.speed_ref_m_s
         )
         if swing_state == 0:
             thigh_target = (
@@ -336,14 +360,16 @@ class GaitController:
 
         # Swing hip: world-frame thigh angle (thigh = hip - pitch) as a joint set-point.
         swing_hip_setpoint = thigh_target + balance + pitch
-        swing_hip_torque = g.hip_swing_kp * (swing_hip_setpoint - qpos[sw + HIP]) + (
-            g.hip_swing_kd * (pitch_rate - qvel[sw + HIP])
+        swing_hip_torque = g.hip_swing_kp * (swing_hip_setpoint - qpos[self._sw_hip_q]) + (
+            g.hip_swing_kd * (pitch_rate - qvel[self._sw_hip_v])
         )
         ctrl[self._act_swing_hip] = swing_hip_setpoint + self._swing_hip_kd_over_kp * pitch_rate
         # Stance hip: trunk PD minus the swing hip's torque, as an impedance on the joint.
-        stance_setpoint = qpos[st + HIP] - pitch + g.torso_lean_rad - swing_hip_torque / g.torso_kp
+        stance_setpoint = (
+            qpos[self._st_hip_q] - pitch + g.torso_lean_rad - swing_hip_torque / g.torso_kp
+        )
         ctrl[self._act_stance_hip] = stance_setpoint + self._torso_kd_over_kp * (
-            qvel[st + HIP] - pitch_rate
+            qvel[self._st_hip_v] - pitch_rate
         )
 
         # Healthy knee and ankle.
@@ -399,7 +425,7 @@ class GaitController:
         elif phase == 2:
             if not (
                 qpos[self._prosthetic_knee_q] > PEAK_FLEXION_MIN_RAD
-                and qvel[self._prosthetic_knee_q] < SWE_ONSET_RATE_RAD_S
+                and qvel[self._prosthetic_knee_v] < SWE_ONSET_RATE_RAD_S
             ):
                 return
             self.knee_phase = 3

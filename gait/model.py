@@ -22,10 +22,18 @@ set-point (and, for the prosthetic knee, the gains when the phase changes).
 
 Each foot touches the ground through a heel and a ball-of-foot sphere; a touch
 sensor over the sole gives the vertical ground reaction force.
+
+Every element the walker reads or drives is named (the names below, ``joint_name`` and the
+other name functions) and addressed by name: ``ModelIndex.from_model`` resolves each name to
+its place in MuJoCo's arrays (``qpos``, ``qvel``, ``sensordata``, ``ctrl``, the geom, body and
+site ids) once per compiled model, so an element added anywhere moves the addresses and the
+code follows.
 """
 
 from __future__ import annotations
 
+from collections.abc import Iterator, Mapping
+from dataclasses import dataclass
 from typing import Any
 
 import mujoco
@@ -41,11 +49,16 @@ from gait.body import (
 
 SIDES: tuple[str, str] = ("left", "right")
 
-#: qpos / qvel addresses (the model has no free joint, so they coincide).
-ROOT_X, ROOT_Z, ROOT_PITCH = 0, 1, 2
-#: First qpos index of each leg's hip, knee, ankle.
-LEG_QPOS = {"left": 3, "right": 6}
-HIP, KNEE, ANKLE = 0, 1, 2
+#: Names of the root's joints: forward slide (m), vertical slide (m, 0 at the built
+#: hip height), trunk pitch (rad, forward lean positive).
+ROOT_X_JOINT, ROOT_Z_JOINT, ROOT_PITCH_JOINT = "root_x", "root_z", "root_pitch"
+#: Names of the sensors on the HAT's subtree: the whole body's COM position (m, xyz) and
+#: linear velocity (m/s, xyz).
+COM_SENSOR, COM_VELOCITY_SENSOR = "com", "com_vel"
+#: The HAT body, the root of the walker.
+HAT_BODY = "hat"
+#: Contact spheres of a foot (see ``foot_sphere_name``).
+FOOT_SPHERES: tuple[str, str] = ("heel", "toe")
 
 TIMESTEP_S = 0.001
 #: Contact time constant of the foot spheres, s (softer than MuJoCo's 0.02 s default,
@@ -68,6 +81,21 @@ FLOOR_GROUP, FOOT_GROUP = 1, 2
 def joint_name(side: str, joint: str) -> str:
     """Joint (and actuator) name, e.g. ``knee_right``."""
     return f"{joint}_{side}"
+
+
+def foot_sphere_name(sphere: str, side: str) -> str:
+    """Geom name of a foot's contact sphere (one of ``FOOT_SPHERES``), e.g. ``heel_right``."""
+    return f"{sphere}_{side}"
+
+
+def touch_sensor_name(side: str) -> str:
+    """Name of the touch sensor under a sole (vertical GRF, N, one value), e.g. ``touch_left``."""
+    return f"touch_{side}"
+
+
+def ankle_sensor_name(side: str) -> str:
+    """Name of the ankle-site position sensor (world frame, m, xyz), e.g. ``ankle_pos_left``."""
+    return f"ankle_pos_{side}"
 
 
 def _inertial(body: Any, link: Link, direction: float) -> None:
@@ -138,9 +166,9 @@ def _add_leg(spec_hat: Any, body: BodyParameters, side: str, y_m: float) -> None
         ankle.damping = [body.ankle_damping_nms_per_rad, 0.0, 0.0]
     radius = FOOT_SPHERE_RADIUS_FRACTION * body.height_m
     sole_z = -body.ankle_height_m
-    for name, x, drop_m in (("heel", heel_x, heel_drop_m), ("toe", toe_x, 0.0)):
+    for sphere, x, drop_m in zip(FOOT_SPHERES, (heel_x, toe_x), (heel_drop_m, 0.0), strict=True):
         foot.add_geom(
-            name=f"{name}_{side}",
+            name=foot_sphere_name(sphere, side),
             type=mujoco.mjtGeom.mjGEOM_SPHERE,
             pos=[x, 0.0, sole_z - drop_m + radius],
             size=[radius, 0.0, 0.0],
@@ -219,12 +247,12 @@ def build_spec(subject: Any) -> mujoco.MjSpec:
         rgba=[0.8, 0.8, 0.8, 1.0],
     )
     hip_height = body.leg_length_m
-    hat = spec.worldbody.add_body(name="hat", pos=[0.0, 0.0, hip_height])
+    hat = spec.worldbody.add_body(name=HAT_BODY, pos=[0.0, 0.0, hip_height])
     _inertial(hat, body.hat, +1.0)
     for name, kind, axis in (
-        ("root_x", mujoco.mjtJoint.mjJNT_SLIDE, [1.0, 0.0, 0.0]),
-        ("root_z", mujoco.mjtJoint.mjJNT_SLIDE, [0.0, 0.0, 1.0]),
-        ("root_pitch", mujoco.mjtJoint.mjJNT_HINGE, [0.0, 1.0, 0.0]),
+        (ROOT_X_JOINT, mujoco.mjtJoint.mjJNT_SLIDE, [1.0, 0.0, 0.0]),
+        (ROOT_Z_JOINT, mujoco.mjtJoint.mjJNT_SLIDE, [0.0, 0.0, 1.0]),
+        (ROOT_PITCH_JOINT, mujoco.mjtJoint.mjJNT_HINGE, [0.0, 1.0, 0.0]),
     ):
         hat.add_joint(name=name, type=kind, axis=axis)
     hat.add_geom(
@@ -248,27 +276,27 @@ def build_spec(subject: Any) -> mujoco.MjSpec:
         )
 
     spec.add_sensor(
-        name="com",
+        name=COM_SENSOR,
         type=mujoco.mjtSensor.mjSENS_SUBTREECOM,
         objtype=mujoco.mjtObj.mjOBJ_BODY,
-        objname="hat",
+        objname=HAT_BODY,
     )
     spec.add_sensor(
-        name="com_vel",
+        name=COM_VELOCITY_SENSOR,
         type=mujoco.mjtSensor.mjSENS_SUBTREELINVEL,
         objtype=mujoco.mjtObj.mjOBJ_BODY,
-        objname="hat",
+        objname=HAT_BODY,
     )
     for side in SIDES:
         spec.add_sensor(
-            name=f"touch_{side}",
+            name=touch_sensor_name(side),
             type=mujoco.mjtSensor.mjSENS_TOUCH,
             objtype=mujoco.mjtObj.mjOBJ_SITE,
             objname=f"sole_{side}",
         )
     for side in SIDES:
         spec.add_sensor(
-            name=f"ankle_pos_{side}",
+            name=ankle_sensor_name(side),
             type=mujoco.mjtSensor.mjSENS_FRAMEPOS,
             objtype=mujoco.mjtObj.mjOBJ_SITE,
             objname=f"ankle_{side}",
@@ -276,14 +304,111 @@ def build_spec(subject: Any) -> mujoco.MjSpec:
     return spec
 
 
-#: sensordata layout: com xyz, com velocity xyz, touch left, touch right,
-#: ankle left xyz, ankle right xyz.
-SENSOR_COM_X, SENSOR_COM_Z = 0, 2
-SENSOR_COM_VX = 3
-SENSOR_TOUCH = {"left": 6, "right": 7}
-SENSOR_ANKLE_X = {"left": 8, "right": 11}
-
-
 def build_model(subject: Any) -> mujoco.MjModel:
-    """Compile the subject's walker into an ``MjModel``."""
+    """Compile the subject's walker into an ``MjModel`` (address it with ``ModelIndex``)."""
     return build_spec(subject).compile()
+
+
+class ElementAddresses(Mapping[str, int]):
+    """Read-only map from the names of one kind of model element to their addresses.
+
+    A missing name raises a ``KeyError`` that says which kind of element it was and lists
+    the names the model has.
+
+    Args:
+        kind: the element kind, for messages (``"joint"``, ``"sensor"``...).
+        addresses: name -> address.
+    """
+
+    __slots__ = ("_addresses", "_kind")
+
+    def __init__(self, kind: str, addresses: Mapping[str, int]) -> None:
+        self._kind = kind
+        self._addresses = dict(addresses)
+
+    def __getitem__(self, name: str) -> int:
+        try:
+            return self._addresses[name]
+        except KeyError:
+            known = ", ".join(self._addresses) or "none"
+            raise KeyError(
+                f"the model has no {self._kind} named {name!r} (its {self._kind} names: {known})"
+            ) from None
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(self._addresses)
+
+    def __len__(self) -> int:
+        return len(self._addresses)
+
+    def __repr__(self) -> str:
+        return f"ElementAddresses({self._kind!r}, {self._addresses!r})"
+
+
+def _addresses(
+    model: mujoco.MjModel,
+    kind: str,
+    obj: mujoco.mjtObj,
+    count: int,
+    address: np.ndarray | None = None,
+) -> ElementAddresses:
+    """Name -> ``address[id]`` (``None``: the id) of the ``count`` elements of type ``obj``."""
+    resolved = {}
+    for element_id in range(count):
+        name = mujoco.mj_id2name(model, obj, element_id)
+        if name:
+            # Plain ints: the hot loops index memoryviews with them (numpy ints index slower).
+            resolved[name] = int(element_id if address is None else address[element_id])
+    return ElementAddresses(kind, resolved)
+
+
+@dataclass(frozen=True, slots=True)
+class ModelIndex:
+    """Where each named element of a compiled model lives in MuJoCo's arrays.
+
+    Built once per compiled model (``ModelIndex.from_model``); the walker and its controller
+    copy the ints they need when they are built, so their 200 Hz loops index plain ints as
+    with fixed indices, and an element added to the model moves the addresses without
+    breaking them. Unnamed elements are left out.
+
+    Attributes:
+        qpos: joint name -> index into ``data.qpos`` (``model.jnt_qposadr``; one value per
+            hinge or slide joint).
+        qvel: joint name -> index into ``data.qvel`` (``model.jnt_dofadr``).
+        sensor: sensor name -> index of its first value in ``data.sensordata``
+            (``model.sensor_adr``); a 3-D sensor's x, y, z follow at +0, +1, +2.
+        actuator: actuator name -> actuator id (index into ``data.ctrl`` and row of the
+            ``model.actuator_*`` arrays).
+        geom: geom name -> geom id (row of ``data.geom_xpos``, shape ``(ngeom, 3)``).
+        body: body name -> body id (row of ``data.xpos``, shape ``(nbody, 3)``).
+        site: site name -> site id (row of ``data.site_xpos``, shape ``(nsite, 3)``).
+    """
+
+    qpos: ElementAddresses
+    qvel: ElementAddresses
+    sensor: ElementAddresses
+    actuator: ElementAddresses
+    geom: ElementAddresses
+    body: ElementAddresses
+    site: ElementAddresses
+
+    @classmethod
+    def from_model(cls, model: mujoco.MjModel) -> ModelIndex:
+        """Resolve the addresses of every named element of ``model``.
+
+        Args:
+            model: a compiled model (the walker's, or any other).
+
+        Returns:
+            The model's index.
+        """
+        obj = mujoco.mjtObj
+        return cls(
+            qpos=_addresses(model, "joint", obj.mjOBJ_JOINT, model.njnt, model.jnt_qposadr),
+            qvel=_addresses(model, "joint", obj.mjOBJ_JOINT, model.njnt, model.jnt_dofadr),
+            sensor=_addresses(model, "sensor", obj.mjOBJ_SENSOR, model.nsensor, model.sensor_adr),
+            actuator=_addresses(model, "actuator", obj.mjOBJ_ACTUATOR, model.nu),
+            geom=_addresses(model, "geom", obj.mjOBJ_GEOM, model.ngeom),
+            body=_addresses(model, "body", obj.mjOBJ_BODY, model.nbody),
+            site=_addresses(model, "site", obj.mjOBJ_SITE, model.nsite),
+        )

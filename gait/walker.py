@@ -43,14 +43,15 @@ from gait.controller import (
     ScaledGait,
 )
 from gait.model import (
-    HIP,
-    KNEE,
-    LEG_QPOS,
-    ROOT_X,
-    ROOT_Z,
-    SENSOR_TOUCH,
+    FOOT_SPHERES,
+    ROOT_X_JOINT,
+    ROOT_Z_JOINT,
     TIMESTEP_S,
+    ModelIndex,
     build_model,
+    foot_sphere_name,
+    joint_name,
+    touch_sensor_name,
 )
 from gait.prosthesis import PHASES, KneeImpedance, naive_knee_for_mass
 
@@ -79,8 +80,6 @@ WARMUP_ATTEMPTS = 3
 #: clearance and swing GRF are read, % of the cycle: they keep the foot's own lift-off and
 #: landing out of the window.
 SWING_MARGIN_PCT = 5.0
-#: Contact spheres of a foot, by prefix (``heel_right``, ``toe_right``).
-FOOT_SPHERES = ("heel", "toe")
 #: Values recorded each controller tick (see ``Walker._make_record``).
 SAMPLE_COLUMNS = 8
 
@@ -235,6 +234,11 @@ class Walker:
         timestep_s: physics timestep, s (``None``: the model's, ``gait.model.TIMESTEP_S``);
             the controller stays at 200 Hz, so it must divide 5 ms into whole steps.
 
+    Attributes:
+        model, data: the subject's compiled walker and its state.
+        index: the model's element addresses, resolved by name once (shared with the
+            controller).
+
     Raises:
         ValueError: ``timestep_s`` is not a positive divisor of the 5 ms controller period.
         WalkerError: every warm-up attempt fell.
@@ -255,13 +259,14 @@ class Walker:
         self.subject = subject
         self.body = body_parameters(subject)
         self.model = build_model(self.body)
+        self.index = ModelIndex.from_model(self.model)
         if timestep_s is not None:
             self.model.opt.timestep = timestep_s
         self.data = mujoco.MjData(self.model)
         self.seed = int(seed)
         self.day = int(day)
         scaled = ScaledGait.for_body(gait or GaitParameters(), self.body)
-        self.controller = GaitController(self.model, self.data, self.body, scaled)
+        self.controller = GaitController(self.model, self.data, self.body, scaled, index=self.index)
         self.naive = naive_knee(self.body)
         day_rng = np.random.default_rng(np.random.SeedSequence(self.seed, spawn_key=(0, self.day)))
         self._rng = np.random.default_rng(
@@ -278,20 +283,18 @@ class Walker:
         self._max_stride_s = MAX_STRIDE_S * math.sqrt(
             self.body.leg_length_m / REFERENCE_LEG_LENGTH_M
         )
-        self._prosthetic_knee = LEG_QPOS[self.body.prosthetic_side] + KNEE
-        healthy = self.controller.healthy
-        self._healthy_knee = LEG_QPOS[healthy] + KNEE
-        self._prosthetic_hip = LEG_QPOS[self.body.prosthetic_side] + HIP
-        self._healthy_hip = LEG_QPOS[healthy] + HIP
-        self._touch_prosthetic = SENSOR_TOUCH[self.body.prosthetic_side]
-        self._touch_healthy = SENSOR_TOUCH[healthy]
-        side = self.body.prosthetic_side
-        sphere_ids = [
-            mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_GEOM, f"{name}_{side}")
-            for name in FOOT_SPHERES
-        ]
-        if min(sphere_ids) < 0:
-            raise RuntimeError(f"the model has no foot spheres {FOOT_SPHERES} on the {side}")
+        qpos, sensor = self.index.qpos, self.index.sensor
+        prosthetic, healthy = self.body.prosthetic_side, self.controller.healthy
+        self._root_x_q = qpos[ROOT_X_JOINT]
+        self._root_x_v = self.index.qvel[ROOT_X_JOINT]
+        self._root_z_q = qpos[ROOT_Z_JOINT]
+        self._prosthetic_knee = qpos[joint_name(prosthetic, "knee")]
+        self._healthy_knee = qpos[joint_name(healthy, "knee")]
+        self._prosthetic_hip = qpos[joint_name(prosthetic, "hip")]
+        self._healthy_hip = qpos[joint_name(healthy, "hip")]
+        self._touch_prosthetic = sensor[touch_sensor_name(prosthetic)]
+        self._touch_healthy = sensor[touch_sensor_name(healthy)]
+        sphere_ids = [self.index.geom[foot_sphere_name(name, prosthetic)] for name in FOOT_SPHERES]
         # Offsets of the spheres' z in the flattened ``geom_xpos`` (ngeom x 3).
         self._sphere_z = [3 * i + 2 for i in sphere_ids]
         self._sphere_radius_m = np.array([self.model.geom_size[i, 0] for i in sphere_ids])
@@ -325,12 +328,12 @@ class Walker:
         """Put the walker mid-step on its healthy leg with forward speed, until it walks."""
         d = self.data
         mujoco.mj_resetData(self.model, d)
-        healthy, prosthetic = self.controller.healthy, self.body.prosthetic_side
+        healthy = self.controller.healthy
         split_rad = 0.25
-        d.qpos[LEG_QPOS[healthy] + HIP] = split_rad
-        d.qpos[LEG_QPOS[prosthetic] + HIP] = -split_rad
-        d.qpos[ROOT_Z] = -self.body.leg_length_m * (1.0 - math.cos(split_rad))
-        d.qvel[ROOT_X] = self.speed_ref_m_s
+        d.qpos[self._healthy_hip] = split_rad
+        d.qpos[self._prosthetic_hip] = -split_rad
+        d.qpos[self._root_z_q] = -self.body.leg_length_m * (1.0 - math.cos(split_rad))
+        d.qvel[self._root_x_v] = self.speed_ref_m_s
         mujoco.mj_forward(self.model, d)
         self.controller.set_knee(self.naive)
         self.controller.reset_state(stance=healthy, time_s=d.time)
@@ -415,7 +418,8 @@ class Walker:
         )
         ctl.set_knee(knee)
         start_time = d.time
-        start_x = float(d.qpos[ROOT_X])
+        root_x, root_z = self._root_x_q, self._root_z_q
+        start_x = float(d.qpos[root_x])
         pk, hk, ph, hh = (
             self._prosthetic_knee,
             self._healthy_knee,
@@ -459,14 +463,14 @@ class Walker:
                 break
             if event == -1 or time_s > deadline or time_s < start_time:
                 fell = True
-                diverged = time_s < start_time or qpos[ROOT_Z] != qpos[ROOT_Z]
+                diverged = time_s < start_time or qpos[root_z] != qpos[root_z]
                 break
             if ctl.stance != previous_stance:
                 healthy_hs_knee = qpos[hk]
                 healthy_hs_s = time_s
                 previous_stance = ctl.stance
         duration_s = d.time - start_time if not diverged else float("nan")
-        speed = (float(d.qpos[ROOT_X]) - start_x) / duration_s if duration_s > 0 else float("nan")
+        speed = (float(d.qpos[root_x]) - start_x) / duration_s if duration_s > 0 else float("nan")
         toe_off_s, swe_s = ctl.toe_off_s, ctl.swe_onset_s
         if fell:
             self.n_falls += 1

@@ -2,9 +2,12 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
+import gait.walker
 from cohort import CohortSpec, Subject, generate
 from gait import KneeImpedance, Walker, naive_knee, scaled_bounds
 from gait.metrics import knee_summary, summarise
@@ -294,6 +297,27 @@ def test_same_subject_and_seed_give_identical_records(default_subject):
         not np.array_equal(a.prosthetic_knee_deg, c.prosthetic_knee_deg)
         for a, c in zip(first, other, strict=True)
     )
+
+
+def test_walker_follows_elements_added_ahead(
+    default_subject, build_model_with_extras_ahead, monkeypatch
+):
+    """Elements added ahead of the walker's move every address; the walk stays the same."""
+    plain = Walker(default_subject, seed=3).walk(3)
+    monkeypatch.setattr(gait.walker, "build_model", build_model_with_extras_ahead)
+    walker = Walker(default_subject, seed=3)
+    assert walker.index.qpos["root_x"] > 0 and walker.index.sensor["com"] > 0
+    extended = walker.walk(3)
+    # The extra degree of freedom changes MuJoCo's rounding, not the motion.
+    for a, b in zip(plain, extended, strict=True):
+        for field in dataclasses.fields(a):
+            x, y = getattr(a, field.name), getattr(b, field.name)
+            if isinstance(x, np.ndarray):
+                np.testing.assert_allclose(y, x, rtol=0.0, atol=1e-9, err_msg=field.name)
+            elif isinstance(x, float):
+                assert y == pytest.approx(x, rel=0.0, abs=1e-9, nan_ok=True), field.name
+            else:
+                assert y == x, field.name
 
 
 def test_a_forced_divergence_is_recorded_not_raised(default_subject):
