@@ -1,6 +1,7 @@
 """The study folder: atomic job files, resume, the manifest and the final tables.
 
-Layout and columns are the contract of ``protocols/STUDY_FOLDER.md``. Every file is written to
+Layout and columns are the contract of :mod:`infra.study_folder` (``protocols/STUDY_FOLDER.md``
+is generated from it). Every file is written to
 a temporary name in its folder and renamed into place (``os.replace``), so a reader or a killed
 run never sees half a file; a kill loses at most the jobs in flight.
 
@@ -40,23 +41,24 @@ from typing import Any
 
 import numpy as np
 
+from infra import study_folder as contract
 from infra.build import to_plain
 from infra.errors import InputError
 from protocols.design import Design
 from protocols.jobs import parameter_phases, state_width
 
 JOB_FORMAT = 1
-JOBS_DIR = "jobs"
-MANIFEST = "manifest.json"
+JOBS_DIR = contract.JOBS_DIR
+MANIFEST = contract.MANIFEST
 #: The sealed folder of a blinded crossover (relative to the study folder).
-SEALED_DIR = "sealed"
+SEALED_DIR = contract.SEALED_DIR
 #: The sealed files, as the manifest's ``sealed`` names them (relative, ``/``-separated).
-ALLOCATION_KEY = f"{SEALED_DIR}/allocation_key.json"
-SEALED_LEARNING_CURVES = f"{SEALED_DIR}/learning_curves.csv"
-SEALED_STRIDES = f"{SEALED_DIR}/strides_detail.parquet"
-SEALED_DISCONTINUATIONS = f"{SEALED_DIR}/discontinuations.csv"
+ALLOCATION_KEY = contract.SEALED_FILES["key"]
+SEALED_LEARNING_CURVES = contract.SEALED_FILES["learning_curves"]
+SEALED_STRIDES = contract.SEALED_FILES["strides_detail"]
+SEALED_DISCONTINUATIONS = contract.SEALED_FILES["discontinuations"]
 #: Protocol kinds whose arm-revealing outputs are sealed.
-SEALED_KINDS = frozenset({"blinded_crossover"})
+SEALED_KINDS = contract.SEALED_KINDS
 
 #: Packages whose versions the manifest records (those installed).
 VERSIONED_PACKAGES: tuple[str, ...] = (
@@ -71,100 +73,28 @@ VERSIONED_PACKAGES: tuple[str, ...] = (
     "distributed",
 )
 
-SESSION_COLUMNS: tuple[str, ...] = (
-    "subject_id",
-    "session",
-    "period",
-    "sequence",
-    "arm_code",
-    "strides",
-    "falls",
-    "knee_rmse_deg",
-    "speed_m_s",
-    "discontinued",
-    "discontinuation_reason",
-)
+# The tables' columns, in file order, from the contract (infra.study_folder).
+SESSION_COLUMNS = contract.names(contract.SESSIONS.columns)
 #: Columns ``sessions.csv`` adds for each kind.
 SESSION_CONDITION_COLUMNS: dict[str, tuple[str, ...]] = {
-    "blinded_crossover": (),
-    "pretrained_vs_scratch": ("init", "budget_strides", "converged_stride", "converged"),
-    "step_budget": ("budget_strides", "eval_strides", "rmse_naive_deg"),
-    "representation_comparison": (
-        "representation",
-        "delta_be_pct",
-        "be_heldout",
-        "be_no_control_heldout",
-        "delta_be_paper_pct",
-        "be_initial",
-        "be_final",
-        "iterations",
-        "iterations_to_convergence",
-    ),
+    kind: contract.names(columns) for kind, columns in contract.SESSION_CONDITIONS.items()
 }
 #: Columns that identify a session's condition in the per-stride and per-iteration tables.
-IDENTIFYING_COLUMNS: dict[str, tuple[str, ...]] = {
-    "blinded_crossover": (),
-    "pretrained_vs_scratch": ("init",),
-    "step_budget": ("budget_strides",),
-    "representation_comparison": ("representation",),
-}
-LEARNING_CURVE_COLUMNS: tuple[str, ...] = (
-    "subject_id",
-    "session",
-    "arm_code",
-    "iteration",
-    "strides_seen",
-    "bellman_error",
-    "bellman_error_normalised",
-    "delta_be_pct",
-    "delta_be_paper_pct",
-    "trust_radius",
-    "mean_rmse_deg",
-)
-KNEE_CURVE_COLUMNS: tuple[str, ...] = (
-    "subject_id",
-    "session",
-    "arm_code",
-    "cycle_pct",
-    "knee_mean_deg",
-    "knee_sd_deg",
-    "n_strides",
-)
-TARGET_COLUMNS: tuple[str, ...] = ("subject_id", "cycle_pct", "knee_deg")
-DISCONTINUATION_COLUMNS: tuple[str, ...] = (
-    "subject_id",
-    "session",
-    "arm_code",
-    "discontinuation_reason",
-)
+IDENTIFYING_COLUMNS = contract.IDENTIFYING_COLUMNS
+LEARNING_CURVE_COLUMNS = contract.names(contract.LEARNING_CURVES.columns)
+KNEE_CURVE_COLUMNS = contract.names(contract.KNEE_CURVES.columns)
+TARGET_COLUMNS = contract.names(contract.TARGET.columns)
+DISCONTINUATION_COLUMNS = contract.names(contract.DISCONTINUATIONS.columns)
 #: The columns of a sealed study's open ``strides.parquet`` (both arms have them alike); every
 #: other per-stride column goes to ``sealed/strides_detail.parquet``.
-OPEN_STRIDE_COLUMNS: tuple[str, ...] = (
-    "subject_id",
-    "session",
-    "arm_code",
-    "stride",
-    "knee_rmse_deg",
-    "fell",
-    "speed_m_s",
-    "duration_s",
-)
+OPEN_STRIDE_COLUMNS = contract.OPEN_STRIDE_COLUMNS
 #: The columns that join the sealed per-stride detail to the open strides.
-STRIDE_KEYS: tuple[str, ...] = ("subject_id", "session", "arm_code", "stride")
+STRIDE_KEYS = contract.STRIDE_KEYS
 #: The open ``discontinuation_reason`` of a sealed study (the reasons differ by arm: only the
 #: agent's weights can diverge); the reasons themselves are in ``sealed/discontinuations.csv``.
-SEALED_REASON = "discontinued (reason sealed)"
-SEALED_NOT_WALKED = "not walked after an earlier discontinuation (reason sealed)"
-PRETRAINING_COLUMNS: tuple[str, ...] = (
-    "iteration",
-    "subject_id",
-    "strides_seen",
-    "bellman_error",
-    "subject_strides",
-    "subject_falls",
-    "mean_rmse_deg",
-    "note",
-)
+SEALED_REASON = contract.SEALED_REASON
+SEALED_NOT_WALKED = contract.SEALED_NOT_WALKED
+PRETRAINING_COLUMNS = contract.names(contract.PRETRAINING.columns)
 
 _STRING_COLUMNS = {"subject_id", "arm_code", "init", "phase", "representation"}
 _BOOL_COLUMNS = {"fell", "exploring"}
@@ -400,7 +330,7 @@ def _plain(data: Any) -> Any:
 def write_start_files(out: Path, design: Design) -> None:
     """``subjects.csv`` and (crossovers) ``sealed/allocation_key.json``: known before any job
     runs."""
-    write_atomic(out / "subjects.csv", subjects_csv(design))
+    write_atomic(out / contract.SUBJECTS.file, subjects_csv(design))
     key = design.allocation_key_bytes()
     if key is not None:
         (out / SEALED_DIR).mkdir(exist_ok=True)
@@ -410,7 +340,7 @@ def write_start_files(out: Path, design: Design) -> None:
 def subjects_csv(design: Design) -> bytes:
     """The cohort as ``Cohort.to_csv`` writes it, plus ``role`` when there is a pretrain pool."""
     with tempfile.TemporaryDirectory(prefix="kneestudy-") as folder:
-        path = Path(folder) / "subjects.csv"
+        path = Path(folder) / contract.SUBJECTS.file
         design.cohort.to_csv(path)
         text = path.read_text(encoding="utf-8")
     if all(plan.role == "test" for plan in design.subjects):
@@ -469,18 +399,18 @@ def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]
             {**row, "discontinuation_reason": sealed_reason(row["discontinuation_reason"])}
             for row in sessions
         ]
-    write("sessions.csv", csv_bytes(sessions, session_columns(kind)))
+    write(contract.SESSIONS.file, csv_bytes(sessions, session_columns(kind)))
 
     identifying = IDENTIFYING_COLUMNS[kind]
     curves = sort_rows(
         [row for r in ordered for row in r["learning_curves"]], "session", "iteration"
     )
     write(
-        SEALED_LEARNING_CURVES if sealed else "learning_curves.csv",
+        SEALED_LEARNING_CURVES if sealed else contract.LEARNING_CURVES.file,
         csv_bytes(curves, (*LEARNING_CURVE_COLUMNS, *identifying)),
     )
     knees = sort_rows([row for r in ordered for row in r["knee_curves"]], "session", "cycle_pct")
-    write("knee_curves.csv", csv_bytes(knees, (*KNEE_CURVE_COLUMNS, *identifying)))
+    write(contract.KNEE_CURVES.file, csv_bytes(knees, (*KNEE_CURVE_COLUMNS, *identifying)))
 
     targets: dict[str, list[dict[str, Any]]] = {}
     for r in ordered:
@@ -489,20 +419,20 @@ def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]
             if len(rows) < 101:
                 rows.append(row)
     target_rows = [row for plan in design.subjects for row in targets.get(plan.subject_id, [])]
-    write("target_knee.csv", csv_bytes(target_rows, TARGET_COLUMNS))
+    write(contract.TARGET.file, csv_bytes(target_rows, TARGET_COLUMNS))
 
     if kind == "pretrained_vs_scratch":
         pool_rows = [row for r in ordered for row in r.get("pretraining", [])]
-        write("pretraining.csv", csv_bytes(pool_rows, PRETRAINING_COLUMNS))
+        write(contract.PRETRAINING.file, csv_bytes(pool_rows, PRETRAINING_COLUMNS))
 
     columns = stride_columns(design)
     strides = stride_table(design, ordered, order)
     if sealed:
         detail = [name for name in columns if name not in OPEN_STRIDE_COLUMNS]
-        write("strides.parquet", parquet_bytes(strides.select(list(OPEN_STRIDE_COLUMNS))))
+        write(contract.STRIDES.file, parquet_bytes(strides.select(list(OPEN_STRIDE_COLUMNS))))
         write(SEALED_STRIDES, parquet_bytes(strides.select([*STRIDE_KEYS, *detail])))
     else:
-        write("strides.parquet", parquet_bytes(strides))
+        write(contract.STRIDES.file, parquet_bytes(strides))
     return hashes
 
 
@@ -535,12 +465,7 @@ def stride_columns(design: Design) -> tuple[str, ...]:
         conditions.append("phase")
     width = state_width(representations, learning.n_harmonics)
     return (
-        "subject_id",
-        "session",
-        "arm_code",
-        "stride",
-        "knee_rmse_deg",
-        "fell",
+        *contract.names(contract.STRIDES.columns),
         "cost",
         "speed_m_s",
         "duration_s",

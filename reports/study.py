@@ -1,4 +1,4 @@
-"""Load a study folder (``protocols/STUDY_FOLDER.md``) into a typed :class:`Study`.
+"""Load a study folder (the contract of :mod:`infra.study_folder`) into a typed :class:`Study`.
 
 Reports read only the folder's files: ``manifest.json``, ``subjects.csv``, ``sessions.csv``,
 ``strides.parquet``, ``knee_curves.csv``, ``target_knee.csv`` and (open-label kinds)
@@ -21,132 +21,41 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from infra import study_folder as contract
 from infra.errors import InputError
 
 #: The protocol kinds a report knows.
-KINDS: tuple[str, ...] = (
-    "blinded_crossover",
-    "pretrained_vs_scratch",
-    "step_budget",
-    "representation_comparison",
-)
+KINDS: tuple[str, ...] = contract.KINDS
 
 #: The column that names a session's condition (its "arm"), by protocol kind.
-CONDITION_COLUMNS: dict[str, str] = {
-    "blinded_crossover": "arm_code",
-    "pretrained_vs_scratch": "init",
-    "step_budget": "budget_strides",
-    "representation_comparison": "representation",
-}
+CONDITION_COLUMNS: Mapping[str, str] = contract.CONDITION_COLUMNS
 
 #: The open files every study folder holds, by attribute of :class:`Study`.
-FILES: dict[str, str] = {
-    "manifest": "manifest.json",
-    "subjects": "subjects.csv",
-    "sessions": "sessions.csv",
-    "strides": "strides.parquet",
-    "knee_curves": "knee_curves.csv",
-    "target": "target_knee.csv",
-}
+FILES: Mapping[str, str] = contract.FILES
 #: The open learning curves of the kinds that seal nothing.
-LEARNING_CURVES = "learning_curves.csv"
+LEARNING_CURVES = contract.LEARNING_CURVES.file
 #: The kinds whose arm-revealing files are in ``sealed/``.
-SEALED_KINDS = frozenset({"blinded_crossover"})
+SEALED_KINDS = contract.SEALED_KINDS
 #: The sealed files of a blinded crossover (paths as the manifest's ``sealed`` names them).
-SEALED_FILES: dict[str, str] = {
-    "key": "sealed/allocation_key.json",
-    "learning_curves": "sealed/learning_curves.csv",
-    "strides_detail": "sealed/strides_detail.parquet",
-    "discontinuations": "sealed/discontinuations.csv",
-}
+SEALED_FILES: Mapping[str, str] = contract.SEALED_FILES
 
-# Column types: "str" (text, empty allowed), "int", "float" (empty = NaN), "bool".
-_SUBJECT_COLUMNS = {
-    "subject_id": "str",
-    "sex": "str",
-    "age_y": "float",
-    "height_m": "float",
-    "mass_kg": "float",
-    "bmi": "float",
-    "amputation_side": "str",
-}
-_OPTIONAL_SUBJECT_COLUMNS = {"preferred_speed_m_s": "float", "role": "str"}
-_SESSION_COLUMNS = {
-    "subject_id": "str",
-    "session": "int",
-    "period": "int",
-    "sequence": "str",
-    "arm_code": "str",
-    "strides": "int",
-    "falls": "int",
-    "knee_rmse_deg": "float",
-    "speed_m_s": "float",
-    "discontinued": "bool",
-    "discontinuation_reason": "str",
-}
+# Column types of the contract (infra.study_folder): "str" (text, empty allowed), "int",
+# "float" (empty = NaN), "bool".
+_SUBJECT_COLUMNS = contract.dtypes(contract.SUBJECTS.columns)
+_OPTIONAL_SUBJECT_COLUMNS = contract.dtypes(contract.SUBJECTS.optional)
+_SESSION_COLUMNS = contract.dtypes(contract.SESSIONS.columns)
 _KIND_SESSION_COLUMNS = {
-    "blinded_crossover": {},
-    "pretrained_vs_scratch": {
-        "init": "str",
-        "converged_stride": "int",
-        "converged": "bool",
-        "budget_strides": "int",
-    },
-    "step_budget": {"budget_strides": "int", "rmse_naive_deg": "float", "eval_strides": "int"},
-    "representation_comparison": {
-        "representation": "str",
-        "delta_be_pct": "float",
-        "be_heldout": "float",
-        "be_no_control_heldout": "float",
-        "delta_be_paper_pct": "float",
-        "be_initial": "float",
-        "be_final": "float",
-        "iterations": "int",
-        "iterations_to_convergence": "float",
-    },
+    kind: contract.dtypes(columns) for kind, columns in contract.SESSION_CONDITIONS.items()
 }
-_STRIDE_KEYS = {"subject_id": "str", "session": "int", "arm_code": "str", "stride": "int"}
-_STRIDE_COLUMNS = {**_STRIDE_KEYS, "knee_rmse_deg": "float", "fell": "bool"}
+_STRIDE_KEYS = {name: _SESSION_COLUMNS.get(name, "int") for name in contract.STRIDE_KEYS}
+_STRIDE_COLUMNS = contract.dtypes(contract.STRIDES.columns)
 # Typed where present: the impedance columns depend on the phases a protocol learns; a blinded
 # crossover's detail columns are sealed (``sealed/strides_detail.parquet``).
-_OPTIONAL_STRIDE_COLUMNS = {
-    "exploring": "bool",
-    "cost": "float",
-    "speed_m_s": "float",
-    "duration_s": "float",
-    "swe_stiffness_nm_per_rad": "float",
-    "swe_equilibrium_deg": "float",
-    "swe_damping_nms_per_rad": "float",
-}
-_KNEE_CURVE_COLUMNS = {
-    "subject_id": "str",
-    "session": "int",
-    "arm_code": "str",
-    "cycle_pct": "float",
-    "knee_mean_deg": "float",
-    "knee_sd_deg": "float",
-    "n_strides": "int",
-}
-_TARGET_COLUMNS = {"subject_id": "str", "cycle_pct": "float", "knee_deg": "float"}
-_LEARNING_CURVE_COLUMNS = {
-    "subject_id": "str",
-    "session": "int",
-    "arm_code": "str",
-    "iteration": "int",
-    "strides_seen": "int",
-    "bellman_error": "float",
-    "bellman_error_normalised": "float",
-    "delta_be_pct": "float",
-    "delta_be_paper_pct": "float",
-    "trust_radius": "float",
-    "mean_rmse_deg": "float",
-}
-_DISCONTINUATION_COLUMNS = {
-    "subject_id": "str",
-    "session": "int",
-    "arm_code": "str",
-    "discontinuation_reason": "str",
-}
+_OPTIONAL_STRIDE_COLUMNS = contract.dtypes(contract.STRIDES.optional)
+_KNEE_CURVE_COLUMNS = contract.dtypes(contract.KNEE_CURVES.columns)
+_TARGET_COLUMNS = contract.dtypes(contract.TARGET.columns)
+_LEARNING_CURVE_COLUMNS = contract.dtypes(contract.LEARNING_CURVES.columns)
+_DISCONTINUATION_COLUMNS = contract.dtypes(contract.DISCONTINUATIONS.columns)
 _MANIFEST_KEYS = ("kneestudy_version", "study", "protocol", "outcome", "versions")
 _TRUE = frozenset({"true", "1"})
 _FALSE = frozenset({"false", "0"})

@@ -17,10 +17,13 @@ import pyarrow.parquet as pq
 import pytest
 
 from gait import WalkerError
+from infra import study_folder as contract
 from infra.errors import InputError
 from kneestudy.cli import main
 from protocols import load_protocol, run_study
 from protocols.storage import OPEN_STRIDE_COLUMNS, job_path, read_job, session_columns
+from reports.blinding import unseal
+from reports.study import load_study
 
 from .conftest import REPO, TINY_CROSSOVER, write
 
@@ -430,6 +433,14 @@ def test_each_kind_writes_its_condition_columns(tmp_path, text, kind, rows, cond
         assert set(strides[column]) == values
         assert set(curves[column]) == values
     assert (curves.groupby(["subject_id", "session"]).iteration.min() == 1).all()
+    # The round trip: the reports' reader accepts what the runner wrote, typed by the contract.
+    study = load_study(out)
+    assert study.kind == kind and len(study.sessions) == rows
+    expected = contract.names((*contract.SESSIONS.columns, *contract.SESSION_CONDITIONS[kind]))
+    assert tuple(study.sessions.columns) == expected
+    assert tuple(study.learning_curves.columns[: len(contract.LEARNING_CURVES.columns)]) == (
+        contract.names(contract.LEARNING_CURVES.columns)
+    )
     if kind == "pretrained_vs_scratch":
         subjects = pd.read_csv(out / "subjects.csv", comment="#")
         assert sorted(subjects.role) == ["pretrain_pool"] * 2 + ["test"] * 2
@@ -503,3 +514,13 @@ def test_after_a_discontinuation_the_arm_s_later_sessions_are_not_walked(tmp_pat
                 )
                 assert row["strides"] == 0
         assert result["discontinued"]
+
+
+def test_a_real_blinded_crossover_round_trips_through_the_reports_reader(serial_study):
+    study = load_study(serial_study)
+    assert study.kind == "blinded_crossover" and not study.unsealed
+    assert tuple(study.strides.columns) == contract.OPEN_STRIDE_COLUMNS
+    assert study.learning_curves.empty  # sealed until unblinding
+    _, unsealed = unseal(study)
+    assert unsealed.unsealed and not unsealed.learning_curves.empty
+    assert {"cost", "exploring", "state_0"} <= set(unsealed.strides.columns)

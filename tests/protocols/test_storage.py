@@ -6,6 +6,7 @@ import math
 
 import pytest
 
+from infra import study_folder
 from protocols import docs
 from protocols.storage import csv_bytes, job_path, read_job, write_job
 
@@ -41,6 +42,11 @@ def test_csv_cells_follow_the_contract():
 def test_the_readme_field_reference_matches_the_schema():
     text = docs.README.read_text(encoding="utf-8")
     assert docs.with_reference(text) == text, "run: python -m protocols.docs"
+
+
+def test_study_folder_md_is_generated_from_the_contract():
+    text = docs.STUDY_FOLDER.read_text(encoding="utf-8")
+    assert text == study_folder.markdown(), "run: python -m protocols.docs"
 
 
 @pytest.mark.parametrize(

@@ -1,4 +1,4 @@
-"""Synthetic study folders, written exactly per ``protocols/STUDY_FOLDER.md``, with known effects.
+"""Synthetic study folders, written from the contract (``infra.study_folder``), with known effects.
 
 ``write_study(folder, kind, seed=...)`` writes every file of the contract for one protocol kind
 from a simple generative model whose parameters are returned as ``SyntheticStudy.truth``, so a
@@ -15,7 +15,7 @@ Models (knee RMSE in degrees; ``u_i`` subject intercept, ``e`` residual noise):
   exponential with medians 150 (pretrained) and 400 (scratch), censored at 600; final RMSE
   lower by 0.6 when pretrained. Six pretraining-pool subjects have no sessions.
 - ``step_budget``: ``y = rmse_naive - DELTA_MAX·(1 - exp(-budget / TAU_STRIDES)) + e``.
-- ``representation_comparison``: ΔBE% ~ N(-80, 6) (Fourier), N(-55, 10) (time); iterations to
+- ``representation_comparison``: ΔBE% ~ N(60, 8) (Fourier), N(15, 10) (time); iterations to
   convergence ≈ 7 vs 12; RMSE lower by 0.6 with Fourier; BE curves ``exp(-k·(iteration-1))``.
 """
 
@@ -32,6 +32,7 @@ import numpy as np
 import pandas as pd
 
 from cohort import CohortSpec, generate
+from infra import study_folder as contract
 
 CYCLE_PCT = np.arange(101, dtype=float)
 
@@ -54,17 +55,12 @@ ITERATIONS_TO_CONVERGENCE = {"fourier": (7.0, 1.5), "time": (12.0, 2.5)}
 BE_DECAY = {"fourier": 0.35, "time": 0.15}
 FOURIER_RMSE_SHIFT_DEG = -0.6
 N_ITERATIONS = 20
-# the sealed files of a blinded crossover, as protocols/STUDY_FOLDER.md names them
-SEALED = {
-    "key": "sealed/allocation_key.json",
-    "learning_curves": "sealed/learning_curves.csv",
-    "strides_detail": "sealed/strides_detail.parquet",
-    "discontinuations": "sealed/discontinuations.csv",
-}
-SEALED_REASON = "discontinued (reason sealed)"
-STRIDE_KEYS = ("subject_id", "session", "arm_code", "stride")
-OPEN_STRIDE_COLUMNS = (*STRIDE_KEYS, "knee_rmse_deg", "fell", "speed_m_s", "duration_s")
-DISCONTINUATION_COLUMNS = ("subject_id", "session", "arm_code", "discontinuation_reason")
+# the contract's names, as the runner uses them
+SEALED = contract.SEALED_FILES
+SEALED_REASON = contract.SEALED_REASON
+STRIDE_KEYS = contract.STRIDE_KEYS
+OPEN_STRIDE_COLUMNS = contract.OPEN_STRIDE_COLUMNS
+DISCONTINUATION_COLUMNS = contract.names(contract.DISCONTINUATIONS.columns)
 
 
 @dataclass(frozen=True)
@@ -129,10 +125,10 @@ def write_study(
     default_n = {"blinded_crossover": 24, "pretrained_vs_scratch": 30, "step_budget": 16}
     n_test = n_subjects or default_n.get(kind, 20)
     cohort = generate(CohortSpec(), n_test + n_pool, seed=seed)
-    cohort.to_csv(folder / "subjects.csv")
+    cohort.to_csv(folder / contract.SUBJECTS.file)
     ids = [s.subject_id for s in cohort]
     if n_pool:
-        _add_roles(folder / "subjects.csv", {i: "pretrain_pool" for i in ids[n_test:]})
+        _add_roles(folder / contract.SUBJECTS.file, {i: "pretrain_pool" for i in ids[n_test:]})
     options = {"blinded_crossover": {"a_is_rl": a_is_rl, "sequences": sequences}}
     options["pretrained_vs_scratch"] = {"paired": paired}
     tables, truth, key, settings = writer(ids[:n_test], rng, **options.get(kind, {}))
@@ -146,13 +142,19 @@ def write_study(
         ],
         columns=["subject_id", "cycle_pct", "knee_deg"],
     )
-    _write_csv(tables["knee_curves"], folder / "knee_curves.csv")
-    _write_csv(target, folder / "target_knee.csv")
+    sessions = _ordered(
+        sessions, (*contract.SESSIONS.columns, *contract.SESSION_CONDITIONS[kind])
+    )
+    knee_curves = _ordered(tables["knee_curves"], contract.KNEE_CURVES.columns)
+    _write_csv(knee_curves, folder / contract.KNEE_CURVES.file)
+    _write_csv(_ordered(target, contract.TARGET.columns), folder / contract.TARGET.file)
+    learning_curves = _ordered(tables["learning_curves"], contract.LEARNING_CURVES.columns)
+    strides = _ordered(tables["strides"], contract.STRIDES.columns)
     key_sha, sealed = None, None
     if key is None:
-        _write_csv(sessions, folder / "sessions.csv")
-        _write_csv(tables["learning_curves"], folder / "learning_curves.csv")
-        tables["strides"].to_parquet(folder / "strides.parquet", index=False)
+        _write_csv(sessions, folder / contract.SESSIONS.file)
+        _write_csv(learning_curves, folder / contract.LEARNING_CURVES.file)
+        strides.to_parquet(folder / contract.STRIDES.file, index=False)
     else:
         (folder / "sealed").mkdir(exist_ok=True)
         stopped = sessions[sessions["discontinuation_reason"] != ""]
@@ -160,11 +162,10 @@ def write_study(
         reasons = sessions["discontinuation_reason"].where(
             sessions["discontinuation_reason"] == "", SEALED_REASON
         )
-        _write_csv(sessions.assign(discontinuation_reason=reasons), folder / "sessions.csv")
-        _write_csv(tables["learning_curves"], folder / SEALED["learning_curves"])
-        strides = tables["strides"]
+        _write_csv(sessions.assign(discontinuation_reason=reasons), folder / contract.SESSIONS.file)
+        _write_csv(learning_curves, folder / SEALED["learning_curves"])
         detail = [c for c in strides.columns if c not in OPEN_STRIDE_COLUMNS]
-        strides[list(OPEN_STRIDE_COLUMNS)].to_parquet(folder / "strides.parquet", index=False)
+        strides[list(OPEN_STRIDE_COLUMNS)].to_parquet(folder / contract.STRIDES.file, index=False)
         strides[[*STRIDE_KEYS, *detail]].to_parquet(folder / SEALED["strides_detail"], index=False)
         key_bytes = (json.dumps({**key, "nonce": f"{seed:032x}"}, indent=2) + "\n").encode()
         (folder / SEALED["key"]).write_bytes(key_bytes)
@@ -210,7 +211,7 @@ def write_study(
             "discontinued": int(sessions["discontinued"].sum()),
         },
     }
-    (folder / "manifest.json").write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
+    (folder / contract.MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
     (folder / ("sealed/jobs" if key is not None else "jobs")).mkdir(exist_ok=True)
     return SyntheticStudy(folder, kind, truth, key)
 
@@ -517,6 +518,14 @@ def _per_session_tables(
         "knee_curves": pd.concat(curves, ignore_index=True),
         "learning_curves": pd.concat(learning, ignore_index=True),
     }
+
+
+def _ordered(table: pd.DataFrame, columns: tuple[contract.Column, ...]) -> pd.DataFrame:
+    """``table`` with the contract's columns first, in its order (all must be there)."""
+    first = list(contract.names(columns))
+    missing = [name for name in first if name not in table.columns]
+    assert not missing, f"the synthetic table lacks contract columns {missing}"
+    return table[[*first, *(c for c in table.columns if c not in first)]]
 
 
 def _write_csv(table: pd.DataFrame, path: Path) -> None:

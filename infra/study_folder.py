@@ -1,0 +1,587 @@
+"""The study folder: the contract between running a study and reporting it, written down once.
+
+``protocols.storage`` writes a study folder from these names and columns, ``reports.study``
+checks one against them, the synthetic folders of the report tests are built from them, and
+``protocols/STUDY_FOLDER.md`` is generated from them (:func:`markdown`; ``python -m
+protocols.docs`` writes it, a test fails when it drifts). A leaf: it imports nothing of the project,
+so ``reports`` reads the contract without importing ``protocols``.
+
+Column types (:data:`DTYPES`): ``"str"`` (text, empty allowed), ``"int"``, ``"float"`` (empty =
+NaN), ``"bool"`` (``true``/``false`` in CSV). Every column is listed in file order; readers accept
+extra columns.
+"""
+
+from __future__ import annotations
+
+import textwrap
+from collections.abc import Mapping
+from dataclasses import dataclass
+from typing import Literal
+
+__all__ = [
+    "CONDITION_COLUMNS",
+    "DISCONTINUATIONS",
+    "DTYPES",
+    "FILES",
+    "IDENTIFYING_COLUMNS",
+    "JOBS_DIR",
+    "KINDS",
+    "KNEE_CURVES",
+    "LEARNING_CURVES",
+    "MANIFEST",
+    "OPEN_STRIDE_COLUMNS",
+    "PRETRAINING",
+    "SEALED_DIR",
+    "SEALED_FILES",
+    "SEALED_KINDS",
+    "SEALED_NOT_WALKED",
+    "SEALED_REASON",
+    "SESSIONS",
+    "SESSION_CONDITIONS",
+    "STRIDES",
+    "STRIDE_KEYS",
+    "SUBJECTS",
+    "TABLES",
+    "TARGET",
+    "Column",
+    "Table",
+    "dtypes",
+    "markdown",
+    "names",
+]
+
+Dtype = Literal["str", "int", "float", "bool"]
+#: The column types a table may declare.
+DTYPES: tuple[str, ...] = ("str", "int", "float", "bool")
+
+
+@dataclass(frozen=True, slots=True)
+class Column:
+    """One column of a study-folder table.
+
+    Attributes:
+        name: the column's name in the file.
+        dtype: one of :data:`DTYPES`.
+        doc: what it holds, with its unit (markdown).
+    """
+
+    name: str
+    dtype: Dtype
+    doc: str
+
+
+@dataclass(frozen=True, slots=True)
+class Table:
+    """One table of the study folder.
+
+    Attributes:
+        file: its path relative to the study folder (``/``-separated).
+        title: the heading of its section in ``STUDY_FOLDER.md``.
+        doc: the section's prose (markdown), before the column list.
+        columns: the columns every such file has, in file order.
+        optional: columns typed where present (they depend on the protocol).
+    """
+
+    file: str
+    title: str
+    doc: str
+    columns: tuple[Column, ...]
+    optional: tuple[Column, ...] = ()
+
+
+def names(columns: tuple[Column, ...]) -> tuple[str, ...]:
+    """The columns' names, in order."""
+    return tuple(column.name for column in columns)
+
+
+def dtypes(columns: tuple[Column, ...]) -> dict[str, str]:
+    """``{name: dtype}`` of the columns, in order."""
+    return {column.name: column.dtype for column in columns}
+
+
+# --------------------------------------------------------------------------------- the files
+#: The protocol kinds a study folder may hold.
+KINDS: tuple[str, ...] = (
+    "blinded_crossover",
+    "pretrained_vs_scratch",
+    "step_budget",
+    "representation_comparison",
+)
+MANIFEST = "manifest.json"
+JOBS_DIR = "jobs"
+#: The sealed folder of a blinded crossover.
+SEALED_DIR = "sealed"
+#: Kinds whose arm-revealing outputs are sealed.
+SEALED_KINDS = frozenset({"blinded_crossover"})
+#: The sealed files, by role, as the manifest's ``sealed`` names them.
+SEALED_FILES: Mapping[str, str] = {
+    "key": f"{SEALED_DIR}/allocation_key.json",
+    "learning_curves": f"{SEALED_DIR}/learning_curves.csv",
+    "strides_detail": f"{SEALED_DIR}/strides_detail.parquet",
+    "discontinuations": f"{SEALED_DIR}/discontinuations.csv",
+}
+#: The open files of every study folder, by role.
+FILES: Mapping[str, str] = {
+    "manifest": MANIFEST,
+    "subjects": "subjects.csv",
+    "sessions": "sessions.csv",
+    "strides": "strides.parquet",
+    "knee_curves": "knee_curves.csv",
+    "target": "target_knee.csv",
+}
+#: The open ``discontinuation_reason`` of a sealed study (some reasons come from one arm only).
+SEALED_REASON = "discontinued (reason sealed)"
+SEALED_NOT_WALKED = "not walked after an earlier discontinuation (reason sealed)"
+
+#: The ``sessions.csv`` column that names the condition compared, by kind.
+CONDITION_COLUMNS: Mapping[str, str] = {
+    "blinded_crossover": "arm_code",
+    "pretrained_vs_scratch": "init",
+    "step_budget": "budget_strides",
+    "representation_comparison": "representation",
+}
+#: The condition columns that identify a session in the per-stride and per-iteration tables.
+IDENTIFYING_COLUMNS: Mapping[str, tuple[str, ...]] = {
+    "blinded_crossover": (),
+    "pretrained_vs_scratch": ("init",),
+    "step_budget": ("budget_strides",),
+    "representation_comparison": ("representation",),
+}
+
+_SUBJECT_ID = Column("subject_id", "str", "the subject (`S001`, ...), as in `subjects.csv`")
+_SESSION = Column("session", "int", "1-based index of the session within the subject")
+_ARM_CODE = Column("arm_code", "str", "`A`/`B` in a blinded crossover, empty otherwise")
+_CYCLE_PCT = Column("cycle_pct", "float", "0, 1, ..., 100 % of the gait cycle")
+_REASON = Column("discontinuation_reason", "str", "why the job stopped early, or empty")
+
+# -------------------------------------------------------------------------------- the tables
+SUBJECTS = Table(
+    file="subjects.csv",
+    title="`subjects.csv`",
+    doc=(
+        "The cohort as `cohort.Cohort.to_csv` writes it: leading `# key: JSON` comment lines "
+        "(seed, screening counts `{\"screened\", \"excluded\": {criterion: n}, \"enrolled\"}`, "
+        "spec), then one row per subject with every `cohort.Subject` field. Read with "
+        '`pandas.read_csv(path, comment="#")`. Reports analyse the `test` subjects only; rows '
+        "of pool subjects in the other tables are ignored."
+    ),
+    columns=(
+        _SUBJECT_ID,
+        Column("sex", "str", "`female` | `male`"),
+        Column("age_y", "float", "age, years"),
+        Column("height_m", "float", "body height, m"),
+        Column("mass_kg", "float", "body mass, kg"),
+        Column("bmi", "float", "body-mass index, kg/m²"),
+        Column("amputation_side", "str", "`left` | `right`"),
+    ),
+    optional=(
+        Column("preferred_speed_m_s", "float", "preferred walking speed, m/s"),
+        Column(
+            "role",
+            "str",
+            "`test` | `pretrain_pool` (studies with a pretraining pool; otherwise every subject "
+            "is `test`)",
+        ),
+    ),
+)
+
+SESSIONS = Table(
+    file="sessions.csv",
+    title="`sessions.csv` — one row per subject × session/condition (the analysis unit)",
+    doc=(
+        "Reports treat a discontinued session's outcome as missing (even where `knee_rmse_deg` "
+        "holds a number from fewer strides) and count its `falls`; the subject's first reason "
+        "is the one the CONSORT flow shows. A session never walked (after an earlier "
+        "discontinuation of the same arm) has `strides` 0 and the reason `not walked: ...`. In "
+        "a blinded crossover the open reason says only that it stopped — "
+        f"`{SEALED_REASON}`, or `{SEALED_NOT_WALKED}` — because some reasons can come from one "
+        "arm only (the agent's weights diverging); the reasons themselves are in "
+        "`sealed/discontinuations.csv`. The kind's condition columns follow the common ones."
+    ),
+    columns=(
+        _SUBJECT_ID,
+        _SESSION,
+        Column("period", "int", "`session` for crossovers, 1 otherwise"),
+        Column(
+            "sequence", "str", "the subject's arm-code sequence (e.g. `ABBA`; empty when not "
+            "randomised)"
+        ),
+        _ARM_CODE,
+        Column(
+            "strides", "int", "strides walked (`step_budget`: training plus evaluation strides)"
+        ),
+        Column("falls", "int", "how many of them fell"),
+        Column(
+            "knee_rmse_deg",
+            "float",
+            "the session outcome: mean per-stride prosthetic-knee RMSE vs the target over the "
+            "last `outcome.window_strides` non-fallen strides (`step_budget`: over the "
+            "evaluation strides), deg",
+        ),
+        Column("speed_m_s", "float", "mean walking speed over the same strides, m/s"),
+        Column("discontinued", "bool", "the job stopped early (divergence, repeated falls)"),
+        _REASON,
+    ),
+)
+
+#: The columns ``sessions.csv`` adds for each kind, in file order.
+SESSION_CONDITIONS: Mapping[str, tuple[Column, ...]] = {
+    "blinded_crossover": (),
+    "pretrained_vs_scratch": (
+        Column("init", "str", "`pretrained` | `scratch`"),
+        Column("budget_strides", "int", "the run's stride budget"),
+        Column(
+            "converged_stride",
+            "int",
+            "first stride at which the run counts as converged, or the budget if censored",
+        ),
+        Column(
+            "converged",
+            "bool",
+            "false = censored at the budget; reports censor a discontinued run that had not "
+            "converged at `min(converged_stride, strides)`, where it stopped",
+        ),
+    ),
+    "step_budget": (
+        Column("budget_strides", "int", "training strides before the evaluation"),
+        Column("eval_strides", "int", "greedy evaluation strides"),
+        Column(
+            "rmse_naive_deg",
+            "float",
+            "the same subject evaluated with the naive controller on the same noise, deg",
+        ),
+    ),
+    "representation_comparison": (
+        Column("representation", "str", "`fourier` | `time`"),
+        Column(
+            "delta_be_pct",
+            "float",
+            "the learned Q against the fitted no-control baseline `g(s, u) + c` on held-out "
+            "transitions, %: about 0 for no control knowledge (`learning/bellman.py`)",
+        ),
+        Column("be_heldout", "float", "the learned Q's Bellman error on the held-out batch"),
+        Column(
+            "be_no_control_heldout", "float", "the no-control baseline's, on the same batch"
+        ),
+        Column(
+            "delta_be_paper_pct",
+            "float",
+            "eq. 18 as the paper prints it: initial weights on the first batch against final "
+            "weights on the final data, %",
+        ),
+        Column("be_initial", "float", "eq. 18's initial Bellman error"),
+        Column("be_final", "float", "eq. 18's final Bellman error"),
+        Column("iterations", "int", "learning iterations run"),
+        Column(
+            "iterations_to_convergence",
+            "float",
+            "first iteration after which the Bellman error stays within 5 % of its final value",
+        ),
+    ),
+}
+
+STRIDES = Table(
+    file="strides.parquet",
+    title="`strides.parquet` — one row per stride",
+    doc=(
+        "Both arms are recorded as the agent logs its own strides "
+        "(`learning.HarmonicQAgent.stride_log_`). Column order: the six columns below, then "
+        "`cost, speed_m_s, duration_s`, the impedances of `swe` and of every phase in "
+        "`learning.phases` (`{phase}_stiffness_nm_per_rad`, `{phase}_equilibrium_deg`, "
+        "`{phase}_damping_nms_per_rad`), `exploring`, the condition columns of `sessions.csv` "
+        "that identify the session (`init`, `budget_strides`, `representation`, and `phase` = "
+        "`train` or `eval` for `step_budget`) and the state features `state_0 … state_{n-1}` "
+        "(the state of the stride's own curve, NaN after a fall, NaN-padded to the widest "
+        "representation). Rows are sorted by subject (cohort "
+        "order), session, stride. Strides walked by the agent outside learning (its naive "
+        "warm-up after a start or a fall) are not rows.\n\n"
+        "In a blinded crossover the open `strides.parquet` has only the open columns "
+        "(`subject_id, session, arm_code, stride, knee_rmse_deg, fell, speed_m_s, "
+        "duration_s`): the outcome of every stride, walked alike in both arms. The other "
+        "columns are in `sealed/strides_detail.parquet`, one row per stride in the same order, "
+        "keyed by `subject_id, session, arm_code, stride`."
+    ),
+    columns=(
+        _SUBJECT_ID,
+        _SESSION,
+        _ARM_CODE,
+        Column("stride", "int", "0-based index of the stride in the session"),
+        Column(
+            "knee_rmse_deg",
+            "float",
+            "the stride's knee RMSE vs the target, deg; NaN for a stride that fell (a fall, "
+            "stall, divergence or non-finite curve)",
+        ),
+        Column("fell", "bool", "the stride fell"),
+    ),
+    optional=(
+        Column("exploring", "bool", "exploration noise was added to the action"),
+        Column(
+            "cost",
+            "float",
+            "the transition's stage cost `g(s, u)`, priced on the previous stride's state and "
+            "the action walked (`u = 0` for the naive controller); the agent's fixed fall cost "
+            "for a fall; NaN for a naive stride with no state before it",
+        ),
+        Column("speed_m_s", "float", "mean forward speed over the stride, m/s"),
+        Column("duration_s", "float", "stride time, s"),
+        Column("swe_stiffness_nm_per_rad", "float", "SWE stiffness walked, N·m/rad"),
+        Column("swe_equilibrium_deg", "float", "SWE set-point walked, deg"),
+        Column("swe_damping_nms_per_rad", "float", "SWE damping walked, N·m·s/rad"),
+    ),
+)
+#: The columns of a sealed study's open ``strides.parquet``; the rest is sealed detail.
+OPEN_STRIDE_COLUMNS: tuple[str, ...] = (
+    "subject_id",
+    "session",
+    "arm_code",
+    "stride",
+    "knee_rmse_deg",
+    "fell",
+    "speed_m_s",
+    "duration_s",
+)
+#: The columns that join the sealed per-stride detail to the open strides.
+STRIDE_KEYS: tuple[str, ...] = ("subject_id", "session", "arm_code", "stride")
+
+KNEE_CURVES = Table(
+    file="knee_curves.csv",
+    title="`knee_curves.csv` — mean prosthetic knee trajectory per session",
+    doc=(
+        "Over the outcome window, 101 rows per session, plus the identifying condition "
+        "columns. Sessions with no outcome strides have no rows."
+    ),
+    columns=(
+        _SUBJECT_ID,
+        _SESSION,
+        _ARM_CODE,
+        _CYCLE_PCT,
+        Column("knee_mean_deg", "float", "mean prosthetic knee flexion, deg"),
+        Column("knee_sd_deg", "float", "its SD across strides, deg"),
+        Column("n_strides", "int", "strides averaged"),
+    ),
+)
+
+TARGET = Table(
+    file="target_knee.csv",
+    title="`target_knee.csv`",
+    doc=(
+        "Each subject's target curve (the normative curve repeated for "
+        "`outcome.target: normative`)."
+    ),
+    columns=(_SUBJECT_ID, _CYCLE_PCT, Column("knee_deg", "float", "target knee flexion, deg")),
+)
+
+LEARNING_CURVES = Table(
+    file="learning_curves.csv",
+    title="`learning_curves.csv` — one row per learning iteration",
+    doc=(
+        "`sealed/learning_curves.csv` in a blinded crossover (only the agent arm has rows), "
+        "plus the identifying condition columns. `iteration` counts within the session; "
+        "`strides_seen` is the agent's running total (in a crossover the agent carries over "
+        'between its days, so the "run" is the subject\'s agent arm, normalised by its first '
+        "session's first iteration; a pretrained run's total includes the pretraining)."
+    ),
+    columns=(
+        _SUBJECT_ID,
+        _SESSION,
+        _ARM_CODE,
+        Column("iteration", "int", "1-based"),
+        Column("strides_seen", "int", "learning strides the agent has walked"),
+        Column("bellman_error", "float", "the updated weights' Bellman error on the dataset"),
+        Column(
+            "bellman_error_normalised",
+            "float",
+            "BE divided by the run's first-iteration BE",
+        ),
+        Column(
+            "delta_be_pct",
+            "float",
+            "the iteration's batch, held out, against no control, %; empty at iteration 1",
+        ),
+        Column("delta_be_paper_pct", "float", "eq. 18, %"),
+        Column(
+            "trust_radius",
+            "float",
+            "the safe-exploration trust box's half-width the batch was walked with, scaled "
+            "units; `inf` without safety",
+        ),
+        Column("mean_rmse_deg", "float", "mean knee RMSE over the iteration's strides, deg"),
+    ),
+)
+
+DISCONTINUATIONS = Table(
+    file=SEALED_FILES["discontinuations"],
+    title="`sealed/discontinuations.csv` (blinded crossovers)",
+    doc="Every session with a reason (`not walked: ...` included).",
+    columns=(_SUBJECT_ID, _SESSION, _ARM_CODE, _REASON),
+)
+
+PRETRAINING = Table(
+    file="pretraining.csv",
+    title="`pretraining.csv` (`pretrained_vs_scratch` only)",
+    doc="The pretraining of the pool agent, one row per iteration.",
+    columns=(
+        Column("iteration", "int", "1-based"),
+        Column("subject_id", "str", "the pool subject of that batch"),
+        Column("strides_seen", "int", "learning strides the pool agent has walked"),
+        Column("bellman_error", "float", "its Bellman error"),
+        Column("subject_strides", "int", "that subject's running total of strides"),
+        Column("subject_falls", "int", "that subject's running total of falls"),
+        Column("mean_rmse_deg", "float", "over the batch's non-fallen strides, deg"),
+        Column(
+            "note",
+            "str",
+            "empty, or why the subject was left out or stopped contributing, e.g. "
+            "`stopped: cannot walk: ...`",
+        ),
+    ),
+)
+
+#: Every table, in the order of ``STUDY_FOLDER.md``.
+TABLES: tuple[Table, ...] = (
+    SUBJECTS,
+    SESSIONS,
+    STRIDES,
+    KNEE_CURVES,
+    TARGET,
+    LEARNING_CURVES,
+    PRETRAINING,
+    DISCONTINUATIONS,
+)
+
+
+# ------------------------------------------------------------------------------ the document
+_INTRO = """\
+# The study folder: the contract between running and reporting
+
+`kneestudy run PROTOCOL --out DIR` writes these files; `kneestudy report DIR` reads only them
+(`reports/` never imports `protocols/`, `learning/` or `gait/`). Generated from
+`infra/study_folder.py` (`python -m protocols.docs`), which the writer (`protocols/storage.py`)
+and the reader (`reports/study.py`) both use. Every table is plain CSV/Parquet with the columns
+below, in that order; extra columns are allowed and ignored by readers that do not know them.
+Angles are degrees, times seconds, speeds m/s. Types: `str` (text, empty allowed), `int`,
+`float` (empty = NaN), `bool` (`true`/`false` in CSV).
+
+A `blinded_crossover` keeps everything that could tell its arms apart in the sealed folder
+[`sealed/`](#sealed-blinded-crossovers-only): the key, the learning curves, the per-stride
+detail, the discontinuation reasons and the job files. Its open files hold only what both arm
+codes have alike (the same columns, the same kinds of rows, as many of them); `manifest.json`
+records the SHA-256 of every sealed file. A blinded report reads the open files only; `--unblind`
+checks each sealed file against the manifest before it reads any. The other kinds are open-label
+by design and seal nothing.
+
+| file | `blinded_crossover` | other kinds |
+|---|---|---|
+| `manifest.json`, `subjects.csv`, `knee_curves.csv`, `target_knee.csv` | open | open |
+| `sessions.csv` | open, reasons sealed | open |
+| `strides.parquet` | open columns only | every column |
+| `learning_curves.csv` | `sealed/learning_curves.csv` | open |
+| per-stride detail | `sealed/strides_detail.parquet` | in `strides.parquet` |
+| discontinuation reasons | `sealed/discontinuations.csv` | in `sessions.csv` |
+| key | `sealed/allocation_key.json` | none |
+| job files | `sealed/jobs/` | `jobs/` |
+
+## `manifest.json`
+```json
+{
+  "kneestudy_version": "0.1.0",
+  "study": {"name": "blinded-crossover-demo", "seed": 20261213},
+  "protocol": {
+    "kind": "blinded_crossover | pretrained_vs_scratch | step_budget | representation_comparison",
+    "path": "protocols/library/quickstart.yaml",
+    "text": "<the protocol file, verbatim>",
+    "sha256": "<hex of the protocol text>",
+    "settings": {"<the validated protocol as plain data, every default filled in>": "..."}
+  },
+  "outcome": {"primary": "knee_rmse_deg", "window_strides": 50, "target": "normative"},
+  "allocation_key_sha256": "<hex of sealed/allocation_key.json, blinded_crossover only, else null>",
+  "sealed": {"sealed/allocation_key.json": "<hex>", "sealed/discontinuations.csv": "<hex>",
+             "sealed/learning_curves.csv": "<hex>", "sealed/strides_detail.parquet": "<hex>"},
+  "seeds": {"study": 20261213, "cohort": 20261213, "subjects": {"S001": {"walker": 1, "...": 2}},
+            "jobs": {"S001-A": 3, "...": 4}},
+  "versions": {"python": "...", "numpy": "...", "mujoco": "...", "...": "..."},
+  "git_commit": "<hex or null>",
+  "executor": "serial | process | dask", "workers": 2,
+  "started_at": "<ISO 8601 UTC>", "finished_at": "<ISO 8601 UTC or null while running>",
+  "jobs": {"total": 48, "completed": 48, "discontinued": 1}
+}
+```
+
+`seeds` (optional) is every seed of the design; reports restate it (`tables/seeds.csv`). Job ids
+must not reveal the arm (`S001-A`, not `S001-rl`). `sealed` (blinded crossovers; `null`
+otherwise) maps each sealed file, by its path relative to the study folder, to the SHA-256 of
+its exact bytes; while the run is unfinished it lists the key only. The job files are not
+listed (each carries its own result hash). The runner also writes `study.description`,
+`protocol.cohort_spec` (the cohort spec with `cohort.overrides` applied, or null for a cohort CSV),
+`git_dirty` (the checkout had uncommitted changes; null without git) and `resumed_at` (the start
+time of every `--resume`; `started_at` stays the first start).
+"""
+
+_OUTRO = """\
+## `sealed/` (blinded crossovers only)
+Opened only to unblind, after each file's SHA-256 matches `manifest.json` (`sealed`; the key also
+`allocation_key_sha256`). No open file names the arm of a code or differs between the codes in
+anything but the values of the outcomes.
+- `allocation_key.json`: `{"A": "rl" | "naive", "B": "naive" | "rl", "nonce": "<32 hex>"}` —
+  the key. The nonce (drawn from the study seed) makes its SHA-256 in the open manifest
+  impossible to match against the two possible keys.
+- `learning_curves.csv`: as `learning_curves.csv` above.
+- `strides_detail.parquet`: `subject_id, session, arm_code, stride` and every `strides.parquet`
+  column that is not open (`cost`, the impedances, `exploring`, `state_*`).
+- `discontinuations.csv`: as above.
+- `jobs/`: the runner's job files (each holds all of its arm's rows); not read by reports.
+
+What blinding cannot hide: the outcomes (per-stride and per-session knee RMSE, falls, speed,
+the knee curves) are open, as in any blinded trial, and differ between the arms as much as the
+arms differ. So does where a discontinued session stopped: the naive controller is checked for
+safety after each batch, while an agent that fails inside a batch (its weights diverge) stops
+at that stride. And the design is seeded: whoever re-expands the protocol in `manifest.json` with
+the toolkit (`protocols.expand(...).allocation_key`) derives the key, as anyone holding a
+trial's randomisation seed could; a blinded analyst must not do that.
+
+## `jobs/`
+The runner's finished-job files (one per job, written atomically; `sealed/jobs/` in a blinded
+crossover); not read by reports.
+
+## `report/`
+Written by `kneestudy report DIR [--unblind]` (see `reports/`): `report.html` (self-contained),
+`report.md` (its last line is its own SHA-256), `results.json`, `figures/*.png`, `tables/*.csv`,
+and `unblinding_log.txt` (one timestamped line per unblinding).
+"""
+
+
+def _column_rows(columns: tuple[Column, ...]) -> list[str]:
+    return [f"| `{c.name}` | {c.dtype} | {c.doc.replace('|', chr(92) + '|')} |" for c in columns]
+
+
+def _paragraphs(text: str) -> list[str]:
+    wrapped = [
+        textwrap.fill(part, width=100, break_long_words=False, break_on_hyphens=False)
+        for part in text.split("\n\n")
+    ]
+    return "\n\n".join(wrapped).split("\n")
+
+
+def _section(table: Table) -> list[str]:
+    lines = [f"## {table.title}", *_paragraphs(table.doc), ""]
+    lines += ["| column | type | meaning |", "|---|---|---|"]
+    lines += _column_rows(table.columns)
+    if table.optional:
+        lines += ["", "Typed where present:", "", "| column | type | meaning |", "|---|---|---|"]
+        lines += _column_rows(table.optional)
+    if table is SESSIONS:
+        for kind, columns in SESSION_CONDITIONS.items():
+            if not columns:
+                continue
+            lines += ["", f"Condition columns of `{kind}`:", ""]
+            lines += ["| column | type | meaning |", "|---|---|---|", *_column_rows(columns)]
+    return [*lines, ""]
+
+
+def markdown() -> str:
+    """The text of ``protocols/STUDY_FOLDER.md``."""
+    lines = [_INTRO]
+    for table in TABLES:
+        lines += _section(table)
+    return "\n".join(lines) + _OUTRO
