@@ -48,9 +48,10 @@ Bellman-error bookkeeping (Section IV-C): ``BE`` is the mean squared TD residual
   ``100 (BE(Q_nc; H) - BE(Q; H)) / BE(Q_nc; H)``. At every iteration after the first, the batch
   just walked is held out: the weights that walked it (fitted on the dataset before it) and the
   baseline (its constant fitted on that same dataset) are scored on it before it is learned from
-  (progressive validation). ``delta_be_pct_`` is the last iteration's score: the weights after all
-  but the last update, on transitions neither has seen. About 0 means "no better than knowing
-  nothing about control", and it can be negative.
+  (progressive validation). ``delta_be_pct_`` pools the last :data:`HELDOUT_ITERATIONS` scored
+  batches (their BEs weighted by their transitions): the weights of the last few updates, each
+  on transitions it has not seen. About 0 means "no better than knowing nothing about control",
+  and it can be negative (a Q that predicts worse than no control knowledge).
 * ``delta_be_paper_pct_ = 100 (BE_i - BE_f) / BE_i``, eq. (18) as the paper prints it:
   ``be_initial_`` is the initial weights on the first batch, ``be_final_`` the final weights on
   the final dataset. The initial weights (:func:`learning.qfunction.naive_q_matrix`) are
@@ -98,6 +99,7 @@ __all__ = [
     "CONVERGENCE_BAND",
     "DEFAULT_SAFETY",
     "FALL_COST",
+    "HELDOUT_ITERATIONS",
     "PRIOR_STRENGTH",
     "Q_OPTIONS",
     "STRIDE_LOG_KEYS",
@@ -125,6 +127,10 @@ Q_OPTIONS: Mapping[str, Any] = {
 PRIOR_STRENGTH = 0.1
 #: Relative half-width of the band around the final BE that defines convergence.
 CONVERGENCE_BAND = 0.05
+#: The last scored batches the headline ``delta_be_pct_`` pools (500 held-out transitions at the
+#: default batch size): one batch of 100 gave scores that swung by tens of percent between
+#: neighbouring iterations on the walker.
+HELDOUT_ITERATIONS = 5
 #: Safe exploration is on by default (see :mod:`learning.safety`).
 DEFAULT_SAFETY = SafetyRule()
 #: Keys of each entry of ``stride_log_`` and of :meth:`HarmonicQAgent.evaluate`'s list.
@@ -230,8 +236,9 @@ class HarmonicQAgent:
             ``delta_be_paper_pct`` (eq. 18 against ``be_initial_``), ``mean_rmse_deg`` (the
             batch's mean tracking RMSE over strides that did not fall), ``falls`` (in the batch)
             and ``trust_radius`` (``ρ`` the batch was walked with; inf without safety).
-        delta_be_pct_, be_heldout_, be_no_control_heldout_: the held-out metric and its two BEs
-            (NaN until the second iteration); see the module docstring.
+        delta_be_pct_, be_heldout_, be_no_control_heldout_: the held-out metric and its two BEs,
+            pooled over the last :data:`HELDOUT_ITERATIONS` scored batches (NaN until the second
+            iteration); see the module docstring.
         delta_be_paper_pct_, be_initial_, be_final_: eq. (18) and its two BEs.
         safety_state_: the :class:`learning.safety.SafetyState` (evidence and greedy anchor).
         iterations_to_convergence_: see :func:`iterations_to_convergence`.
@@ -686,12 +693,27 @@ class HarmonicQAgent:
         last = self.iteration_log_[-1]
         self.be_final_ = last["bellman_error"]
         self.delta_be_paper_pct_ = last["delta_be_paper_pct"]
-        self.delta_be_pct_ = last["delta_be_pct"]
-        self.be_heldout_ = last["bellman_error_heldout"]
-        self.be_no_control_heldout_ = last["bellman_error_no_control_heldout"]
+        self.be_heldout_, self.be_no_control_heldout_ = self._pooled_heldout()
+        self.delta_be_pct_ = _percent_drop(self.be_no_control_heldout_, self.be_heldout_)
         self.iterations_to_convergence_ = iterations_to_convergence(
             [row["bellman_error"] for row in self.iteration_log_]
         )
+
+    def _pooled_heldout(self) -> tuple[float, float]:
+        """The held-out BEs of the learned Q and of no control over the last
+        :data:`HELDOUT_ITERATIONS` scored batches, each weighted by its transitions."""
+        rows, previous = [], 0
+        for row in self.iteration_log_:
+            rows.append((row, row["strides_seen"] - previous))
+            previous = row["strides_seen"]
+        scored = [(r, n) for r, n in rows if np.isfinite(r["bellman_error_heldout"])]
+        scored = scored[-HELDOUT_ITERATIONS:]
+        if not scored:
+            return float("nan"), float("nan")
+        weights = np.array([n for _, n in scored], dtype=np.float64)
+        learned = np.array([r["bellman_error_heldout"] for r, _ in scored])
+        baseline = np.array([r["bellman_error_no_control_heldout"] for r, _ in scored])
+        return float(weights @ learned / weights.sum()), float(weights @ baseline / weights.sum())
 
     def fit(self, walker: Any, n_strides: int) -> HarmonicQAgent:
         """Learn online for ``n_strides`` learning strides on ``walker``.

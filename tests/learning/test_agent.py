@@ -159,7 +159,12 @@ def test_logs_and_bellman_bookkeeping():
     for row in rows:
         be_nc, be_h = row["bellman_error_no_control_heldout"], row["bellman_error_heldout"]
         assert row["delta_be_pct"] == pytest.approx(100 * (be_nc - be_h) / be_nc, rel=1e-12)
-    assert agent.delta_be_pct_ == rows[-1]["delta_be_pct"]
+    # The headline pools the scored batches (here the last two, of 50 and 20 transitions).
+    weights = np.array([50.0, 20.0])
+    be_h = weights @ [r["bellman_error_heldout"] for r in rows] / 70
+    be_nc = weights @ [r["bellman_error_no_control_heldout"] for r in rows] / 70
+    assert (agent.be_heldout_, agent.be_no_control_heldout_) == pytest.approx((be_h, be_nc))
+    assert agent.delta_be_pct_ == pytest.approx(100 * (be_nc - be_h) / be_nc)
     # Costs are eq. (9) of the state the action was chosen in.
     s, u = data["states"][10], data["actions"][10]
     assert data["costs"][10] == pytest.approx(agent.representation_.cost(s, u))
