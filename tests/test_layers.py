@@ -24,13 +24,7 @@ SKIPPED = {"build", "dist", "node_modules"}
 
 #: Offences known and left for their owners, as ``(file, what)`` with the reason. The tree test
 #: fails on any other offence and on an entry that no longer occurs, so the list stays true.
-KNOWN_PRIVATE_IMPORTS: dict[tuple[str, str], str] = {
-    (
-        "tests/learning/test_cli_train.py",
-        "from kneestudy.commands.train import _Progress",
-    ): "a test of kneestudy/commands/train.py filed under tests/learning/; in tests/kneestudy/ "
-    "it would be the CLI's own test",
-}
+KNOWN_PRIVATE_IMPORTS: dict[tuple[str, str], str] = {}
 
 #: What the infrastructure leaf may import besides the standard library.
 LEAF = "infra"

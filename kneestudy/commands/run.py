@@ -7,6 +7,7 @@ import sys
 from pathlib import Path
 
 from infra.errors import InputError
+from kneestudy.progress import ProgressDisplay, format_duration
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -62,7 +63,6 @@ def run(args: argparse.Namespace) -> int:
     Raises:
         InputError: an invalid protocol, study folder or executor option.
     """
-    from protocols.progress import ProgressDisplay, format_duration
     from protocols.runner import StudyError, run_study
     from protocols.validation import load_protocol
 
@@ -70,7 +70,7 @@ def run(args: argparse.Namespace) -> int:
     if args.scheduler and executor != "dask":
         raise InputError(f"needs --executor dask, got --executor {executor}", field="--scheduler")
     loaded = load_protocol(args.protocol)
-    display = ProgressDisplay(sys.stderr)
+    display = ProgressDisplay()
     try:
         result = run_study(
             loaded,

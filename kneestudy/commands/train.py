@@ -7,12 +7,13 @@ import json
 import sys
 import time
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 import numpy as np
 
 from infra.errors import InputError
 from kneestudy.commands.walk import add_subject_options, resolve_subject
+from kneestudy.progress import ProgressDisplay
 
 #: Evaluation strides per controller (naive and learned) by default.
 EVAL_STRIDES = 100
@@ -128,34 +129,6 @@ def _check_arguments(args: argparse.Namespace) -> None:
             raise InputError(f"folder {str(Path(value).parent)!r} does not exist", field=option)
 
 
-class _Progress:
-    """A one-line progress bar on a terminal's stderr (silent elsewhere)."""
-
-    def __init__(self, total: int, label: str, stream: TextIO | None = None) -> None:
-        # ``sys.stderr`` is looked up now, not bound at import time (it may be replaced since).
-        stream = sys.stderr if stream is None else stream
-        self.total, self.label, self.stream = total, label, stream
-        self.enabled = stream.isatty()
-        self.started = time.perf_counter()
-
-    def update(self, done: int, note: str) -> None:
-        if not self.enabled:
-            return
-        width = 30
-        filled = round(width * done / self.total)
-        rate = done / max(time.perf_counter() - self.started, 1e-9)
-        self.stream.write(
-            f"\r{self.label} [{'#' * filled}{'.' * (width - filled)}] {done}/{self.total} strides "
-            f"{rate:.0f}/s {note}"
-        )
-        self.stream.flush()
-
-    def close(self) -> None:
-        if self.enabled:
-            self.stream.write("\n")
-            self.stream.flush()
-
-
 def _summary(log: list[dict[str, Any]]) -> tuple[float, int, float, np.ndarray]:
     standing = [entry for entry in log if not entry["fell"]]
     rmse = float(np.mean([e["knee_rmse_deg"] for e in standing])) if standing else float("nan")
@@ -203,7 +176,7 @@ def _run(args: argparse.Namespace) -> int:
         safety=None if args.no_safety else DEFAULT_SAFETY,
     )
 
-    progress = _Progress(args.strides, f"train {args.representation}")
+    display = ProgressDisplay()
     started = time.perf_counter()
     done = 0
     while done < args.strides:
@@ -211,11 +184,14 @@ def _run(args: argparse.Namespace) -> int:
         agent.fit(walker, size)
         done += size
         last = agent.iteration_log_[-1]
-        progress.update(
-            done, f"ΔBE {last['delta_be_pct']:.0f}% RMSE {last['mean_rmse_deg']:.1f} deg"
+        display.strides(
+            done,
+            args.strides,
+            label=f"train {args.representation}",
+            note=f"ΔBE {last['delta_be_pct']:.0f}% RMSE {last['mean_rmse_deg']:.1f} deg",
         )
     train_s = time.perf_counter() - started
-    progress.close()
+    display.close()
 
     naive_log = HarmonicQAgent(representation=args.representation, phases=phases).evaluate(
         Walker(subject, seed=eval_seed), args.eval_strides

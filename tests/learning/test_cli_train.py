@@ -2,16 +2,14 @@
 
 from __future__ import annotations
 
-import io
 import json
-import sys
 
 import numpy as np
 import pytest
 
 from gait import PHASES
 from kneestudy.cli import main
-from kneestudy.commands.train import PHASE_NAMES, _Progress
+from kneestudy.commands.train import PHASE_NAMES
 from learning.agent import HarmonicQAgent
 
 JSON_KEYS = {
@@ -60,22 +58,6 @@ def test_bad_arguments_exit_2_with_one_line(args, message, capsys):
     err = capsys.readouterr().err
     assert message in err
     assert err.count("\n") == 1
-
-
-def test_progress_bar_writes_to_the_current_stderr(monkeypatch):
-    """The progress bar looks ``sys.stderr`` up when it starts, not at import time."""
-
-    class Terminal(io.StringIO):
-        def isatty(self) -> bool:
-            return True
-
-    terminal = Terminal()
-    monkeypatch.setattr(sys, "stderr", terminal)
-    progress = _Progress(10, "train fourier")
-    progress.update(5, "BE 1")
-    progress.close()
-    assert terminal.getvalue().startswith("\rtrain fourier [")
-    assert "5/10 strides" in terminal.getvalue() and terminal.getvalue().endswith("\n")
 
 
 def test_phases_choose_the_tuned_phases(capsys):

@@ -1,0 +1,78 @@
+"""Tests of kneestudy/progress.py: the one progress display of ``kneestudy run`` and ``train``."""
+
+from __future__ import annotations
+
+import io
+import sys
+
+from kneestudy.progress import ProgressDisplay, bar, format_duration
+from protocols.runner import Progress
+
+
+class Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def event(**changes) -> Progress:
+    fields = dict(
+        jobs_done=1,
+        jobs_total=4,
+        planned_done=50,
+        planned_total=200,
+        planned_this_run=50,
+        walked=50,
+        elapsed_s=10.0,
+        job_id="S001-A",
+    )
+    return Progress(**{**fields, **changes})
+
+
+def test_a_training_bar_writes_to_the_current_stderr(monkeypatch):
+    """The display looks ``sys.stderr`` up when it is made, not at import time."""
+    terminal = Terminal()
+    monkeypatch.setattr(sys, "stderr", terminal)
+    display = ProgressDisplay()
+    display.strides(5, 10, label="train fourier", note="BE 1")
+    display.close()
+    text = terminal.getvalue()
+    assert text.startswith(f"\rtrain fourier {bar(0.5)} 5/10 strides ")
+    assert text.endswith(" BE 1\x1b[K\n")
+
+
+def test_a_training_is_silent_off_a_terminal():
+    stream = io.StringIO()
+    display = ProgressDisplay(stream)
+    display.strides(5, 10, label="train fourier")
+    display.close()
+    assert stream.getvalue() == ""
+
+
+def test_a_study_is_one_redrawn_line_on_a_terminal():
+    terminal = Terminal()
+    display = ProgressDisplay(terminal)
+    display(event())
+    display(event(jobs_done=2, planned_done=100, walked=100))
+    display.close()
+    assert terminal.getvalue() == (
+        f"\r{bar(0.25)}  25%  jobs 1/4     5.0 strides/s  ETA 0:00:30\x1b[K"
+        f"\r{bar(0.5)}  50%  jobs 2/4    10.0 strides/s  ETA 0:00:20\x1b[K\n"
+    )
+
+
+def test_a_study_is_one_line_per_job_off_a_terminal():
+    stream = io.StringIO()
+    display = ProgressDisplay(stream)
+    display(event(jobs_done=2, job_id="", planned_done=0, walked=0, elapsed_s=0.0))
+    display(event(discontinued=True, reason="3 consecutive falls"))
+    display.close()
+    assert stream.getvalue() == (
+        "4 jobs, 200 strides, 2 already done\n"
+        "[1/4] S001-A done (discontinued: 3 consecutive falls); 5.0 strides/s, ETA 0:00:30\n"
+    )
+
+
+def test_bars_and_durations():
+    assert bar(0.0) == "·" * 24 and bar(1.0) == "█" * 24 and bar(0.5).count("█") == 12
+    assert format_duration(None) == "--:--"
+    assert format_duration(3725.4) == "1:02:05" and format_duration(-3) == "0:00:00"
