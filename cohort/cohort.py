@@ -14,15 +14,8 @@ from cohort.screening import Screening
 from cohort.spec import CRITERIA, CohortSpec
 from cohort.subject import SEXES, SUBJECT_FIELDS, Subject
 from infra.build import build
+from infra.criteria import criterion_label, exclusion_reason
 from infra.errors import InputError
-
-#: How the summary names each criterion and its unit.
-_CRITERION_LABELS = {
-    "age_y": ("age", "y"),
-    "height_m": ("height", "m"),
-    "mass_kg": ("mass", "kg"),
-    "bmi": ("BMI", "kg/m²"),
-}
 
 
 class Cohort(Sequence[Subject]):
@@ -171,11 +164,10 @@ class Cohort(Sequence[Subject]):
         return "\n".join(lines)
 
     def _criterion_text(self, name: str) -> str:
-        label, unit = _CRITERION_LABELS.get(name, (name, ""))
         if self._spec is None or name not in CRITERIA:
-            return label
+            return criterion_label(name)[0]
         criterion = getattr(self._spec.inclusion, name)
-        return f"{label} outside [{criterion.min:g}, {criterion.max:g}] {unit}"
+        return exclusion_reason(name, criterion.min, criterion.max)
 
     def _metadata(self) -> dict[str, Any]:
         return {

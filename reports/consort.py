@@ -15,16 +15,9 @@ from typing import Any
 
 import pandas as pd
 
+from infra.criteria import criterion_label, exclusion_reason
 from reports.populations import allocation_groups, complete_subjects, outcome_sessions
 from reports.study import Study
-
-# How exclusion criteria of cohort.spec read, with their unit.
-_CRITERIA = {
-    "age_y": ("age", "y"),
-    "height_m": ("height", "m"),
-    "mass_kg": ("mass", "kg"),
-    "bmi": ("BMI", "kg/m²"),
-}
 
 
 @dataclass(frozen=True)
@@ -149,7 +142,6 @@ def consort_flow(study: Study) -> ConsortFlow:
 
 
 def _reason(criterion: str, bounds: Mapping[str, float] | None) -> str:
-    label, unit = _CRITERIA.get(criterion, (criterion, ""))
     if not bounds or "min" not in bounds or "max" not in bounds:
-        return f"{label} outside the inclusion range"
-    return f"{label} outside [{bounds['min']:g}, {bounds['max']:g}] {unit}".rstrip()
+        return f"{criterion_label(criterion)[0]} outside the inclusion range"
+    return exclusion_reason(criterion, bounds["min"], bounds["max"])

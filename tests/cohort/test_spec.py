@@ -228,3 +228,10 @@ def test_any_malformed_spec_gives_an_input_error_never_another_exception(path, v
     except InputError as error:
         assert "\n" not in str(error)
         assert error.field is not None
+
+
+def test_every_inclusion_criterion_has_its_words():
+    from cohort.spec import CRITERIA
+    from infra.criteria import CRITERION_LABELS
+
+    assert tuple(CRITERION_LABELS) == CRITERIA
