@@ -14,8 +14,9 @@ from typing import Any
 
 import numpy as np
 
+from gait.cycle import CYCLE_PCT
 from gait.metrics import SCUFF_THRESHOLD_BW, summarise
-from gait.targets import CYCLE_PCT, normative_knee_deg, rolled_to_heel_strike
+from gait.targets import normative_knee_deg, rolled_to_heel_strike
 from gait.walker import SWING_MARGIN_PCT
 
 PROSTHETIC_COLOUR = "tab:green"

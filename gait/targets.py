@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 from scipy.interpolate import CubicSpline
 
-CYCLE_PCT = np.linspace(0.0, 100.0, 101)
+from gait.cycle import CYCLE_PCT
 
 
 @cache

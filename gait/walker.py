@@ -42,6 +42,7 @@ from gait.controller import (
     GaitParameters,
     ScaledGait,
 )
+from gait.cycle import CYCLE_POINTS
 from gait.model import (
     FOOT_SPHERES,
     ROOT_X_JOINT,
@@ -60,7 +61,6 @@ CONTROL_RATE_HZ = 200
 CONTROL_TICK_S = 1.0 / CONTROL_RATE_HZ
 #: How far ``steps * timestep`` may miss the controller period, s.
 TICK_TOLERANCE_S = 1e-9
-CYCLE_POINTS = 101
 #: Strides walked (and discarded) before the steady state is saved.
 WARMUP_STRIDES = 6
 #: A stride longer than this (seconds, reference body) counts as a stall.

@@ -3,12 +3,13 @@
 ``learning.features`` holds the Fourier and extrema states of a stride's knee curve and the paper's
 stage costs; ``learning.qfunction`` the quadratic Q-function fitted by the projected Bellman
 equation; ``learning.actions`` the scaled impedance actions; ``learning.representation`` the chosen
-state and cost of a stride; ``learning.strides`` one learning stride and the naive warm-up;
-``learning.agent`` the online :class:`HarmonicQAgent`, with safe exploration from
-``learning.safety`` (:class:`SafetyRule`) and the held-out Bellman-error metric against a
-no-control baseline from ``learning.bellman``; ``learning.ceiling`` the best fixed setting a
-learner is measured against (:func:`best_fixed`); ``learning.threads`` the one-BLAS-thread limit;
-``learning.env`` the Gymnasium :class:`KneeStrideEnv`.
+state and cost of a stride; ``learning.strides`` one learning stride, the naive warm-up and the
+rule of a stride that fell (``stride_fell``); ``learning.agent`` the online
+:class:`HarmonicQAgent`, with safe exploration from ``learning.safety`` (:class:`SafetyRule`) and
+the held-out Bellman-error metric against a no-control baseline from ``learning.bellman``;
+``learning.ceiling`` the best fixed setting a learner is measured against (:func:`best_fixed`);
+``learning.seeds`` the seed word of a ``SeedSequence`` child; ``learning.threads`` the
+one-BLAS-thread limit; ``learning.env`` the Gymnasium :class:`KneeStrideEnv`.
 
 Importing this package registers ``kneestudy/KneeStride-v0`` with Gymnasium when gymnasium (the
 ``rl`` extra) is installed; without it everything but :class:`KneeStrideEnv` works, and

@@ -38,12 +38,15 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from gait.cycle import CYCLE_POINTS
 from gait.metrics import knee_rmse_deg
 from gait.prosthesis import KneeImpedance
 from gait.targets import normative_knee_deg
 from gait.walker import WARMUP_STRIDES, Walker
 from infra.errors import InputError
 from learning.actions import ActionScaling, check_phases
+from learning.seeds import seed_word
+from learning.strides import stride_fell
 
 __all__ = [
     "DEFAULT_EVAL_STRIDES",
@@ -183,9 +186,10 @@ def _check_count(value: Any, name: str, minimum: int) -> int:
 
 def _check_target(target_deg: ArrayLike | None) -> FloatArray:
     target = np.asarray(normative_knee_deg() if target_deg is None else target_deg, dtype=float)
-    if target.shape != (101,) or not np.all(np.isfinite(target)):
+    if target.shape != (CYCLE_POINTS,) or not np.all(np.isfinite(target)):
         raise InputError(
-            f"must be a finite knee curve of shape (101,), deg, got shape {target.shape}",
+            f"must be a finite knee curve of shape ({CYCLE_POINTS},), deg, "
+            f"got shape {target.shape}",
             field="target_deg",
         )
     return target
@@ -210,10 +214,6 @@ def minimum_budget_strides(
     return warmup_strides + per_candidate * (1 + MIN_GENERATIONS * popsize + 2)
 
 
-def _int_seed(sequence: np.random.SeedSequence) -> int:
-    return int(sequence.generate_state(1, dtype=np.uint32)[0])
-
-
 def _warmup_strides(walker: Any) -> int:
     # A gait.Walker walks one stride to its first prosthetic heel strike, then its warm-up; it
     # does not report a warm-up attempt that fell, and neither is counted here.
@@ -230,8 +230,8 @@ class _Scorer:
     def _stride(self, knee: Mapping[str, KneeImpedance]) -> tuple[float, bool]:
         record = self.walker.step_stride(knee)
         self.strides += 1
+        fell = stride_fell(record)
         curve = np.asarray(record.prosthetic_knee_deg, dtype=float)
-        fell = bool(record.fell) or curve.shape != (101,) or not np.all(np.isfinite(curve))
         return (math.nan if fell else float(knee_rmse_deg(curve, self.target))), fell
 
     def search_score(self, action: FloatArray, n_strides: int) -> tuple[float, bool]:
@@ -325,7 +325,7 @@ def best_fixed(
 
     walker_seq, cma_seq, final_seq = np.random.SeedSequence(seed).spawn(3)
     make_walker = Walker if walker_factory is None else walker_factory
-    walker = make_walker(subject, seed=_int_seed(walker_seq))
+    walker = make_walker(subject, seed=seed_word(walker_seq, bits=32))
     scaling = ActionScaling(tuned, walker.body.mass_kg)
     popsize = 4 + int(3 * math.log(scaling.dim))
     per_candidate = SETTLE_STRIDES + n_eval
@@ -374,7 +374,7 @@ def best_fixed(
         generations += 1
 
     final_strides = (budget - warmup - scorer.strides) // 2 - SETTLE_STRIDES
-    final_seed = _int_seed(final_seq)
+    final_seed = seed_word(final_seq, bits=32)
     best_rmse, best_falls = scorer.final_rmse(best_action, final_strides, final_seed)
     naive_rmse, naive_falls = scorer.final_rmse(naive, final_strides, final_seed)
     rmse, rmse_se = _mean_and_se(best_rmse)

@@ -16,10 +16,11 @@ import numpy as np
 from gymnasium import spaces
 from numpy.typing import ArrayLike, NDArray
 
+from gait.cycle import CYCLE_PCT, CYCLE_POINTS
 from gait.metrics import knee_rmse_deg
 from infra.errors import InputError
 from learning.actions import ActionScaling, check_phases
-from learning.representation import CURVE_POINTS, StrideRepresentation
+from learning.representation import StrideRepresentation
 from learning.strides import FALL_COST, walk_stride, warm_up
 from learning.threads import single_blas_thread
 
@@ -268,7 +269,7 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
             naive = np.zeros(box.dim)
         #: The naive controller in the action space's units, shape ``(3 k,)``, float64.
         self.naive_action: NDArray[np.float64] = naive
-        width = self.representation.state_dim if observation == "features" else CURVE_POINTS
+        width = self.representation.state_dim if observation == "features" else CYCLE_POINTS
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(width,), dtype=np.float64)
         self.walker: Any = None
         self.scaling: ActionScaling | None = None
@@ -486,10 +487,9 @@ class _CurvePlot:
         self._figure = figure
         self._canvas = FigureCanvasAgg(figure)
         axes = figure.add_subplot()
-        cycle_pct = np.linspace(0.0, 100.0, CURVE_POINTS)
-        axes.plot(cycle_pct, target_deg, color="0.4", linestyle="--", label="target")
+        axes.plot(CYCLE_PCT, target_deg, color="0.4", linestyle="--", label="target")
         (self._line,) = axes.plot([], [], color="tab:blue", label="prosthetic knee", animated=True)
-        self._cycle_pct = cycle_pct
+        self._cycle_pct = CYCLE_PCT
         # A fixed range keeps frames comparable and the background valid for every curve.
         axes.set_xlim(0.0, 100.0)
         axes.set_ylim(float(np.min(target_deg)) - 20.0, float(np.max(target_deg)) + 30.0)

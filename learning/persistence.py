@@ -16,11 +16,11 @@ from typing import Any
 
 import numpy as np
 
+from gait.cycle import CYCLE_POINTS
 from gait.prosthesis import PHASES, KneeImpedance
 from infra.errors import InputError
 from learning.actions import ActionScaling, check_phases
 from learning.qfunction import LinearQ
-from learning.representation import CURVE_POINTS
 from learning.safety import SafetyRule, SafetyState
 
 __all__ = ["DATA_KEYS", "FILE_FORMAT", "load_agent", "save_agent"]
@@ -268,7 +268,7 @@ def _log_to_arrays(log: list[dict[str, Any]], model: LinearQ) -> dict[str, np.nd
         "log_action": np.array([e["action"] for e in log], dtype=np.float64).reshape(len(log), m),
         "log_knee": knee,
         "log_curve_deg": np.array([e["curve_deg"] for e in log], dtype=np.float64).reshape(
-            len(log), CURVE_POINTS
+            len(log), CYCLE_POINTS
         ),
     }
     return columns

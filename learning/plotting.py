@@ -12,6 +12,8 @@ import numpy as np
 from matplotlib.ticker import MaxNLocator
 from numpy.typing import ArrayLike
 
+from gait.cycle import CYCLE_PCT
+
 
 def _axes(ax: Any) -> Any:
     if ax is not None:
@@ -72,7 +74,7 @@ def plot_knee_curves(
         The Axes.
     """
     ax = _axes(ax)
-    pct = np.linspace(0.0, 100.0, 101)
+    pct = CYCLE_PCT
     ax.plot(pct, np.asarray(target_deg), color="black", linestyle="--", label="target")
     for label, curves in curves_deg.items():
         x = np.atleast_2d(np.asarray(curves, dtype=np.float64))

@@ -30,12 +30,14 @@ A fall has no meaningful curve: its transition is priced by a fixed cost-to-go i
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from gait.cycle import CYCLE_POINTS
 from gait.targets import normative_knee_deg
 from infra.errors import InputError
 from learning.features import (
@@ -49,17 +51,16 @@ from learning.features import (
 
 __all__ = [
     "ANGLE_UNIT_DEG",
-    "CURVE_POINTS",
     "EXTREMA_STATE_DIM",
     "REPRESENTATIONS",
     "StrideRepresentation",
     "extrema_cost_matrix",
+    "state_size",
+    "state_width",
 ]
 
 #: Angle unit of states and costs, deg.
 ANGLE_UNIT_DEG = 10.0
-#: Samples of a stride's time-normalised curve (0, 1, ..., 100 % of the cycle).
-CURVE_POINTS = 101
 #: Length of the extrema state (four extrema, value and timing).
 EXTREMA_STATE_DIM = 8
 #: The representations, by name.
@@ -71,13 +72,35 @@ Representation = Literal["fourier", "time"]
 
 def _check_target(target_deg: ArrayLike) -> FloatArray:
     target = np.asarray(target_deg, dtype=np.float64)
-    if target.shape != (CURVE_POINTS,) or not np.all(np.isfinite(target)):
+    if target.shape != (CYCLE_POINTS,) or not np.all(np.isfinite(target)):
         raise InputError(
-            f"must be {CURVE_POINTS} finite knee angles (deg, 0-100 % of the cycle), "
+            f"must be {CYCLE_POINTS} finite knee angles (deg, 0-100 % of the cycle), "
             f"got shape {target.shape}",
             field="target_deg",
         )
     return target
+
+
+def state_size(kind: str, n_harmonics: int) -> int:
+    """``n``, the length of a state: ``2N + 1`` for ``"fourier"``, :data:`EXTREMA_STATE_DIM`
+    (8) for ``"time"``.
+
+    Args:
+        kind: ``"fourier"`` or ``"time"``.
+        n_harmonics: ``N`` of the Fourier state (ignored for ``"time"``).
+    """
+    return 2 * int(n_harmonics) + 1 if kind == "fourier" else EXTREMA_STATE_DIM
+
+
+def state_width(kinds: Sequence[str], n_harmonics: int) -> int:
+    """The longest state of ``kinds``: how many state columns hold any of them (the shorter
+    ones padded), e.g. a study's ``state_0 .. state_{w-1}``.
+
+    Args:
+        kinds: representation names (``"fourier"``, ``"time"``), at least one.
+        n_harmonics: ``N`` of the Fourier state.
+    """
+    return max(state_size(kind, n_harmonics) for kind in kinds)
 
 
 def extrema_cost_matrix(target_deg: ArrayLike, *, angle_unit_deg: float = ANGLE_UNIT_DEG):
@@ -97,7 +120,7 @@ def extrema_cost_matrix(target_deg: ArrayLike, *, angle_unit_deg: float = ANGLE_
         ``R_s``, shape ``(8, 8)``.
     """
     target = _check_target(target_deg)
-    n_samples = CURVE_POINTS - 1
+    n_samples = CYCLE_POINTS - 1
     n_harmonics = (n_samples - 1) // 2
     c = fourier_coefficients(target, n_harmonics, endpoint=True)
     omega = 2.0 * np.pi * np.arange(1, n_harmonics + 1)
@@ -163,17 +186,17 @@ class StrideRepresentation:
             if (
                 isinstance(n_harmonics, bool)
                 or not isinstance(n_harmonics, int | np.integer)
-                or not 1 <= n_harmonics < (CURVE_POINTS - 1) // 2
+                or not 1 <= n_harmonics < (CYCLE_POINTS - 1) // 2
             ):
-                largest = (CURVE_POINTS - 1) // 2 - 1
+                largest = (CYCLE_POINTS - 1) // 2 - 1
                 raise InputError(
                     f"must be an integer in [1, {largest}], got {n_harmonics!r}",
                     field="n_harmonics",
                 )
-            object.__setattr__(self, "state_dim", 2 * int(n_harmonics) + 1)
+            object.__setattr__(self, "state_dim", state_size(self.kind, n_harmonics))
             object.__setattr__(self, "state_cost_matrix", fourier_cost_matrix(int(n_harmonics)))
         else:
-            object.__setattr__(self, "state_dim", EXTREMA_STATE_DIM)
+            object.__setattr__(self, "state_dim", state_size(self.kind, self.n_harmonics))
             object.__setattr__(self, "state_cost_matrix", extrema_cost_matrix(target))
 
     def state(self, curve_deg: ArrayLike) -> FloatArray:
@@ -190,9 +213,9 @@ class StrideRepresentation:
             InputError: for a wrong shape or a non-finite sample.
         """
         curve = np.asarray(curve_deg, dtype=np.float64)
-        if curve.shape[-1:] != (CURVE_POINTS,):
+        if curve.shape[-1:] != (CYCLE_POINTS,):
             raise InputError(
-                f"must have {CURVE_POINTS} samples per stride, got shape {curve.shape}",
+                f"must have {CYCLE_POINTS} samples per stride, got shape {curve.shape}",
                 field="curve_deg",
             )
         if self.kind == "fourier":

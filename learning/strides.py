@@ -9,7 +9,8 @@ Pricing (:func:`walk_stride`): a stride that stands gives the transition cost ``
 state the action was chosen in (eq. 13's ``g_k = g(s_k, u_k)``; eq. 9 or eq. 7 through
 :class:`learning.representation.StrideRepresentation`); a stride that falls (the walker's ``fell``:
 a fall, stall or divergence, after which the walker has restarted itself) or whose curve is not
-finite ends the episode with the fixed cost-to-go ``fall_cost`` instead.
+finite ends the episode with the fixed cost-to-go ``fall_cost`` instead (:func:`stride_fell`, the
+one home of that rule: the ceiling's search and the studies' naive strides apply it too).
 """
 
 from __future__ import annotations
@@ -21,12 +22,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from gait.cycle import CYCLE_POINTS
 from gait.metrics import knee_rmse_deg
 from gait.prosthesis import PHASES, KneeImpedance
 from learning.actions import ActionScaling
-from learning.representation import CURVE_POINTS, StrideRepresentation
+from learning.representation import StrideRepresentation
 
-__all__ = ["FALL_COST", "StrideOutcome", "WarmUp", "walk_stride", "warm_up"]
+__all__ = ["FALL_COST", "StrideOutcome", "WarmUp", "stride_fell", "walk_stride", "warm_up"]
 
 #: Default fixed cost-to-go of a fall, stage-cost units: about 3.5 times the naive controller's
 #: discounted cost-to-go on the default subject (stage cost ≈ 2.4 at γ = 0.7, i.e. ≈ 8), so that
@@ -86,10 +88,21 @@ class WarmUp:
     n_strides: int
 
 
+def stride_fell(record: Any) -> bool:
+    """Whether a stride ended the episode: the walker's ``fell`` (a fall, stall or divergence)
+    or a prosthetic knee curve that is not ``(101,)`` finite degrees (nothing to compute a state
+    or an RMSE from).
+
+    Args:
+        record: a ``gait.StrideRecord`` (``fell`` and ``prosthetic_knee_deg`` are read).
+    """
+    curve = np.asarray(record.prosthetic_knee_deg, dtype=np.float64)
+    ok = curve.shape == (CYCLE_POINTS,) and bool(np.all(np.isfinite(curve)))
+    return bool(record.fell) or not ok
+
+
 def _curve(record: Any) -> tuple[FloatArray, bool]:
-    curve = np.array(record.prosthetic_knee_deg, dtype=np.float64)
-    ok = curve.shape == (CURVE_POINTS,) and bool(np.all(np.isfinite(curve)))
-    return curve, bool(record.fell) or not ok
+    return np.array(record.prosthetic_knee_deg, dtype=np.float64), stride_fell(record)
 
 
 def warm_up(walker: Any, representation: StrideRepresentation, n_strides: int) -> WarmUp:

@@ -38,6 +38,7 @@ import numpy as np
 from cohort import Cohort, Subject, generate
 from cohort.screening import Screening
 from infra.errors import InputError
+from learning.seeds import seed_word
 from protocols.schema import (
     BlindedCrossover,
     ConvergenceBlock,
@@ -61,9 +62,9 @@ Role = Literal["test", "pretrain_pool"]
 
 
 def child_seed(study_seed: int, purpose: int, *position: int) -> int:
-    """The seed for ``purpose`` at ``position``: a 64-bit word of a ``SeedSequence`` child."""
-    sequence = np.random.SeedSequence(study_seed, spawn_key=(purpose, *position))
-    return int(sequence.generate_state(1, dtype=np.uint64)[0])
+    """The seed for ``purpose`` at ``position``: the 64-bit word
+    (:func:`learning.seeds.seed_word`) of a ``SeedSequence`` child."""
+    return seed_word(np.random.SeedSequence(study_seed, spawn_key=(purpose, *position)))
 
 
 def child_rng(study_seed: int, purpose: int, *position: int) -> np.random.Generator:

@@ -31,8 +31,11 @@ from typing import Any
 import numpy as np
 
 from gait import PHASES, Walker, WalkerError
+from gait.cycle import CYCLE_POINTS
 from gait.metrics import knee_rmse_deg
 from gait.targets import contralateral_knee_deg, normative_knee_deg
+from learning.representation import state_width
+from learning.strides import stride_fell
 from protocols.design import (
     CrossoverArmEntry,
     Job,
@@ -44,23 +47,6 @@ from protocols.design import (
     SubjectPlan,
 )
 from protocols.outcomes import convergence, outcome_strides, window_mean
-
-#: Length of an extrema (time-domain) state.
-EXTREMA_STATE_SIZE = 8
-
-
-def fourier_state_size(n_harmonics: int) -> int:
-    """Entries of the Fourier state: ``2N + 1``."""
-    return 2 * n_harmonics + 1
-
-
-def state_width(representations: Sequence[str], n_harmonics: int) -> int:
-    """Columns ``state_0 .. state_{w-1}``: the widest of the study's representations."""
-    sizes = [
-        fourier_state_size(n_harmonics) if r == "fourier" else EXTREMA_STATE_SIZE
-        for r in representations
-    ]
-    return max(sizes)
 
 
 def parameter_phases(phases: Sequence[str]) -> tuple[str, ...]:
@@ -195,12 +181,16 @@ class SessionLog:
         }
 
     def knee_curve(self, window: int, start: int = 0) -> list[dict[str, Any]]:
-        """Mean and SD of the knee curve over the outcome strides, 101 rows."""
+        """Mean and SD of the knee curve over the outcome strides, one row per cycle percent."""
         chosen = [start + int(i) for i in outcome_strides(self.fell[start:], window)]
-        curves = np.array([self.curves[i] for i in chosen]) if chosen else np.full((0, 101), 0.0)
+        curves = (
+            np.array([self.curves[i] for i in chosen])
+            if chosen
+            else np.full((0, CYCLE_POINTS), 0.0)
+        )
         n = len(chosen)
-        mean = curves.mean(axis=0) if n else np.full(101, np.nan)
-        sd = curves.std(axis=0, ddof=1) if n > 1 else np.full(101, np.nan)
+        mean = curves.mean(axis=0) if n else np.full(CYCLE_POINTS, np.nan)
+        sd = curves.std(axis=0, ddof=1) if n > 1 else np.full(CYCLE_POINTS, np.nan)
         return [
             {
                 "cycle_pct": pct,
@@ -208,7 +198,7 @@ class SessionLog:
                 "knee_sd_deg": _float(sd[pct]),
                 "n_strides": n,
             }
-            for pct in range(101)
+            for pct in range(CYCLE_POINTS)
         ]
 
     def columns(self, identity: Mapping[str, Any]) -> dict[str, list[Any]]:
@@ -235,13 +225,6 @@ def _merge_columns(parts: Sequence[dict[str, list[Any]]]) -> dict[str, list[Any]
 
 
 # ------------------------------------------------------------------------- naive-arm features
-def stride_fell(record: Any) -> bool:
-    """A stride ended the episode: a fall, stall, divergence or a non-finite curve (the agent's
-    rule, :mod:`learning.strides`)."""
-    curve = np.asarray(record.prosthetic_knee_deg, dtype=float)
-    return bool(record.fell) or curve.shape != (101,) or not bool(np.all(np.isfinite(curve)))
-
-
 class NaiveFeatures:
     """State features and stage costs of naive strides, computed as the agent computes its own.
 
@@ -506,10 +489,10 @@ def target_curve(plan: SubjectPlan, target: str) -> np.ndarray:
 
 
 def _target_rows(subject_id: str, target_deg: np.ndarray | None) -> list[dict[str, Any]]:
-    values = np.full(101, np.nan) if target_deg is None else target_deg
+    values = np.full(CYCLE_POINTS, np.nan) if target_deg is None else target_deg
     return [
         {"subject_id": subject_id, "cycle_pct": pct, "knee_deg": _float(values[pct])}
-        for pct in range(101)
+        for pct in range(CYCLE_POINTS)
     ]
 
 

@@ -44,8 +44,9 @@ import numpy as np
 from infra import study_folder as contract
 from infra.build import to_plain
 from infra.errors import InputError
+from learning.representation import state_width
 from protocols.design import Design
-from protocols.jobs import parameter_phases, state_width
+from protocols.jobs import parameter_phases
 
 JOB_FORMAT = 1
 JOBS_DIR = contract.JOBS_DIR

@@ -157,13 +157,14 @@ def _policy_spread(log: list[dict[str, Any]]) -> tuple[list[float], float]:
 def _run(args: argparse.Namespace) -> int:
     from gait import Walker, WalkerError
     from learning.agent import DEFAULT_SAFETY, HarmonicQAgent
+    from learning.seeds import seed_word
 
     phases = parse_phases(args.phases)
     subject = resolve_subject(args)
     # A fourth child leaves the first three (and so every earlier result) as they were.
     train_seq, eval_seq, agent_seq, ceiling_seq = np.random.SeedSequence(args.seed).spawn(4)
-    train_seed = int(train_seq.generate_state(1, dtype=np.uint64)[0])
-    eval_seed = int(eval_seq.generate_state(1, dtype=np.uint64)[0])
+    train_seed = seed_word(train_seq)
+    eval_seed = seed_word(eval_seq)
     try:
         walker = Walker(subject, seed=train_seed)
     except WalkerError as error:
@@ -277,7 +278,9 @@ def _ceiling(
             "gain_fraction_of_ceiling": None,
             "best_fixed": None,
         }
-    seed = int(sequence.generate_state(1, dtype=np.uint32)[0])
+    from learning.seeds import seed_word
+
+    seed = seed_word(sequence, bits=32)
     found = best_fixed(subject, phases=phases, seed=seed, budget_strides=args.ceiling_strides)
     walker = Walker(subject, seed=eval_seed)
     log = [walker.step_stride(found.knee) for _ in range(args.eval_strides)]

@@ -78,3 +78,13 @@ def test_curve_of_wrong_length_is_refused():
     rep = StrideRepresentation("fourier", action_dim=3)
     with pytest.raises(InputError, match="must have 101 samples per stride"):
         rep.state(np.zeros(100))
+
+
+def test_state_sizes_are_the_representations_and_the_width_the_longest():
+    from learning.representation import state_size, state_width
+
+    for kind, n_harmonics in (("fourier", 6), ("fourier", 2), ("time", 6)):
+        rep = StrideRepresentation(kind, action_dim=3, n_harmonics=n_harmonics)
+        assert state_size(kind, n_harmonics) == rep.state_dim
+    assert state_width(["fourier"], 6) == 13 and state_width(["time"], 6) == 8
+    assert state_width(("fourier", "time"), 2) == 8 and state_width(("time", "fourier"), 6) == 13
