@@ -8,8 +8,9 @@ rule of a stride that fell (``stride_fell``); ``learning.agent`` the online
 :class:`HarmonicQAgent`, with safe exploration from ``learning.safety`` (:class:`SafetyRule`) and
 the held-out Bellman-error metric against a no-control baseline from ``learning.bellman``;
 ``learning.ceiling`` the best fixed setting a learner is measured against (:func:`best_fixed`);
-``learning.seeds`` the seed word of a ``SeedSequence`` child; ``learning.threads`` the
-one-BLAS-thread limit; ``learning.env`` the Gymnasium :class:`KneeStrideEnv`.
+``learning.session`` the train-then-evaluate session (``train_and_evaluate``) and its batched
+training loop; ``learning.seeds`` the seed word of a ``SeedSequence`` child; ``learning.threads``
+the one-BLAS-thread limit; ``learning.env`` the Gymnasium :class:`KneeStrideEnv`.
 
 Importing this package registers ``kneestudy/KneeStride-v0`` with Gymnasium when gymnasium (the
 ``rl`` extra) is installed; without it everything but :class:`KneeStrideEnv` works, and

@@ -35,6 +35,7 @@ from gait.cycle import CYCLE_POINTS
 from gait.metrics import knee_rmse_deg
 from gait.targets import contralateral_knee_deg, normative_knee_deg
 from learning.representation import state_width
+from learning.session import Batch, train_and_evaluate, train_in_batches
 from learning.strides import stride_fell
 from protocols.design import (
     CrossoverArmEntry,
@@ -339,14 +340,6 @@ def load_agent(files: Mapping[str, str], *, seed: int | None = None) -> Any:
         return HarmonicQAgent.load(Path(folder) / "agent.npz", warm_start=True, random_state=seed)
 
 
-def _stride_log(agent: Any) -> list[dict[str, Any]]:
-    return list(getattr(agent, "stride_log_", None) or [])
-
-
-def _iteration_log(agent: Any) -> list[dict[str, Any]]:
-    return list(getattr(agent, "iteration_log_", None) or [])
-
-
 def train(
     agent: Any,
     walker: Walker,
@@ -355,42 +348,33 @@ def train(
     settings: RunSettings,
     *,
     extra: Mapping[str, Any] | None = None,
-) -> tuple[list[dict[str, Any]], str]:
+) -> tuple[tuple[Mapping[str, Any], ...], str]:
     """Train ``agent`` on ``walker`` for ``n_strides`` (whole batches), recording into ``log``.
+
+    The batches of :func:`learning.session.train_in_batches`; after each, its strides go into
+    ``log`` and the protocol's discontinuation rule (``safety``) may stop the session.
 
     Returns:
         The agent's iteration-log entries of this training and the stop reason (``""`` if it
         walked every stride).
     """
+    whole = n_strides // settings.learning.batch_size * settings.learning.batch_size
+    return train_in_batches(agent, walker, whole, on_batch=_recorder(log, settings, extra))
+
+
+def _recorder(
+    log: SessionLog, settings: RunSettings, extra: Mapping[str, Any] | None = None
+) -> Callable[[Batch], str]:
+    """The ``on_batch`` hook that records a batch's strides into ``log``, then returns the
+    discontinuation rule's reason (``""``: go on)."""
     safety = settings.safety
-    strides_before = len(_stride_log(agent))
-    logged_before = len(log)
-    iterations_before = len(_iteration_log(agent))
-    reason = ""
-    for _ in range(n_strides // settings.learning.batch_size):
-        seen = strides_before + len(log) - logged_before
-        reason = agent_call(agent.partial_fit, walker)
-        for entry in _stride_log(agent)[seen:]:
+
+    def record(batch: Batch) -> str:
+        for entry in batch.strides:
             log.add_agent_row(entry, extra)
-        reason = reason or log.stop_reason(safety.max_consecutive_falls, safety.max_divergences)
-        if reason:
-            break
-    return _iteration_log(agent)[iterations_before:], reason
+        return log.stop_reason(safety.max_consecutive_falls, safety.max_divergences)
 
-
-def agent_call(method: Callable[..., Any], *args: Any) -> str:
-    """Call an agent method; return ``""``, or the discontinuation reason of a documented
-    failure: a walker that cannot walk naively (``RuntimeError``), diverging weights
-    (``FloatingPointError``). Other errors are bugs and propagate."""
-    try:
-        method(*args)
-    except FloatingPointError as error:
-        return f"the agent's weights diverged ({error})"
-    except RuntimeError as error:
-        if type(error) is not RuntimeError and not isinstance(error, WalkerError):
-            raise
-        return f"cannot walk: {error}"
-    return ""
+    return record
 
 
 def walk_naive(
@@ -601,7 +585,7 @@ def _trained_session_result(
     row: dict[str, Any],
     log: SessionLog,
     identity: Mapping[str, Any],
-    iterations: list[dict[str, Any]],
+    iterations: Sequence[Mapping[str, Any]],
     batch_size: int,
     knee_curves: list[dict[str, Any]],
     target: np.ndarray,
@@ -905,14 +889,17 @@ def pretrained_run(
 
 def step_budget_run(entry: StepBudgetEntry, seed: int) -> dict[str, Any]:
     """Train for the budget, then evaluate greedily on a fresh walker; the naive controller is
-    evaluated on a walker with the same noise seed for ``rmse_naive_deg``."""
+    evaluated on a walker with the same noise seed for ``rmse_naive_deg``.
+
+    The session is :func:`learning.session.train_and_evaluate`'s; the protocol adds its
+    discontinuation rule, records every stride (``phase`` ``train`` or ``eval``) and walks the
+    naive reference with the naive controller itself (:func:`walk_naive`).
+    """
     plan, settings = entry.subject, entry.settings
     learning, outcome = settings.learning, settings.outcome
     condition = {"budget_strides": entry.budget_strides, "eval_strides": entry.eval_strides}
-    try:
-        target = target_curve(plan, outcome.target)
-        walker = Walker(plan.subject, seed=plan.walker_seed)
-    except WalkerError as error:
+
+    def not_walked(error: WalkerError) -> dict[str, Any]:
         return _not_walked(
             plan,
             sessions=[entry.session],
@@ -920,42 +907,44 @@ def step_budget_run(entry: StepBudgetEntry, seed: int) -> dict[str, Any]:
             reason=f"cannot walk: {error}",
             extra={**condition, "rmse_naive_deg": math.nan},
         )
+
+    try:
+        target = target_curve(plan, outcome.target)
+    except WalkerError as error:
+        return not_walked(error)
     phases = parameter_phases(learning.phases)
     width = state_width([learning.representation], learning.n_harmonics)
     log = SessionLog(target, phases, width)
-    agent = make_agent(settings, seed=seed, target_deg=_agent_target(outcome.target, target))
-    iterations, reason = train(
-        agent, walker, entry.budget_strides, log, settings, extra={"phase": "train"}
-    )
-    trained = len(log)
-    evaluated: dict[str, float] | None = None
-    if not reason:
-        strides: list[dict[str, Any]] = []
-        try:
-            eval_walker = Walker(plan.subject, seed=plan.eval_seed)
-        except WalkerError as error:
-            reason = f"cannot walk for the evaluation: {error}"
-        else:
-            reason = agent_call(
-                lambda: strides.extend(agent.evaluate(eval_walker, entry.eval_strides))
-            )
-        for stride in strides:
-            log.add_agent_row(stride, {"phase": "eval"})
-        if not reason:
-            evaluated = log.outcome(entry.eval_strides, start=trained)
     naive = SessionLog(target, phases, width)
+    agent = make_agent(settings, seed=seed, target_deg=_agent_target(outcome.target, target))
     try:
-        walk_naive(
-            Walker(plan.subject, seed=plan.eval_seed),
-            entry.eval_strides,
-            naive,
-            settings,
-            representation=learning.representation,
-            check_safety=False,
+        session = train_and_evaluate(
+            agent,
+            plan.subject,
+            strides=entry.budget_strides // learning.batch_size * learning.batch_size,
+            eval_strides=entry.eval_strides,
+            train_seed=plan.walker_seed,
+            eval_seed=plan.eval_seed,
+            on_batch=_recorder(log, settings, {"phase": "train"}),
+            naive=lambda walker, n_strides: walk_naive(
+                walker,
+                n_strides,
+                naive,
+                settings,
+                representation=learning.representation,
+                check_safety=False,
+            ),
         )
-        rmse_naive = naive.outcome(entry.eval_strides)["knee_rmse_deg"]
-    except WalkerError:
-        rmse_naive = math.nan
+    except WalkerError as error:
+        return not_walked(error)
+    iterations, reason = session.iterations, session.reason
+    trained = len(log)
+    for stride in session.learned or ():
+        log.add_agent_row(stride, {"phase": "eval"})
+    evaluated = None if reason else log.outcome(entry.eval_strides, start=trained)
+    rmse_naive = (
+        math.nan if session.naive_error else naive.outcome(entry.eval_strides)["knee_rmse_deg"]
+    )
     identity = {
         "subject_id": plan.subject_id,
         "session": entry.session,

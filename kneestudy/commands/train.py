@@ -5,7 +5,7 @@ from __future__ import annotations
 import argparse
 import json
 import sys
-import time
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -129,7 +129,7 @@ def _check_arguments(args: argparse.Namespace) -> None:
             raise InputError(f"folder {str(Path(value).parent)!r} does not exist", field=option)
 
 
-def _summary(log: list[dict[str, Any]]) -> tuple[float, int, float, np.ndarray]:
+def _summary(log: Sequence[Mapping[str, Any]]) -> tuple[float, int, float, np.ndarray]:
     standing = [entry for entry in log if not entry["fell"]]
     rmse = float(np.mean([e["knee_rmse_deg"] for e in standing])) if standing else float("nan")
     speed = float(np.mean([e["speed_m_s"] for e in standing])) if standing else float("nan")
@@ -146,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
         return _run(args)
 
 
-def _policy_spread(log: list[dict[str, Any]]) -> tuple[list[float], float]:
+def _policy_spread(log: Sequence[Mapping[str, Any]]) -> tuple[list[float], float]:
     """Mean walked action per component and the mean over components of its SD across strides."""
     actions = np.array([e["action"] for e in log if not e["fell"]])
     if actions.shape[0] < 2:
@@ -155,49 +155,56 @@ def _policy_spread(log: list[dict[str, Any]]) -> tuple[list[float], float]:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from gait import Walker, WalkerError
+    from gait import WalkerError
     from learning.agent import DEFAULT_SAFETY, HarmonicQAgent
     from learning.seeds import seed_word
+    from learning.session import Batch, train_and_evaluate
 
     phases = parse_phases(args.phases)
     subject = resolve_subject(args)
     # A fourth child leaves the first three (and so every earlier result) as they were.
     train_seq, eval_seq, agent_seq, ceiling_seq = np.random.SeedSequence(args.seed).spawn(4)
-    train_seed = seed_word(train_seq)
     eval_seed = seed_word(eval_seq)
-    try:
-        walker = Walker(subject, seed=train_seed)
-    except WalkerError as error:
-        print(f"kneestudy train: {error}", file=sys.stderr)
-        return 1
     agent = HarmonicQAgent(
         representation=args.representation,
         phases=phases,
         random_state=agent_seq,
         safety=None if args.no_safety else DEFAULT_SAFETY,
     )
-
     display = ProgressDisplay()
-    started = time.perf_counter()
-    done = 0
-    while done < args.strides:
-        size = min(agent.batch_size, args.strides - done)
-        agent.fit(walker, size)
-        done += size
-        last = agent.iteration_log_[-1]
-        display.strides(
-            done,
-            args.strides,
-            label=f"train {args.representation}",
-            note=f"ΔBE {last['delta_be_pct']:.0f}% RMSE {last['mean_rmse_deg']:.1f} deg",
-        )
-    train_s = time.perf_counter() - started
-    display.close()
 
-    naive_log = HarmonicQAgent(representation=args.representation, phases=phases).evaluate(
-        Walker(subject, seed=eval_seed), args.eval_strides
-    )
-    learned_log = agent.evaluate(Walker(subject, seed=eval_seed), args.eval_strides)
+    def show(batch: Batch) -> None:
+        last = batch.iteration
+        note = (
+            ""
+            if last is None
+            else f"ΔBE {last['delta_be_pct']:.0f}% RMSE {last['mean_rmse_deg']:.1f} deg"
+        )
+        display.strides(
+            batch.strides_done, batch.strides_total, label=f"train {args.representation}", note=note
+        )
+
+    try:
+        session = train_and_evaluate(
+            agent,
+            subject,
+            strides=args.strides,
+            eval_strides=args.eval_strides,
+            train_seed=seed_word(train_seq),
+            eval_seed=eval_seed,
+            on_batch=show,
+        )
+    except WalkerError as error:
+        print(f"kneestudy train: {error}", file=sys.stderr)
+        return 1
+    finally:
+        display.close()
+    if session.reason or session.naive_error:
+        print(f"kneestudy train: {session.reason or session.naive_error}", file=sys.stderr)
+        return 1
+    naive_log, learned_log = session.naive, session.learned
+    assert learned_log is not None  # a session that did not stop was evaluated
+    train_s = session.train_s
     rmse_naive, falls_naive, speed_naive, curves_naive = _summary(naive_log)
     rmse_learned, falls_learned, speed_learned, curves_learned = _summary(learned_log)
     learned_knee = {
