@@ -38,13 +38,13 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from gait.cycle import CYCLE_POINTS
 from gait.metrics import knee_rmse_deg
 from gait.prosthesis import KneeImpedance
 from gait.targets import normative_knee_deg
 from gait.walker import WARMUP_STRIDES, Walker
 from infra.errors import InputError
 from learning.actions import ActionScaling, check_phases
+from learning.representation import check_target
 from learning.seeds import seed_word
 from learning.strides import stride_fell
 
@@ -184,17 +184,6 @@ def _check_count(value: Any, name: str, minimum: int) -> int:
     return int(value)
 
 
-def _check_target(target_deg: ArrayLike | None) -> FloatArray:
-    target = np.asarray(normative_knee_deg() if target_deg is None else target_deg, dtype=float)
-    if target.shape != (CYCLE_POINTS,) or not np.all(np.isfinite(target)):
-        raise InputError(
-            f"must be a finite knee curve of shape ({CYCLE_POINTS},), deg, "
-            f"got shape {target.shape}",
-            field="target_deg",
-        )
-    return target
-
-
 def minimum_budget_strides(
     phases: Sequence[str] = ("swe",),
     *,
@@ -321,7 +310,7 @@ def best_fixed(
     seed = _check_count(seed, "seed", 0)
     budget = _check_count(budget_strides, "budget_strides", 1)
     n_eval = _check_count(eval_strides, "eval_strides", 1)
-    target = _check_target(target_deg)
+    target = check_target(normative_knee_deg() if target_deg is None else target_deg)
 
     walker_seq, cma_seq, final_seq = np.random.SeedSequence(seed).spawn(3)
     make_walker = Walker if walker_factory is None else walker_factory

@@ -54,6 +54,7 @@ __all__ = [
     "EXTREMA_STATE_DIM",
     "REPRESENTATIONS",
     "StrideRepresentation",
+    "check_target",
     "extrema_cost_matrix",
     "state_size",
     "state_width",
@@ -70,7 +71,12 @@ FloatArray = NDArray[np.float64]
 Representation = Literal["fourier", "time"]
 
 
-def _check_target(target_deg: ArrayLike) -> FloatArray:
+def check_target(target_deg: ArrayLike) -> FloatArray:
+    """``target_deg`` as a float array, checked: 101 finite knee angles, deg (0-100 % of the cycle).
+
+    Raises:
+        InputError: for another shape or a non-finite angle (field ``target_deg``).
+    """
     target = np.asarray(target_deg, dtype=np.float64)
     if target.shape != (CYCLE_POINTS,) or not np.all(np.isfinite(target)):
         raise InputError(
@@ -119,7 +125,7 @@ def extrema_cost_matrix(target_deg: ArrayLike, *, angle_unit_deg: float = ANGLE_
     Returns:
         ``R_s``, shape ``(8, 8)``.
     """
-    target = _check_target(target_deg)
+    target = check_target(target_deg)
     n_samples = CYCLE_POINTS - 1
     n_harmonics = (n_samples - 1) // 2
     c = fourier_coefficients(target, n_harmonics, endpoint=True)
@@ -165,7 +171,7 @@ class StrideRepresentation:
         m = self.action_dim
         if isinstance(m, bool) or not isinstance(m, int | np.integer) or m < 1:
             raise InputError(f"must be a positive integer, got {m!r}", field="action_dim")
-        target = _check_target(normative_knee_deg() if self.target_deg is None else self.target_deg)
+        target = check_target(normative_knee_deg() if self.target_deg is None else self.target_deg)
         object.__setattr__(self, "target_deg", target)
         r_u = np.asarray(self.r_u, dtype=np.float64)
         r_u = float(r_u) * np.eye(m) if r_u.ndim == 0 else r_u

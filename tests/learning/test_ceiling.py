@@ -152,7 +152,7 @@ def test_summary_and_dict() -> None:
         ({"seed": 1.5}, "seed must be an integer >= 0, got 1.5"),
         ({"eval_strides": 0}, "eval_strides must be an integer >= 1, got 0"),
         ({"budget_strides": 0}, "budget_strides must be an integer >= 1, got 0"),
-        ({"target_deg": np.zeros(100)}, "target_deg must be a finite knee curve of shape (101,)"),
+        ({"target_deg": np.zeros(100)}, "target_deg must be 101 finite knee angles"),
         # naive 11 + 2 generations x 7 x 11 + re-evaluation 2 x 11 = 187 strides.
         ({"budget_strides": 186}, "expected at least 187"),
     ],
