@@ -39,6 +39,7 @@ __all__ = [
     "SESSIONS",
     "SESSION_CONDITIONS",
     "STRIDES",
+    "STRIDE_CONDITIONS",
     "STRIDE_KEYS",
     "SUBJECTS",
     "TABLES",
@@ -278,6 +279,17 @@ SESSION_CONDITIONS: Mapping[str, tuple[Column, ...]] = {
             "first iteration after which the Bellman error stays within 5 % of its final value",
         ),
     ),
+}
+
+#: The per-stride condition columns a kind adds after its identifying ones (``strides.parquet``
+#: only, typed where present).
+STRIDE_CONDITIONS: Mapping[str, tuple[Column, ...]] = {
+    "blinded_crossover": (),
+    "pretrained_vs_scratch": (),
+    "step_budget": (
+        Column("phase", "str", "`train` (a learning stride) or `eval` (a greedy evaluation one)"),
+    ),
+    "representation_comparison": (),
 }
 
 STRIDES = Table(

@@ -1,15 +1,18 @@
-"""The protocol file as frozen dataclasses: one per block and one per protocol kind.
+"""The protocol file as frozen dataclasses: one per block; the ``protocol`` block is a kind's.
 
 A protocol YAML has the blocks ``study``, ``cohort``, ``learning``, ``outcome``, ``safety`` and
-``protocol``; ``protocol.kind`` picks the kind's dataclass. Every field carries its meaning in
-``metadata["doc"]`` (and, where the type does not say it, ``metadata["allowed"]``), from which
+``protocol``; ``protocol.kind`` picks the kind's dataclass, which lives in the kind's module of
+:mod:`protocols.kinds` and uses the field helpers of this module (:func:`doc`,
+:func:`require_int`). Every field carries its meaning in ``metadata["doc"]`` (and, where the
+type does not say it, ``metadata["allowed"]``), from which
 ``protocols/README.md`` is generated (:mod:`protocols.docs`), so the reference cannot drift from
 the code. The defaults of ``learning`` are the paper's Table I (harmonic-rl, Section IV-B).
 
 Each dataclass checks its own values in ``__post_init__`` and raises
 :class:`~infra.errors.InputError` naming the field; :mod:`protocols.validation` completes the
 message with the file, the line and the dotted field path. Checks that span blocks (a session
-must be a whole number of learning batches, ...) live in :mod:`protocols.validation`.
+must be a whole number of learning batches, ...) are each kind's (``ProtocolKind.check``), run
+by :mod:`protocols.validation`.
 """
 
 from __future__ import annotations
@@ -17,22 +20,13 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any, Literal, Protocol
 
 from gait.prosthesis import PHASES
 from infra.errors import InputError
 from infra.validators import require_between, require_non_negative, require_positive
 
 Representation = Literal["fourier", "time"]
-Kind = Literal[
-    "blinded_crossover", "pretrained_vs_scratch", "step_budget", "representation_comparison"
-]
-KINDS: tuple[str, ...] = (
-    "blinded_crossover",
-    "pretrained_vs_scratch",
-    "step_budget",
-    "representation_comparison",
-)
 REPRESENTATIONS: tuple[str, ...] = ("fourier", "time")
 
 #: Upper limits that keep a typo from starting a study of a billion strides.
@@ -67,7 +61,12 @@ def require_int(obj: Any, name: str, low: int, high: int | None = None, what: st
     return value
 
 
-def _require_items(obj: Any, name: str, allowed: tuple[str, ...]) -> tuple[str, ...]:
+def require_items(obj: Any, name: str, allowed: tuple[str, ...]) -> tuple[str, ...]:
+    """Return list field ``name`` if it holds distinct items of ``allowed``, at least one.
+
+    Raises:
+        InputError: an empty list, an item not allowed, or a repeat; the message names the item.
+    """
     values = getattr(obj, name)
     if not values:
         raise InputError(f"must list at least one of {', '.join(allowed)}, got []", field=name)
@@ -268,7 +267,7 @@ class LearningBlock:
         require_int(self, "batch_size", 1, MAX_STRIDES)
         require_int(self, "target_samples", self.batch_size, 10 * MAX_STRIDES, ">= batch_size")
         require_non_negative(self, "exploration_sd", "a standard deviation")
-        _require_items(self, "phases", PHASES)
+        require_items(self, "phases", PHASES)
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -326,196 +325,15 @@ class SafetyBlock:
         require_int(self, "max_divergences", 1, MAX_STRIDES)
 
 
-# ------------------------------------------------------------------------------ protocol kinds
-@dataclass(frozen=True, slots=True, kw_only=True)
-class BlindedCrossover:
-    """Daily sessions, half with the agent adapting and half naive, under arm codes A/B.
+# ------------------------------------------------------------------------ the protocol block
+class KindBlock(Protocol):
+    """The ``protocol:`` block: the frozen dataclass of one kind's module in
+    :mod:`protocols.kinds` (``ProtocolKind.schema``), selected by its ``kind`` field."""
 
-    The agent of a subject continues from its previous agent day. The code → arm key is
-    written only to ``sealed/allocation_key.json``.
-    """
-
-    kind: Literal["blinded_crossover"] = field(metadata=doc("the protocol kind"))
-    days: int = field(
-        default=4,
-        metadata=doc(
-            "sessions per subject, one a day; half in each arm", allowed=f"even, 2 to {MAX_DAYS}"
-        ),
-    )
-    strides_per_day: int = field(
-        default=500,
-        metadata=doc(
-            "strides per session",
-            allowed="a multiple of learning.batch_size, >= outcome.window_strides",
-        ),
-    )
-    design: Literal["abab", "random_balanced"] = field(
-        default="random_balanced",
-        metadata=doc(
-            "sequence design: `abab` (alternating; half the subjects start with each code) or "
-            "`random_balanced` (random orders with days/2 sessions per code, each order used "
-            "with its mirror image so that every day has as many A as B sessions, ±1)"
-        ),
-    )
-
-    def __post_init__(self) -> None:
-        days = self.days
-        if isinstance(days, bool) or not isinstance(days, int) or days < 2 or days % 2:
-            raise InputError(f"must be an even integer >= 2, got {days!r}", field="days")
-        require_int(self, "days", 2, MAX_DAYS)
-        require_int(self, "strides_per_day", 1, MAX_STRIDES)
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class PretrainBlock:
-    """The pool an agent is pretrained on before it meets a test subject."""
-
-    pool_size: int = field(
-        default=12,
-        metadata=doc(
-            "subjects in the pretraining pool, disjoint from the test subjects",
-            allowed=f"1 to {MAX_SUBJECTS}",
-        ),
-    )
-    strides_per_subject: int = field(
-        default=1000,
-        metadata=doc(
-            "pretraining strides per pool subject; the agent visits the pool round-robin, one "
-            "learning batch per subject in turn",
-            allowed="a multiple of learning.batch_size",
-        ),
-    )
-
-    def __post_init__(self) -> None:
-        require_int(self, "pool_size", 1, MAX_SUBJECTS)
-        require_int(self, "strides_per_subject", 1, MAX_STRIDES)
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class ConvergenceBlock:
-    """The stride at which a learning run counts as converged."""
-
-    metric: Literal["knee_rmse_deg"] = field(
-        default="knee_rmse_deg", metadata=doc("the per-stride metric")
-    )
-    window: int = field(
-        default=50,
-        metadata=doc(
-            "strides of the rolling mean; the run's plateau is the mean over its last `window` "
-            "non-fallen strides",
-            allowed="1 to budget_strides",
-        ),
-    )
-    tolerance: float = field(
-        default=0.05,
-        metadata=doc(
-            "relative band around the plateau: the run has converged at the first stride from "
-            "which the rolling mean stays within `tolerance × plateau`; if that happens only "
-            "inside the final window, the run is censored at the budget",
-            allowed="> 0",
-        ),
-    )
-
-    def __post_init__(self) -> None:
-        require_int(self, "window", 1, MAX_STRIDES)
-        require_positive(self, "tolerance", "a relative tolerance")
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class PretrainedVsScratch:
-    """Each test subject trains once from pretrained weights and once from scratch."""
-
-    kind: Literal["pretrained_vs_scratch"] = field(metadata=doc("the protocol kind"))
-    test_subjects: int = field(
-        default=12, metadata=doc("subjects tested", allowed=f"1 to {MAX_SUBJECTS}")
-    )
-    budget_strides: int = field(
-        default=1000,
-        metadata=doc(
-            "training strides of each test run (the clinical limit; 1000 strides ≈ 17 min)",
-            allowed="a multiple of learning.batch_size, >= outcome.window_strides",
-        ),
-    )
-    pretrain: PretrainBlock = field(
-        default_factory=PretrainBlock, metadata=doc("the pretraining pool")
-    )
-    convergence: ConvergenceBlock = field(
-        default_factory=ConvergenceBlock, metadata=doc("the convergence criterion")
-    )
-
-    def __post_init__(self) -> None:
-        require_int(self, "test_subjects", 1, MAX_SUBJECTS)
-        require_int(self, "budget_strides", 1, MAX_STRIDES)
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class StepBudget:
-    """Each subject × budget trains that many strides, then is evaluated without exploration."""
-
-    kind: Literal["step_budget"] = field(metadata=doc("the protocol kind"))
-    budgets: tuple[int, ...] = field(
-        default=(250, 500, 1000, 2000, 4000),
-        metadata=doc(
-            "training budgets, strides", allowed="distinct multiples of learning.batch_size"
-        ),
-    )
-    eval_strides: int = field(
-        default=100,
-        metadata=doc(
-            "greedy evaluation strides after training, on a fresh walker whose noise is the "
-            "same for every budget and for the naive comparison",
-            allowed=f"1 to {MAX_STRIDES}",
-        ),
-    )
-
-    def __post_init__(self) -> None:
-        if not self.budgets:
-            raise InputError("must list at least one budget, got []", field="budgets")
-        for index, budget in enumerate(self.budgets):
-            if not 1 <= budget <= MAX_STRIDES:
-                raise InputError(
-                    f"must be in [1, {MAX_STRIDES}] strides, got {budget!r}",
-                    field=f"budgets[{index}]",
-                )
-            if budget in self.budgets[:index]:
-                raise InputError(f"repeats {budget!r}; list each once", field=f"budgets[{index}]")
-        require_int(self, "eval_strides", 1, MAX_STRIDES)
-
-
-@dataclass(frozen=True, slots=True, kw_only=True)
-class RepresentationComparison:
-    """Each subject trains with each state representation on the same gait noise."""
-
-    kind: Literal["representation_comparison"] = field(metadata=doc("the protocol kind"))
-    representations: tuple[str, ...] = field(
-        default=("fourier", "time"),
-        metadata=doc(
-            "representations compared (`learning.representation` is ignored)",
-            allowed="a list of distinct fourier, time",
-        ),
-    )
-    strides: int = field(
-        default=4000,
-        metadata=doc(
-            "training strides of each run (the paper: about 40 iterations of 100)",
-            allowed="a multiple of learning.batch_size, >= outcome.window_strides",
-        ),
-    )
-
-    def __post_init__(self) -> None:
-        _require_items(self, "representations", REPRESENTATIONS)
-        require_int(self, "strides", 1, MAX_STRIDES)
-
-
-ProtocolKind = BlindedCrossover | PretrainedVsScratch | StepBudget | RepresentationComparison
-
-#: The dataclass of each ``protocol.kind``.
-KIND_CLASSES: dict[str, type] = {
-    "blinded_crossover": BlindedCrossover,
-    "pretrained_vs_scratch": PretrainedVsScratch,
-    "step_budget": StepBudget,
-    "representation_comparison": RepresentationComparison,
-}
+    @property
+    def kind(self) -> str:
+        """The protocol kind, e.g. ``"blinded_crossover"``."""
+        ...
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -529,7 +347,7 @@ class StudyProtocol:
     )
     outcome: OutcomeBlock = field(default_factory=OutcomeBlock, metadata=doc("the primary outcome"))
     safety: SafetyBlock = field(default_factory=SafetyBlock, metadata=doc("discontinuation rules"))
-    protocol: ProtocolKind = field(metadata=doc("the design; `kind` selects the fields it takes"))
+    protocol: KindBlock = field(metadata=doc("the design; `kind` selects the fields it takes"))
 
     @property
     def kind(self) -> str:

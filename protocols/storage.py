@@ -46,7 +46,8 @@ from infra.build import to_plain
 from infra.errors import InputError
 from learning.representation import state_width
 from protocols.design import Design
-from protocols.jobs import parameter_phases
+from protocols.kinds import KINDS
+from protocols.sessions import parameter_phases
 
 JOB_FORMAT = 1
 JOBS_DIR = contract.JOBS_DIR
@@ -58,9 +59,6 @@ ALLOCATION_KEY = contract.SEALED_FILES["key"]
 SEALED_LEARNING_CURVES = contract.SEALED_FILES["learning_curves"]
 SEALED_STRIDES = contract.SEALED_FILES["strides_detail"]
 SEALED_DISCONTINUATIONS = contract.SEALED_FILES["discontinuations"]
-#: Protocol kinds whose arm-revealing outputs are sealed.
-SEALED_KINDS = contract.SEALED_KINDS
-
 #: Packages whose versions the manifest records (those installed).
 VERSIONED_PACKAGES: tuple[str, ...] = (
     "kneestudy",
@@ -76,12 +74,6 @@ VERSIONED_PACKAGES: tuple[str, ...] = (
 
 # The tables' columns, in file order, from the contract (infra.study_folder).
 SESSION_COLUMNS = contract.names(contract.SESSIONS.columns)
-#: Columns ``sessions.csv`` adds for each kind.
-SESSION_CONDITION_COLUMNS: dict[str, tuple[str, ...]] = {
-    kind: contract.names(columns) for kind, columns in contract.SESSION_CONDITIONS.items()
-}
-#: Columns that identify a session's condition in the per-stride and per-iteration tables.
-IDENTIFYING_COLUMNS = contract.IDENTIFYING_COLUMNS
 LEARNING_CURVE_COLUMNS = contract.names(contract.LEARNING_CURVES.columns)
 KNEE_CURVE_COLUMNS = contract.names(contract.KNEE_CURVES.columns)
 TARGET_COLUMNS = contract.names(contract.TARGET.columns)
@@ -95,11 +87,12 @@ STRIDE_KEYS = contract.STRIDE_KEYS
 #: agent's weights can diverge); the reasons themselves are in ``sealed/discontinuations.csv``.
 SEALED_REASON = contract.SEALED_REASON
 SEALED_NOT_WALKED = contract.SEALED_NOT_WALKED
-PRETRAINING_COLUMNS = contract.names(contract.PRETRAINING.columns)
-
-_STRING_COLUMNS = {"subject_id", "arm_code", "init", "phase", "representation"}
-_BOOL_COLUMNS = {"fell", "exploring"}
-_INT_COLUMNS = {"session", "stride", "budget_strides"}
+#: The types of the per-stride columns every kind has (the contract's); a kind adds those of its
+#: condition columns, and every other column (impedances, ``state_*``) is a float.
+_STRIDE_DTYPES = {
+    **contract.dtypes(contract.STRIDES.columns),
+    **contract.dtypes(contract.STRIDES.optional),
+}
 
 
 # ---------------------------------------------------------------------------- atomic writing
@@ -121,7 +114,7 @@ def canonical_json(data: Any) -> bytes:
 # --------------------------------------------------------------------------------- job files
 def is_sealed(kind: str) -> bool:
     """Whether a study of protocol ``kind`` seals its arm-revealing outputs (``sealed/``)."""
-    return kind in SEALED_KINDS
+    return KINDS[kind].sealed
 
 
 def jobs_folder(out: Path, *, sealed: bool = False) -> Path:
@@ -402,7 +395,7 @@ def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]
         ]
     write(contract.SESSIONS.file, csv_bytes(sessions, session_columns(kind)))
 
-    identifying = IDENTIFYING_COLUMNS[kind]
+    identifying = KINDS[kind].identifying
     curves = sort_rows(
         [row for r in ordered for row in r["learning_curves"]], "session", "iteration"
     )
@@ -422,9 +415,9 @@ def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]
     target_rows = [row for plan in design.subjects for row in targets.get(plan.subject_id, [])]
     write(contract.TARGET.file, csv_bytes(target_rows, TARGET_COLUMNS))
 
-    if kind == "pretrained_vs_scratch":
-        pool_rows = [row for r in ordered for row in r.get("pretraining", [])]
-        write(contract.PRETRAINING.file, csv_bytes(pool_rows, PRETRAINING_COLUMNS))
+    for extra in KINDS[kind].extra_tables:
+        extra_rows = [row for r in ordered for row in r.get(extra.result_key, [])]
+        write(extra.table.file, csv_bytes(extra_rows, contract.names(extra.table.columns)))
 
     columns = stride_columns(design)
     strides = stride_table(design, ordered, order)
@@ -446,24 +439,21 @@ def sealed_reason(reason: str) -> str:
 
 def session_columns(kind: str) -> tuple[str, ...]:
     """The columns of ``sessions.csv`` for protocol ``kind``."""
-    return (*SESSION_COLUMNS, *SESSION_CONDITION_COLUMNS[kind])
+    return (*SESSION_COLUMNS, *contract.names(KINDS[kind].session_conditions))
 
 
 def stride_columns(design: Design) -> tuple[str, ...]:
     """The columns of ``strides.parquet`` for a design (fixed by the protocol, not the data)."""
     settings = design.loaded.settings
     learning = settings.learning
-    representations: Sequence[str] = (learning.representation,)
-    if design.kind == "representation_comparison":
-        representations = ("fourier", "time")
+    kind = KINDS[design.kind]
+    representations: Sequence[str] = kind.state_representations or (learning.representation,)
     parameters = [
         f"{phase}_{name}"
         for phase in parameter_phases(learning.phases)
         for name in ("stiffness_nm_per_rad", "equilibrium_deg", "damping_nms_per_rad")
     ]
-    conditions = list(IDENTIFYING_COLUMNS[design.kind])
-    if design.kind == "step_budget":
-        conditions.append("phase")
+    conditions = contract.names(kind.stride_conditions)
     width = state_width(representations, learning.n_harmonics)
     return (
         *contract.names(contract.STRIDES.columns),
@@ -484,6 +474,7 @@ def stride_table(
     import pyarrow as pa
 
     names = stride_columns(design)
+    dtypes = {**_STRIDE_DTYPES, **contract.dtypes(KINDS[design.kind].stride_conditions)}
     columns: dict[str, list[Any]] = {name: [] for name in names}
     for result in ordered:
         block = result["strides"]
@@ -500,17 +491,10 @@ def stride_table(
         )
         permutation = np.lexsort(keys)
         columns = {name: [values[i] for i in permutation] for name, values in columns.items()}
-    arrays = {}
-    for name in names:
-        if name in _STRING_COLUMNS:
-            kind = pa.string()
-        elif name in _BOOL_COLUMNS:
-            kind = pa.bool_()
-        elif name in _INT_COLUMNS:
-            kind = pa.int64()
-        else:
-            kind = pa.float64()
-        arrays[name] = pa.array(columns[name], type=kind)
+    arrow = {"str": pa.string(), "bool": pa.bool_(), "int": pa.int64(), "float": pa.float64()}
+    arrays = {
+        name: pa.array(columns[name], type=arrow[dtypes.get(name, "float")]) for name in names
+    }
     return pa.table(arrays)
 
 

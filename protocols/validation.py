@@ -3,9 +3,10 @@
 The blocks are built with :func:`infra.build.build`, the same validator as cohort specs,
 so every message reads the same: ``protocols/x.yaml:14: protocol.days must be an even integer
 >= 2, got 3``. This module adds what protocols need beyond it: list fields (``budgets``,
-``phases``), the choice of the ``protocol`` dataclass by ``kind``, the cohort ``overrides``
-merged into a cohort spec, and checks that span blocks (a session must be a whole number of
-learning batches). Unknown fields are errors with a did-you-mean, at every level.
+``phases``), the choice of the ``protocol`` dataclass by ``kind`` (the registry
+:data:`protocols.kinds.KINDS`), the cohort ``overrides`` merged into a cohort spec, and checks
+that span blocks (each kind's ``check``: a session must be a whole number of learning
+batches). Unknown fields are errors with a did-you-mean, at every level.
 """
 
 from __future__ import annotations
@@ -27,18 +28,13 @@ from infra.build import build
 from infra.errors import InputError
 from infra.messages import describe, unknown_field_message
 from infra.yamlfile import YamlDocument, join_path, line_of, parse_yaml
+from protocols.kinds import KINDS
 from protocols.schema import (
     BLOCKS,
-    KIND_CLASSES,
-    KINDS,
-    BlindedCrossover,
     CohortBlock,
     LearningBlock,
     OutcomeBlock,
-    PretrainedVsScratch,
-    RepresentationComparison,
     SafetyBlock,
-    StepBudget,
     StudyBlock,
     StudyProtocol,
 )
@@ -310,71 +306,33 @@ def _kind_class(data: Any, document: YamlDocument) -> type:
         options = " or ".join(repr(k) for k in KINDS)
         raise _fail(document, f"is missing; expected {options}", "protocol.kind")
     kind = data["kind"]
-    if not isinstance(kind, str) or kind not in KIND_CLASSES:
-        close = difflib.get_close_matches(str(kind), KINDS, n=1, cutoff=0.6)
+    if not isinstance(kind, str) or kind not in KINDS:
+        close = difflib.get_close_matches(str(kind), list(KINDS), n=1, cutoff=0.6)
         hint = f"; did you mean '{close[0]}'?" if close else ""
         options = " or ".join(repr(k) for k in KINDS)
         raise _fail(document, f"must be {options}, got {describe(kind)}{hint}", "protocol.kind")
-    return KIND_CLASSES[kind]
+    return KINDS[kind].schema
 
 
 def _check_across_blocks(settings: StudyProtocol, document: YamlDocument) -> None:
-    """Checks that involve two blocks: whole learning batches, windows that fit."""
-    batch = settings.learning.batch_size
-    window = settings.outcome.window_strides
-    protocol = settings.protocol
+    """Checks that involve two blocks: the kind's (whole learning batches, windows that fit),
+    then the cohort's size, which the kind may fix."""
 
-    def multiple(name: str, value: int) -> None:
-        if value % batch:
-            raise _fail(
-                document,
-                f"must be a multiple of learning.batch_size ({batch}), got {value}",
-                f"protocol.{name}",
-            )
+    def fail(message: str, field_path: str) -> InputError:
+        return _fail(document, message, field_path)
 
-    def holds_window(name: str, value: int) -> None:
-        if value < window:
-            raise _fail(
-                document,
-                f"must be >= outcome.window_strides ({window}), got {value}",
-                f"protocol.{name}",
-            )
-
-    if isinstance(protocol, BlindedCrossover):
-        multiple("strides_per_day", protocol.strides_per_day)
-        holds_window("strides_per_day", protocol.strides_per_day)
-    elif isinstance(protocol, PretrainedVsScratch):
-        multiple("budget_strides", protocol.budget_strides)
-        holds_window("budget_strides", protocol.budget_strides)
-        multiple("pretrain.strides_per_subject", protocol.pretrain.strides_per_subject)
-        if protocol.convergence.window > protocol.budget_strides:
-            raise _fail(
-                document,
-                f"must be <= protocol.budget_strides ({protocol.budget_strides}), "
-                f"got {protocol.convergence.window}",
-                "protocol.convergence.window",
-            )
-    elif isinstance(protocol, StepBudget):
-        for index, budget in enumerate(protocol.budgets):
-            multiple(f"budgets[{index}]", budget)
-    elif isinstance(protocol, RepresentationComparison):
-        multiple("strides", protocol.strides)
-        holds_window("strides", protocol.strides)
-
+    kind = KINDS[settings.kind]
+    kind.check(settings, fail)
     cohort = settings.cohort
-    if isinstance(protocol, PretrainedVsScratch):
-        needed = protocol.test_subjects + protocol.pretrain.pool_size
-        if cohort.n is not None and cohort.n != needed:
-            raise _fail(
-                document,
-                f"must equal protocol.test_subjects + protocol.pretrain.pool_size = {needed} "
-                f"(or be left out), got {cohort.n}",
+    size = kind.cohort_size(settings.protocol)
+    if size is not None:
+        if cohort.n is not None and cohort.n != size.n:
+            raise fail(
+                f"must equal {size.formula} = {size.n} (or be left out), got {cohort.n}",
                 "cohort.n",
             )
     elif cohort.n is None and cohort.csv is None:
-        raise _fail(
-            document, "is missing; expected an integer (the number of subjects)", "cohort.n"
-        )
+        raise fail("is missing; expected an integer (the number of subjects)", "cohort.n")
 
 
 def _cohort_source(

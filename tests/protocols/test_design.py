@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from protocols import expand, load_protocol
-from protocols.design import allocation_key, child_seed, crossover_sequences
+from protocols.kinds.blinded_crossover import allocation_key, crossover_sequences
+from protocols.plan import child_seed
 
 from .conftest import TINY_CROSSOVER, write
 

@@ -1,4 +1,5 @@
-"""Job functions (protocols/jobs.py): the pretrained runs' exploration seeds."""
+"""Job functions (protocols/kinds/pretrained_vs_scratch.py, run by protocols/jobs.py): the
+pretrained runs' exploration seeds."""
 
 from __future__ import annotations
 
@@ -7,9 +8,10 @@ import json
 
 import numpy as np
 
-from protocols import jobs, load_protocol
+from protocols import load_protocol
 from protocols.design import expand
 from protocols.jobs import run_job
+from protocols.kinds import pretrained_vs_scratch as jobs
 
 from .conftest import write
 

@@ -310,16 +310,16 @@ def test_bad_run_options_are_one_line_and_exit_2(
 
 # -------------------------------------------------------------------------- discontinuation
 def test_a_subject_who_cannot_walk_is_a_discontinuation(tiny_protocol, tmp_path, monkeypatch):
-    import protocols.jobs
+    import protocols.sessions
 
-    real_walker = protocols.jobs.Walker
+    real_walker = protocols.sessions.Walker
 
     def walker(subject, **kwargs):
         if subject.subject_id == "S002":
             raise WalkerError("subject S002 could not start walking (test)", 0.0)
         return real_walker(subject, **kwargs)
 
-    monkeypatch.setattr(protocols.jobs, "Walker", walker)
+    monkeypatch.setattr(protocols.sessions, "Walker", walker)
     out = tmp_path / "study"
     result = run_study(tiny_protocol, out, executor="serial")
     assert result.discontinued == 2
@@ -344,7 +344,7 @@ def test_repeated_falls_stop_a_session():
     import numpy as np
 
     from gait import naive_knee
-    from protocols.jobs import SessionLog
+    from protocols.sessions import SessionLog
 
     log = SessionLog(np.zeros(101), ("swe",), 3)
     knee = naive_knee(__import__("cohort").Subject.from_anthropometry(1.75, 75.0, "male"))
@@ -485,18 +485,18 @@ def test_a_protocol_file_that_vanished_is_an_input_error(tmp_path):
 
 
 def test_after_a_discontinuation_the_arm_s_later_sessions_are_not_walked(tmp_path, monkeypatch):
-    import protocols.jobs
+    import protocols.sessions
     from protocols import expand
     from protocols.jobs import run_job
 
-    real_walker = protocols.jobs.Walker
+    real_walker = protocols.sessions.Walker
 
     def walker(subject, **kwargs):
         if kwargs.get("day", 0) >= 2:
             raise WalkerError("fell during warm-up (test)", 0.0)
         return real_walker(subject, **kwargs)
 
-    monkeypatch.setattr(protocols.jobs, "Walker", walker)
+    monkeypatch.setattr(protocols.sessions, "Walker", walker)
     text = TINY_CROSSOVER.replace("  days: 2\n", "  days: 4\n").replace("  n: 3\n", "  n: 1\n")
     design = expand(load_protocol(write(tmp_path, text)))
     for job in design.jobs:

@@ -17,7 +17,8 @@ from hypothesis import strategies as st
 from infra.errors import InputError
 from kneestudy.cli import main
 from protocols import expand, load_protocol, shipped_protocols
-from protocols.schema import BlindedCrossover, StepBudget
+from protocols.kinds.blinded_crossover import BlindedCrossover
+from protocols.kinds.step_budget import StepBudget
 
 from .conftest import write
 

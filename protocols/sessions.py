@@ -1,0 +1,523 @@
+"""The session machinery of the protocol jobs: opening a subject's session, recording it,
+training and walking in it, the agent and its files.
+
+Every job of a subject opens its session the same way (:class:`SubjectSessions`): the subject's
+target curve, then its walker; a subject who cannot walk ends the job with one discontinued row
+per session (:class:`NotWalkedError`, turned into the job's result by :func:`subject_job`). The
+strides then go into a :class:`SessionLog`, from the agent's log (:func:`train`) or walked with
+the naive controller (:func:`walk_naive`).
+
+Both arms of a study are measured alike: per-stride RMSE with :func:`gait.metrics.knee_rmse_deg`
+on the stride's (101,) prosthetic-knee curve (NaN for a stride that fell, as the agent logs it),
+the same discontinuation rule checked after every learning batch, and the state features and
+stage cost of the agent's own :class:`learning.representation.StrideRepresentation`.
+"""
+
+from __future__ import annotations
+
+import base64
+import functools
+import math
+import tempfile
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from gait import PHASES, Walker, WalkerError
+from gait.cycle import CYCLE_POINTS
+from gait.metrics import knee_rmse_deg
+from gait.targets import contralateral_knee_deg, normative_knee_deg
+from learning.session import Batch, train_in_batches
+from learning.strides import stride_fell
+from protocols.outcomes import outcome_strides, window_mean
+from protocols.plan import RunSettings, SubjectPlan
+from protocols.results import not_walked_result
+
+#: A job function: ``(design entry, seed[, result of the job it needs]) -> plain data``.
+JobFunction = Callable[..., dict[str, Any]]
+
+
+def parameter_phases(phases: Sequence[str]) -> tuple[str, ...]:
+    """Phases whose impedance goes into ``strides.parquet``: swing extension and those tuned."""
+    wanted = {"swe", *phases}
+    return tuple(p for p in PHASES if p in wanted)
+
+
+# ------------------------------------------------------------------------------ session logs
+class SessionLog:
+    """The strides of one session as they are walked, and what is computed from them.
+
+    Args:
+        target_deg: the session's target curve, shape ``(101,)``.
+        phases: phases whose impedance is recorded.
+        width: number of state columns (NaN-padded).
+    """
+
+    def __init__(self, target_deg: np.ndarray, phases: Sequence[str], width: int) -> None:
+        self.target_deg = target_deg
+        self.phases = tuple(phases)
+        self.width = width
+        self.rows: list[dict[str, Any]] = []
+        self.curves: list[np.ndarray] = []
+        self.fell: list[bool] = []
+        self.diverged: list[bool] = []
+
+    def __len__(self) -> int:
+        return len(self.rows)
+
+    def add(
+        self,
+        *,
+        curve_deg: np.ndarray,
+        fell: bool,
+        diverged: bool,
+        speed_m_s: float,
+        duration_s: float,
+        knee: Mapping[str, Any],
+        exploring: bool,
+        state: Sequence[float] | None,
+        cost: float,
+        extra: Mapping[str, Any] | None = None,
+    ) -> None:
+        """Record one stride."""
+        curve = np.asarray(curve_deg, dtype=float)
+        rmse = math.nan if fell else float(knee_rmse_deg(curve, self.target_deg))
+        row: dict[str, Any] = {
+            "stride": len(self.rows),
+            "knee_rmse_deg": rmse,
+            "fell": bool(fell),
+            "cost": float(cost),
+            "speed_m_s": float(speed_m_s),
+            "duration_s": float(duration_s),
+        }
+        for phase in self.phases:
+            impedance = knee[phase]
+            row[f"{phase}_stiffness_nm_per_rad"] = float(impedance.stiffness_nm_per_rad)
+            row[f"{phase}_equilibrium_deg"] = float(impedance.equilibrium_deg)
+            row[f"{phase}_damping_nms_per_rad"] = float(impedance.damping_nms_per_rad)
+        row["exploring"] = bool(exploring)
+        if extra:
+            row.update(extra)
+        values = [] if state is None else [float(v) for v in np.ravel(state)]
+        values += [math.nan] * (self.width - len(values))
+        for i, value in enumerate(values[: self.width]):
+            row[f"state_{i}"] = value
+        self.rows.append(row)
+        self.curves.append(curve)
+        self.fell.append(bool(fell))
+        self.diverged.append(bool(diverged))
+
+    def add_record(self, record: Any, *, state: Sequence[float] | None, cost: float) -> None:
+        """Record a ``gait.StrideRecord`` walked with the naive controller.
+
+        As for the agent's strides, a stride whose curve is not finite counts as a fall.
+        """
+        self.add(
+            curve_deg=record.prosthetic_knee_deg,
+            fell=stride_fell(record),
+            diverged=record.diverged,
+            speed_m_s=record.speed_m_s,
+            duration_s=record.duration_s,
+            knee=record.knee,
+            exploring=False,
+            state=state,
+            cost=cost,
+        )
+
+    def add_agent_row(
+        self, entry: Mapping[str, Any], extra: Mapping[str, Any] | None = None
+    ) -> None:
+        """Record one stride of the agent's ``stride_log_`` or ``evaluate`` output."""
+        fell = bool(entry["fell"])
+        duration_s = float(entry["duration_s"])
+        self.add(
+            curve_deg=entry["curve_deg"],
+            fell=fell,
+            # The walker marks a diverged stride as fallen with no duration.
+            diverged=bool(entry.get("diverged", fell and not math.isfinite(duration_s))),
+            speed_m_s=entry["speed_m_s"],
+            duration_s=duration_s,
+            knee=entry["knee"],
+            exploring=bool(entry["exploring"]),
+            state=entry["state"],
+            cost=entry["cost"],
+            extra=extra,
+        )
+
+    def stop_reason(self, max_consecutive_falls: int, max_divergences: int) -> str:
+        """Why the session must stop now (``""``: it may go on)."""
+        divergences = sum(self.diverged)
+        if divergences >= max_divergences:
+            return f"the simulation diverged {divergences} time(s)"
+        run = longest = 0
+        for fell in self.fell:
+            run = run + 1 if fell else 0
+            longest = max(longest, run)
+        if longest >= max_consecutive_falls:
+            return f"{longest} consecutive falls"
+        return ""
+
+    def outcome(self, window: int, start: int = 0) -> dict[str, float]:
+        """``knee_rmse_deg`` and ``speed_m_s``: means over the last ``window`` non-fallen strides
+        from stride ``start`` on."""
+        rmse = [row["knee_rmse_deg"] for row in self.rows[start:]]
+        speed = [row["speed_m_s"] for row in self.rows[start:]]
+        fell = self.fell[start:]
+        return {
+            "knee_rmse_deg": window_mean(rmse, fell, window),
+            "speed_m_s": window_mean(speed, fell, window),
+        }
+
+    def knee_curve(self, window: int, start: int = 0) -> list[dict[str, Any]]:
+        """Mean and SD of the knee curve over the outcome strides, one row per cycle percent."""
+        chosen = [start + int(i) for i in outcome_strides(self.fell[start:], window)]
+        curves = (
+            np.array([self.curves[i] for i in chosen])
+            if chosen
+            else np.full((0, CYCLE_POINTS), 0.0)
+        )
+        n = len(chosen)
+        mean = curves.mean(axis=0) if n else np.full(CYCLE_POINTS, np.nan)
+        sd = curves.std(axis=0, ddof=1) if n > 1 else np.full(CYCLE_POINTS, np.nan)
+        return [
+            {
+                "cycle_pct": pct,
+                "knee_mean_deg": float(mean[pct]),
+                "knee_sd_deg": float(sd[pct]),
+                "n_strides": n,
+            }
+            for pct in range(CYCLE_POINTS)
+        ]
+
+    def columns(self, identity: Mapping[str, Any]) -> dict[str, list[Any]]:
+        """The strides as columns, each row prefixed with ``identity`` (subject, session, ...)."""
+        if not self.rows:
+            return {}
+        names = [*identity, *self.rows[0]]
+        return {
+            name: [identity[name] if name in identity else row[name] for row in self.rows]
+            for name in names
+        }
+
+
+# ------------------------------------------------------------------------- naive-arm features
+class NaiveFeatures:
+    """State features and stage costs of naive strides, computed as the agent computes its own.
+
+    The state of a stride is that of its curve under the agent's
+    :class:`learning.representation.StrideRepresentation` (NaN after a fall); its cost, as in
+    the agent's log, is the transition's ``g(s, u)`` with ``s`` the *previous* stride's state and
+    ``u = 0`` (the naive controller's action), ``learning.strides.FALL_COST`` for a fall, and NaN
+    when no state precedes (a session's first stride, a stride after a fall).
+
+    Args:
+        representation: ``fourier`` or ``time``.
+        n_harmonics: ``N`` of the Fourier state.
+        phases: the phases the agent tunes (they set the action's length).
+        target_deg: the target curve, shape ``(101,)``, degrees.
+    """
+
+    def __init__(
+        self, representation: str, n_harmonics: int, phases: Sequence[str], target_deg: np.ndarray
+    ) -> None:
+        from learning.representation import StrideRepresentation
+        from learning.strides import FALL_COST
+
+        action_dim = 3 * len(phases)
+        self._representation = StrideRepresentation(
+            representation, action_dim=action_dim, n_harmonics=n_harmonics, target_deg=target_deg
+        )
+        self._no_action = np.zeros(action_dim)
+        self._fall_cost = float(FALL_COST)
+        self._previous: np.ndarray | None = None
+
+    def __call__(self, record: Any) -> tuple[list[float], float]:
+        """``(state, cost)`` of the next naive stride ``record``."""
+        size = self._representation.state_dim
+        if stride_fell(record):
+            self._previous = None
+            return [math.nan] * size, self._fall_cost
+        state = self._representation.state(record.prosthetic_knee_deg)
+        cost = math.nan
+        if self._previous is not None:
+            cost = float(self._representation.cost(self._previous, self._no_action))
+        self._previous = state
+        return [float(v) for v in state], cost
+
+
+# -------------------------------------------------------------------------------- the agent
+def make_agent(
+    settings: RunSettings,
+    *,
+    seed: int,
+    target_deg: np.ndarray | None,
+    representation: str | None = None,
+) -> Any:
+    """A fresh ``learning.HarmonicQAgent`` with the protocol's hyper-parameters."""
+    from learning import HarmonicQAgent
+
+    learning = settings.learning
+    return HarmonicQAgent(
+        representation=representation or learning.representation,
+        n_harmonics=learning.n_harmonics,
+        gamma=learning.gamma,
+        learning_rate=learning.learning_rate,
+        momentum=learning.momentum,
+        batch_size=learning.batch_size,
+        target_samples=learning.target_samples,
+        exploration_sd=learning.exploration_sd,
+        phases=tuple(learning.phases),
+        target_deg=None if target_deg is None else np.asarray(target_deg, dtype=float),
+        random_state=seed,
+        safety=exploration_safety(learning.safety),
+        warm_start=True,
+    )
+
+
+def exploration_safety(block: Any) -> Any:
+    """The ``learning.safety.SafetyRule`` of a ``learning.safety`` block (None if disabled)."""
+    from learning.safety import SafetyRule
+
+    if not block.enabled:
+        return None
+    return SafetyRule(
+        trust_radius=block.trust_radius,
+        growth_per_100_strides=block.growth_per_100_strides,
+        max_radius=float("inf") if block.max_radius is None else block.max_radius,
+        fall_setback_strides=block.fall_setback_strides,
+        max_step=block.max_step,
+    )
+
+
+def save_agent(agent: Any) -> dict[str, str]:
+    """The agent's saved files as ``{file name: base64 text}`` (plain data, no pickle)."""
+    with tempfile.TemporaryDirectory(prefix="kneestudy-agent-") as folder:
+        agent.save(Path(folder) / "agent.npz")
+        return {
+            path.name: base64.b64encode(path.read_bytes()).decode("ascii")
+            for path in sorted(Path(folder).iterdir())
+        }
+
+
+def load_agent(files: Mapping[str, str], *, seed: int | None = None) -> Any:
+    """The agent :func:`save_agent` saved, ready to continue learning (``warm_start``).
+
+    Args:
+        files: what :func:`save_agent` returned.
+        seed: reseed the agent's exploration noise with this ``random_state``
+            (``HarmonicQAgent.load(..., random_state=seed)``); None keeps the saved stream.
+    """
+    from learning import HarmonicQAgent
+
+    with tempfile.TemporaryDirectory(prefix="kneestudy-agent-") as folder:
+        for name, text in files.items():
+            (Path(folder) / name).write_bytes(base64.b64decode(text))
+        return HarmonicQAgent.load(Path(folder) / "agent.npz", warm_start=True, random_state=seed)
+
+
+def train(
+    agent: Any,
+    walker: Walker,
+    n_strides: int,
+    log: SessionLog,
+    settings: RunSettings,
+    *,
+    extra: Mapping[str, Any] | None = None,
+) -> tuple[tuple[Mapping[str, Any], ...], str]:
+    """Train ``agent`` on ``walker`` for ``n_strides`` (whole batches), recording into ``log``.
+
+    The batches of :func:`learning.session.train_in_batches`; after each, its strides go into
+    ``log`` and the protocol's discontinuation rule (``safety``) may stop the session.
+
+    Returns:
+        The agent's iteration-log entries of this training and the stop reason (``""`` if it
+        walked every stride).
+    """
+    whole = n_strides // settings.learning.batch_size * settings.learning.batch_size
+    return train_in_batches(agent, walker, whole, on_batch=recorder(log, settings, extra))
+
+
+def recorder(
+    log: SessionLog, settings: RunSettings, extra: Mapping[str, Any] | None = None
+) -> Callable[[Batch], str]:
+    """The ``on_batch`` hook that records a batch's strides into ``log``, then returns the
+    discontinuation rule's reason (``""``: go on)."""
+    safety = settings.safety
+
+    def record(batch: Batch) -> str:
+        for entry in batch.strides:
+            log.add_agent_row(entry, extra)
+        return log.stop_reason(safety.max_consecutive_falls, safety.max_divergences)
+
+    return record
+
+
+def walk_naive(
+    walker: Walker,
+    n_strides: int,
+    log: SessionLog,
+    settings: RunSettings,
+    *,
+    representation: str,
+    check_safety: bool = True,
+) -> str:
+    """Walk ``n_strides`` with the naive controller, checking safety after every batch.
+
+    Args:
+        walker: the walker.
+        n_strides: strides to walk.
+        log: where the strides are recorded.
+        settings: learning (batch size, features) and safety blocks.
+        representation: the state representation of the features.
+        check_safety: stop early by the safety rule (``False`` for reference walks).
+
+    Returns:
+        The stop reason (``""`` if it walked every stride).
+    """
+    safety = settings.safety
+    learning = settings.learning
+    batch = learning.batch_size
+    features = NaiveFeatures(representation, learning.n_harmonics, learning.phases, log.target_deg)
+    walked = 0
+    while walked < n_strides:
+        for _ in range(min(batch, n_strides - walked)):
+            record = walker.step_stride()
+            state, cost = features(record)
+            log.add_record(record, state=state, cost=cost)
+            walked += 1
+        if check_safety:
+            reason = log.stop_reason(safety.max_consecutive_falls, safety.max_divergences)
+            if reason:
+                return reason
+    return ""
+
+
+# ------------------------------------------------------------------------------- the targets
+def target_curve(plan: SubjectPlan, target: str) -> np.ndarray:
+    """The subject's target knee curve, shape ``(101,)``, degrees.
+
+    Raises:
+        WalkerError: a contralateral target of a subject who cannot walk.
+    """
+    if target == "normative":
+        return normative_knee_deg()
+    walker = Walker(plan.subject, seed=plan.target_seed)
+    try:
+        return contralateral_knee_deg(walker)
+    except RuntimeError as error:
+        raise WalkerError(f"no contralateral target: {error}", 0.0) from None
+
+
+def agent_target(target: str, curve: np.ndarray) -> np.ndarray | None:
+    """What the agent is given: ``None`` for the normative curve (its default)."""
+    return None if target == "normative" else curve
+
+
+# ---------------------------------------------------------------------- opening a session
+def subject_walker(plan: SubjectPlan, *, day: int | None = None) -> Walker:
+    """The subject's walker on its gait noise (``day``: that day's walker of a crossover).
+
+    Raises:
+        WalkerError: the subject cannot walk.
+    """
+    if day is None:
+        return Walker(plan.subject, seed=plan.walker_seed)
+    return Walker(plan.subject, seed=plan.walker_seed, day=day)
+
+
+@dataclass(frozen=True, slots=True)
+class Opening:
+    """A subject's opened session.
+
+    Attributes:
+        target_deg: the target curve, shape ``(101,)``, degrees.
+        walker: the subject's walker (``None`` when the job builds its own).
+    """
+
+    target_deg: np.ndarray
+    walker: Walker | None
+
+
+def open_subject(plan: SubjectPlan, target: str, *, walk: bool = True) -> Opening:
+    """The subject's target curve and (``walk``) walker, in that order.
+
+    Raises:
+        WalkerError: the subject cannot walk (for a contralateral target, or at all).
+    """
+    target_deg = target_curve(plan, target)
+    return Opening(target_deg, subject_walker(plan) if walk else None)
+
+
+class NotWalkedError(Exception):
+    """A job ends without walking; ``result`` is its result (:func:`subject_job` returns it).
+
+    Args:
+        result: the job's result, one discontinued row per session.
+    """
+
+    def __init__(self, result: dict[str, Any]) -> None:
+        super().__init__(result.get("reason", ""))
+        self.result = result
+
+
+@dataclass(frozen=True, slots=True)
+class SubjectSessions:
+    """The subject and the sessions one job records, and their rows when none was walked.
+
+    Attributes:
+        plan: the subject.
+        sessions: the 1-based sessions the job records.
+        arm_code: the code its rows carry (``""`` outside a crossover).
+        periods: its sessions are also its periods (a crossover); otherwise period 1.
+        missing: the kind's columns of a row that was not walked (its condition, and its
+            outcomes as NaN).
+    """
+
+    plan: SubjectPlan
+    sessions: tuple[int, ...]
+    arm_code: str = ""
+    periods: bool = False
+    missing: Mapping[str, Any] = field(default_factory=dict)
+
+    def open(self, target: str, *, walk: bool = True) -> Opening:
+        """The session's target curve and (``walk``) walker (:func:`open_subject`).
+
+        Raises:
+            NotWalkedError: the subject cannot walk (``cannot walk: ...``).
+        """
+        try:
+            return open_subject(self.plan, target, walk=walk)
+        except WalkerError as error:
+            raise self.cannot_walk(error) from None
+
+    def cannot_walk(self, error: WalkerError) -> NotWalkedError:
+        """The :class:`NotWalkedError` of a subject who cannot walk."""
+        return NotWalkedError(self.not_walked(f"cannot walk: {error}"))
+
+    def not_walked(self, reason: str, target: np.ndarray | None = None) -> dict[str, Any]:
+        """The job's result with no walking: one discontinued row per session."""
+        return not_walked_result(
+            self.plan,
+            sessions=self.sessions,
+            arm_code=self.arm_code,
+            reason=reason,
+            target=target,
+            extra=self.missing,
+            crossover=self.periods,
+        )
+
+
+def subject_job(function: JobFunction) -> JobFunction:
+    """Mark a job function: a :class:`NotWalkedError` raised inside it returns its result."""
+
+    @functools.wraps(function)
+    def run(*args: Any) -> dict[str, Any]:
+        try:
+            return function(*args)
+        except NotWalkedError as stop:
+            return stop.result
+
+    return run
