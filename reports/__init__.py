@@ -7,8 +7,10 @@ the pre-specified analyses of its protocol kind and writes ``DIR/report/``: ``re
 "ci_low", "ci_high", "p_value", "method", "n"}], "blinded": true | false}`` (NaN as null).
 
 Modules: :mod:`~reports.study` (loading), :mod:`~reports.crossover`, :mod:`~reports.survival`,
-:mod:`~reports.budget`, :mod:`~reports.representation` (analyses per protocol kind),
-:mod:`~reports.consort`, :mod:`~reports.baseline`, :mod:`~reports.safety` (every study),
+:mod:`~reports.budget`, :mod:`~reports.representation` (analyses per protocol kind, each with
+its report section, registered in :mod:`~reports.kinds`), :mod:`~reports.writer` (the report
+writer and the interface of a kind's section), :mod:`~reports.consort`,
+:mod:`~reports.baseline`, :mod:`~reports.safety` (every study),
 :mod:`~reports.figures`, :mod:`~reports.render`, :mod:`~reports.blinding`,
 :mod:`~reports.unsealed` (a blinded crossover's sealed data, once unblinded) and
 :mod:`~reports.report` (the whole report). This layer imports no simulation code.

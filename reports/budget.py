@@ -19,8 +19,12 @@ import scipy.stats
 import statsmodels.formula.api as smf
 from statsmodels.stats.multitest import multipletests
 
+from reports import figures
 from reports.populations import OUTCOME, subject_means
+from reports.render import Heading
 from reports.results import AnalysisResult, Estimate, fit_warnings
+from reports.study import Study
+from reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
 
 PROTOCOL = "step_budget"
 ALPHA = 0.05
@@ -229,3 +233,45 @@ def _fit_table(delta_max: float, tau: float, se_delta: float, se_tau: float) -> 
 def analyse(rows: pd.DataFrame) -> list[AnalysisResult]:
     """Run every step-budget analysis on the outcome sessions, in report order."""
     return [log2_budget_mixedlm(rows), budgets_vs_largest(rows), plateau_fit(rows)]
+
+
+# ---------------------------------------------------------------------------------------------
+# The report's section
+
+
+def section(
+    study: Study,
+    writer: ReportWriter,
+    rows: pd.DataFrame,
+    *,
+    seed: int,
+    key: dict[str, str] | None = None,
+) -> list[AnalysisResult]:
+    """Add the dose–response analyses and the plateau figure."""
+    results = analyse(rows)
+    writer.add(Heading("Results", 2))
+    writer.results(results, "Final RMSE against learning budget")
+    plateau = results[2]
+    writer.table(plateau.tables["budget_means"], "budget_means", "Means per budget")
+    writer.figure(
+        figures.plot_budget_response(plateau.tables["budget_means"], plateau.tables["plateau_fit"]),
+        "budget_response",
+        "Improvement in final knee RMSE over the naive controller against budget, with the "
+        "plateau fit.",
+    )
+    return results
+
+
+REPORT = ReportKind(
+    name=PROTOCOL,
+    title="learning-budget dose–response",
+    plan=(
+        "Linear mixed model of final knee RMSE on log2(budget) with a random intercept per "
+        "subject; each budget against the largest by paired t-tests with Holm-adjusted "
+        "p-values; a plateau fit improvement = delta_max·(1 - exp(-budget/tau)) of the "
+        "improvement over the naive controller, and the budget reaching 90% of the plateau "
+        "improvement (tau·ln 10), with the smallest tested budget at or beyond it."
+        + MISSING_OUTCOMES
+    ),
+    section=section,
+)

@@ -18,8 +18,13 @@ import scipy.stats
 import statsmodels.formula.api as smf
 from statsmodels.stats.power import TTestPower
 
+from reports import figures
+from reports.blinding import ARMS, CODES, interpretations
 from reports.populations import OUTCOME, subject_means
-from reports.results import AnalysisResult, Estimate, fit_warnings
+from reports.render import Bullets, Heading, Paragraph
+from reports.results import AnalysisResult, Estimate, fit_warnings, p_text
+from reports.study import Study
+from reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter, with_arm
 
 PROTOCOL = "blinded_crossover"
 #: Bootstrap resamples for the CI of d_z.
@@ -308,3 +313,59 @@ def analyse(
         effect_size_dz(differences, contrast=contrast, seed=seed),
     ]
     return results, differences
+
+
+# ---------------------------------------------------------------------------------------------
+# The report's section
+
+
+def section(
+    study: Study,
+    writer: ReportWriter,
+    rows: pd.DataFrame,
+    *,
+    seed: int,
+    key: dict[str, str] | None = None,
+) -> list[AnalysisResult]:
+    """Add the crossover's results: by arm code while blinded, by arm once unblinded (``key``)."""
+    reference, treatment = CODES if key is None else ARMS
+    suffix = "" if key is None else "_unblinded"
+    results, differences = analyse(
+        with_arm(rows, study, key=key), reference=reference, treatment=treatment, seed=seed
+    )
+    writer.add(Heading("Results", 2) if key is None else Heading("Unblinded results", 3))
+    writer.results(results, f"Arm effect on knee RMSE ({treatment} - {reference})", suffix=suffix)
+    writer.table(differences, f"per_subject_differences{suffix}", show=False)
+    compared = [r.estimates[0] for r in results[:3]]
+    writer.figure(
+        figures.plot_estimates(compared),
+        f"arm_effect{suffix}",
+        f"Arm effect {treatment} - {reference} on knee RMSE (deg) by analysis, with 95% CIs.",
+    )
+    if key is None:
+        primary = results[0]["arm_effect_mixedlm"]
+        writer.add(
+            Heading("Interpretation under each possible key", 3),
+            Paragraph(
+                f"The primary estimate B - A = {primary.estimate:+.2f} deg "
+                f"({p_text(primary.p_value)}) reads, depending on the sealed key:"
+            ),
+            Bullets(interpretations(primary)),
+        )
+    return results
+
+
+REPORT = ReportKind(
+    name=PROTOCOL,
+    title="blinded crossover: RL versus naive knee control",
+    plan=(
+        "Primary: linear mixed model knee_rmse_deg ~ C(arm) + C(period) + C(sequence) with a "
+        "random intercept per subject (REML); the arm effect B - A in degrees with its Wald 95% "
+        "CI. Sensitivity: paired t-test and Wilcoxon signed-rank test (Hodges–Lehmann shift with "
+        "the CI that inverts the test) on each subject's mean under B minus under A; effect "
+        "size d_z with a BCa bootstrap 95% CI; the number of subjects for 80% power at the "
+        "observed d_z. The result is stated under both possible keys before the key is opened."
+        + MISSING_OUTCOMES
+    ),
+    section=section,
+)

@@ -11,53 +11,32 @@ report. Outputs: ``report.md``, ``report.html`` (self-contained), ``results.json
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
 from pathlib import Path
 
 import pandas as pd
-from matplotlib.axes import Axes
 
-from reports import budget, crossover, figures, representation, survival, unsealed
+from reports import figures, unsealed
 from reports.baseline import table_one
 from reports.blinding import (
-    ARMS,
-    CODES,
     KEY_FILE,
     UnblindingRecord,
     append_log,
-    interpretations,
     recorded_blinded_sha256,
     seal,
     unseal,
 )
 from reports.consort import consort_flow
+from reports.kinds import REPORT_KINDS
 from reports.populations import OUTCOME, allocation_groups, outcome_sessions
-from reports.render import (
-    Block,
-    Bullets,
-    Code,
-    Heading,
-    Image,
-    Paragraph,
-    Table,
-    cell,
-    to_html,
-    to_markdown,
-)
-from reports.results import AnalysisResult, estimates_frame, format_p, json_safe, p_text
+from reports.render import Bullets, Code, Heading, Paragraph, to_html, to_markdown
+from reports.results import AnalysisResult, json_safe
 from reports.safety import falls_by_arm
 from reports.study import Study, load_study
 from reports.trajectories import arm_trajectories, target_curve
+from reports.writer import ReportWriter, with_arm
 
 #: The report's folder inside a study folder.
 REPORT_FOLDER = "report"
-
-_KIND_TITLES = {
-    "blinded_crossover": "blinded crossover: RL versus naive knee control",
-    "pretrained_vs_scratch": "pretrained versus from-scratch learning",
-    "step_budget": "learning-budget dose–response",
-    "representation_comparison": "Fourier versus time-domain state representation",
-}
 
 
 def write_report(study_dir: str | Path, *, unblind: bool = False) -> Path:
@@ -86,7 +65,7 @@ def write_report(study_dir: str | Path, *, unblind: bool = False) -> Path:
         if earlier_md.is_file()
         else None
     )
-    writer = _Writer(folder)
+    writer = ReportWriter(folder)
     seed = int(study.manifest["study"].get("seed") or 0)
 
     results = _blinded_report(study, writer, seed=seed)
@@ -132,76 +111,11 @@ def _last_line(text: str) -> str:
     return text.rstrip("\n").rsplit("\n", 1)[-1]
 
 
-class _Writer:
-    """Collects report blocks while writing figures and tables into the report folder."""
-
-    def __init__(self, folder: Path) -> None:
-        self.folder = folder
-        for sub in ("figures", "tables"):
-            (folder / sub).mkdir(parents=True, exist_ok=True)
-        # Stale outputs of an earlier run (an unblinded one) must not survive a blinded run.
-        for stale in [*(folder / "figures").glob("*.png"), *(folder / "tables").glob("*.csv")]:
-            stale.unlink()
-        self.blocks: list[Block] = []
-
-    def add(self, *blocks: Block) -> None:
-        self.blocks.extend(blocks)
-
-    def take(self) -> list[Block]:
-        blocks, self.blocks = self.blocks, []
-        return blocks
-
-    def figure(self, ax: Axes, name: str, caption: str) -> None:
-        path = figures.save(ax, self.folder / "figures" / f"{name}.png")
-        self.add(Image(path, f"figures/{name}.png", caption))
-
-    def table(
-        self, frame: pd.DataFrame, name: str, caption: str = "", *, show: bool = True
-    ) -> None:
-        frame.to_csv(self.folder / "tables" / f"{name}.csv", index=frame.index.name is not None)
-        if show:
-            self.add(Table(frame, caption))
-
-    def results(self, results: list[AnalysisResult], caption: str, *, suffix: str = "") -> None:
-        """Write ``analyses{suffix}.csv`` and every supporting table; show the estimates."""
-        frame = estimates_frame(results)
-        frame.to_csv(self.folder / "tables" / f"analyses{suffix}.csv", index=False)
-        self.add(Table(_display(frame), caption))
-        notes = [note for r in results for note in r.notes]
-        if notes:
-            self.add(Bullets(tuple(notes)))
-        for result in results:
-            for table_name, table in result.tables.items():
-                table.to_csv(self.folder / "tables" / f"{table_name}{suffix}.csv", index=False)
-
-
-def _display(frame: pd.DataFrame) -> pd.DataFrame:
-    """The estimates table as the report shows it."""
-
-    def ci(row: pd.Series) -> str:
-        if pd.isna(row["ci_low"]) or pd.isna(row["ci_high"]):
-            return ""
-        return f"{cell(float(row['ci_low']))} to {cell(float(row['ci_high']))}"
-
-    return pd.DataFrame(
-        {
-            "analysis": frame["name"],
-            "contrast": frame["contrast"],
-            "estimate": frame["estimate"],
-            "95% CI": frame.apply(ci, axis=1) if len(frame) else [],
-            "p": frame["p_value"].map(format_p),
-            "n": frame["n"],
-            "estimand": frame["estimand"],
-            "method": frame["method"],
-        }
-    )
-
-
 # ---------------------------------------------------------------------------------------------
 # The blinded (or open-label) report
 
 
-def _blinded_report(study: Study, writer: _Writer, *, seed: int) -> list[AnalysisResult]:
+def _blinded_report(study: Study, writer: ReportWriter, *, seed: int) -> list[AnalysisResult]:
     """Add the design, flow, Table 1, analyses, adverse events and figures; return results."""
     name = study.manifest["study"].get("name", study.path.name)
     writer.add(Heading(f"Study report: {name}", 1))
@@ -220,22 +134,21 @@ def _blinded_report(study: Study, writer: _Writer, *, seed: int) -> list[Analysi
     _flow(study, writer)
     sessions = study.test_sessions
     rows = outcome_sessions(sessions)
-    section: Callable[..., list[AnalysisResult]] = _SECTIONS[study.kind]
-    results = section(study, writer, rows, seed=seed)
+    results = REPORT_KINDS[study.kind].section(study, writer, rows, seed=seed)
     arm = "arm" if study.blinded_design else study.condition_column
-    _adverse_events(writer, _with_arm(sessions, study, key=None), arm=arm, name="adverse_events")
+    _adverse_events(writer, with_arm(sessions, study, key=None), arm=arm, name="adverse_events")
     _outcome_figures(study, writer, rows, key=None)
     return results
 
 
-def _design(study: Study, writer: _Writer, *, seed: int) -> None:
+def _design(study: Study, writer: ReportWriter, *, seed: int) -> None:
     manifest = study.manifest
     protocol = manifest["protocol"]
     outcome = manifest.get("outcome", {})
     jobs = manifest.get("jobs") or {}
     seeds = _seed_table(manifest.get("seeds"))
     items = [
-        f"Protocol: {protocol['kind']} ({_KIND_TITLES[protocol['kind']]}), file "
+        f"Protocol: {protocol['kind']} ({REPORT_KINDS[protocol['kind']].title}), file "
         f"{protocol.get('path', '?')}, SHA-256 {protocol.get('sha256', '?')}",
         f"Study seed: {manifest['study'].get('seed')}; cohort seed: "
         f"{study.cohort_metadata.get('seed')}; bootstrap seed of this report: {seed}"
@@ -268,7 +181,7 @@ def _design(study: Study, writer: _Writer, *, seed: int) -> None:
         writer.table(seeds, "seeds", show=False)
     if protocol.get("text"):
         writer.add(Code(str(protocol["text"]), "The protocol file, verbatim"))
-    writer.add(Heading("Pre-specified analysis"), Paragraph(_PLANS[study.kind]))
+    writer.add(Heading("Pre-specified analysis"), Paragraph(REPORT_KINDS[study.kind].plan))
 
 
 def _seed_table(seeds: object) -> pd.DataFrame | None:
@@ -285,46 +198,7 @@ def _seed_table(seeds: object) -> pd.DataFrame | None:
     return pd.DataFrame(rows, columns=["scope", "id", "name", "seed"])
 
 
-_MISSING = (
-    " The outcome of a discontinued session counts as missing; mixed models use every observed "
-    "session, paired analyses the subjects observed under every condition."
-)
-_PLANS = {
-    "blinded_crossover": (
-        "Primary: linear mixed model knee_rmse_deg ~ C(arm) + C(period) + C(sequence) with a "
-        "random intercept per subject (REML); the arm effect B - A in degrees with its Wald 95% "
-        "CI. Sensitivity: paired t-test and Wilcoxon signed-rank test (Hodges–Lehmann shift with "
-        "the CI that inverts the test) on each subject's mean under B minus under A; effect "
-        "size d_z with a BCa bootstrap 95% CI; the number of subjects for 80% power at the "
-        "observed d_z. The result is stated under both possible keys before the key is opened."
-        + _MISSING
-    ),
-    "pretrained_vs_scratch": (
-        "Strides to convergence, censored at the budget: Kaplan–Meier curve per init with the "
-        "median and its 95% CI; log-rank test (stratified by subject when every subject ran "
-        "both inits); restricted mean strides to convergence up to the budget (RMST), which "
-        "stays defined when a median is not reached, with bootstrap 95% CIs. Final tracking "
-        "RMSE: paired t-test of pretrained minus scratch." + _MISSING
-    ),
-    "step_budget": (
-        "Linear mixed model of final knee RMSE on log2(budget) with a random intercept per "
-        "subject; each budget against the largest by paired t-tests with Holm-adjusted "
-        "p-values; a plateau fit improvement = delta_max·(1 - exp(-budget/tau)) of the "
-        "improvement over the naive controller, and the budget reaching 90% of the plateau "
-        "improvement (tau·ln 10), with the smallest tested budget at or beyond it." + _MISSING
-    ),
-    "representation_comparison": (
-        "Table II across the cohort: per representation, ΔBE% (the learned Q against the fitted "
-        "no-control baseline on held-out transitions; about 0 = no control knowledge), ΔBE% "
-        "by eq. (18) as the paper prints it (dominated by the initial weights' error), "
-        "iterations to convergence and knee RMSE as means with t 95% CIs; paired differences "
-        "(Fourier - time) in the held-out ΔBE% and in knee RMSE by paired t-tests; normalised "
-        "Bellman-error curves as mean ± 95% band across subjects." + _MISSING
-    ),
-}
-
-
-def _flow(study: Study, writer: _Writer) -> None:
+def _flow(study: Study, writer: ReportWriter) -> None:
     flow = consort_flow(study)
     writer.add(Heading("Flow of subjects"))
     writer.figure(figures.plot_consort(flow), "consort", "Flow of subjects (CONSORT).")
@@ -339,113 +213,7 @@ def _flow(study: Study, writer: _Writer) -> None:
     )
 
 
-def _with_arm(sessions: pd.DataFrame, study: Study, *, key: dict[str, str] | None) -> pd.DataFrame:
-    """Add the ``arm`` column: the code while blinded, the arm name once unblinded."""
-    if not study.blinded_design:
-        return sessions.assign(arm=sessions[study.condition_column])
-    arm = sessions["arm_code"] if key is None else sessions["arm_code"].map(key)
-    return sessions.assign(arm=arm)
-
-
-def _crossover_section(
-    study: Study,
-    writer: _Writer,
-    rows: pd.DataFrame,
-    *,
-    seed: int,
-    key: dict[str, str] | None = None,
-) -> list[AnalysisResult]:
-    reference, treatment = CODES if key is None else ARMS
-    suffix = "" if key is None else "_unblinded"
-    results, differences = crossover.analyse(
-        _with_arm(rows, study, key=key), reference=reference, treatment=treatment, seed=seed
-    )
-    writer.add(Heading("Results", 2) if key is None else Heading("Unblinded results", 3))
-    writer.results(results, f"Arm effect on knee RMSE ({treatment} - {reference})", suffix=suffix)
-    writer.table(differences, f"per_subject_differences{suffix}", show=False)
-    compared = [r.estimates[0] for r in results[:3]]
-    writer.figure(
-        figures.plot_estimates(compared),
-        f"arm_effect{suffix}",
-        f"Arm effect {treatment} - {reference} on knee RMSE (deg) by analysis, with 95% CIs.",
-    )
-    if key is None:
-        primary = results[0]["arm_effect_mixedlm"]
-        writer.add(
-            Heading("Interpretation under each possible key", 3),
-            Paragraph(
-                f"The primary estimate B - A = {primary.estimate:+.2f} deg "
-                f"({p_text(primary.p_value)}) reads, depending on the sealed key:"
-            ),
-            Bullets(interpretations(primary)),
-        )
-    return results
-
-
-def _pretrained_section(
-    study: Study, writer: _Writer, rows: pd.DataFrame, *, seed: int
-) -> list[AnalysisResult]:
-    sessions = study.test_sessions
-    stopped = sessions["discontinued"] & ~sessions["converged"]
-    # A run stopped early is censored where it stopped, not at the budget.
-    timed = sessions.assign(
-        converged_stride=sessions["converged_stride"].where(
-            ~stopped, sessions[["converged_stride", "strides"]].min(axis=1)
-        )
-    )
-    results = [survival.convergence(timed, seed=seed), survival.final_rmse(rows)]
-    writer.add(Heading("Results", 2))
-    writer.results(results, "Pretrained versus scratch")
-    writer.table(results[0].tables["km_summary"], "km_summary", "Convergence by init")
-    writer.figure(
-        figures.plot_convergence(results[0].tables["km_curves"]),
-        "convergence_km",
-        "Kaplan–Meier curves of strides to convergence (censored at the budget).",
-    )
-    return results
-
-
-def _budget_section(
-    study: Study, writer: _Writer, rows: pd.DataFrame, *, seed: int
-) -> list[AnalysisResult]:
-    results = budget.analyse(rows)
-    writer.add(Heading("Results", 2))
-    writer.results(results, "Final RMSE against learning budget")
-    plateau = results[2]
-    writer.table(plateau.tables["budget_means"], "budget_means", "Means per budget")
-    writer.figure(
-        figures.plot_budget_response(plateau.tables["budget_means"], plateau.tables["plateau_fit"]),
-        "budget_response",
-        "Improvement in final knee RMSE over the naive controller against budget, with the "
-        "plateau fit.",
-    )
-    return results
-
-
-def _representation_section(
-    study: Study, writer: _Writer, rows: pd.DataFrame, *, seed: int
-) -> list[AnalysisResult]:
-    results = representation.analyse(rows, study.learning_curves)
-    writer.add(Heading("Results", 2))
-    writer.table(results[0].tables["table_ii"], "table_ii", "Table II across the cohort")
-    writer.results(results, "Representation comparison")
-    writer.figure(
-        figures.plot_be_curves(results[0].tables["be_curves"]),
-        "be_curves",
-        "Normalised Bellman error per iteration (mean ± 95% band across subjects).",
-    )
-    return results
-
-
-_SECTIONS: dict[str, Callable[..., list[AnalysisResult]]] = {
-    "blinded_crossover": _crossover_section,
-    "pretrained_vs_scratch": _pretrained_section,
-    "step_budget": _budget_section,
-    "representation_comparison": _representation_section,
-}
-
-
-def _adverse_events(writer: _Writer, sessions: pd.DataFrame, *, arm: str, name: str) -> None:
+def _adverse_events(writer: ReportWriter, sessions: pd.DataFrame, *, arm: str, name: str) -> None:
     writer.add(Heading("Adverse events", 2 if name == "adverse_events" else 3))
     writer.table(
         falls_by_arm(sessions, arm), name, "Falls by arm (every session, discontinued too)"
@@ -453,12 +221,12 @@ def _adverse_events(writer: _Writer, sessions: pd.DataFrame, *, arm: str, name: 
 
 
 def _outcome_figures(
-    study: Study, writer: _Writer, rows: pd.DataFrame, *, key: dict[str, str] | None
+    study: Study, writer: ReportWriter, rows: pd.DataFrame, *, key: dict[str, str] | None
 ) -> None:
     suffix = "" if key is None else "_unblinded"
     arm = "arm"
     keys = ["subject_id", "session"]
-    labelled = _with_arm(rows, study, key=key)
+    labelled = with_arm(rows, study, key=key)
     curves = study.knee_curves.drop(columns=["arm"], errors="ignore").merge(
         labelled[[*keys, arm]], on=keys, how="inner"
     )
@@ -486,7 +254,7 @@ def _outcome_figures(
 
 def _unblinded_report(
     study: Study,
-    writer: _Writer,
+    writer: ReportWriter,
     key: dict[str, str],
     record: UnblindingRecord,
     *,
@@ -504,10 +272,10 @@ def _unblinded_report(
         ),
     )
     rows = outcome_sessions(study.test_sessions)
-    results = _crossover_section(study, writer, rows, seed=seed, key=key)
+    results = REPORT_KINDS[study.kind].section(study, writer, rows, seed=seed, key=key)
     _adverse_events(
         writer,
-        _with_arm(study.test_sessions, study, key=key),
+        with_arm(study.test_sessions, study, key=key),
         arm="arm",
         name="adverse_events_unblinded",
     )
@@ -520,7 +288,7 @@ def _unblinded_report(
     return results
 
 
-def _sealed_data(study: Study, writer: _Writer, key: dict[str, str]) -> None:
+def _sealed_data(study: Study, writer: ReportWriter, key: dict[str, str]) -> None:
     """The sealed files' content: the RL arm's learning curve, impedances, reasons."""
     subjects = study.test_subject_ids
     rl_code = next(code for code, arm in key.items() if arm == "rl")

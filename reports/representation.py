@@ -15,8 +15,12 @@ import numpy as np
 import pandas as pd
 import scipy.stats
 
+from reports import figures
 from reports.populations import OUTCOME, subject_means
+from reports.render import Heading
 from reports.results import AnalysisResult, Estimate
+from reports.study import Study
+from reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
 
 PROTOCOL = "representation_comparison"
 REFERENCE, TREATMENT = "time", "fourier"
@@ -177,3 +181,43 @@ def analyse(rows: pd.DataFrame, learning_curves: pd.DataFrame) -> list[AnalysisR
     curves = be_curves(learning_curves, rows)
     table = AnalysisResult(table.title, table.estimates, {**table.tables, "be_curves": curves})
     return [table, paired_differences(rows)]
+
+
+# ---------------------------------------------------------------------------------------------
+# The report's section
+
+
+def section(
+    study: Study,
+    writer: ReportWriter,
+    rows: pd.DataFrame,
+    *,
+    seed: int,
+    key: dict[str, str] | None = None,
+) -> list[AnalysisResult]:
+    """Add Table II, the paired differences and the Bellman-error curves."""
+    results = analyse(rows, study.learning_curves)
+    writer.add(Heading("Results", 2))
+    writer.table(results[0].tables["table_ii"], "table_ii", "Table II across the cohort")
+    writer.results(results, "Representation comparison")
+    writer.figure(
+        figures.plot_be_curves(results[0].tables["be_curves"]),
+        "be_curves",
+        "Normalised Bellman error per iteration (mean ± 95% band across subjects).",
+    )
+    return results
+
+
+REPORT = ReportKind(
+    name=PROTOCOL,
+    title="Fourier versus time-domain state representation",
+    plan=(
+        "Table II across the cohort: per representation, ΔBE% (the learned Q against the fitted "
+        "no-control baseline on held-out transitions; about 0 = no control knowledge), ΔBE% "
+        "by eq. (18) as the paper prints it (dominated by the initial weights' error), "
+        "iterations to convergence and knee RMSE as means with t 95% CIs; paired differences "
+        "(Fourier - time) in the held-out ΔBE% and in knee RMSE by paired t-tests; normalised "
+        "Bellman-error curves as mean ± 95% band across subjects." + MISSING_OUTCOMES
+    ),
+    section=section,
+)

@@ -197,7 +197,7 @@ def load_study(path: str | Path) -> Study:
             f"has two rows for one subject_id × session (subject {first}); expected one",
             source=str(folder / FILES["sessions"]),
         )
-    if kind == "blinded_crossover":
+    if sealed:  # a blinded study's sessions carry arm codes only
         codes = sorted(set(sessions["arm_code"]) - {"A", "B"})
         if codes:
             raise InputError(
@@ -289,8 +289,11 @@ def _empty(columns: Mapping[str, str]) -> pd.DataFrame:
     return pd.DataFrame({name: pd.Series(dtype=dtypes[kind]) for name, kind in columns.items()})
 
 
-# The sessions columns that identify a session's condition in the other tables.
-_CONDITION_KEYS = frozenset({"init", "budget_strides", "representation", "phase"})
+# The sessions columns that identify a session's condition in the other tables, in any kind.
+_CONDITION_KEYS = frozenset(
+    [name for names in contract.IDENTIFYING_COLUMNS.values() for name in names]
+    + [column.name for columns in contract.STRIDE_CONDITIONS.values() for column in columns]
+)
 
 
 def read_table(

@@ -17,8 +17,12 @@ import pandas as pd
 import scipy.stats
 from statsmodels.duration.survfunc import SurvfuncRight, survdiff
 
+from reports import figures
 from reports.populations import OUTCOME, complete_subjects, subject_means
+from reports.render import Heading
 from reports.results import AnalysisResult, Estimate
+from reports.study import Study
+from reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
 
 PROTOCOL = "pretrained_vs_scratch"
 #: The compared inits: ``TREATMENT - REFERENCE``.
@@ -253,3 +257,50 @@ def final_rmse(sessions: pd.DataFrame) -> AnalysisResult:
         n=n,
     )
     return AnalysisResult("Final tracking RMSE", (result,), tables=tables)
+
+
+# ---------------------------------------------------------------------------------------------
+# The report's section
+
+
+def section(
+    study: Study,
+    writer: ReportWriter,
+    rows: pd.DataFrame,
+    *,
+    seed: int,
+    key: dict[str, str] | None = None,
+) -> list[AnalysisResult]:
+    """Add the convergence survival analysis and the final RMSE of pretrained versus scratch."""
+    sessions = study.test_sessions
+    stopped = sessions["discontinued"] & ~sessions["converged"]
+    # A run stopped early is censored where it stopped, not at the budget.
+    timed = sessions.assign(
+        converged_stride=sessions["converged_stride"].where(
+            ~stopped, sessions[["converged_stride", "strides"]].min(axis=1)
+        )
+    )
+    results = [convergence(timed, seed=seed), final_rmse(rows)]
+    writer.add(Heading("Results", 2))
+    writer.results(results, "Pretrained versus scratch")
+    writer.table(results[0].tables["km_summary"], "km_summary", "Convergence by init")
+    writer.figure(
+        figures.plot_convergence(results[0].tables["km_curves"]),
+        "convergence_km",
+        "Kaplan–Meier curves of strides to convergence (censored at the budget).",
+    )
+    return results
+
+
+REPORT = ReportKind(
+    name=PROTOCOL,
+    title="pretrained versus from-scratch learning",
+    plan=(
+        "Strides to convergence, censored at the budget: Kaplan–Meier curve per init with the "
+        "median and its 95% CI; log-rank test (stratified by subject when every subject ran "
+        "both inits); restricted mean strides to convergence up to the budget (RMST), which "
+        "stays defined when a median is not reached, with bootstrap 95% CIs. Final tracking "
+        "RMSE: paired t-test of pretrained minus scratch." + MISSING_OUTCOMES
+    ),
+    section=section,
+)

@@ -1,0 +1,138 @@
+"""The report's writer and the interface of a protocol kind's section of it.
+
+:class:`ReportWriter` collects the report's blocks while it writes figures and tables into the
+report folder. Each protocol kind's analysis module (``reports/crossover.py``, ...) gives the
+report one :class:`ReportKind`: the kind's title, its pre-specified analysis plan and the
+function that adds its results section; :mod:`reports.kinds` registers them by name.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import pandas as pd
+from matplotlib.axes import Axes
+
+from reports import figures
+from reports.render import Block, Bullets, Image, Table, cell
+from reports.results import AnalysisResult, estimates_frame, format_p
+
+if TYPE_CHECKING:
+    from reports.study import Study
+
+#: ``section(study, writer, rows, *, seed, key=None)``: add a kind's results section and
+#: return its analyses; ``rows`` are the outcome sessions of the test subjects, ``key`` the
+#: opened allocation key of an unblinded (sealed) study.
+Section = Callable[..., list[AnalysisResult]]
+
+
+@dataclass(frozen=True, slots=True)
+class ReportKind:
+    """What a protocol kind's analysis module gives the report.
+
+    Attributes:
+        name: the protocol kind, as ``manifest.json`` names it.
+        title: what the kind compares, after its name in the design section.
+        plan: the pre-specified analysis, in words.
+        section: adds the results section (see :data:`Section`).
+    """
+
+    name: str
+    title: str
+    plan: str
+    section: Section
+
+
+class ReportWriter:
+    """Collects report blocks while writing figures and tables into the report folder.
+
+    Args:
+        folder: the report folder; its ``figures/`` and ``tables/`` are emptied of earlier
+            outputs.
+    """
+
+    def __init__(self, folder: Path) -> None:
+        self.folder = folder
+        for sub in ("figures", "tables"):
+            (folder / sub).mkdir(parents=True, exist_ok=True)
+        # Stale outputs of an earlier run (an unblinded one) must not survive a blinded run.
+        for stale in [*(folder / "figures").glob("*.png"), *(folder / "tables").glob("*.csv")]:
+            stale.unlink()
+        self.blocks: list[Block] = []
+
+    def add(self, *blocks: Block) -> None:
+        """Append blocks to the report."""
+        self.blocks.extend(blocks)
+
+    def take(self) -> list[Block]:
+        """The blocks added since the last ``take``."""
+        blocks, self.blocks = self.blocks, []
+        return blocks
+
+    def figure(self, ax: Axes, name: str, caption: str) -> None:
+        """Save ``figures/<name>.png`` and show it."""
+        path = figures.save(ax, self.folder / "figures" / f"{name}.png")
+        self.add(Image(path, f"figures/{name}.png", caption))
+
+    def table(
+        self, frame: pd.DataFrame, name: str, caption: str = "", *, show: bool = True
+    ) -> None:
+        """Write ``tables/<name>.csv`` and (``show``) show it."""
+        frame.to_csv(self.folder / "tables" / f"{name}.csv", index=frame.index.name is not None)
+        if show:
+            self.add(Table(frame, caption))
+
+    def results(self, results: list[AnalysisResult], caption: str, *, suffix: str = "") -> None:
+        """Write ``analyses{suffix}.csv`` and every supporting table; show the estimates."""
+        frame = estimates_frame(results)
+        frame.to_csv(self.folder / "tables" / f"analyses{suffix}.csv", index=False)
+        self.add(Table(_display(frame), caption))
+        notes = [note for r in results for note in r.notes]
+        if notes:
+            self.add(Bullets(tuple(notes)))
+        for result in results:
+            for table_name, table in result.tables.items():
+                table.to_csv(self.folder / "tables" / f"{table_name}{suffix}.csv", index=False)
+
+
+def _display(frame: pd.DataFrame) -> pd.DataFrame:
+    """The estimates table as the report shows it."""
+
+    def ci(row: pd.Series) -> str:
+        if pd.isna(row["ci_low"]) or pd.isna(row["ci_high"]):
+            return ""
+        return f"{cell(float(row['ci_low']))} to {cell(float(row['ci_high']))}"
+
+    return pd.DataFrame(
+        {
+            "analysis": frame["name"],
+            "contrast": frame["contrast"],
+            "estimate": frame["estimate"],
+            "95% CI": frame.apply(ci, axis=1) if len(frame) else [],
+            "p": frame["p_value"].map(format_p),
+            "n": frame["n"],
+            "estimand": frame["estimand"],
+            "method": frame["method"],
+        }
+    )
+
+
+def with_arm(
+    sessions: pd.DataFrame, study: Study, *, key: Mapping[str, str] | None
+) -> pd.DataFrame:
+    """Add the ``arm`` column: the condition of an open-label study; in a blinded one the code
+    while blinded, the arm name once unblinded (``key``)."""
+    if not study.blinded_design:
+        return sessions.assign(arm=sessions[study.condition_column])
+    arm = sessions["arm_code"] if key is None else sessions["arm_code"].map(key)
+    return sessions.assign(arm=arm)
+
+
+#: The plans' common last sentence: how a discontinued session's outcome counts.
+MISSING_OUTCOMES = (
+    " The outcome of a discontinued session counts as missing; mixed models use every observed "
+    "session, paired analyses the subjects observed under every condition."
+)
