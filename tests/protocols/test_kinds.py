@@ -1,0 +1,76 @@
+"""The registry of protocol kinds (protocols/kinds/): one module per kind, nothing kind-specific
+elsewhere in protocols/."""
+
+from __future__ import annotations
+
+import ast
+import importlib
+import typing
+from pathlib import Path
+
+import pytest
+
+import protocols
+from infra import study_folder as contract
+from protocols import expand, load_protocol, shipped_protocols
+from protocols.kinds import KINDS, job_function
+
+PROTOCOLS = Path(protocols.__file__).parent
+
+
+def test_the_registry_holds_every_kind_of_the_contract_in_its_order():
+    assert tuple(KINDS) == contract.KINDS
+    assert protocols.KINDS is KINDS
+
+
+@pytest.mark.parametrize("name", contract.KINDS)
+def test_each_kind_is_its_own_module_and_takes_its_columns_from_the_contract(name):
+    kind = KINDS[name]
+    module = importlib.import_module(f"protocols.kinds.{name}")
+    assert module.KIND is kind and kind.name == name
+    hints = typing.get_type_hints(kind.schema)
+    assert typing.get_args(hints["kind"]) == (name,)
+    assert kind.sealed == (name in contract.SEALED_KINDS)
+    assert kind.session_conditions == contract.SESSION_CONDITIONS[name]
+    assert kind.identifying == contract.IDENTIFYING_COLUMNS[name]
+    names = contract.names(kind.stride_conditions)
+    assert names[: len(kind.identifying)] == kind.identifying
+    for function_name, function in kind.jobs.items():
+        assert job_function(function_name) is function
+
+
+@pytest.mark.parametrize("shipped", shipped_protocols())
+def test_every_job_of_a_design_is_a_job_function_of_its_kind(shipped):
+    design = expand(load_protocol(shipped))
+    kind = KINDS[design.kind]
+    assert design.jobs
+    assert {job.function for job in design.jobs} <= set(kind.jobs)
+    assert all(type(job.entry).__module__ == f"protocols.kinds.{kind.name}" for job in design.jobs)
+
+
+def _code_strings(source: str) -> set[str]:
+    """The string constants of ``source`` that are not docstrings."""
+    tree = ast.parse(source)
+    docstrings = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
+            first = node.body[0] if node.body else None
+            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
+                docstrings.add(id(first.value))
+    return {
+        node.value
+        for node in ast.walk(tree)
+        if isinstance(node, ast.Constant)
+        and isinstance(node.value, str)
+        and id(node) not in docstrings
+    }
+
+
+def test_no_module_outside_the_kinds_names_a_kind_or_its_job_functions():
+    names = set(KINDS) | {name for kind in KINDS.values() for name in kind.jobs}
+    offences = {}
+    for path in sorted(PROTOCOLS.glob("*.py")):  # protocols/kinds/ is a sub-folder
+        named = _code_strings(path.read_text(encoding="utf-8")) & names
+        if named:
+            offences[path.name] = sorted(named)
+    assert offences == {}
