@@ -19,8 +19,8 @@ from protocols.plan import Job, Role, RunSettings, SubjectPlan
 from protocols.schema import StudyProtocol
 from protocols.sessions import JobFunction
 
-#: Raises nothing itself: returns the ``InputError`` about a field path, located at its line,
-#: for the caller to raise (``raise fail("must be ...", "protocol.days")``).
+#: ``fail(message, field_path)``: the ``InputError`` about a field path, located at its line in
+#: the protocol file, for the caller to raise (``raise fail("must be ...", "protocol.days")``).
 Fail = Callable[[str, str], InputError]
 
 
