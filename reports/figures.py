@@ -159,6 +159,51 @@ def plot_subject_outcomes(
     return ax
 
 
+def plot_fall_rates(
+    rates: pd.DataFrame, by_subject: pd.DataFrame, *, ax: Axes | None = None
+) -> Axes:
+    """Falls per 1000 strides: each arm's rate with its exact 95 % CI, and each subject's rate.
+
+    Args:
+        rates: :func:`reports.safety.fall_rates` (``arm``, ``falls_per_1000_strides``,
+            ``ci_low``, ``ci_high``).
+        by_subject: :func:`reports.safety.falls_by_subject` (``falls_<arm>``, ``strides_<arm>``).
+        ax: where to draw (a new figure if ``None``).
+    """
+    ax = ax or new_axes(6.0, 4.0)
+    levels = list(rates["arm"])
+    per_subject = np.array(
+        [
+            1000.0
+            * by_subject[f"falls_{level}"].to_numpy(float)
+            / np.maximum(by_subject[f"strides_{level}"].to_numpy(float), 1.0)
+            for level in levels
+        ]
+    )
+    positions = np.arange(len(levels))
+    for column in per_subject.T:  # one grey line per subject, across the arms
+        ax.plot(positions, column, color="0.6", linewidth=0.7, alpha=0.7, zorder=1)
+    for k, row in rates.iterrows():
+        rate = row["falls_per_1000_strides"]
+        error = [[rate - row["ci_low"]], [row["ci_high"] - rate]]
+        ax.errorbar(
+            [positions[k]],
+            [rate],
+            yerr=error,
+            fmt="o",
+            capsize=5,
+            color=arm_colour(row["arm"], levels),
+            zorder=2,
+            label=f"{arm_name(row['arm'])}: {rate:.1f} ({int(row['falls'])} falls)",
+        )
+    ax.set_xticks(positions, [arm_name(level) for level in levels])
+    ax.set_xlim(-0.5, len(levels) - 0.5)
+    ax.set_ylabel("falls per 1000 strides")
+    ax.set_title("Falls: arm rate with exact 95% CI; grey: each subject")
+    ax.legend(frameon=False, fontsize=8)
+    return ax
+
+
 def _tick(column: str, value: object) -> str:
     return f"period {value}" if column == "period" else arm_name(value)
 

@@ -94,3 +94,13 @@ def test_falls_by_subject_is_one_row_per_subject():
     table = falls_by_subject(sessions_with_ratio(4, n_subjects=5), "arm")
     assert list(table.columns) == ["subject_id", "falls_A", "falls_B", "strides_A", "strides_B"]
     assert len(table) == 5 and (table["strides_A"] == 1500).all()
+
+
+def test_the_falls_figure_draws_each_arm_and_each_subject():
+    from reports.figures import plot_fall_rates
+
+    sessions = sessions_with_ratio(5, n_subjects=6)
+    ax = plot_fall_rates(fall_rates(sessions, "arm"), falls_by_subject(sessions, "arm"))
+    assert len(ax.lines) >= 6  # one grey line per subject (plus the error bars' own)
+    labels = [text.get_text() for text in ax.get_legend().get_texts()]
+    assert len(labels) == 2 and labels[0].startswith("arm A:")
