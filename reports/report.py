@@ -29,8 +29,8 @@ from reports.consort import consort_flow
 from reports.kinds import REPORT_KINDS
 from reports.populations import OUTCOME, allocation_groups, outcome_sessions
 from reports.render import Bullets, Code, Heading, Paragraph, to_html, to_markdown
-from reports.results import AnalysisResult, json_safe
-from reports.safety import falls_by_arm
+from reports.results import AnalysisResult, Estimate, json_safe
+from reports.safety import fall_rate_ratio, fall_rates, falls_by_arm, falls_by_subject
 from reports.study import Study, load_study
 from reports.trajectories import arm_trajectories, target_curve
 from reports.writer import ReportWriter, with_arm
@@ -136,9 +136,11 @@ def _blinded_report(study: Study, writer: ReportWriter, *, seed: int) -> list[An
     rows = outcome_sessions(sessions)
     results = REPORT_KINDS[study.kind].section(study, writer, rows, seed=seed)
     arm = "arm" if study.blinded_design else study.condition_column
-    _adverse_events(writer, with_arm(sessions, study, key=None), arm=arm, name="adverse_events")
+    safety = _adverse_events(
+        study, writer, with_arm(sessions, study, key=None), arm=arm, name="adverse_events"
+    )
     _outcome_figures(study, writer, rows, key=None)
-    return results
+    return [*results, *safety]
 
 
 def _design(study: Study, writer: ReportWriter, *, seed: int) -> None:
@@ -213,11 +215,56 @@ def _flow(study: Study, writer: ReportWriter) -> None:
     )
 
 
-def _adverse_events(writer: ReportWriter, sessions: pd.DataFrame, *, arm: str, name: str) -> None:
+def _adverse_events(
+    study: Study, writer: ReportWriter, sessions: pd.DataFrame, *, arm: str, name: str
+) -> list[AnalysisResult]:
+    """Falls by arm: counts, exact rates, by subject, a figure and (two arms) the rate ratio."""
     writer.add(Heading("Adverse events", 2 if name == "adverse_events" else 3))
     writer.table(
         falls_by_arm(sessions, arm), name, "Falls by arm (every session, discontinued too)"
     )
+    rates = fall_rates(sessions, arm)
+    writer.table(
+        rates,
+        f"{name}_rates",
+        "Falls per 1000 strides by arm with exact Poisson 95% CIs (pooled over sessions and "
+        "subjects: the CI ignores that falls cluster in subjects; the rate ratio below does not)",
+    )
+    by_subject = falls_by_subject(sessions, arm)
+    writer.table(by_subject, f"{name}_by_subject", "Falls and strides by subject and arm")
+    writer.figure(
+        figures.plot_fall_rates(rates, by_subject),
+        f"{name}_falls",
+        "Falls per 1000 strides: each arm's rate with its exact 95% CI; grey lines, each subject.",
+    )
+    levels = sorted(str(level) for level in sessions[arm].unique())
+    if len(levels) != 2:
+        return []
+    reference, treatment = levels
+    ratio = fall_rate_ratio(sessions, arm, treatment=treatment, reference=reference)
+    suffix = "" if name == "adverse_events" else "_unblinded"
+    result = AnalysisResult(
+        "Safety: fall-rate ratio",
+        (
+            Estimate(
+                name="fall_rate_ratio",
+                protocol=study.kind,
+                estimand="ratio of fall rates per stride between arms (unitless)",
+                contrast=f"{treatment} / {reference}",
+                estimate=ratio.ratio,
+                ci_low=ratio.ci_low,
+                ci_high=ratio.ci_high,
+                p_value=ratio.p_value,
+                method=ratio.method,
+                n=ratio.n_subjects,
+            ),
+        ),
+        notes=(f"fall-rate ratio not estimable: {ratio.reason}",) if ratio.reason else (),
+    )
+    writer.results(
+        [result], f"Fall-rate ratio ({treatment} / {reference})", suffix=f"_safety{suffix}"
+    )
+    return [result]
 
 
 def _outcome_figures(
@@ -273,7 +320,8 @@ def _unblinded_report(
     )
     rows = outcome_sessions(study.test_sessions)
     results = REPORT_KINDS[study.kind].section(study, writer, rows, seed=seed, key=key)
-    _adverse_events(
+    results += _adverse_events(
+        study,
         writer,
         with_arm(study.test_sessions, study, key=key),
         arm="arm",

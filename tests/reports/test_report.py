@@ -10,6 +10,7 @@ import subprocess
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 from matplotlib.image import imread
 
@@ -79,8 +80,24 @@ def test_blinded_crossover_results_names_and_contrast(reports_written):
     results = _strict_json(reports_written["blinded_crossover"] / "results.json")
     names = [a["name"] for a in results["analyses"]]
     assert names[:3] == ["arm_effect_mixedlm", "paired_t", "wilcoxon"]
-    assert {a["contrast"] for a in results["analyses"]} == {"B - A"}
-    assert results["analyses"][-1]["p_value"] is None  # power: NaN written as null
+    *outcome, safety = results["analyses"]
+    assert {a["contrast"] for a in outcome} == {"B - A"}
+    assert outcome[-1]["p_value"] is None  # power: NaN written as null
+    # Safety comes last: the fall-rate ratio of the codes, clustered by subject.
+    assert safety["name"] == "fall_rate_ratio" and safety["contrast"] == "B / A"
+    assert "Poisson GEE" in safety["method"]
+
+
+@pytest.mark.parametrize("kind", KINDS)
+def test_every_report_analyses_falls(reports_written, kind):
+    folder = reports_written[kind]
+    rates = pd.read_csv(folder / "tables" / "adverse_events_rates.csv")
+    assert {"falls_per_1000_strides", "ci_low", "ci_high"} <= set(rates.columns)
+    assert (rates["ci_low"] <= rates["falls_per_1000_strides"]).all()
+    assert (folder / "tables" / "adverse_events_by_subject.csv").is_file()
+    assert (folder / "figures" / "adverse_events_falls.png").stat().st_size > 5_000
+    text = (folder / "report.md").read_text(encoding="utf-8")
+    assert "Falls per 1000 strides by arm" in text
 
 
 def test_report_restates_design_and_records_its_hash(reports_written, crossover):
@@ -130,12 +147,18 @@ def test_unblinded_report(unblinded, crossover, reports_written):
     results = _strict_json(unblinded / "results.json")
     blinded = _strict_json(reports_written["blinded_crossover"] / "results.json")
     assert results["blinded"] is False
-    assert {a["contrast"] for a in results["analyses"]} == {"rl - naive"}
+    *outcome, safety = results["analyses"]
+    *blinded_outcome, blinded_safety = blinded["analyses"]
+    assert {a["contrast"] for a in outcome} == {"rl - naive"}
     sign = 1.0 if crossover.key["B"] == "rl" else -1.0
-    for mine, theirs in zip(results["analyses"], blinded["analyses"], strict=True):
+    for mine, theirs in zip(outcome, blinded_outcome, strict=True):
         assert mine["name"] == theirs["name"]
         if mine["name"] != "power_n_subjects":
             assert mine["estimate"] == pytest.approx(sign * theirs["estimate"], abs=1e-6)
+    assert safety["name"] == blinded_safety["name"] == "fall_rate_ratio"
+    assert safety["contrast"] == "rl / naive"
+    if safety["estimate"] is not None:  # B / A, or its reciprocal when A is the agent
+        assert safety["estimate"] == pytest.approx(blinded_safety["estimate"] ** sign, rel=1e-6)
     primary = results["analyses"][0]
     assert primary["ci_low"] < crossover.truth["rl_minus_naive_deg"] < primary["ci_high"]
 
