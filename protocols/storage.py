@@ -41,6 +41,7 @@ from typing import Any
 
 import numpy as np
 
+from gait.cycle import CYCLE_POINTS
 from infra import study_folder as contract
 from infra.build import to_plain
 from infra.errors import InputError
@@ -410,7 +411,7 @@ def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]
     for r in ordered:
         for row in r["targets"]:
             rows = targets.setdefault(row["subject_id"], [])
-            if len(rows) < 101:
+            if len(rows) < CYCLE_POINTS:  # one curve per subject, however many jobs hold it
                 rows.append(row)
     target_rows = [row for plan in design.subjects for row in targets.get(plan.subject_id, [])]
     write(contract.TARGET.file, csv_bytes(target_rows, TARGET_COLUMNS))
