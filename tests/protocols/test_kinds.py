@@ -3,7 +3,6 @@ elsewhere in protocols/."""
 
 from __future__ import annotations
 
-import ast
 import importlib
 import typing
 from pathlib import Path
@@ -14,6 +13,7 @@ import protocols
 from infra import study_folder as contract
 from protocols import expand, load_protocol, shipped_protocols
 from protocols.kinds import KINDS, job_function
+from tests.sources import code_strings
 
 PROTOCOLS = Path(protocols.__file__).parent
 
@@ -48,29 +48,11 @@ def test_every_job_of_a_design_is_a_job_function_of_its_kind(shipped):
     assert all(type(job.entry).__module__ == f"protocols.kinds.{kind.name}" for job in design.jobs)
 
 
-def _code_strings(source: str) -> set[str]:
-    """The string constants of ``source`` that are not docstrings."""
-    tree = ast.parse(source)
-    docstrings = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
-            first = node.body[0] if node.body else None
-            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
-                docstrings.add(id(first.value))
-    return {
-        node.value
-        for node in ast.walk(tree)
-        if isinstance(node, ast.Constant)
-        and isinstance(node.value, str)
-        and id(node) not in docstrings
-    }
-
-
 def test_no_module_outside_the_kinds_names_a_kind_or_its_job_functions():
     names = set(KINDS) | {name for kind in KINDS.values() for name in kind.jobs}
     offences = {}
     for path in sorted(PROTOCOLS.glob("*.py")):  # protocols/kinds/ is a sub-folder
-        named = _code_strings(path.read_text(encoding="utf-8")) & names
+        named = code_strings(path.read_text(encoding="utf-8")) & names
         if named:
             offences[path.name] = sorted(named)
     assert offences == {}

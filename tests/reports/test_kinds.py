@@ -3,13 +3,13 @@ kind, nothing kind-specific in the rest of reports/."""
 
 from __future__ import annotations
 
-import ast
 import sys
 from pathlib import Path
 
 import reports
 from infra import study_folder as contract
 from reports.kinds import REPORT_KINDS
+from tests.sources import code_strings
 
 REPORTS = Path(reports.__file__).parent
 
@@ -22,30 +22,13 @@ def test_every_kind_of_the_contract_has_its_report_in_order():
         assert kind.title and kind.plan
 
 
-def _code_strings(source: str) -> set[str]:
-    tree = ast.parse(source)
-    docstrings = set()
-    for node in ast.walk(tree):
-        if isinstance(node, ast.Module | ast.ClassDef | ast.FunctionDef | ast.AsyncFunctionDef):
-            first = node.body[0] if node.body else None
-            if isinstance(first, ast.Expr) and isinstance(first.value, ast.Constant):
-                docstrings.add(id(first.value))
-    return {
-        node.value
-        for node in ast.walk(tree)
-        if isinstance(node, ast.Constant)
-        and isinstance(node.value, str)
-        and id(node) not in docstrings
-    }
-
-
 def test_only_the_analysis_modules_name_a_kind():
     analysis = {Path(sys.modules[k.section.__module__].__file__) for k in REPORT_KINDS.values()}
     offences = {}
     for path in sorted(REPORTS.glob("*.py")):
         if path in analysis:
             continue
-        named = _code_strings(path.read_text(encoding="utf-8")) & set(contract.KINDS)
+        named = code_strings(path.read_text(encoding="utf-8")) & set(contract.KINDS)
         if named:
             offences[path.name] = sorted(named)
     assert offences == {}
