@@ -9,6 +9,7 @@ budget reaching 90% of the plateau improvement is ``tau · ln 10``.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
@@ -22,7 +23,13 @@ from statsmodels.stats.multitest import multipletests
 from reports import figures
 from reports.populations import OUTCOME, subject_means
 from reports.render import Heading
-from reports.results import AnalysisResult, Estimate, fit_warnings
+from reports.results import (
+    NOT_ESTIMABLE_ERRORS,
+    AnalysisResult,
+    Estimate,
+    fit_warnings,
+    not_estimable,
+)
 from reports.study import Study
 from reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
 
@@ -44,27 +51,36 @@ def log2_budget_mixedlm(rows: pd.DataFrame) -> AnalysisResult:
     data = rows[["subject_id", "budget_strides", OUTCOME]].reset_index(drop=True)
     data = data.assign(log2_budget=np.log2(data["budget_strides"].astype(float)))
     formula = f"{OUTCOME} ~ log2_budget"
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        fit = smf.mixedlm(formula, data, groups=data["subject_id"]).fit(reml=True)
-    low, high = fit.conf_int(alpha=ALPHA).loc["log2_budget"]
-    notes = list(fit_warnings(caught))
-    estimate = Estimate(
+    template = Estimate(
         name="rmse_log2_budget_mixedlm",
         protocol=PROTOCOL,
         estimand="change in final knee RMSE per doubling of the learning budget (deg)",
         contrast="per doubling of budget_strides",
-        estimate=float(fit.fe_params["log2_budget"]),
-        ci_low=float(low),
-        ci_high=float(high),
-        p_value=float(fit.pvalues["log2_budget"]),
+        estimate=float("nan"),
         method=(
             f"linear mixed model {formula} (log2_budget = log2(budget_strides)), random "
             "intercept per subject, REML (statsmodels MixedLM); Wald 95% CI"
         ),
         n=int(data["subject_id"].nunique()),
     )
-    return AnalysisResult("Final RMSE against log2(budget)", (estimate,), notes=tuple(notes))
+    title = "Final RMSE against log2(budget)"
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            fit = smf.mixedlm(formula, data, groups=data["subject_id"]).fit(reml=True)
+        except NOT_ESTIMABLE_ERRORS as error:
+            reason = f"the model cannot be fitted on {template.n} subjects: {error}"
+            return AnalysisResult(title, (not_estimable(template, reason),))
+    low, high = fit.conf_int(alpha=ALPHA).loc["log2_budget"]
+    notes = list(fit_warnings(caught))
+    estimate = dataclasses.replace(
+        template,
+        estimate=float(fit.fe_params["log2_budget"]),
+        ci_low=float(low),
+        ci_high=float(high),
+        p_value=float(fit.pvalues["log2_budget"]),
+    )
+    return AnalysisResult(title, (estimate,), notes=tuple(notes))
 
 
 def budgets_vs_largest(rows: pd.DataFrame) -> AnalysisResult:

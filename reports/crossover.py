@@ -9,6 +9,7 @@ knee RMSE.
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 
@@ -22,7 +23,14 @@ from reports import figures
 from reports.blinding import ARMS, CODES, interpretations
 from reports.populations import OUTCOME, subject_means
 from reports.render import Bullets, Heading, Paragraph
-from reports.results import AnalysisResult, Estimate, fit_warnings, p_text
+from reports.results import (
+    NOT_ESTIMABLE_ERRORS,
+    AnalysisResult,
+    Estimate,
+    fit_warnings,
+    not_estimable,
+    p_text,
+)
 from reports.study import Study
 from reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter, with_arm
 
@@ -55,9 +63,29 @@ def arm_effect_mixedlm(
     terms += [f"C({name})" for name in ("period", "sequence") if rows[name].nunique() > 1]
     formula = f"{outcome} ~ " + " + ".join(terms)
     data = rows[["subject_id", "arm", "period", "sequence", outcome]].reset_index(drop=True)
+    template = Estimate(
+        name="arm_effect_mixedlm",
+        protocol=PROTOCOL,
+        estimand=(
+            "difference in mean knee RMSE between arms (deg), adjusted for period and sequence"
+        ),
+        contrast=f"{treatment} - {reference}",
+        estimate=float("nan"),
+        method=(
+            f"linear mixed model {formula}, random intercept per subject, REML "
+            "(statsmodels MixedLM); Wald 95% CI"
+        ),
+        n=int(data["subject_id"].nunique()),
+    )
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        fit = smf.mixedlm(formula, data, groups=data["subject_id"]).fit(reml=True)
+        try:
+            fit = smf.mixedlm(formula, data, groups=data["subject_id"]).fit(reml=True)
+        except NOT_ESTIMABLE_ERRORS as error:
+            reason = f"the model cannot be fitted on {template.n} subjects: {error}"
+            return AnalysisResult(
+                "Primary analysis: linear mixed model", (not_estimable(template, reason),)
+            )
     term = f"{terms[0]}[T.{treatment}]"
     low, high = fit.conf_int(alpha=ALPHA).loc[term]
     notes = list(fit_warnings(caught))
@@ -71,22 +99,12 @@ def arm_effect_mixedlm(
         }
     )
     params.index.name = "term"
-    estimate = Estimate(
-        name="arm_effect_mixedlm",
-        protocol=PROTOCOL,
-        estimand=(
-            "difference in mean knee RMSE between arms (deg), adjusted for period and sequence"
-        ),
-        contrast=f"{treatment} - {reference}",
+    estimate = dataclasses.replace(
+        template,
         estimate=float(fit.fe_params[term]),
         ci_low=float(low),
         ci_high=float(high),
         p_value=float(fit.pvalues[term]),
-        method=(
-            f"linear mixed model {formula}, random intercept per subject, REML "
-            "(statsmodels MixedLM); Wald 95% CI"
-        ),
-        n=int(data["subject_id"].nunique()),
     )
     return AnalysisResult(
         "Primary analysis: linear mixed model",
@@ -342,8 +360,13 @@ def section(
         f"arm_effect{suffix}",
         f"Arm effect {treatment} - {reference} on knee RMSE (deg) by analysis, with 95% CIs.",
     )
-    if key is None:
-        primary = results[0]["arm_effect_mixedlm"]
+    primary = results[0]["arm_effect_mixedlm"]
+    if key is None and primary.reason:
+        writer.add(
+            Heading("Interpretation under each possible key", 3),
+            Paragraph(f"The primary analysis is not estimable: {primary.reason}."),
+        )
+    elif key is None:
         writer.add(
             Heading("Interpretation under each possible key", 3),
             Paragraph(

@@ -257,9 +257,9 @@ def _adverse_events(
                 p_value=ratio.p_value,
                 method=ratio.method,
                 n=ratio.n_subjects,
+                reason=ratio.reason,
             ),
         ),
-        notes=(f"fall-rate ratio not estimable: {ratio.reason}",) if ratio.reason else (),
     )
     writer.results(
         [result], f"Fall-rate ratio ({treatment} / {reference})", suffix=f"_safety{suffix}"

@@ -30,6 +30,7 @@ ESTIMATE_KEYS: tuple[str, ...] = (
     "p_value",
     "method",
     "n",
+    "reason",
 )
 
 
@@ -77,6 +78,8 @@ class Estimate:
         p_value: two-sided p-value (NaN where no test).
         method: the statistical method and the library function that computed it.
         n: the number of subjects the estimate rests on.
+        reason: why it could not be estimated on these data ("" when it was; then the
+            numbers are NaN and ``results.json`` holds ``null`` with this reason).
     """
 
     name: str
@@ -89,10 +92,14 @@ class Estimate:
     p_value: float = math.nan
     method: str = ""
     n: int = 0
+    reason: str = ""
 
     def to_dict(self) -> dict[str, Any]:
-        """Return the ``results.json`` record: :data:`ESTIMATE_KEYS`, JSON-safe."""
-        return json_safe({key: getattr(self, key) for key in ESTIMATE_KEYS})
+        """Return the ``results.json`` record: :data:`ESTIMATE_KEYS`, JSON-safe (an empty
+        ``reason`` as ``null``)."""
+        record = {key: getattr(self, key) for key in ESTIMATE_KEYS}
+        record["reason"] = self.reason or None
+        return json_safe(record)
 
 
 @dataclass(frozen=True)
@@ -171,3 +178,26 @@ def estimates_frame(results: list[AnalysisResult]) -> pd.DataFrame:
     if not frames:
         return pd.DataFrame(columns=list(ESTIMATE_KEYS))
     return pd.concat(frames, ignore_index=True)
+
+
+#: Errors of a model fit that mean "these data cannot identify the model" (too few subjects or
+#: observations for its terms), not a bug: the analysis is reported as not estimable.
+NOT_ESTIMABLE_ERRORS: tuple[type[Exception], ...] = (np.linalg.LinAlgError, ValueError)
+
+
+def not_estimable(estimate: Estimate, reason: str) -> Estimate:
+    """``estimate`` with its numbers NaN and ``reason`` saying why (``not estimable (...)``)."""
+    nan = math.nan
+    return Estimate(
+        name=estimate.name,
+        protocol=estimate.protocol,
+        estimand=estimate.estimand,
+        contrast=estimate.contrast,
+        estimate=nan,
+        ci_low=nan,
+        ci_high=nan,
+        p_value=nan,
+        method=estimate.method,
+        n=estimate.n,
+        reason=reason,
+    )

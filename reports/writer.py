@@ -102,6 +102,8 @@ def _display(frame: pd.DataFrame) -> pd.DataFrame:
     """The estimates table as the report shows it."""
 
     def ci(row: pd.Series) -> str:
+        if row.get("reason"):
+            return f"not estimable ({row['reason']})"
         if pd.isna(row["ci_low"]) or pd.isna(row["ci_high"]):
             return ""
         return f"{cell(float(row['ci_low']))} to {cell(float(row['ci_high']))}"

@@ -156,7 +156,7 @@ def test_results_object_exports(fitted):
     frame = result.to_frame()
     assert list(frame.columns) == [
         "name", "protocol", "estimand", "contrast", "estimate", "ci_low", "ci_high",
-        "p_value", "method", "n",
+        "p_value", "method", "n", "reason",
     ]  # fmt: skip
     assert result.to_dict()["estimates"][0]["name"] == "paired_t"
     assert "paired_t: B - A = " in result.summary()
