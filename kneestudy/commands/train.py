@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -12,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from infra.errors import InputError
+from kneestudy import jsonout
 from kneestudy.commands.walk import add_subject_options, resolve_subject
 from kneestudy.progress import ProgressDisplay
 
@@ -253,7 +253,7 @@ def _run(args: argparse.Namespace) -> int:
     if args.plot:
         _plot(args.plot, agent, curves_naive, curves_learned, title=_title(result))
     if args.json:
-        print(json.dumps(result, indent=2))
+        print(jsonout.dumps(result))
     else:
         _print_table(result)
     return 0

@@ -3,14 +3,13 @@
 from __future__ import annotations
 
 import argparse
-import json
-import math
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
 from infra.errors import InputError
+from kneestudy import jsonout
 
 
 def add_subject_options(parser: argparse.ArgumentParser) -> None:
@@ -108,19 +107,10 @@ def run(args: argparse.Namespace) -> int:
         plot_walk(records, args.plot, title=walk_title(subject, args.strides), summary=summary)
     summary = {"subject_id": subject.subject_id, **summary}
     if args.json:
-        print(json.dumps(_without_nan(summary), indent=2, allow_nan=False))
+        print(jsonout.dumps(summary))
     else:
         _print_table(summary)
     return 0
-
-
-def _without_nan(value: Any) -> Any:
-    """``value`` with every NaN float (an undefined feature) as ``None``: strict JSON."""
-    if isinstance(value, dict):
-        return {key: _without_nan(item) for key, item in value.items()}
-    if isinstance(value, float) and math.isnan(value):
-        return None
-    return value
 
 
 def _print_table(summary: dict[str, Any]) -> None:

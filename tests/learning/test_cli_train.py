@@ -20,14 +20,19 @@ JSON_KEYS = {
 }  # fmt: skip
 
 
+def _no_nan(token: str) -> None:
+    raise AssertionError(f"--json wrote the non-JSON token {token}")
+
+
 def test_json_has_every_documented_key_and_the_agent_is_saved(tmp_path, capsys):
     agent_file, png = tmp_path / "agent.npz", tmp_path / "train.png"
     args = ["train", "--representation", "time", "--strides", "12", "--eval-strides", "3"]
     args += ["--ceiling-strides", "0"]
     assert main([*args, "--json", "--save-agent", str(agent_file), "--plot", str(png)]) == 0
-    result = json.loads(capsys.readouterr().out)
+    result = json.loads(capsys.readouterr().out, parse_constant=_no_nan)  # strict JSON
     assert set(result) >= JSON_KEYS
     assert result["rmse_best_fixed_deg"] is None and result["safety"] is True
+    assert result["delta_be_pct"] is None  # one iteration: nothing held out yet
     assert result["iterations"] == 1 and result["representation"] == "time"
     assert result["be_initial"] > 0 and np.isfinite(result["be_final"])
     assert 3.0 < result["rmse_naive_deg"] < 40.0 and 3.0 < result["rmse_learned_deg"] < 40.0
