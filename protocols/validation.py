@@ -21,8 +21,6 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-import yaml
-
 from cohort import CohortSpec
 from infra.build import build
 from infra.errors import InputError
@@ -154,15 +152,6 @@ def parse_protocol(
         document = parse_yaml(text, source=source)
     except RecursionError:
         raise InputError("invalid YAML: an alias refers to itself", source=source) from None
-    except yaml.reader.ReaderError as error:
-        # infra.yamlfile creates its loader outside its own error handling, so a character
-        # YAML does not allow (e.g. NUL) arrives here as a bare ReaderError.
-        line = text[: error.position].count("\n") + 1
-        raise InputError(
-            f"invalid YAML: character #x{error.character:04x} is not allowed ({error.reason})",
-            source=source,
-            line=line,
-        ) from None
     data = document.data
     if data is None:
         raise InputError(

@@ -252,37 +252,31 @@ def crossover_arm(entry: CrossoverArmEntry, seed: int) -> dict[str, Any]:
         agent = make_agent(settings, seed=seed, target_deg=agent_target(outcome.target, target))
     first_be = math.nan
     stopped = ""
+
+    def not_walked(session: int, reason: str) -> None:
+        sessions.append(
+            session_row(
+                plan,
+                session=session,
+                period=session,
+                arm_code=entry.arm_code,
+                log=None,
+                outcome=None,
+                reason=reason,
+            )
+        )
+
     for session in entry.sessions:
         identity = {"subject_id": plan.subject_id, "session": session, "arm_code": entry.arm_code}
         if stopped:
-            sessions.append(
-                session_row(
-                    plan,
-                    session=session,
-                    period=session,
-                    arm_code=entry.arm_code,
-                    log=None,
-                    outcome=None,
-                    reason=f"not walked: {stopped}",
-                )
-            )
+            not_walked(session, f"not walked: {stopped}")
             continue
         log = SessionLog(target, phases, width)
         try:
             walker = subject_walker(plan, day=session)
         except WalkerError as error:
             stopped = f"cannot walk on day {session}: {error}"
-            sessions.append(
-                session_row(
-                    plan,
-                    session=session,
-                    period=session,
-                    arm_code=entry.arm_code,
-                    log=None,
-                    outcome=None,
-                    reason=stopped,
-                )
-            )
+            not_walked(session, stopped)
             continue
         if agent is not None:
             iterations, reason = train(agent, walker, entry.strides_per_session, log, settings)

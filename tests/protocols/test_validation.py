@@ -422,3 +422,10 @@ def test_non_utf8_or_random_bytes_never_crash(text):
 def test_a_self_referencing_alias_is_an_input_error(tmp_path):
     message = error_of(tmp_path, "study: &a [*a]\n")
     assert message.startswith("x.yaml")
+
+
+def test_a_character_yaml_forbids_is_named_with_its_line(tmp_path):
+    text = "study:\n  name: x\x00\n"
+    assert error_of(tmp_path, text) == (
+        "x.yaml:2: invalid YAML: unacceptable character #x0000: special characters are not allowed"
+    )
