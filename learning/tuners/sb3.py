@@ -209,6 +209,11 @@ class SB3Tuner:
                     verbose=0,
                     **self._algorithm_kwargs(),
                 )
+                # Without a logger of its own, every learn() call makes an empty
+                # SB3-<date> folder in the temporary directory (SB3's configure_logger).
+                from stable_baselines3.common.logger import Logger
+
+                self.model.set_logger(Logger(folder=None, output_formats=[]))
             else:
                 self.model.set_env(self._env)
         remaining = int(n_strides)

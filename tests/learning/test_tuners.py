@@ -286,6 +286,18 @@ def test_sb3_learns_in_the_agreed_shape_and_repeats_on_the_cpu():
     assert logs[0] == logs[1]
 
 
+def test_sb3_leaves_no_log_folders_behind(tmp_path, monkeypatch):
+    pytest.importorskip("stable_baselines3")
+    # SB3 makes its default log folders under SB3_LOGDIR, else the temporary directory.
+    monkeypatch.setenv("SB3_LOGDIR", str(tmp_path / "sb3"))
+    monkeypatch.setattr("tempfile.tempdir", str(tmp_path))
+    params = {"algorithm": "SAC", "algorithm_kwargs": {"learning_starts": 20}}
+    tuner = _tuner("sb3", params)
+    for _ in range(2):
+        tuner.fit(SignedWalker(1), 25)
+    assert list(tmp_path.iterdir()) == []
+
+
 def test_sb3_without_the_extra_names_it(monkeypatch):
     import builtins
 
