@@ -601,6 +601,13 @@ kernel frees it when the run ends or is killed.
 Written by `kneestudy report DIR [--unblind]` (see `reports/`): `report.html` (self-contained),
 `report.md` (its last line is its own SHA-256), `results.json`, `figures/*.png`, `tables/*.csv`,
 and `unblinding_log.txt` (one timestamped line per unblinding).
+
+## `power/`
+Written by `kneestudy power DIR` (blinded crossovers; see `reports/power.py`): `power.json` (the
+curve and how it was made: analysis, contrast, effect, injected or observed, pilot subjects, SD
+of the per-subject differences, alpha, seed, and per number of subjects the replicates,
+rejections, not-estimable replicates, power, its exact 95% Monte-Carlo CI and the analytic
+paired t-test power), `power.csv` (the points) and `power_curve.png`.
 """
 
 

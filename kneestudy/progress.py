@@ -5,6 +5,8 @@ On a terminal one line is redrawn in place: a bar, counts and a rate. It shows t
 * a study (``kneestudy run``): the display is :func:`protocols.runner.run_study`'s ``progress``
   callback; it draws the planned strides done, jobs done, strides/s and the ETA, and off a
   terminal (a log file, CI) writes one plain line per finished job instead;
+* other counted work (``kneestudy power``'s model fits): :meth:`ProgressDisplay.count`, on a
+  terminal only;
 * a training (``kneestudy train``): :meth:`ProgressDisplay.strides` after every learning batch
   (the hook of :func:`learning.session.train_and_evaluate`) draws the learning strides done, the
   strides/s since the display started and a note; off a terminal it writes nothing.
@@ -93,6 +95,26 @@ class ProgressDisplay:
         rate = done / max(time.perf_counter() - self._started, 1e-9)
         fraction = done / total if total else 1.0
         self._redraw(f"{label} {bar(fraction)} {done}/{total} strides {rate:.0f}/s {note}")
+
+    def count(self, done: int, total: int, *, label: str, unit: str) -> None:
+        """Show ``done`` of ``total`` units of other work (terminal only), e.g. model fits.
+
+        Args:
+            done: units finished so far.
+            total: units planned.
+            label: what is working (``"power"``).
+            unit: the plural of what is counted (``"fits"``).
+        """
+        if not self.tty:
+            return
+        elapsed = max(time.perf_counter() - self._started, 1e-9)
+        rate = done / elapsed
+        eta = (total - done) / rate if rate > 0 else None
+        fraction = done / total if total else 1.0
+        self._redraw(
+            f"{label} {bar(fraction)} {done}/{total} {unit} {rate:.1f}/s "
+            f"ETA {format_duration(eta)}"
+        )
 
     def close(self) -> None:
         """End the redrawn line."""

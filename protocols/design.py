@@ -83,6 +83,11 @@ class Design:
         sealed = {**self.allocation_key, "nonce": self.key_nonce}
         return (json.dumps(sealed, indent=2, sort_keys=True) + "\n").encode()
 
+    def warnings(self) -> tuple[str, ...]:
+        """What makes the design too small for its kind's primary analysis (may be empty)."""
+        settings = self.loaded.settings
+        return KINDS[settings.kind].design_warnings(settings.protocol, self.subjects)
+
     def describe(self) -> str:
         """A text description: subjects, sequences and jobs (what ``kneestudy validate`` prints)."""
         settings = self.loaded.settings
@@ -103,6 +108,7 @@ class Design:
                 parts.append(f"  sequence {plan.sequence}")
             lines.append("".join(parts))
         lines += KINDS[settings.kind].describe(settings.protocol, self.subjects)
+        lines += [f"Warning: {text}" for text in self.warnings()]
         total = sum(job.planned_strides for job in self.jobs)
         lines.append(f"Jobs: {len(self.jobs)}, {total} strides planned")
         for job in self.jobs:

@@ -365,14 +365,7 @@ def mcid_power(d: np.ndarray, *, contrast: str, mcid_deg: float) -> tuple[Estima
         reason = "the SD of the per-subject differences is undefined or 0"
         return not_estimable(at_mcid, reason), not_estimable(needed, reason)
     effect = mcid_deg / sd
-    # scipy's noncentral t directly: statsmodels' TTestPower.power returns NaN once the power
-    # is within about 1e-13 of 1 (a large standardised MCID).
-    n_subjects = len(d)
-    critical = scipy.stats.t.ppf(1 - ALPHA / 2, n_subjects - 1)
-    shifted = scipy.stats.nct(n_subjects - 1, effect * math.sqrt(n_subjects))
-    # The far tail is below 1e-30 whenever its cdf underflows to NaN.
-    far_tail = float(shifted.cdf(-critical))
-    power = float(shifted.sf(critical)) + (far_tail if math.isfinite(far_tail) else 0.0)
+    power = paired_t_power(effect, len(d))
     try:
         n = float(
             TTestPower().solve_power(
@@ -385,6 +378,28 @@ def mcid_power(d: np.ndarray, *, contrast: str, mcid_deg: float) -> tuple[Estima
         dataclasses.replace(at_mcid, estimate=power),
         dataclasses.replace(needed, estimate=math.ceil(n) if math.isfinite(n) else math.nan),
     )
+
+
+def paired_t_power(effect_size: float, n_subjects: int, *, alpha: float = ALPHA) -> float:
+    """Power of a two-sided one-sample (paired) t-test, from the noncentral t.
+
+    Args:
+        effect_size: standardised mean difference ``mean(d) / SD(d)``.
+        n_subjects: number of pairs (>= 2).
+        alpha: two-sided significance level.
+
+    Returns:
+        The probability of rejecting ``mean(d) = 0``; the same as statsmodels'
+        ``TTestPower().power`` where that is defined (it returns NaN within about 1e-13 of 1).
+    """
+    if n_subjects < 2 or not math.isfinite(effect_size):
+        return math.nan
+    df = n_subjects - 1
+    critical = scipy.stats.t.ppf(1 - alpha / 2, df)
+    shifted = scipy.stats.nct(df, effect_size * math.sqrt(n_subjects))
+    # The far tail is below 1e-30 whenever its cdf underflows to NaN.
+    far_tail = float(shifted.cdf(-critical))
+    return float(shifted.sf(critical)) + (far_tail if math.isfinite(far_tail) else 0.0)
 
 
 def _dz(d: np.ndarray, axis: int = -1) -> np.ndarray:

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import matplotlib
 import numpy as np
@@ -18,6 +19,9 @@ from matplotlib.figure import Figure
 
 from reports.consort import ConsortFlow
 from reports.results import Estimate
+
+if TYPE_CHECKING:
+    from reports.power import PowerCurve
 
 #: One colour per arm or condition label, the same in every figure.
 ARM_COLOURS: dict[str, str] = {
@@ -514,4 +518,51 @@ def plot_consort(flow: ConsortFlow, *, ax: Axes | None = None) -> Axes:
             f"{flow.complete.get(group, 0)} with every condition",
         )
     ax.set_title("Flow of subjects (CONSORT)")
+    return ax
+
+
+def plot_power_curve(curve: PowerCurve, *, ax: Axes | None = None) -> Axes:
+    """Simulated power per number of subjects (95 % Monte-Carlo CIs) over the analytic curve.
+
+    Args:
+        curve: :func:`reports.power.simulate_power`'s result.
+        ax: where to draw (a new figure if ``None``).
+    """
+    from reports.crossover import TARGET_POWER, paired_t_power
+
+    ax = ax or new_axes(6.0, 4.0)
+    table = curve.table()
+    n = table["n_subjects"].to_numpy(int)
+    grid = np.arange(2, max(int(n.max()), 2) + 1)
+    standardised = (
+        curve.effect_deg / curve.sd_differences_deg if curve.sd_differences_deg > 0 else np.nan
+    )
+    ax.plot(
+        grid,
+        [paired_t_power(standardised, int(k), alpha=curve.alpha) for k in grid],
+        color="0.4",
+        linestyle="--",
+        label="analytic: paired t-test (statsmodels/scipy)",
+    )
+    power = table["power"].to_numpy(float)
+    ax.errorbar(
+        n,
+        power,
+        yerr=[power - table["ci_low"].to_numpy(float), table["ci_high"].to_numpy(float) - power],
+        fmt="o",
+        capsize=4,
+        color=ARM_COLOURS["rl"],
+        label=f"simulated: {curve.analysis} analysis, {int(table['reps'].iloc[0])} replicates",
+    )
+    ax.axhline(TARGET_POWER, color="0.7", linewidth=0.8)
+    ax.set_ylim(0.0, 1.02)
+    ax.set_xlabel("subjects")
+    ax.set_ylabel(f"power (two-sided alpha {curve.alpha:g})")
+    what = "injected" if curve.injected else "observed, post hoc"
+    ax.set_title(
+        f"Power for {curve.contrast} = {curve.effect_deg:+.2f} deg ({what}); "
+        f"pilot of {curve.pilot_subjects}, SD(d) {curve.sd_differences_deg:.2f} deg",
+        fontsize=9,
+    )
+    ax.legend(frameon=False, fontsize=8, loc="lower right")
     return ax

@@ -13,7 +13,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         description=(
             "Validate a study protocol (every error names the file, line, field and what was "
             "expected) and print its design: the subjects, the crossover sequences and the jobs "
-            "with their planned strides. Nothing is simulated."
+            "with their planned strides, and a warning where the design is too small for its "
+            "kind's primary analysis. Nothing is simulated."
         ),
         epilog="Example: kneestudy validate quickstart (a shipped protocol) or a path.",
     )

@@ -107,6 +107,17 @@ def no_description(protocol: Any, plans: Sequence[SubjectPlan]) -> tuple[str, ..
     return ()
 
 
+def fewer_than_two_subjects(protocol: Any, plans: Sequence[SubjectPlan]) -> tuple[str, ...]:
+    """The warning every kind shares: paired analyses and t intervals need 2 test subjects."""
+    n = sum(plan.role == "test" for plan in plans)
+    if n >= 2:
+        return ()
+    return (
+        f"{n} test subject(s): the report's paired analyses, t intervals and mixed models need "
+        "at least 2 and will read 'not estimable'",
+    )
+
+
 def the_tuner_block(settings: StudyProtocol) -> tuple[tuple[str, Any], ...]:
     """For kinds that run the protocol's one ``tuner`` block."""
     return (("tuner", settings.tuner),)
@@ -149,6 +160,8 @@ class ProtocolKind:
             and the sealed key.
         cohort_size: ``cohort_size(protocol)``: the cohort size its block fixes, if any.
         describe: ``describe(protocol, plans)``: lines it adds to the design's description.
+        design_warnings: ``design_warnings(protocol, plans)``: what makes the design too small
+            for its primary analysis (``kneestudy validate`` prints each as a warning).
         extra_tables: tables only this kind writes (``pretraining.csv``).
         state_representations: the representations whose widest state pads ``state_*`` in
             ``strides.parquet``; ``None``: the ``learning.representation``.
@@ -166,6 +179,9 @@ class ProtocolKind:
     allocate: Callable[[Any, int, int], Allocation] = every_subject_tested
     cohort_size: Callable[[Any], CohortSize | None] = no_cohort_size
     describe: Callable[[Any, Sequence[SubjectPlan]], tuple[str, ...]] = no_description
+    design_warnings: Callable[[Any, Sequence[SubjectPlan]], tuple[str, ...]] = (
+        fewer_than_two_subjects
+    )
     extra_tables: tuple[ExtraTable, ...] = ()
     state_representations: tuple[str, ...] | None = None
     tuner_blocks: Callable[[StudyProtocol], tuple[tuple[str, Any], ...]] = the_tuner_block

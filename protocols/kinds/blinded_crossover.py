@@ -187,6 +187,22 @@ def describe(protocol: BlindedCrossover, plans: Sequence[SubjectPlan]) -> tuple[
     )
 
 
+def design_warnings(protocol: BlindedCrossover, plans: Sequence[SubjectPlan]) -> tuple[str, ...]:
+    """Where the primary mixed model has no within-subject degree of freedom for its residual
+    variance: ``subjects x (days - 1)`` within-subject contrasts less ``days - 1`` periods and
+    the arm. (Sequences confounded with subjects leave the arm effect, a within-subject
+    contrast, estimable.)"""
+    n = sum(plan.role == "test" for plan in plans)
+    within = n * (protocol.days - 1) - protocol.days
+    if n >= 2 and within >= 1:
+        return ()
+    return (
+        f"{n} test subject(s) over {protocol.days} days leave the primary mixed model "
+        f"{max(within, 0)} within-subject degree(s) of freedom; it needs at least 1 and will "
+        "read 'not estimable' (add subjects or days)",
+    )
+
+
 def crossover_sequences(
     n_subjects: int, days: int, design: str, rng: np.random.Generator
 ) -> list[str]:
@@ -358,4 +374,5 @@ KIND = ProtocolKind(
     jobs={"crossover_arm": crossover_arm},
     allocate=allocate,
     describe=describe,
+    design_warnings=design_warnings,
 )

@@ -76,3 +76,15 @@ def test_bars_and_durations():
     assert bar(0.0) == "·" * 24 and bar(1.0) == "█" * 24 and bar(0.5).count("█") == 12
     assert format_duration(None) == "--:--"
     assert format_duration(3725.4) == "1:02:05" and format_duration(-3) == "0:00:00"
+
+
+def test_a_count_bar_shows_done_total_and_an_eta_on_a_terminal_only():
+    terminal = Terminal()
+    display = ProgressDisplay(terminal)
+    display.count(25, 100, label="power", unit="fits")
+    display.close()
+    text = terminal.getvalue()
+    assert text.startswith(f"\rpower {bar(0.25)} 25/100 fits ") and "ETA " in text
+    plain = io.StringIO()
+    ProgressDisplay(plain).count(1, 2, label="power", unit="fits")
+    assert plain.getvalue() == ""

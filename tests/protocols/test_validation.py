@@ -432,3 +432,20 @@ def test_a_character_yaml_forbids_is_named_with_its_line(tmp_path):
     assert error_of(tmp_path, text) == (
         "x.yaml:2: invalid YAML: unacceptable character #x0000: special characters are not allowed"
     )
+
+
+@pytest.mark.parametrize(
+    ("n_subjects", "days", "warned"), [(2, 2, True), (3, 2, False), (4, 4, False)]
+)
+def test_validate_warns_when_the_primary_model_has_no_degrees_of_freedom(
+    tmp_path, capsys, n_subjects, days, warned
+):
+    text = (Path("protocols/library") / "quickstart.yaml").read_text(encoding="utf-8")
+    text = text.replace("  n: 4\n", f"  n: {n_subjects}\n").replace("days: 4", f"days: {days}")
+    path = tmp_path / "small.yaml"
+    path.write_text(text, encoding="utf-8")
+    assert main(["validate", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert ("Warning:" in out) is warned
+    if warned:
+        assert "not estimable" in out and "2 test subject(s) over 2 days" in out
