@@ -112,8 +112,7 @@ class ProgressDisplay:
         eta = (total - done) / rate if rate > 0 else None
         fraction = done / total if total else 1.0
         self._redraw(
-            f"{label} {bar(fraction)} {done}/{total} {unit} {rate:.1f}/s "
-            f"ETA {format_duration(eta)}"
+            f"{label} {bar(fraction)} {done}/{total} {unit} {rate:.1f}/s ETA {format_duration(eta)}"
         )
 
     def close(self) -> None:
