@@ -49,7 +49,16 @@ DEFAULT_MCID_DEG = 2.0
 def arm_effect_mixedlm(
     rows: pd.DataFrame, *, reference: str, treatment: str, outcome: str = OUTCOME
 ) -> AnalysisResult:
-    """Primary analysis: ``outcome ~ C(arm) + C(period) + C(sequence)``, random intercept.
+    """Primary analysis: ``outcome ~ C(arm) + C(period) + C(sequence)``, subject random effects.
+
+    The random effects are an intercept and an arm slope per subject where some subject has
+    two or more sessions of an arm (the effect of a tuner differs between people, and a model
+    without the slope reads that spread as residual noise: its Wald test then rejects a true
+    null far more often than 5%: 13% of 300 simulated studies of 12 subjects, against 7% with
+    the slope, in ``tests/reports/test_crossover.py``); with one session per arm the slope
+    cannot be told from the residual and the model has a random intercept only. Where the
+    model with the slope does not converge, the random-intercept model is used instead and a
+    note says so (pre-specified fallback).
 
     Args:
         rows: outcome sessions with ``subject_id, arm, period, sequence`` and ``outcome``.
@@ -61,10 +70,13 @@ def arm_effect_mixedlm(
         ``arm_effect_mixedlm``: the arm effect with its Wald 95% CI and p-value (REML fit of
         statsmodels ``MixedLM``), and the fitted fixed effects as table ``mixedlm_params``.
     """
-    terms = [f"C(arm, Treatment(reference={reference!r}))"]
+    arm = f"C(arm, Treatment(reference={reference!r}))"
+    terms = [arm]
     terms += [f"C({name})" for name in ("period", "sequence") if rows[name].nunique() > 1]
     formula = f"{outcome} ~ " + " + ".join(terms)
     data = rows[["subject_id", "arm", "period", "sequence", outcome]].reset_index(drop=True)
+    data = data.assign(treated=(data["arm"] == treatment).astype(float))
+    replicated = bool(len(data)) and int(data.groupby(["subject_id", "arm"]).size().max()) >= 2
     template = Estimate(
         name="arm_effect_mixedlm",
         protocol=PROTOCOL,
@@ -73,24 +85,32 @@ def arm_effect_mixedlm(
         ),
         contrast=f"{treatment} - {reference}",
         estimate=float("nan"),
-        method=(
-            f"linear mixed model {formula}, random intercept per subject, REML "
-            "(statsmodels MixedLM); Wald 95% CI"
-        ),
+        method="",
         n=int(data["subject_id"].nunique()),
     )
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            fit = smf.mixedlm(formula, data, groups=data["subject_id"]).fit(reml=True)
-        except NOT_ESTIMABLE_ERRORS as error:
-            reason = f"the model cannot be fitted on {template.n} subjects: {error}"
-            return AnalysisResult(
-                "Primary analysis: linear mixed model", (not_estimable(template, reason),)
+    notes: list[str] = []
+    fit, caught, error = None, [], None
+    if replicated:
+        fit, caught, error = _fit_mixedlm(formula, data, re_formula="~treated")
+        if fit is None or not fit.converged:
+            fit = None
+            notes.append(
+                "the model with a random arm slope did not converge; the pre-specified "
+                "random-intercept model was fitted instead"
             )
-    term = f"{terms[0]}[T.{treatment}]"
+    slope = fit is not None
+    if fit is None:
+        fit, caught, error = _fit_mixedlm(formula, data, re_formula=None)
+    if fit is None:
+        reason = f"the model cannot be fitted on {template.n} subjects: {error}"
+        template = dataclasses.replace(template, method=_mixedlm_method(formula, False))
+        return AnalysisResult(
+            "Primary analysis: linear mixed model", (not_estimable(template, reason),)
+        )
+    template = dataclasses.replace(template, method=_mixedlm_method(formula, slope))
+    term = f"{arm}[T.{treatment}]"
     low, high = fit.conf_int(alpha=ALPHA).loc[term]
-    notes = list(fit_warnings(caught))
+    notes += fit_warnings(caught)
     if not fit.converged:
         notes.append("MixedLM did not report convergence")
     params = pd.DataFrame(
@@ -112,8 +132,28 @@ def arm_effect_mixedlm(
         "Primary analysis: linear mixed model",
         (estimate,),
         tables={"mixedlm_params": params.reset_index()},
-        notes=tuple(notes),
+        notes=tuple(dict.fromkeys(notes)),
     )
+
+
+def _fit_mixedlm(
+    formula: str, data: pd.DataFrame, *, re_formula: str | None
+) -> tuple[object | None, list[warnings.WarningMessage], Exception | None]:
+    """REML fit of ``formula`` grouped by subject: ``(fit or None, its warnings, error)``."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        try:
+            fit = smf.mixedlm(formula, data, groups=data["subject_id"], re_formula=re_formula)
+            return fit.fit(reml=True), list(caught), None
+        except NOT_ESTIMABLE_ERRORS as error:
+            return None, list(caught), error
+
+
+def _mixedlm_method(formula: str, slope: bool) -> str:
+    effects = (
+        "random intercept and arm slope per subject" if slope else "random intercept per subject"
+    )
+    return f"linear mixed model {formula}, {effects}, REML (statsmodels MixedLM); Wald 95% CI"
 
 
 def paired_differences(
@@ -492,14 +532,17 @@ REPORT = ReportKind(
     title="blinded crossover: RL versus naive knee control",
     plan=(
         "Primary: linear mixed model knee_rmse_deg ~ C(arm) + C(period) + C(sequence) with a "
-        "random intercept per subject (REML); the arm effect B - A in degrees with its Wald 95% "
-        "CI. Sensitivity: paired t-test and Wilcoxon signed-rank test (Hodges–Lehmann shift with "
-        "the CI that inverts the test) on each subject's mean under B minus under A; effect "
-        "size d_z with a BCa bootstrap 95% CI. Power, pre-specified: at the protocol's minimal "
-        "clinically important difference (outcome.mcid_deg) over the observed SD of the "
-        "per-subject differences, the power with the study's subjects and the subjects needed "
-        "for 80%; post hoc (labelled so): the subjects for 80% power at the observed d_z. The "
-        "result is stated under both possible keys before the key is opened." + MISSING_OUTCOMES
+        "random intercept and a random arm slope per subject where subjects have two or more "
+        "sessions of an arm (a random intercept only with one session per arm, or where the "
+        "model with the slope does not converge), REML; the arm effect B - A in degrees with "
+        "its Wald 95% CI. Sensitivity: paired t-test and Wilcoxon signed-rank test "
+        "(Hodges–Lehmann shift with the CI that inverts the test) on each subject's mean under "
+        "B minus under A; effect size d_z with a BCa bootstrap 95% CI. Power, pre-specified: at"
+        " the protocol's minimal clinically important difference (outcome.mcid_deg) over the "
+        "observed SD of the per-subject differences, the power with the study's subjects and "
+        "the subjects needed for 80%; post hoc (labelled so): the subjects for 80% power at the"
+        " observed d_z. The result is stated under both possible keys before the key is opened."
+        + MISSING_OUTCOMES
     ),
     section=section,
 )

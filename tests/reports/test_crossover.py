@@ -74,6 +74,67 @@ def test_mixedlm_equals_statsmodels_on_an_explicit_design_matrix(fitted, observe
     assert estimate.n == data["subject_id"].nunique() == 24
 
 
+def _four_period_crossover(
+    n_subjects: int, *, slope_sd_deg: float, effect_deg: float, rng: np.random.Generator
+) -> pd.DataFrame:
+    """ABAB/BABA sessions whose arm effect varies between subjects with SD ``slope_sd_deg``."""
+    rows = []
+    for k in range(n_subjects):
+        sequence = "ABAB" if k % 2 == 0 else "BABA"
+        intercept = 10.0 + rng.normal(0.0, 2.0)
+        effect = effect_deg + rng.normal(0.0, slope_sd_deg)
+        for period, arm in enumerate(sequence, start=1):
+            y = intercept + effect * (arm == "B") + 0.3 * period + rng.normal(0.0, 1.0)
+            rows.append(
+                {"subject_id": f"S{k:02d}", "arm": arm, "period": period,
+                 "sequence": sequence, "knee_rmse_deg": y}
+            )  # fmt: skip
+    return pd.DataFrame(rows)
+
+
+def test_with_two_sessions_per_arm_the_mixedlm_has_a_random_arm_slope():
+    data = _four_period_crossover(12, slope_sd_deg=1.0, effect_deg=-1.0,
+                                  rng=np.random.default_rng(2))  # fmt: skip
+    result = crossover.arm_effect_mixedlm(data, reference="A", treatment="B")
+    (estimate,) = result.estimates
+    assert "random intercept and arm slope per subject" in estimate.method
+    treated = (data["arm"] == "B").to_numpy(float)
+    exog = np.column_stack(
+        [np.ones(len(data)), treated]
+        + [(data["period"] == p).to_numpy(float) for p in (2, 3, 4)]
+        + [(data["sequence"] == "BABA").to_numpy(float)]
+    )
+    exog_re = np.column_stack([np.ones(len(data)), treated])
+    fit = sm.MixedLM(
+        data["knee_rmse_deg"].to_numpy(), exog, groups=data["subject_id"], exog_re=exog_re
+    ).fit(reml=True)
+    assert estimate.estimate == pytest.approx(fit.fe_params[1], abs=1e-5)
+    assert (estimate.ci_low, estimate.ci_high) == pytest.approx(tuple(fit.conf_int()[1]), abs=1e-4)
+
+
+def test_with_one_session_per_arm_the_mixedlm_has_a_random_intercept_only(fitted):
+    assert "random intercept per subject" in fitted[0]["arm_effect_mixedlm"].method
+
+
+@pytest.mark.slow
+def test_the_primary_test_keeps_its_size_when_the_effect_differs_between_subjects():
+    """No mean effect, the effect's SD between subjects equal to the residual SD: the primary
+    analysis rejects about 5% of 300 studies of 12 subjects; a random-intercept model, which
+    reads the spread of the effect as residual noise, rejects far more (it can fail)."""
+    rng = np.random.default_rng(7)
+    primary = intercept_only = 0
+    for _ in range(300):
+        data = _four_period_crossover(12, slope_sd_deg=1.0, effect_deg=0.0, rng=rng)
+        result = crossover.arm_effect_mixedlm(data, reference="A", treatment="B")
+        primary += result.estimates[0].p_value < 0.05
+        fit = sm.MixedLM.from_formula(
+            "knee_rmse_deg ~ C(arm) + C(period) + C(sequence)", data, groups=data["subject_id"]
+        ).fit(reml=True)
+        intercept_only += fit.pvalues["C(arm)[T.B]"] < 0.05
+    assert primary / 300 <= 0.08  # 5% + 2.4 Monte-Carlo SEs
+    assert intercept_only / 300 >= 0.09
+
+
 def test_paired_t_equals_scipy_ttest_rel(fitted, observed):
     wide = observed.pivot_table(index="subject_id", columns="arm_code", values="knee_rmse_deg")
     wide = wide.dropna()
