@@ -551,7 +551,9 @@ by design and seal nothing.
   "git_commit": "<hex or null>",
   "executor": "serial | process | dask", "workers": 2,
   "started_at": "<ISO 8601 UTC>", "finished_at": "<ISO 8601 UTC or null while running>",
-  "jobs": {"total": 48, "completed": 48, "discontinued": 1}
+  "jobs": {"total": 48, "completed": 48, "discontinued": 1},
+  "stopping": {"rule": "stop_fall_rate_ratio", "stop_fall_rate_ratio": 3.0, "stop_min_falls": 3,
+               "days_checked": [1, 2], "fired": true, "stopped_after_day": 2}
 }
 ```
 
@@ -562,7 +564,13 @@ its exact bytes; while the run is unfinished it lists the key only. The job file
 listed (each carries its own result hash). The runner also writes `study.description`,
 `protocol.cohort_spec` (the cohort spec with `cohort.overrides` applied, or null for a cohort CSV),
 `git_dirty` (the checkout had uncommitted changes; null without git) and `resumed_at` (the start
-time of every `--resume`; `started_at` stays the first start).
+time of every `--resume`; `started_at` stays the first start). `stopping` (null without a rule)
+is the study-level stopping rule for harm, `safety.stop_fall_rate_ratio` of a blinded crossover
+(`infra/stopping.py`): the rule, the day ends checked, whether it fired and the day after
+which the study stopped (`fired` null while running); it holds no arm's data. The sessions of
+days after that are in `sessions.csv` as discontinued and not walked (no strides, falls or
+outcome). A study stopped for harm is unblinded in effect: the code with the higher fall rate in
+`sessions.csv` is the RL arm.
 """
 
 _OUTRO = """\

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+from infra import stopping
 from protocols import storage
 from protocols.design import Design, Job, expand
 from protocols.executors import Executor, make_executor
@@ -197,7 +198,12 @@ def _run_locked(
             ),
         )
         jobs_run, walked = _run_jobs(design, pool, folder, results, start, progress)
-    sealed_files = storage.assemble(folder, design, results)
+    outcome = _stopping(design, results)
+    tables = results
+    if outcome is not None and outcome.stopped_after_day is not None:
+        day = outcome.stopped_after_day
+        tables = {job_id: stopping.apply_stop(result, day) for job_id, result in results.items()}
+    sealed_files = storage.assemble(folder, design, tables)
     storage.write_manifest(
         folder,
         storage.build_manifest(
@@ -206,6 +212,7 @@ def _run_locked(
             completed=len(results),
             discontinued=_discontinued(results),
             sealed_files=sealed_files,
+            stopping=None if outcome is None else outcome.manifest_entry(),
             **manifest_args,
         ),
     )
@@ -218,6 +225,23 @@ def _run_locked(
         elapsed_s=time.perf_counter() - start,
         executor=pool.name,
         workers=pool.capacity,
+    )
+
+
+def _stopping(
+    design: Design, results: dict[str, dict[str, Any]]
+) -> stopping.StoppingOutcome | None:
+    """The day-end checks of the study's stopping rule (``None`` without one)."""
+    settings = design.loaded.settings
+    threshold = settings.safety.stop_fall_rate_ratio
+    if threshold is None or design.allocation_key is None:
+        return None
+    return stopping.check_days(
+        (row for result in results.values() for row in result["sessions"]),
+        design.allocation_key,
+        days=settings.protocol.days,
+        threshold=threshold,
+        min_falls=settings.safety.stop_min_falls,
     )
 
 

@@ -381,7 +381,7 @@ class OutcomeBlock:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class SafetyBlock:
-    """When a job stops early and is recorded as a discontinuation."""
+    """When a job stops early and is recorded as a discontinuation, and when a study stops."""
 
     max_consecutive_falls: int = field(
         default=10,
@@ -399,9 +399,39 @@ class SafetyBlock:
         ),
     )
 
+    stop_fall_rate_ratio: float | None = field(
+        default=None,
+        metadata=doc(
+            "blinded crossovers: a pre-specified stopping rule for harm. At the end of every day "
+            "the falls per stride of each arm are pooled over the subjects' sessions so far; "
+            "the study stops after the first day whose ratio RL / naive is at least this value "
+            "(with at least `stop_min_falls` RL falls), and the sessions of later days are not "
+            "walked (`infra/stopping.py`). The manifest and the report record whether and "
+            "when it fired (null: no stopping rule)",
+            allowed=">= 1, or null",
+        ),
+    )
+    stop_min_falls: int = field(
+        default=3,
+        metadata=doc(
+            "RL falls needed by a day's end before `stop_fall_rate_ratio` may fire (one or two "
+            "falls against none would otherwise stop a study)",
+            allowed=f"1 to {MAX_STRIDES}",
+        ),
+    )
+
     def __post_init__(self) -> None:
         require_int(self, "max_consecutive_falls", 1, MAX_STRIDES)
         require_int(self, "max_divergences", 1, MAX_STRIDES)
+        require_int(self, "stop_min_falls", 1, MAX_STRIDES)
+        if self.stop_fall_rate_ratio is not None:
+            require_positive(self, "stop_fall_rate_ratio")
+            if self.stop_fall_rate_ratio < 1.0:
+                raise InputError(
+                    "must be >= 1 (a ratio of RL to naive fall rates that counts as harm), got "
+                    f"{self.stop_fall_rate_ratio!r}",
+                    field="stop_fall_rate_ratio",
+                )
 
 
 # ------------------------------------------------------------------------ the protocol block

@@ -362,8 +362,12 @@ def build_manifest(
     discontinued: int,
     previous: Mapping[str, Any] | None = None,
     sealed_files: Mapping[str, str] | None = None,
+    stopping: Mapping[str, Any] | None = None,
 ) -> dict[str, Any]:
     """The manifest as plain data (see STUDY_FOLDER.md).
+
+    ``stopping`` is :meth:`infra.stopping.StoppingOutcome.manifest_entry` once the checks
+    ran; before that a study with a stopping rule records the rule with ``fired`` null.
 
     A resumed study keeps its first ``started_at`` and lists each resumption in ``resumed_at``.
     ``sealed`` maps each sealed file (the key, and ``sealed_files``: the tables
@@ -407,6 +411,21 @@ def build_manifest(
         "resumed_at": resumed,
         "finished_at": finished_at,
         "jobs": {"total": len(design.jobs), "completed": completed, "discontinued": discontinued},
+        "stopping": stopping if stopping is not None else _unchecked_rule(settings.safety),
+    }
+
+
+def _unchecked_rule(safety: Any) -> dict[str, Any] | None:
+    """The manifest's ``stopping`` before the day-end checks (``None`` without a rule)."""
+    if safety.stop_fall_rate_ratio is None:
+        return None
+    return {
+        "rule": "stop_fall_rate_ratio",
+        "stop_fall_rate_ratio": safety.stop_fall_rate_ratio,
+        "stop_min_falls": safety.stop_min_falls,
+        "days_checked": [],
+        "fired": None,
+        "stopped_after_day": None,
     }
 
 

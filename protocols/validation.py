@@ -371,6 +371,12 @@ def _check_across_blocks(settings: StudyProtocol, document: YamlDocument) -> Non
 
     kind = KINDS[settings.kind]
     kind.check(settings, fail)
+    if settings.safety.stop_fall_rate_ratio is not None and not kind.sealed:
+        raise fail(
+            f"applies to blinded_crossover studies (RL against naive by day); a {kind.name} "
+            "study has no such arms; remove it",
+            "safety.stop_fall_rate_ratio",
+        )
     cohort = settings.cohort
     size = kind.cohort_size(settings.protocol)
     if size is not None:

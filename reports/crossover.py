@@ -40,6 +40,8 @@ N_BOOTSTRAP = 9999
 #: The power a follow-up study is sized for, and its two-sided alpha.
 TARGET_POWER = 0.8
 ALPHA = 0.05
+#: Fewest subjects observed under both arms that the paired analyses need.
+MIN_PAIRED = 2
 #: Below this many subjects the report flags the bootstrap CI of d_z as unreliable.
 SMALL_N = 10
 #: The MCID of a study folder whose manifest names none (``outcome.mcid_deg``'s default), deg.
@@ -181,6 +183,19 @@ def paired_t(differences: pd.DataFrame, *, contrast: str) -> AnalysisResult:
         contrast: ``"treatment - reference"`` as printed.
     """
     d = differences["difference"].to_numpy(dtype=float)
+    template = Estimate(
+        name="paired_t",
+        protocol=PROTOCOL,
+        estimand="mean of per-subject differences in mean knee RMSE between arms (deg)",
+        contrast=contrast,
+        estimate=math.nan,
+        method="one-sample t-test of per-subject mean differences against 0 (scipy ttest_1samp)",
+        n=len(d),
+    )
+    if len(d) < MIN_PAIRED:
+        return AnalysisResult(
+            "Sensitivity: paired t-test", (not_estimable(template, _too_few(len(d))),)
+        )
     test = scipy.stats.ttest_1samp(d, 0.0)
     ci = test.confidence_interval(confidence_level=1 - ALPHA)
     estimate = Estimate(
@@ -211,6 +226,19 @@ def wilcoxon(differences: pd.DataFrame, *, contrast: str) -> AnalysisResult:
         contrast: ``"treatment - reference"`` as printed.
     """
     d = differences["difference"].to_numpy(dtype=float)
+    if len(d) < MIN_PAIRED:
+        template = Estimate(
+            name="wilcoxon",
+            protocol=PROTOCOL,
+            estimand="Hodges–Lehmann shift of per-subject differences in knee RMSE (deg)",
+            contrast=contrast,
+            estimate=math.nan,
+            method="Wilcoxon signed-rank test (scipy wilcoxon); Hodges–Lehmann estimate",
+            n=len(d),
+        )
+        return AnalysisResult(
+            "Sensitivity: Wilcoxon signed-rank test", (not_estimable(template, _too_few(len(d))),)
+        )
     test = scipy.stats.wilcoxon(d)
     low, high = hodges_lehmann_interval(d)
     estimate = Estimate(
@@ -310,24 +338,28 @@ def effect_size_dz(
         mcid_deg: the minimal clinically important difference, deg.
     """
     d = differences["difference"].to_numpy(dtype=float)
-    dz = float(_dz(d))
-    with np.errstate(divide="ignore", invalid="ignore"):  # resamples with SD 0
-        ci = scipy.stats.bootstrap(
-            (d,), _dz, n_resamples=N_BOOTSTRAP, method="BCa", rng=np.random.default_rng(seed)
-        ).confidence_interval
+    few = len(d) < MIN_PAIRED
+    dz = ci_low = ci_high = math.nan
+    if not few:
+        dz = float(_dz(d))
+        with np.errstate(divide="ignore", invalid="ignore"):  # resamples with SD 0
+            ci = scipy.stats.bootstrap(
+                (d,), _dz, n_resamples=N_BOOTSTRAP, method="BCa", rng=np.random.default_rng(seed)
+            ).confidence_interval
+        ci_low, ci_high = float(ci.low), float(ci.high)
     effect = Estimate(
         name="effect_size_dz",
         protocol=PROTOCOL,
         estimand="standardised mean of per-subject differences, d_z = mean / SD (unitless)",
         contrast=contrast,
         estimate=dz,
-        ci_low=float(ci.low),
-        ci_high=float(ci.high),
+        ci_low=ci_low,
+        ci_high=ci_high,
         method=f"d_z with BCa bootstrap 95% CI (scipy bootstrap, {N_BOOTSTRAP} resamples)",
         n=len(d),
     )
     notes = []
-    if len(d) < SMALL_N:
+    if 0 < len(d) < SMALL_N and not few:
         notes.append(
             f"with {len(d)} subjects the bootstrap CI of d_z is unreliable (resamples repeat "
             "few values); read it as descriptive"
@@ -340,7 +372,7 @@ def effect_size_dz(
         )
     except (ValueError, RuntimeError, ZeroDivisionError):
         needed = math.nan
-    if not math.isfinite(needed):
+    if not math.isfinite(needed) and not few:
         notes.append("d_z is too close to 0 for a finite sample size")
     power = Estimate(
         name="power_n_subjects",
@@ -354,6 +386,9 @@ def effect_size_dz(
         method="paired t-test power (statsmodels TTestPower.solve_power), rounded up",
         n=len(d),
     )
+    if few:
+        effect = not_estimable(effect, _too_few(len(d)))
+        power = not_estimable(power, _too_few(len(d)))
     return AnalysisResult(
         "Effect size and power",
         (effect, *mcid_power(d, contrast=contrast, mcid_deg=mcid_deg), power),
@@ -440,6 +475,13 @@ def paired_t_power(effect_size: float, n_subjects: int, *, alpha: float = ALPHA)
     # The far tail is below 1e-30 whenever its cdf underflows to NaN.
     far_tail = float(shifted.cdf(-critical))
     return float(shifted.sf(critical)) + (far_tail if math.isfinite(far_tail) else 0.0)
+
+
+def _too_few(n_subjects: int) -> str:
+    return (
+        f"{n_subjects} subject(s) observed under both arms; the paired analyses need at least "
+        f"{MIN_PAIRED}"
+    )
 
 
 def _dz(d: np.ndarray, axis: int = -1) -> np.ndarray:

@@ -10,12 +10,14 @@ report. Outputs: ``report.md``, ``report.html`` (self-contained), ``results.json
 
 from __future__ import annotations
 
+import dataclasses
 import json
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
+from infra import stopping
 from reports import figures, unsealed
 from reports.baseline import table_one
 from reports.blinding import (
@@ -326,6 +328,7 @@ def _adverse_events(
         f"{name}_falls",
         "Falls per 1000 strides: each arm's rate with its exact 95% CI; grey lines, each subject.",
     )
+    _stopping_rule(study, writer, sessions, unblinded=name != "adverse_events")
     levels = sorted(str(level) for level in sessions[arm].unique())
     if len(levels) != 2:
         return []
@@ -354,6 +357,50 @@ def _adverse_events(
         [result], f"Fall-rate ratio ({treatment} / {reference})", suffix=f"_safety{suffix}"
     )
     return [result]
+
+
+def _stopping_rule(
+    study: Study, writer: ReportWriter, sessions: pd.DataFrame, *, unblinded: bool
+) -> None:
+    """Whether the study's stopping rule for harm fired, and (unblinded) its day-end checks."""
+    rule = study.manifest.get("stopping")
+    if not rule:
+        if study.blinded_design and not unblinded:
+            writer.add(Paragraph("Stopping rule for harm: none was pre-specified."))
+        return
+    settings = (study.manifest.get("protocol") or {}).get("settings") or {}
+    days = int((settings.get("protocol") or {}).get("days") or sessions["session"].max())
+    threshold, min_falls = float(rule["stop_fall_rate_ratio"]), int(rule["stop_min_falls"])
+    stated = (
+        f"Stopping rule for harm (pre-specified, safety.stop_fall_rate_ratio): at the end of "
+        f"each day, stop if the fall rate per stride of the RL arm, pooled over the subjects' "
+        f"sessions so far, is at least {threshold:g} times the naive arm's, with at least "
+        f"{min_falls} RL falls."
+    )
+    if rule.get("fired") is None:
+        verdict = "The checks were not recorded (the run did not finish)."
+    elif rule["fired"]:
+        after = int(rule["stopped_after_day"])
+        verdict = (
+            f"It fired at the end of day {after} of {days}: the sessions of days "
+            f"{after + 1}-{days} were not walked (discontinued, 'study stopped'). A study "
+            "stopped for harm is unblinded in effect: the code with the higher fall rate is RL."
+        )
+    else:
+        verdict = f"It did not fire at any of the {days} day-end checks."
+    if not unblinded:
+        writer.add(Paragraph(f"{stated} {verdict}"))
+        return
+    key = dict(zip(sessions["arm_code"], sessions["arm"], strict=True))
+    outcome = stopping.check_days(
+        sessions.to_dict("records"), key, days=days, threshold=threshold, min_falls=min_falls
+    )
+    writer.table(
+        pd.DataFrame([dataclasses.asdict(check) for check in outcome.checks]),
+        "stopping_rule_checks_unblinded",
+        "Day-end checks of the stopping rule (falls and strides pooled over days 1..day; "
+        "ratio RL / naive)",
+    )
 
 
 def _outcome_figures(

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import os
 import re
 import shutil
@@ -552,3 +553,56 @@ def test_job_files_of_another_study_are_not_reused(serial_study, tmp_path):
     other = write(tmp_path, TINY_CROSSOVER.replace("seed: 7", "seed: 8"), "other.yaml")
     result = run_study(other, out, executor="serial")
     assert result.jobs_run == len(result.design.jobs)  # every old job file refused
+
+
+# ------------------------------------------------------------------------- the stopping rule
+STOPPING = "safety:\n  stop_fall_rate_ratio: 3.0\n  stop_min_falls: 2\n"
+
+
+def test_a_stopping_rule_that_does_not_fire_changes_no_table(tmp_path, serial_study):
+    path = write(tmp_path, TINY_CROSSOVER + STOPPING)
+    out = tmp_path / "study"
+    run_study(path, out, executor="serial")
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["stopping"]["fired"] is False
+    assert manifest["stopping"]["days_checked"] == [1, 2]
+    assert same_files(out, serial_study, names=COMPARED[1:4]) == []
+    assert json.loads((serial_study / "manifest.json").read_text())["stopping"] is None
+
+
+def test_a_fired_stopping_rule_keeps_only_the_days_before_it(tmp_path, monkeypatch):
+    from infra import stopping
+
+    def fires_after_day_one(sessions, key, *, days, threshold, min_falls):
+        check = stopping.DayCheck(1, 5, 60, 0, 60, math.inf, True)
+        return stopping.StoppingOutcome(threshold, min_falls, (check,), 1)
+
+    monkeypatch.setattr("protocols.runner.stopping.check_days", fires_after_day_one)
+    path = write(tmp_path, TINY_CROSSOVER + STOPPING)
+    out = tmp_path / "study"
+    run_study(path, out, executor="serial")
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["stopping"]["fired"] is True and manifest["stopping"]["stopped_after_day"] == 1
+    sessions = pd.read_csv(out / "sessions.csv", keep_default_na=False, na_values=[""])
+    day2 = sessions[sessions["session"] == 2]
+    assert len(day2) == 3 and day2["discontinued"].all()
+    assert (day2["strides"] == 0).all() and day2["knee_rmse_deg"].isna().all()
+    assert not sessions.loc[sessions["session"] == 1, "discontinued"].any()
+    assert set(pq.read_table(out / "strides.parquet")["session"].to_pylist()) == {1}
+    assert set(pd.read_csv(out / "knee_curves.csv")["session"]) == {1}
+    reasons = pd.read_csv(out / "sealed" / "discontinuations.csv")
+    assert reasons["discontinuation_reason"].str.contains("study stopped after day 1").all()
+    from reports import write_report
+
+    write_report(out)
+    assert "It fired at the end of day 1 of 2" in (out / "report" / "report.md").read_text()
+
+
+def test_a_stopping_rule_is_refused_where_there_are_no_arms(tmp_path, capsys):
+    text = TINY_CROSSOVER.replace(
+        "  kind: blinded_crossover\n  days: 2\n  strides_per_day: 20\n  design: random_balanced\n",
+        "  kind: step_budget\n  budgets: [10, 20]\n  eval_strides: 10\n",
+    )
+    path = write(tmp_path, text + STOPPING)
+    assert main(["validate", str(path)]) == 2
+    assert "safety.stop_fall_rate_ratio" in capsys.readouterr().err
