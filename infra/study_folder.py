@@ -31,6 +31,8 @@ __all__ = [
     "LOCK_FILE",
     "MANIFEST",
     "OPEN_STRIDE_COLUMNS",
+    "OPEN_TABLES",
+    "OPTIONAL_SEALED_FILES",
     "PRETRAINING",
     "SEALED_DIR",
     "SEALED_FILES",
@@ -124,7 +126,10 @@ SEALED_FILES: Mapping[str, str] = {
     "learning_curves": f"{SEALED_DIR}/learning_curves.csv",
     "strides_detail": f"{SEALED_DIR}/strides_detail.parquet",
     "discontinuations": f"{SEALED_DIR}/discontinuations.csv",
+    "knee_curves": f"{SEALED_DIR}/knee_curves.csv",
 }
+#: Sealed files a study may lack (folders written before they were sealed); checked if listed.
+OPTIONAL_SEALED_FILES: frozenset[str] = frozenset({"knee_curves"})
 #: The open files of every study folder, by role.
 FILES: Mapping[str, str] = {
     "manifest": MANIFEST,
@@ -134,6 +139,12 @@ FILES: Mapping[str, str] = {
     "knee_curves": "knee_curves.csv",
     "target": "target_knee.csv",
 }
+#: The open tables whose SHA-256 the finished manifest records (``open_sha256``): every open
+#: file but the manifest, and the open learning curves of the kinds that do not seal them.
+OPEN_TABLES: tuple[str, ...] = (
+    *(name for role, name in FILES.items() if role != "manifest"),
+    "learning_curves.csv",
+)
 #: The open ``discontinuation_reason`` of a sealed study (some reasons come from one arm only).
 SEALED_REASON = "discontinued (reason sealed)"
 SEALED_NOT_WALKED = "not walked after an earlier discontinuation (reason sealed)"
@@ -342,11 +353,11 @@ STRIDES = Table(
         "representation). Rows are sorted by subject (cohort "
         "order), session, stride. Strides walked by the agent outside learning (its naive "
         "warm-up after a start or a fall) are not rows.\n\n"
-        "In a blinded crossover the open `strides.parquet` has only the open columns "
-        "(`subject_id, session, arm_code, stride, knee_rmse_deg, fell, speed_m_s, "
-        "duration_s`): the outcome of every stride, walked alike in both arms. The other "
-        "columns are in `sealed/strides_detail.parquet`, one row per stride in the same order, "
-        "keyed by `subject_id, session, arm_code, stride`."
+        "In a blinded crossover the open `strides.parquet` has only the keys `subject_id, "
+        "session, arm_code, stride` (how many strides each session walked, as `sessions.csv` "
+        "says): the stride-to-stride spread of any measurement tells an exploring agent from "
+        "a fixed controller. Every other column is in `sealed/strides_detail.parquet`, one "
+        "row per stride in the same order, keyed by those four columns."
     ),
     columns=(
         _SUBJECT_ID,
@@ -378,25 +389,21 @@ STRIDES = Table(
     ),
 )
 #: The columns of a sealed study's open ``strides.parquet``; the rest is sealed detail.
-OPEN_STRIDE_COLUMNS: tuple[str, ...] = (
-    "subject_id",
-    "session",
-    "arm_code",
-    "stride",
-    "knee_rmse_deg",
-    "fell",
-    "speed_m_s",
-    "duration_s",
-)
 #: The columns that join the sealed per-stride detail to the open strides.
 STRIDE_KEYS: tuple[str, ...] = ("subject_id", "session", "arm_code", "stride")
+#: The columns of a blinded crossover's open ``strides.parquet``: the keys only. Any per-stride
+#: measurement lets an informed analyst tell the arms apart (an exploring agent's strides vary
+#: more from stride to stride), so every measurement is sealed.
+OPEN_STRIDE_COLUMNS: tuple[str, ...] = STRIDE_KEYS
 
 KNEE_CURVES = Table(
     file="knee_curves.csv",
     title="`knee_curves.csv` — mean prosthetic knee trajectory per session",
     doc=(
         "Over the outcome window, 101 rows per session, plus the identifying condition "
-        "columns. Sessions with no outcome strides have no rows."
+        "columns. Sessions with no outcome strides have no rows. In a blinded crossover the "
+        "open file's `knee_sd_deg` is empty (the SD across strides tells an exploring agent "
+        "from a fixed controller); the whole table is in `sealed/knee_curves.csv`."
     ),
     columns=(
         _SUBJECT_ID,
@@ -512,17 +519,30 @@ Angles are degrees, times seconds, speeds m/s. Types: `str` (text, empty allowed
 
 A `blinded_crossover` keeps everything that could tell its arms apart in the sealed folder
 [`sealed/`](#sealed-blinded-crossovers-only): the key, the learning curves, the per-stride
-detail, the discontinuation reasons and the job files. Its open files hold only what both arm
-codes have alike (the same columns, the same kinds of rows, as many of them); `manifest.json`
-records the SHA-256 of every sealed file. A blinded report reads the open files only; `--unblind`
-checks each sealed file against the manifest before it reads any. The other kinds are open-label
-by design and seal nothing.
+detail (every per-stride measurement), the knee curves' SDs, the discontinuation reasons and
+the job files. Its open files hold only what the blinded primary analysis needs: each session's
+outcomes (`sessions.csv`) and mean knee curve (`knee_curves.csv`), with the same columns, the
+same kinds of rows and as many of them for both arm codes. `manifest.json` records the SHA-256
+of every sealed file and, once the run ends, of every open table (`open_sha256`). A blinded
+report reads the open files only; `--unblind` checks each sealed file and each open table
+against the manifest before it reads any. `sealed/` is readable by its owner only (mode 0700),
+and the run pads the sealed job files to one size (an agent's record is larger). The console
+shows no discontinuation reason of a blinded study. The other kinds are open-label by design
+and seal nothing.
+
+What an informed analyst can still infer from the open files is the outcomes themselves: a
+learning arm's session outcomes may trend across days and differ from the other arm's, which is
+the effect the study measures. On main before this design the stride-to-stride SD of the open
+per-stride knee RMSE, speed and knee curves named the RL code in 8 of 8 studies; those are
+sealed now. The hashes detect a table altered after the run, not a forger who rewrites the
+manifest too (no secret signs it). A live watcher of a run sees how long each job takes.
 
 | file | `blinded_crossover` | other kinds |
 |---|---|---|
-| `manifest.json`, `subjects.csv`, `knee_curves.csv`, `target_knee.csv` | open | open |
+| `manifest.json`, `subjects.csv`, `target_knee.csv` | open | open |
+| `knee_curves.csv` | open, `knee_sd_deg` empty (`sealed/knee_curves.csv` whole) | open |
 | `sessions.csv` | open, reasons sealed | open |
-| `strides.parquet` | open columns only | every column |
+| `strides.parquet` | the keys only | every column |
 | `learning_curves.csv` | `sealed/learning_curves.csv` | open |
 | per-stride detail | `sealed/strides_detail.parquet` | in `strides.parquet` |
 | discontinuation reasons | `sealed/discontinuations.csv` | in `sessions.csv` |
@@ -553,7 +573,8 @@ by design and seal nothing.
   "started_at": "<ISO 8601 UTC>", "finished_at": "<ISO 8601 UTC or null while running>",
   "jobs": {"total": 48, "completed": 48, "discontinued": 1},
   "stopping": {"rule": "stop_fall_rate_ratio", "stop_fall_rate_ratio": 3.0, "stop_min_falls": 3,
-               "days_checked": [1, 2], "fired": true, "stopped_after_day": 2}
+               "days_checked": [1, 2], "fired": true, "stopped_after_day": 2},
+  "open_sha256": {"sessions.csv": "<hex>", "strides.parquet": "<hex>", "...": "..."}
 }
 ```
 
@@ -582,16 +603,19 @@ anything but the values of the outcomes.
   the key. The nonce (drawn from the study seed) makes its SHA-256 in the open manifest
   impossible to match against the two possible keys.
 - `learning_curves.csv`: as `learning_curves.csv` above.
-- `strides_detail.parquet`: `subject_id, session, arm_code, stride` and every `strides.parquet`
-  column that is not open (`cost`, the impedances, `exploring`, `state_*`).
+- `strides_detail.parquet`: `subject_id, session, arm_code, stride` and every other
+  `strides.parquet` column (`knee_rmse_deg`, `fell`, `cost`, speed, duration, the impedances,
+  `exploring`, `state_*`).
+- `knee_curves.csv`: as `knee_curves.csv` above, with `knee_sd_deg`.
 - `discontinuations.csv`: as above.
-- `jobs/`: the runner's job files (each holds all of its arm's rows); not read by reports.
+- `jobs/`: the runner's job files (each holds all of its arm's rows, padded to one size); not
+  read by reports.
 
-What blinding cannot hide: the outcomes (per-stride and per-session knee RMSE, falls, speed,
-the knee curves) are open, as in any blinded trial, and differ between the arms as much as the
-arms differ. So does where a discontinued session stopped: the naive controller is checked for
-safety after each batch, while an agent that fails inside a batch (its weights diverge) stops
-at that stride. And the design is seeded: whoever re-expands the protocol in `manifest.json` with
+What blinding cannot hide: the session outcomes (knee RMSE, falls, speed, the mean knee curves)
+are open, as in any blinded trial, and differ between the arms as much as the arms differ. So
+does how many strides a discontinued session walked: the naive controller is checked for safety
+after each batch, while an agent that fails inside a batch (its weights diverge) stops at that
+stride. And the design is seeded: whoever re-expands the protocol in `manifest.json` with
 the toolkit (`protocols.expand(...).allocation_key`) derives the key, as anyone holding a
 trial's randomisation seed could; a blinded analyst must not do that.
 

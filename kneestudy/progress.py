@@ -75,7 +75,9 @@ class ProgressDisplay:
             done = f", {event.jobs_done} already done" if event.jobs_done else ""
             self._write(f"{event.jobs_total} jobs, {event.planned_total} strides{done}\n")
         else:
-            note = f" (discontinued: {event.reason})" if event.discontinued else ""
+            note = ""
+            if event.discontinued:  # a sealed study's reason is not shown (it is sealed)
+                note = f" (discontinued: {event.reason})" if event.reason else " (discontinued)"
             self._write(
                 f"[{event.jobs_done}/{event.jobs_total}] {event.job_id} done{note}; "
                 f"{event.strides_per_s:.1f} strides/s, ETA {format_duration(event.eta_s)}\n"

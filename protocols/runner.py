@@ -204,6 +204,8 @@ def _run_locked(
         day = outcome.stopped_after_day
         tables = {job_id: stopping.apply_stop(result, day) for job_id, result in results.items()}
     sealed_files = storage.assemble(folder, design, tables)
+    if sealed:
+        storage.pad_sealed_jobs(folder)
     storage.write_manifest(
         folder,
         storage.build_manifest(
@@ -213,6 +215,7 @@ def _run_locked(
             discontinued=_discontinued(results),
             sealed_files=sealed_files,
             stopping=None if outcome is None else outcome.manifest_entry(),
+            open_sha256=storage.open_hashes(folder),
             **manifest_args,
         ),
     )
@@ -279,7 +282,9 @@ def _run_jobs(
                 elapsed_s=time.perf_counter() - start,
                 job_id="" if job is None else job.job_id,
                 discontinued=bool(result and result.get("discontinued")),
-                reason="" if result is None else str(result.get("reason", "")),
+                # A sealed study's reasons differ by arm (only an agent diverges), as do its
+                # job ids' durations: the display learns neither.
+                reason="" if result is None or sealed else str(result.get("reason", "")),
             )
         )
 

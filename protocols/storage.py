@@ -60,6 +60,9 @@ ALLOCATION_KEY = contract.SEALED_FILES["key"]
 SEALED_LEARNING_CURVES = contract.SEALED_FILES["learning_curves"]
 SEALED_STRIDES = contract.SEALED_FILES["strides_detail"]
 SEALED_DISCONTINUATIONS = contract.SEALED_FILES["discontinuations"]
+SEALED_KNEE_CURVES = contract.SEALED_FILES["knee_curves"]
+#: Permissions of ``sealed/``: its owner only (the key and the arm-revealing tables).
+SEALED_MODE = 0o700
 #: Packages whose versions the manifest records (those installed).
 VERSIONED_PACKAGES: tuple[str, ...] = (
     "kneestudy",
@@ -248,6 +251,8 @@ def prepare_folder(out: Path, design: Design, *, resume: bool) -> dict[str, Any]
     jobs = jobs_folder(out, sealed=is_sealed(design.kind))
     try:
         jobs.mkdir(parents=True, exist_ok=True)
+        if is_sealed(design.kind):
+            make_sealed_folder(out)
     except OSError as error:
         raise InputError(f"cannot be created: {error.strerror}", source=str(out)) from None
     for folder in {out, jobs, out / SEALED_DIR}:
@@ -363,11 +368,13 @@ def build_manifest(
     previous: Mapping[str, Any] | None = None,
     sealed_files: Mapping[str, str] | None = None,
     stopping: Mapping[str, Any] | None = None,
+    open_sha256: Mapping[str, str] | None = None,
 ) -> dict[str, Any]:
     """The manifest as plain data (see STUDY_FOLDER.md).
 
     ``stopping`` is :meth:`infra.stopping.StoppingOutcome.manifest_entry` once the checks
     ran; before that a study with a stopping rule records the rule with ``fired`` null.
+    ``open_sha256`` (:func:`open_hashes`) signs the open tables once they are written.
 
     A resumed study keeps its first ``started_at`` and lists each resumption in ``resumed_at``.
     ``sealed`` maps each sealed file (the key, and ``sealed_files``: the tables
@@ -412,6 +419,16 @@ def build_manifest(
         "finished_at": finished_at,
         "jobs": {"total": len(design.jobs), "completed": completed, "discontinued": discontinued},
         "stopping": stopping if stopping is not None else _unchecked_rule(settings.safety),
+        "open_sha256": None if open_sha256 is None else dict(sorted(open_sha256.items())),
+    }
+
+
+def open_hashes(out: Path) -> dict[str, str]:
+    """The SHA-256 of every open table the study folder holds (``contract.OPEN_TABLES``)."""
+    return {
+        name: hashlib.sha256((out / name).read_bytes()).hexdigest()
+        for name in contract.OPEN_TABLES
+        if (out / name).is_file()
     }
 
 
@@ -452,7 +469,7 @@ def write_start_files(out: Path, design: Design) -> None:
     write_atomic(out / contract.SUBJECTS.file, subjects_csv(design))
     key = design.allocation_key_bytes()
     if key is not None:
-        (out / SEALED_DIR).mkdir(exist_ok=True)
+        make_sealed_folder(out)
         write_atomic(out / ALLOCATION_KEY, key)
 
 
@@ -511,7 +528,7 @@ def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]
 
     sessions = sort_rows([row for r in ordered for row in r["sessions"]], "session")
     if sealed:
-        (out / SEALED_DIR).mkdir(exist_ok=True)
+        make_sealed_folder(out)
         stopped = [row for row in sessions if row["discontinuation_reason"]]
         write(SEALED_DISCONTINUATIONS, csv_bytes(stopped, DISCONTINUATION_COLUMNS))
         sessions = [
@@ -529,7 +546,11 @@ def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]
         csv_bytes(curves, (*LEARNING_CURVE_COLUMNS, *identifying)),
     )
     knees = sort_rows([row for r in ordered for row in r["knee_curves"]], "session", "cycle_pct")
-    write(contract.KNEE_CURVES.file, csv_bytes(knees, (*KNEE_CURVE_COLUMNS, *identifying)))
+    knee_columns = (*KNEE_CURVE_COLUMNS, *identifying)
+    if sealed:
+        write(SEALED_KNEE_CURVES, csv_bytes(knees, knee_columns))
+        knees = [{**row, "knee_sd_deg": math.nan} for row in knees]
+    write(contract.KNEE_CURVES.file, csv_bytes(knees, knee_columns))
 
     targets: dict[str, list[dict[str, Any]]] = {}
     for r in ordered:
@@ -553,6 +574,31 @@ def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]
     else:
         write(contract.STRIDES.file, parquet_bytes(strides))
     return hashes
+
+
+def make_sealed_folder(out: Path) -> Path:
+    """``out/sealed/`` (and ``sealed/jobs/``), readable by its owner only."""
+    folder = out / SEALED_DIR
+    for path in (folder, folder / JOBS_DIR):
+        path.mkdir(exist_ok=True)
+        path.chmod(SEALED_MODE)
+    return folder
+
+
+def pad_sealed_jobs(out: Path) -> None:
+    """Pad every sealed job file with trailing spaces to the largest one's size.
+
+    A job file holds its arm's whole result: the agent's learning curves and states make an RL
+    job's file larger than a naive one's, which would tell the arms apart by file size alone.
+    JSON ignores the trailing spaces (:func:`read_job` reads the padded files unchanged).
+    """
+    paths = sorted(jobs_folder(out, sealed=True).glob("*.json"))
+    sizes = {path: path.stat().st_size for path in paths}
+    largest = max(sizes.values(), default=0)
+    for path, size in sizes.items():
+        if size < largest:
+            data = path.read_bytes()
+            write_atomic(path, data.rstrip(b"\n") + b" " * (largest - size) + b"\n")
 
 
 def sealed_reason(reason: str) -> str:

@@ -19,6 +19,8 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from infra.errors import InputError
+from infra.study_folder import OPEN_TABLES
+from infra.study_folder import OPTIONAL_SEALED_FILES as OPTIONAL_SEALED
 from reports.results import Estimate
 from reports.study import FILES, SEALED_FILES, Study, load_sealed
 
@@ -87,6 +89,36 @@ def read_allocation_key(study: Study) -> dict[str, str]:
     return {code: str(key[code]) for code in CODES}
 
 
+def verify_open(study: Study) -> dict[str, str]:
+    """Check every open table's SHA-256 against the manifest's ``open_sha256``.
+
+    A study run before the manifest signed its open tables has none to check (``{}``).
+
+    Raises:
+        InputError: a listed table is missing or has another SHA-256 (altered after the run,
+            or another study's); one line, and nothing is unblinded.
+    """
+    listed = dict(study.manifest.get("open_sha256") or {})
+    for name, expected in sorted(listed.items()):
+        if name not in OPEN_TABLES:
+            raise InputError(
+                f"names {name!r} in open_sha256, which is not an open table; not unblinding",
+                source=str(study.path / FILES["manifest"]),
+                field="open_sha256",
+            )
+        path = study.path / name
+        data = path.read_bytes() if path.is_file() else b""
+        digest = hashlib.sha256(data).hexdigest()
+        if not path.is_file() or digest != str(expected).lower():
+            raise InputError(
+                "differs from the file this study's run wrote (its SHA-256 is not the "
+                "manifest's open_sha256): the open table was altered after the run or belongs "
+                "to another study; not unblinding",
+                source=str(path),
+            )
+    return listed
+
+
 def verify_sealed(study: Study) -> dict[str, str]:
     """Check every sealed file's SHA-256 against the manifest's ``sealed`` before any is read.
 
@@ -103,8 +135,8 @@ def verify_sealed(study: Study) -> dict[str, str]:
     """
     manifest = study.path / FILES["manifest"]
     listed = dict(study.manifest.get("sealed") or {})
-    for name in SEALED_FILES.values():
-        if name not in listed:
+    for role, name in SEALED_FILES.items():
+        if name not in listed and role not in OPTIONAL_SEALED:
             raise InputError(
                 f"does not list the SHA-256 of {name}; the sealed files cannot be checked, "
                 "not unblinding",
@@ -154,6 +186,7 @@ def unseal(study: Study) -> tuple[dict[str, str], Study]:
     """
     key = read_allocation_key(study)
     verify_sealed(study)
+    verify_open(study)
     return key, load_sealed(study)
 
 

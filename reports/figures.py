@@ -96,9 +96,10 @@ def plot_knee_trajectory(
         x = curve["cycle_pct"].to_numpy(float)
         mean = curve["knee_mean_deg"].to_numpy(float)
         sd = curve["knee_sd_deg"].to_numpy(float)
-        if bands:
+        band = bands and bool(np.isfinite(sd).any())  # a blinded study's SDs are sealed
+        if band:
             ax.fill_between(x, mean - sd, mean + sd, color=colour, alpha=0.18, linewidth=0)
-        label = f"{arm_name(level)} (mean ± SD)" if bands else f"{arm_name(level)} (mean)"
+        label = f"{arm_name(level)} (mean ± SD)" if band else f"{arm_name(level)} (mean)"
         ax.plot(x, mean, color=colour, linewidth=2, label=label)
     ax.plot(
         target["cycle_pct"],

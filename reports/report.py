@@ -420,8 +420,13 @@ def _outcome_figures(
     writer.figure(
         figures.plot_knee_trajectory(trajectories, target, arm=arm),
         f"knee_trajectory{suffix}",
-        "Prosthetic knee angle over the gait cycle per arm (mean ± SD over the outcome "
-        "window's strides) against the target.",
+        (
+            "Prosthetic knee angle over the gait cycle per arm (mean over the outcome window's "
+            "strides; their SD is sealed until unblinding) against the target."
+            if study.blinded_design and key is None
+            else "Prosthetic knee angle over the gait cycle per arm (mean ± SD over the outcome "
+            "window's strides) against the target."
+        ),
     )
     x = "period" if study.blinded_design else study.condition_column
     writer.figure(

@@ -158,16 +158,18 @@ def load_study(path: str | Path) -> Study:
     subjects, cohort_metadata = _read_subjects(folder / FILES["subjects"])
     sessions = read_table(folder / FILES["sessions"], {**_SESSION_COLUMNS, **kind_columns})
     condition_types = {c: t for c, t in kind_columns.items() if c in _CONDITION_KEYS}
+    sealed = kind in SEALED_KINDS
+    # A blinded crossover's open strides hold the keys only; the measurements are sealed.
+    stride_columns = _STRIDE_KEYS if sealed else _STRIDE_COLUMNS
     strides = read_table(
         folder / FILES["strides"],
-        _STRIDE_COLUMNS,
-        optional={**_OPTIONAL_STRIDE_COLUMNS, **condition_types},
+        stride_columns,
+        optional={**_STRIDE_COLUMNS, **_OPTIONAL_STRIDE_COLUMNS, **condition_types},
     )
     knee_curves = read_table(
         folder / FILES["knee_curves"], _KNEE_CURVE_COLUMNS, optional=condition_types
     )
     target = read_table(folder / FILES["target"], _TARGET_COLUMNS)
-    sealed = kind in SEALED_KINDS
     if sealed:  # the learning curves are sealed: an empty table with the contract's columns
         learning_curves = _empty(_LEARNING_CURVE_COLUMNS)
         discontinuations = None
@@ -268,8 +270,13 @@ def load_sealed(study: Study) -> Study:
     discontinuations = read_table(
         folder / SEALED_FILES["discontinuations"], _DISCONTINUATION_COLUMNS
     )
+    knee_curves = study.knee_curves
+    sealed_curves = folder / SEALED_FILES["knee_curves"]
+    if sealed_curves.is_file():  # studies run before it was sealed keep the open table
+        knee_curves = read_table(sealed_curves, _KNEE_CURVE_COLUMNS)
     return replace(
         study,
+        knee_curves=knee_curves,
         strides=strides.drop(columns="_merge"),
         learning_curves=learning_curves,
         discontinuations=discontinuations,

@@ -39,6 +39,7 @@ COMPARED = (
     "sealed/learning_curves.csv",
     "sealed/strides_detail.parquet",
     "sealed/discontinuations.csv",
+    "sealed/knee_curves.csv",
 )
 #: The open files of a blinded crossover, and its sealed ones.
 OPEN = (
@@ -54,6 +55,7 @@ SEALED = (
     "sealed/learning_curves.csv",
     "sealed/strides_detail.parquet",
     "sealed/discontinuations.csv",
+    "sealed/knee_curves.csv",
 )
 
 
@@ -107,7 +109,7 @@ def test_serial_study_has_every_file_of_the_contract(serial_study):
     assert set(curves.arm_code) == {agent} and len(curves) == 3 * 2  # 20 strides: 2 batches
     # the session outcome is the mean over the last window of non-fallen strides
     first = sessions.iloc[0]
-    rows = strides[(strides.subject_id == first.subject_id) & (strides.session == first.session)]
+    rows = detail[(detail.subject_id == first.subject_id) & (detail.session == first.session)]
     expected = rows[~rows.fell].knee_rmse_deg.iloc[-10:].mean()
     assert first.knee_rmse_deg == pytest.approx(expected, rel=1e-12)
     knees = pd.read_csv(serial_study / "knee_curves.csv")
@@ -198,6 +200,50 @@ def test_only_the_sealed_folder_reveals_which_code_is_the_agent(serial_study):
     ]
 
 
+def test_an_informed_analyst_finds_no_arm_signal_outside_the_outcomes(serial_study, capsys):
+    """The channels that told the arms apart on main (the stride-to-stride spread in the open
+    strides and knee curves, the job files' sizes, the console's reasons) are closed; the
+    open tables are signed."""
+    strides = pq.read_table(serial_study / "strides.parquet").to_pandas()
+    assert list(strides.columns) == ["subject_id", "session", "arm_code", "stride"]
+    knees = pd.read_csv(serial_study / "knee_curves.csv")
+    assert knees["knee_sd_deg"].isna().all()
+    sealed_knees = pd.read_csv(serial_study / "sealed" / "knee_curves.csv")
+    assert sealed_knees["knee_sd_deg"].notna().all()
+    assert sealed_knees.drop(columns="knee_sd_deg").equals(knees.drop(columns="knee_sd_deg"))
+    sizes = {p.stat().st_size for p in (serial_study / "sealed" / "jobs").glob("*.json")}
+    assert len(sizes) == 1
+    assert read_job(serial_study, "S001-A", sealed=True) is not None  # padding reads back
+    for folder in (serial_study / "sealed", serial_study / "sealed" / "jobs"):
+        assert folder.stat().st_mode & 0o777 == 0o700
+    manifest = json.loads((serial_study / "manifest.json").read_text())
+    import hashlib
+
+    assert manifest["open_sha256"] == {
+        name: hashlib.sha256((serial_study / name).read_bytes()).hexdigest()
+        for name in ("knee_curves.csv", "sessions.csv", "strides.parquet", "subjects.csv",
+                     "target_knee.csv")
+    }  # fmt: skip
+
+
+def test_unblinding_refuses_an_altered_open_table(serial_study, tmp_path):
+    folder = tmp_path / "study"
+    shutil.copytree(serial_study, folder)
+    sessions = (folder / "sessions.csv").read_text()
+    (folder / "sessions.csv").write_text(sessions.replace(",A,", ",B,", 1))
+    with pytest.raises(InputError, match="altered after the run"):
+        unseal(load_study(folder))
+
+
+def test_the_console_shows_no_sealed_reason(monkeypatch, tmp_path, capsys):
+    from kneestudy.progress import ProgressDisplay
+    from protocols.runner import Progress
+
+    display = ProgressDisplay(tty=False)
+    display(Progress(1, 2, 10, 20, 10, 10, 1.0, job_id="S001-A", discontinued=True, reason=""))
+    assert "S001-A done (discontinued);" in capsys.readouterr().err
+
+
 # --------------------------------------------------------------------------- kill, resume
 def test_a_killed_run_resumes_to_the_same_files(tiny_protocol, serial_study, tmp_path):
     out = tmp_path / "killed"
@@ -236,7 +282,7 @@ def test_a_killed_run_resumes_to_the_same_files(tiny_protocol, serial_study, tmp
     resumed = json.loads((out / "manifest.json").read_text())
     assert resumed["finished_at"] is not None and len(resumed["resumed_at"]) == 1
     reference = json.loads((serial_study / "manifest.json").read_text())
-    assert resumed["sealed"] == reference["sealed"] and len(resumed["sealed"]) == 4
+    assert resumed["sealed"] == reference["sealed"] and len(resumed["sealed"]) == 5
 
 
 def _children(pid: int) -> list[int]:

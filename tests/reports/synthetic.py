@@ -5,7 +5,7 @@ from a simple generative model whose parameters are returned as ``SyntheticStudy
 test can check that each analysis recovers them. The cohort is a real ``cohort.generate`` draw
 written by ``Cohort.to_csv``, as the runner writes it. A blinded crossover is written as the
 runner seals it: the key, the learning curves, the per-stride detail and the discontinuation
-reasons under ``sealed/``, their SHA-256 in the manifest's ``sealed``.
+reasons and the knee curves' SDs under ``sealed/``, their SHA-256 in the manifest's ``sealed``.
 
 Models (knee RMSE in degrees; ``u_i`` subject intercept, ``e`` residual noise):
 
@@ -171,6 +171,8 @@ def write_study(
         )
         _write_csv(sessions.assign(discontinuation_reason=reasons), folder / contract.SESSIONS.file)
         _write_csv(learning_curves, folder / SEALED["learning_curves"])
+        _write_csv(knee_curves, folder / SEALED["knee_curves"])
+        _write_csv(knee_curves.assign(knee_sd_deg=math.nan), folder / contract.KNEE_CURVES.file)
         detail = [c for c in strides.columns if c not in OPEN_STRIDE_COLUMNS]
         strides[list(OPEN_STRIDE_COLUMNS)].to_parquet(folder / contract.STRIDES.file, index=False)
         strides[[*STRIDE_KEYS, *detail]].to_parquet(folder / SEALED["strides_detail"], index=False)
