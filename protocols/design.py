@@ -83,6 +83,31 @@ class Design:
         sealed = {**self.allocation_key, "nonce": self.key_nonce}
         return (json.dumps(sealed, indent=2, sort_keys=True) + "\n").encode()
 
+    @property
+    def planned_strides(self) -> int:
+        """Strides the design plans in all (every job's, warm-ups not counted)."""
+        return sum(job.planned_strides for job in self.jobs)
+
+    def estimated_hours(self, workers: int = 1) -> float:
+        """Rough wall time on ``workers`` cores at :data:`STRIDES_PER_S_PER_CORE`, hours."""
+        return self.planned_strides / (STRIDES_PER_S_PER_CORE * max(workers, 1)) / 3600.0
+
+    def check_size(self, *, allow_large: bool = False) -> None:
+        """Refuse a design above :data:`MAX_PLANNED_STRIDES` unless ``allow_large``.
+
+        Raises:
+            InputError: the planned strides, the estimated time and how to run it anyway.
+        """
+        total = self.planned_strides
+        if total <= MAX_PLANNED_STRIDES or allow_large:
+            return
+        raise InputError(
+            f"plans {total:,} strides, about {_duration(self.estimated_hours())} on one core "
+            f"at {STRIDES_PER_S_PER_CORE} strides/s; above the cap of {MAX_PLANNED_STRIDES:,} "
+            "strides. Shrink the design, or pass --allow-large to run it anyway",
+            source=str(self.loaded.path),
+        )
+
     def warnings(self) -> tuple[str, ...]:
         """What makes the design too small for its kind's primary analysis (may be empty)."""
         settings = self.loaded.settings
@@ -109,12 +134,43 @@ class Design:
             lines.append("".join(parts))
         lines += KINDS[settings.kind].describe(settings.protocol, self.subjects)
         lines += [f"Warning: {text}" for text in self.warnings()]
-        total = sum(job.planned_strides for job in self.jobs)
-        lines.append(f"Jobs: {len(self.jobs)}, {total} strides planned")
+        total = self.planned_strides
+        lines.append(
+            f"Jobs: {len(self.jobs)}, {total} strides planned (about "
+            f"{_duration(self.estimated_hours())} on one core at {STRIDES_PER_S_PER_CORE} "
+            "strides/s)"
+        )
+        if total > MAX_PLANNED_STRIDES:
+            lines.append(
+                f"Warning: above the cap of {MAX_PLANNED_STRIDES:,} planned strides; "
+                "kneestudy run refuses it without --allow-large"
+            )
         for job in self.jobs:
             after = f"  after {', '.join(job.needs)}" if job.needs else ""
             lines.append(f"  {job.job_id:<16} {job.planned_strides:>7} strides{after}")
         return "\n".join(lines)
+
+
+#: Strides per second one core walks in a study, learning included (the quickstart serially on
+#: a 2-core machine: 1,600 strides plus warm-ups in about 24 s with the report); for estimates.
+STRIDES_PER_S_PER_CORE = 70
+#: Most planned strides ``kneestudy run`` starts without ``--allow-large`` (about 20 hours on
+#: one core): a typo such as ``strides_per_day: 100000`` should not start a months-long run.
+MAX_PLANNED_STRIDES = 5_000_000
+
+
+def _duration(hours: float) -> str:
+    """``hours`` in the largest fitting unit: ``40 s``, ``12 min``, ``3.5 h``, ``41 days``, ``6.2
+    years``."""
+    if hours < 2.0 / 60.0:
+        return f"{hours * 3600:.0f} s"
+    if hours < 1.0:
+        return f"{hours * 60:.0f} min"
+    if hours < 48.0:
+        return f"{hours:.1f} h"
+    if hours < 24 * 730:
+        return f"{hours / 24:.0f} days"
+    return f"{hours / 24 / 365.25:.1f} years"
 
 
 # ---------------------------------------------------------------------------------- expansion

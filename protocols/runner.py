@@ -113,6 +113,7 @@ def run_study(
     resume: bool = False,
     progress: Callable[[Progress], None] | None = None,
     executor_factory: Callable[[], Executor] | None = None,
+    allow_large: bool = False,
 ) -> StudyResult:
     """Run (or resume) a study and write its folder.
 
@@ -125,13 +126,15 @@ def run_study(
         resume: continue a study in ``out``, skipping its finished jobs.
         progress: called after every finished job (and once at the start).
         executor_factory: makes the executor instead of ``executor``/``workers`` (tests).
+        allow_large: run a design above ``protocols.design.MAX_PLANNED_STRIDES``.
 
     Returns:
         What the run did.
 
     Raises:
-        InputError: an invalid protocol, an ``out`` that holds another study (or any study
-            without ``resume``), or bad executor options.
+        InputError: an invalid protocol, a design above the size cap (without
+            ``allow_large``), an ``out`` that holds another study (or any study without
+            ``resume``), or bad executor options.
         StudyError: a job raised an error; finished jobs are kept for ``--resume``.
 
     Note:
@@ -140,6 +143,7 @@ def run_study(
     """
     loaded = protocol if isinstance(protocol, LoadedProtocol) else load_protocol(protocol)
     design = expand(loaded)
+    design.check_size(allow_large=allow_large)
     folder = Path(out)
     with storage.FolderLock(folder):
         return _run_locked(

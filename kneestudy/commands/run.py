@@ -51,6 +51,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         action="store_true",
         help="continue the study in DIR, skipping finished jobs (the protocol must be unchanged)",
     )
+    parser.add_argument(
+        "--allow-large",
+        action="store_true",
+        help="run a design above the cap of 5,000,000 planned strides (kneestudy validate "
+        "prints a design's strides and estimated time)",
+    )
     parser.set_defaults(func=run)
 
 
@@ -80,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
             scheduler=args.scheduler,
             resume=args.resume,
             progress=display,
+            allow_large=args.allow_large,
         )
     except StudyError as error:
         display.close()

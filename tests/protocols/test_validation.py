@@ -449,3 +449,37 @@ def test_validate_warns_when_the_primary_model_has_no_degrees_of_freedom(
     assert ("Warning:" in out) is warned
     if warned:
         assert "not estimable" in out and "2 test subject(s) over 2 days" in out
+
+
+HUGE = """\
+study: {name: huge, seed: 1}
+cohort: {n: 1000}
+learning: {batch_size: 100, target_samples: 1000}
+protocol: {kind: blinded_crossover, days: 366, strides_per_day: 100000, design: random_balanced}
+"""
+
+
+def test_a_huge_design_validates_with_its_size_and_is_refused_by_run(tmp_path, capsys):
+    path = tmp_path / "huge.yaml"
+    path.write_text(HUGE, encoding="utf-8")
+    assert main(["validate", str(path)]) == 0
+    out = capsys.readouterr().out
+    assert "36600000000 strides planned (about 16.6 years on one core" in out
+    assert "Warning: above the cap of 5,000,000 planned strides" in out
+    study = tmp_path / "study"
+    assert main(["run", str(path), "--out", str(study)]) == 2
+    err = capsys.readouterr().err
+    assert "plans 36,600,000,000 strides" in err and "--allow-large" in err
+    assert len(err.strip().splitlines()) == 1
+    assert not study.exists()  # refused before anything is written
+    design = expand(load_protocol(path))
+    design.check_size(allow_large=True)  # the flag lets it through
+    with pytest.raises(InputError, match="above the cap"):
+        design.check_size()
+
+
+def test_a_shipped_protocol_is_under_the_size_cap():
+    from protocols.design import MAX_PLANNED_STRIDES
+
+    for name in shipped_protocols():
+        assert expand(load_protocol(name)).planned_strides <= MAX_PLANNED_STRIDES, name
