@@ -37,6 +37,37 @@ class InputError(ValueError):
     def __str__(self) -> str:
         location = ""
         if self.source is not None:
-            location = f"{self.source}:{self.line}: " if self.line else f"{self.source}: "
-        subject = f"{self.field} " if self.field else ""
-        return f"{location}{subject}{self.message}"
+            source = printable(self.source)
+            location = f"{source}:{self.line}: " if self.line else f"{source}: "
+        subject = f"{printable(self.field, limit=FIELD_LIMIT)} " if self.field else ""
+        return printable(f"{location}{subject}{self.message}", limit=MESSAGE_LIMIT)
+
+
+#: Longest field path and whole message a terminal is shown, characters.
+FIELD_LIMIT = 80
+MESSAGE_LIMIT = 2000
+#: Characters that move the cursor, change colours or reorder text on a terminal: C0 and C1
+#: controls (newline and ANSI escape included), the bidirectional overrides and isolates.
+_UNPRINTABLE = {
+    *range(0x00, 0x20),
+    0x7F,
+    *range(0x80, 0xA0),
+    *range(0x202A, 0x202F),
+    *range(0x2066, 0x206A),
+}
+
+
+def printable(text: str, *, limit: int | None = None) -> str:
+    """``text`` safe to print on one terminal line: unprintable characters and lone surrogates
+    as escapes (``\\x1b``, ``\\u202e``), cut to ``limit`` characters with ``…``."""
+    out = []
+    for char in str(text):
+        code = ord(char)
+        if code in _UNPRINTABLE or 0xD800 <= code <= 0xDFFF:
+            out.append(f"\\x{code:02x}" if code < 0x100 else f"\\u{code:04x}")
+        else:
+            out.append(char)
+    result = "".join(out)
+    if limit is not None and len(result) > limit:
+        result = result[: limit - 1] + "…"
+    return result

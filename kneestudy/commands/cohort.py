@@ -33,9 +33,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument(
         "--n",
         required=True,
-        type=_integer(minimum=1),
+        type=_integer(minimum=1, maximum=MAX_SUBJECTS),
         metavar="N",
-        help="number of subjects to enrol (an integer >= 1)",
+        help=f"number of subjects to enrol (an integer in [1, {MAX_SUBJECTS:,}])",
     )
     parser.add_argument(
         "--seed",
@@ -91,18 +91,21 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
-def _integer(*, minimum: int) -> Callable[[str], int]:
-    """Return an argparse ``type`` that parses an integer >= ``minimum``."""
+#: Most subjects one ``kneestudy cohort`` call draws (about 25 s on one core; more is a typo).
+MAX_SUBJECTS = 100_000
+
+
+def _integer(*, minimum: int, maximum: int | None = None) -> Callable[[str], int]:
+    """Return an argparse ``type`` that parses an integer in ``[minimum, maximum]``."""
+    bound = f">= {minimum}" if maximum is None else f"in [{minimum}, {maximum}]"
 
     def parse(text: str) -> int:
         try:
             value = int(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(
-                f"must be an integer >= {minimum}, got {text!r}"
-            ) from None
-        if value < minimum:
-            raise argparse.ArgumentTypeError(f"must be an integer >= {minimum}, got {text!r}")
+            raise argparse.ArgumentTypeError(f"must be an integer {bound}, got {text!r}") from None
+        if value < minimum or (maximum is not None and value > maximum):
+            raise argparse.ArgumentTypeError(f"must be an integer {bound}, got {text!r}")
         return value
 
     return parse

@@ -104,9 +104,14 @@ def parse_phases(text: str) -> tuple[str, ...]:
         raise InputError(f"{error.message}, got {text!r}", field="--phases") from None
 
 
+#: The agent's learning batch (``HarmonicQAgent``'s default, Table I of the paper), strides.
+BATCH_STRIDES = 100
+
+
 def _check_arguments(args: argparse.Namespace) -> None:
-    for option, value in (("--strides", args.strides), ("--eval-strides", args.eval_strides)):
-        checks.stride_count(value, option)
+    # Fewer learning strides than one batch would end before the first weight update.
+    checks.stride_count(args.strides, "--strides", minimum=BATCH_STRIDES)
+    checks.stride_count(args.eval_strides, "--eval-strides")
     if args.ceiling_strides != 0:
         from learning.ceiling import minimum_budget_strides
 

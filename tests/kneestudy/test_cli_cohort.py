@@ -51,13 +51,18 @@ def test_help_describes_every_option(capsys):
     [
         (
             ["--n", "0", "--seed", "1"],
-            "kneestudy cohort: error: argument --n: must be an integer >= 1, got '0' "
+            "kneestudy cohort: error: argument --n: must be an integer in [1, 100000], got '0' "
             "(see 'kneestudy cohort --help')",
         ),
         (
             ["--n", "ten", "--seed", "1"],
-            "kneestudy cohort: error: argument --n: must be an integer >= 1, got 'ten' "
+            "kneestudy cohort: error: argument --n: must be an integer in [1, 100000], got 'ten' "
             "(see 'kneestudy cohort --help')",
+        ),
+        (
+            ["--n", "100000000", "--seed", "1"],
+            "kneestudy cohort: error: argument --n: must be an integer in [1, 100000], got "
+            "'100000000' (see 'kneestudy cohort --help')",
         ),
         (
             ["--seed", "1"],
@@ -69,7 +74,7 @@ def test_help_describes_every_option(capsys):
             "kneestudy cohort: error: {tmp}/nope.yaml: file not found",
         ),
     ],
-    ids=["n-zero", "n-text", "n-missing", "spec-missing"],
+    ids=["n-zero", "n-text", "n-huge", "n-missing", "spec-missing"],
 )
 def test_bad_arguments_exit_2_with_one_line(tmp_path, capsys, arguments, expected):
     arguments = [a.format(tmp=tmp_path) for a in arguments]

@@ -26,7 +26,7 @@ def _no_nan(token: str) -> None:
 
 def test_json_has_every_documented_key_and_the_agent_is_saved(tmp_path, capsys):
     agent_file, png = tmp_path / "agent.npz", tmp_path / "train.png"
-    args = ["train", "--representation", "time", "--strides", "12", "--eval-strides", "3"]
+    args = ["train", "--representation", "time", "--strides", "100", "--eval-strides", "3"]
     args += ["--ceiling-strides", "0"]
     assert main([*args, "--json", "--save-agent", str(agent_file), "--plot", str(png)]) == 0
     result = json.loads(capsys.readouterr().out, parse_constant=_no_nan)  # strict JSON
@@ -40,15 +40,16 @@ def test_json_has_every_documented_key_and_the_agent_is_saved(tmp_path, capsys):
     assert set(result["knee_learned"]) == {"swe"}
     assert png.stat().st_size > 10_000
     agent = HarmonicQAgent.load(agent_file)
-    assert agent.n_strides_seen_ == 12 and agent.representation == "time"
+    assert agent.n_strides_seen_ == 100 and agent.representation == "time"
 
 
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--strides", "0"], "--strides must be in [1, 100000], got 0"),
+        (["--strides", "0"], "--strides must be in [100, 100000], got 0"),
+        (["--strides", "30"], "--strides must be in [100, 100000], got 30"),  # < one batch
         (["--eval-strides", "0"], "--eval-strides must be in [1, 100000], got 0"),
-        (["--strides", "200000"], "--strides must be in [1, 100000], got 200000"),
+        (["--strides", "200000"], "--strides must be in [100, 100000], got 200000"),
         (["--seed", "-1"], "--seed must be >= 0, got -1"),
         (["--plot", "out.jpg"], "--plot must name a .png file, got 'out.jpg'"),
         (["--save-agent", "no/such/dir/a.npz"], "--save-agent folder 'no/such/dir' does not exist"),
@@ -68,12 +69,12 @@ def test_bad_arguments_exit_2_with_one_line(args, message, capsys):
 
 def test_phases_choose_the_tuned_phases(capsys):
     assert PHASE_NAMES == PHASES
-    args = ["train", "--strides", "12", "--eval-strides", "3", "--phases", "swf, swe", "--json"]
+    args = ["train", "--strides", "100", "--eval-strides", "3", "--phases", "swf, swe", "--json"]
     assert main(args) == 0
     result = json.loads(capsys.readouterr().out)
     assert result["phases"] == ["swf", "swe"]
     assert set(result["knee_learned"]) == {"swf", "swe"}
-    assert main(["train", "--strides", "12", "--eval-strides", "3", "--json"]) == 0
+    assert main(["train", "--strides", "100", "--eval-strides", "3", "--json"]) == 0
     assert json.loads(capsys.readouterr().out)["phases"] == ["swe"]
 
 
