@@ -1,0 +1,90 @@
+"""Fuzzing: malformed protocols and cohort specs get exit 2 and one line, never a traceback or a
+hang (``tests/protocols/fuzz.py`` makes the cases, seeded)."""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import signal
+from collections import Counter
+from pathlib import Path
+
+import pytest
+import yaml
+
+from cohort import CohortSpec
+from kneestudy.cli import main
+from protocols import shipped_protocols
+from tests.protocols.fuzz import cases
+
+#: Cases per document kind in the fast suite, and the seconds one case may take.
+N_CASES = 150
+CASE_TIMEOUT_S = 10.0
+
+
+class CaseTimeoutError(Exception):
+    """A case ran past :data:`CASE_TIMEOUT_S`."""
+
+
+def _run(argv: list[str]) -> tuple[int | str, str]:
+    """``main(argv)`` with its output captured: ``(exit code or what went wrong, stderr)``."""
+
+    def expire(signum, frame):
+        raise CaseTimeoutError
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.setitimer(signal.ITIMER_REAL, CASE_TIMEOUT_S)
+    err = io.StringIO()
+    try:
+        with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+            code: int | str = main(argv)
+    except CaseTimeoutError:
+        code = "timeout"
+    except Exception as error:  # what the test reports: the case gave a traceback
+        code = f"traceback: {type(error).__name__}: {error}"[:300]
+    finally:
+        signal.setitimer(signal.ITIMER_REAL, 0)
+        signal.signal(signal.SIGALRM, previous)
+    return code, err.getvalue()
+
+
+def _check(outcomes: list[tuple[tuple[str, ...], int | str, str]]) -> Counter:
+    problems = []
+    for mutations, code, err in outcomes:
+        if code == 0:
+            continue  # the mutation happened to leave a valid document
+        one_line = err.count("\n") == 1 and err.endswith("\n")
+        if code != 2 or not one_line or "Traceback" in err:
+            problems.append((mutations, code, err[:300]))
+    assert not problems, problems[:5]
+    return Counter(str(code) for _, code, _ in outcomes)
+
+
+@pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="needs POSIX timers")
+def test_malformed_protocols_get_one_line_and_exit_2(tmp_path):
+    library = Path(__file__).resolve().parents[2] / "protocols" / "library"
+    seeds = [(library / f"{name}.yaml").read_text(encoding="utf-8") for name in shipped_protocols()]
+    outcomes = []
+    for k, case in enumerate(cases(seeds, N_CASES, seed=20261218)):
+        path = tmp_path / f"case{k}.yaml"
+        path.write_text(case.text, encoding="utf-8", errors="surrogatepass")
+        code, err = _run(["validate", str(path)])
+        outcomes.append((case.mutations, code, err))
+    counts = _check(outcomes)
+    assert counts["2"] >= N_CASES // 2  # most mutations make an invalid protocol
+
+
+@pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="needs POSIX timers")
+def test_malformed_cohort_specs_get_one_line_and_exit_2(tmp_path):
+    seed_text = yaml.safe_dump(CohortSpec().to_dict(), sort_keys=False)
+    outcomes = []
+    for k, case in enumerate(cases([seed_text], N_CASES, seed=20261219)):
+        path = tmp_path / f"spec{k}.yaml"
+        path.write_text(case.text, encoding="utf-8", errors="surrogatepass")
+        out = tmp_path / f"cohort{k}.csv"
+        code, err = _run(
+            ["cohort", "--n", "3", "--seed", "1", "--spec", str(path), "--out", str(out)]
+        )
+        outcomes.append((case.mutations, code, err))
+    counts = _check(outcomes)
+    assert counts["2"] >= N_CASES // 2
