@@ -48,6 +48,59 @@ PLAUSIBLE_MASS_KG = (20.0, 250.0)
 PLAUSIBLE_BMI = (12.0, 60.0)
 PLAUSIBLE_AGE_Y = (0.0, 120.0)
 
+#: Plausible ranges of the population parameters, each ``(low, high, why)``: a spec outside one
+#: describes no population of adults who walk, so it is refused before any subject is drawn.
+PLAUSIBLE_BODY: dict[str, tuple[float, float, str]] = {
+    "height_mean_m": (*PLAUSIBLE_HEIGHT_M, "an adult's stature"),
+    "height_sd_m": (0.0, 0.3, "4x the SD of adult stature, about 0.07 m (ANSUR II)"),
+    "mass_mean_kg": (*PLAUSIBLE_MASS_KG, "an adult's body mass"),
+    "mass_sd_kg": (0.0, 60.0, "4x the SD of adult body mass, about 14 kg (ANSUR II)"),
+}
+PLAUSIBLE_AGE: dict[str, tuple[float, float, str]] = {
+    "mean_y": (18.0, 100.0, "the mean age of adults"),
+    "sd_y": (0.0, 40.0, "about 3x the SD of transfemoral amputees' age, 15 y (Carse 2020)"),
+}
+#: Means of the gait-noise and ankle lognormals (their SDs must not exceed the same bound).
+PLAUSIBLE_GAIT: dict[str, tuple[float, float, str]] = {
+    "stride_time_cv": (
+        0.0,
+        0.2,
+        "a stride-time CV: healthy 1-3%, about 10% in severe gait disorders (Hausdorff 2005)",
+    ),
+    "speed_day_sd_m_s": (0.0, 0.5, "a day-to-day SD of walking speed, m/s"),
+    "knee_noise_sd_deg": (
+        0.0,
+        10.0,
+        "a joint-angle measurement error: IMU and encoder errors are 1-5 deg",
+    ),
+    "preferred_speed_m_s": (0.2, 2.5, "a walking speed, m/s: above about 2.5 m/s people run"),
+}
+PLAUSIBLE_ANKLE: dict[str, tuple[float, float, str]] = {
+    "stiffness_nm_per_rad_per_kg": (0.5, 20.0, "an ankle's quasi-stiffness per kg: 2-8 "
+                                    "N·m/rad/kg biologically (Shamaei 2013)"),
+    "damping_nms_per_rad_per_kg": (0.0, 1.0, "a passive foot's damping per kg, N·m·s/rad/kg"),
+}  # fmt: skip
+
+
+def require_plausible(obj: Any, ranges: dict[str, tuple[float, float, str]]) -> None:
+    """Refuse a field of ``obj`` outside its plausible range (a :class:`Lognormal` by its mean
+    and its SD).
+
+    Raises:
+        InputError: naming the field (``stride_time_cv.mean``), the range and its reason.
+    """
+    for name, (low, high, why) in ranges.items():
+        value = getattr(obj, name)
+        parts = (("mean", value.mean), ("sd", value.sd)) if isinstance(value, Lognormal) else ()
+        for part, number in parts or ((None, value),):
+            lower = 0.0 if part == "sd" else low  # a spread may be as small as nothing
+            if not lower <= number <= high:
+                raise InputError(
+                    f"must be in [{lower:g}, {high:g}] ({why}), got {number!r}",
+                    field=name if part is None else f"{name}.{part}",
+                )
+
+
 #: Individual variation of segment fractions is a normal clipped at this many SDs, so that a
 #: fraction never leaves its segment; specs must keep ``fraction * (1 + 4 cv) < 1``.
 SEGMENT_Z_CLIP = 4.0
@@ -80,6 +133,7 @@ class BodyDistribution:
         require_positive(self, "mass_mean_kg", "a mean mass")
         require_non_negative(self, "mass_sd_kg", "a standard deviation")
         require_between(self, "height_mass_correlation", -1.0, 1.0, "a correlation")
+        require_plausible(self, PLAUSIBLE_BODY)
         try:
             self.log_correlation()
         except ValueError as error:
@@ -126,6 +180,7 @@ class AgeDistribution:
     def __post_init__(self) -> None:
         require_number(self, "mean_y")
         require_non_negative(self, "sd_y", "a standard deviation")
+        require_plausible(self, PLAUSIBLE_AGE)
 
 
 @dataclass(frozen=True, slots=True)
@@ -264,6 +319,9 @@ class GaitNoiseSpec:
     knee_noise_sd_deg: Lognormal = field(default_factory=lambda: Lognormal(1.0, 0.3))
     preferred_speed_m_s: Lognormal = field(default_factory=lambda: Lognormal(1.1, 0.2))
 
+    def __post_init__(self) -> None:
+        require_plausible(self, PLAUSIBLE_GAIT)
+
 
 @dataclass(frozen=True, slots=True)
 class AnkleSpec:
@@ -280,6 +338,9 @@ class AnkleSpec:
 
     stiffness_nm_per_rad_per_kg: Lognormal = field(default_factory=lambda: Lognormal(5.0, 1.0))
     damping_nms_per_rad_per_kg: Lognormal = field(default_factory=lambda: Lognormal(0.05, 0.01))
+
+    def __post_init__(self) -> None:
+        require_plausible(self, PLAUSIBLE_ANKLE)
 
 
 @dataclass(frozen=True, slots=True)

@@ -235,3 +235,28 @@ def test_every_inclusion_criterion_has_its_words():
     from infra.criteria import CRITERION_LABELS
 
     assert tuple(CRITERION_LABELS) == CRITERIA
+
+
+@pytest.mark.parametrize(
+    ("data", "field", "bound"),
+    [
+        ({"gait": {"knee_noise_sd_deg": {"mean": 1e10, "sd": 0.3}}}, "gait.knee_noise_sd_deg.mean",
+         "[0, 10]"),
+        ({"gait": {"stride_time_cv": {"mean": 1e10, "sd": 0.01}}}, "gait.stride_time_cv.mean",
+         "[0, 0.2]"),
+        ({"gait": {"preferred_speed_m_s": {"mean": 5.0, "sd": 0.2}}},
+         "gait.preferred_speed_m_s.mean", "[0.2, 2.5]"),
+        ({"age": {"mean_y": -1}}, "age.mean_y", "[18, 100]"),
+        ({"ankle": {"damping_nms_per_rad_per_kg": {"mean": 0.05, "sd": 5.0}}},
+         "ankle.damping_nms_per_rad_per_kg.sd", "[0, 1]"),
+    ],
+)  # fmt: skip
+def test_implausible_population_parameters_are_refused_with_their_range(data, field, bound):
+    with pytest.raises(InputError) as caught:
+        CohortSpec.from_dict(data)
+    assert caught.value.field == field or str(caught.value).startswith(field), str(caught.value)
+    assert bound in str(caught.value)
+
+
+def test_the_default_population_is_plausible():
+    CohortSpec()  # every default inside its range (the ranges cannot exclude the defaults)
