@@ -139,12 +139,26 @@ class ProcessExecutor(Executor):
         self._pool.shutdown(wait=not cancel, cancel_futures=cancel)
 
 
+#: Seconds a dask run waits for a live worker (at the start, and whenever every worker is gone)
+#: before it says so and stops.
+WORKER_WAIT_S = 60.0
+#: Seconds between checks for live workers while jobs are in flight.
+WORKER_POLL_S = 5.0
+
+
+class NoWorkerError(RuntimeError):
+    """No dask worker has been alive for :data:`WORKER_WAIT_S` while jobs wait."""
+
+
 class DaskExecutor(Executor):
     """Jobs on a ``dask.distributed`` cluster: a scheduler's, or a fresh ``LocalCluster``."""
 
     name = "dask"
 
-    def __init__(self, workers: int | None, scheduler: str | None) -> None:
+    def __init__(
+        self, workers: int | None, scheduler: str | None, *, worker_wait_s: float = WORKER_WAIT_S
+    ) -> None:
+        self.worker_wait_s = worker_wait_s
         try:
             import distributed
         except ImportError:
@@ -160,6 +174,15 @@ class DaskExecutor(Executor):
             except (OSError, TimeoutError, ValueError) as error:
                 raise InputError(
                     f"cannot reach the dask scheduler {scheduler!r}: {error}", field="--scheduler"
+                ) from None
+            try:
+                self._client.wait_for_workers(1, timeout=self.worker_wait_s)
+            except TimeoutError:
+                self._client.close()
+                raise InputError(
+                    f"the dask scheduler {scheduler!r} has no worker (waited "
+                    f"{self.worker_wait_s:g} s); start one with 'dask worker {scheduler}'",
+                    field="--scheduler",
                 ) from None
             threads = sum(self._client.nthreads().values())
             self.capacity = workers or max(1, threads)
@@ -185,8 +208,27 @@ class DaskExecutor(Executor):
         return self._client.submit(run_job, job, inputs, pure=False, key=key)
 
     def wait(self, futures: Sequence[Any]) -> set[Any]:
-        done, _ = self._distributed.wait(list(futures), return_when="FIRST_COMPLETED")
-        return set(done)
+        """The finished futures; raises :class:`NoWorkerError` once no worker has been alive
+        for ``worker_wait_s`` (a cluster whose workers all died waits for nothing)."""
+        alone_since = None
+        while True:
+            try:
+                done, _ = self._distributed.wait(
+                    list(futures), timeout=WORKER_POLL_S, return_when="FIRST_COMPLETED"
+                )
+                return set(done)
+            except TimeoutError:
+                pass
+            if self._client.nthreads():
+                alone_since = None
+                continue
+            now = time.monotonic()
+            alone_since = alone_since or now
+            if now - alone_since >= self.worker_wait_s:
+                raise NoWorkerError(
+                    f"no dask worker has been alive for {self.worker_wait_s:g} s while "
+                    f"{len(futures)} job(s) wait on {self.address}"
+                )
 
     def close(self, *, cancel: bool = False) -> None:
         self._client.close()

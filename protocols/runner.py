@@ -20,7 +20,7 @@ from typing import Any
 from infra import stopping
 from protocols import storage
 from protocols.design import Design, Job, expand
-from protocols.executors import Executor, make_executor
+from protocols.executors import Executor, NoWorkerError, make_executor
 from protocols.validation import LoadedProtocol, load_protocol
 
 
@@ -301,7 +301,16 @@ def _run_jobs(
             in_flight[pool.submit(job, inputs)] = job
         if not in_flight:  # cannot happen: every need is a job of the design
             raise StudyError("jobs wait for results that no job produces", pending[0].job_id)
-        for future in pool.wait(list(in_flight)):
+        try:
+            finished = pool.wait(list(in_flight))
+        except NoWorkerError as error:
+            raise StudyError(
+                f"{error}; the {len(results)} finished jobs are kept in "
+                f"{storage.jobs_folder(folder, sealed=sealed)} (start a worker, then rerun "
+                "with --resume)",
+                "",
+            ) from None
+        for future in finished:
             job = in_flight.pop(future)
             try:
                 result = future.result()
