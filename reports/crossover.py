@@ -198,17 +198,12 @@ def paired_t(differences: pd.DataFrame, *, contrast: str) -> AnalysisResult:
         )
     test = scipy.stats.ttest_1samp(d, 0.0)
     ci = test.confidence_interval(confidence_level=1 - ALPHA)
-    estimate = Estimate(
-        name="paired_t",
-        protocol=PROTOCOL,
-        estimand="mean of per-subject differences in mean knee RMSE between arms (deg)",
-        contrast=contrast,
+    estimate = dataclasses.replace(
+        template,
         estimate=float(np.mean(d)),
         ci_low=float(ci.low),
         ci_high=float(ci.high),
         p_value=float(test.pvalue),
-        method="one-sample t-test of per-subject mean differences against 0 (scipy ttest_1samp)",
-        n=len(d),
     )
     return AnalysisResult("Sensitivity: paired t-test", (estimate,))
 
