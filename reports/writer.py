@@ -108,11 +108,18 @@ def _display(frame: pd.DataFrame) -> pd.DataFrame:
             return ""
         return f"{cell(float(row['ci_low']))} to {cell(float(row['ci_high']))}"
 
+    def estimate(row: pd.Series) -> object:
+        # A number of subjects is a whole count: "7", not "7.00".
+        value = row["estimate"]
+        if "subjects needed" in str(row["estimand"]) and pd.notna(value) and float(value) >= 0:
+            return str(int(value))
+        return value
+
     return pd.DataFrame(
         {
             "analysis": frame["name"],
             "contrast": frame["contrast"],
-            "estimate": frame["estimate"],
+            "estimate": frame.apply(estimate, axis=1) if len(frame) else [],
             "95% CI": frame.apply(ci, axis=1) if len(frame) else [],
             "p": frame["p_value"].map(format_p),
             "n": frame["n"],
