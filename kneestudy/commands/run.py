@@ -101,7 +101,22 @@ def run(args: argparse.Namespace) -> int:
         f"strides in {format_duration(result.elapsed_s)} on {result.executor} "
         f"x{result.workers}; wrote {result.out}"
     )
+    _say_if_stopped(result.out)
     return _write_report(result.out)
+
+
+def _say_if_stopped(out: Path) -> None:
+    """One line when the study's stopping rule for harm fired (``manifest.json``'s ``stopping``)."""
+    import json
+
+    manifest = json.loads((out / "manifest.json").read_text(encoding="utf-8"))
+    rule = manifest.get("stopping") or {}
+    if rule.get("fired"):
+        print(
+            f"The stopping rule for harm (safety.stop_fall_rate_ratio "
+            f"{rule['stop_fall_rate_ratio']:g}) fired after day {rule['stopped_after_day']}: "
+            "the later days' sessions were not walked"
+        )
 
 
 def _write_report(out: Path) -> int:

@@ -616,7 +616,7 @@ def test_a_stopping_rule_that_does_not_fire_changes_no_table(tmp_path, serial_st
     assert json.loads((serial_study / "manifest.json").read_text())["stopping"] is None
 
 
-def test_a_fired_stopping_rule_keeps_only_the_days_before_it(tmp_path, monkeypatch):
+def test_a_fired_stopping_rule_keeps_only_the_days_before_it(tmp_path, monkeypatch, capsys):
     from infra import stopping
 
     def fires_after_day_one(sessions, key, *, days, threshold, min_falls):
@@ -638,10 +638,13 @@ def test_a_fired_stopping_rule_keeps_only_the_days_before_it(tmp_path, monkeypat
     assert set(pd.read_csv(out / "knee_curves.csv")["session"]) == {1}
     reasons = pd.read_csv(out / "sealed" / "discontinuations.csv")
     assert reasons["discontinuation_reason"].str.contains("study stopped after day 1").all()
+    from kneestudy.commands.run import _say_if_stopped
     from reports import write_report
 
     write_report(out)
     assert "It fired at the end of day 1 of 2" in (out / "report" / "report.md").read_text()
+    _say_if_stopped(out)
+    assert "fired after day 1: the later days' sessions were not walked" in capsys.readouterr().out
 
 
 def test_a_stopping_rule_is_refused_where_there_are_no_arms(tmp_path, capsys):
