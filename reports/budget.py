@@ -1,8 +1,8 @@
 """Analyses of a step-budget study: final RMSE against the number of learning strides.
 
 Three views of one dose–response: a linear mixed model of final RMSE on log2(budget) with a
-random intercept per subject; each budget against the largest (paired t-tests, Holm-adjusted);
-and a plateau fit of the improvement over the naive controller,
+random intercept and a log2-budget slope per subject; each budget against the largest (paired
+t-tests, Holm-adjusted); and a plateau fit of the improvement over the naive controller,
 ``improvement(b) = delta_max · (1 - exp(-b / tau))`` (scipy ``curve_fit``), from which the
 budget reaching 90% of the plateau improvement is ``tau · ln 10``.
 """
@@ -11,23 +11,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
 
 import numpy as np
 import pandas as pd
 import scipy.optimize
 import scipy.stats
-import statsmodels.formula.api as smf
 from statsmodels.stats.multitest import multipletests
 
 from reports import figures
+from reports.mixed import fit_subject_mixedlm
 from reports.populations import OUTCOME, subject_means
 from reports.render import Heading
 from reports.results import (
-    NOT_ESTIMABLE_ERRORS,
     AnalysisResult,
     Estimate,
-    fit_warnings,
     not_estimable,
 )
 from reports.study import Study
@@ -35,12 +32,21 @@ from reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
 
 PROTOCOL = "step_budget"
 ALPHA = 0.05
+#: Budgets per subject from which the budget model carries a random slope (with two, a
+#: per-subject slope cannot be told from the residual).
+MIN_SLOPE_BUDGETS = 3
 #: The fraction of the plateau improvement whose budget is reported.
 PLATEAU_FRACTION = 0.9
 
 
 def log2_budget_mixedlm(rows: pd.DataFrame) -> AnalysisResult:
-    """Mixed model ``knee_rmse_deg ~ log2_budget``, random intercept per subject (REML).
+    """Mixed model ``knee_rmse_deg ~ log2_budget`` with subject random effects (REML).
+
+    The random effects are an intercept and a log2-budget slope per subject where subjects
+    have three or more budgets (how fast learning pays off differs between people; without the
+    slope the test of the budget effect rejects a true null in 24% of simulated studies at
+    nominal 5%, 6% with it, ``tests/reports/test_budget.py``), with the pre-specified fallback
+    to the random intercept where that model does not converge (:mod:`reports.mixed`).
 
     Args:
         rows: outcome sessions with ``subject_id, budget_strides, knee_rmse_deg``.
@@ -51,6 +57,9 @@ def log2_budget_mixedlm(rows: pd.DataFrame) -> AnalysisResult:
     data = rows[["subject_id", "budget_strides", OUTCOME]].reset_index(drop=True)
     data = data.assign(log2_budget=np.log2(data["budget_strides"].astype(float)))
     formula = f"{OUTCOME} ~ log2_budget"
+    budgets = data.groupby("subject_id")["budget_strides"].nunique()
+    slope = "log2_budget" if len(budgets) and int(budgets.max()) >= MIN_SLOPE_BUDGETS else None
+    result = fit_subject_mixedlm(formula, data, slope=slope, label="log2-budget")
     template = Estimate(
         name="rmse_log2_budget_mixedlm",
         protocol=PROTOCOL,
@@ -58,21 +67,17 @@ def log2_budget_mixedlm(rows: pd.DataFrame) -> AnalysisResult:
         contrast="per doubling of budget_strides",
         estimate=float("nan"),
         method=(
-            f"linear mixed model {formula} (log2_budget = log2(budget_strides)), random "
-            "intercept per subject, REML (statsmodels MixedLM); Wald 95% CI"
+            f"linear mixed model {formula} (log2_budget = log2(budget_strides)), "
+            f"{result.effects}, REML (statsmodels MixedLM); Wald 95% CI"
         ),
         n=int(data["subject_id"].nunique()),
     )
     title = "Final RMSE against log2(budget)"
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            fit = smf.mixedlm(formula, data, groups=data["subject_id"]).fit(reml=True)
-        except NOT_ESTIMABLE_ERRORS as error:
-            reason = f"the model cannot be fitted on {template.n} subjects: {error}"
-            return AnalysisResult(title, (not_estimable(template, reason),))
+    if result.fit is None:
+        reason = f"the model cannot be fitted on {template.n} subjects: {result.error}"
+        return AnalysisResult(title, (not_estimable(template, reason),))
+    fit = result.fit
     low, high = fit.conf_int(alpha=ALPHA).loc["log2_budget"]
-    notes = list(fit_warnings(caught))
     estimate = dataclasses.replace(
         template,
         estimate=float(fit.fe_params["log2_budget"]),
@@ -80,7 +85,7 @@ def log2_budget_mixedlm(rows: pd.DataFrame) -> AnalysisResult:
         ci_high=float(high),
         p_value=float(fit.pvalues["log2_budget"]),
     )
-    return AnalysisResult(title, (estimate,), notes=tuple(notes))
+    return AnalysisResult(title, (estimate,), notes=result.notes)
 
 
 def budgets_vs_largest(rows: pd.DataFrame) -> AnalysisResult:
@@ -282,12 +287,13 @@ REPORT = ReportKind(
     name=PROTOCOL,
     title="learning-budget dose–response",
     plan=(
-        "Linear mixed model of final knee RMSE on log2(budget) with a random intercept per "
-        "subject; each budget against the largest by paired t-tests with Holm-adjusted "
-        "p-values; a plateau fit improvement = delta_max·(1 - exp(-budget/tau)) of the "
-        "improvement over the naive controller, and the budget reaching 90% of the plateau "
-        "improvement (tau·ln 10), with the smallest tested budget at or beyond it."
-        + MISSING_OUTCOMES
+        "Linear mixed model of final knee RMSE on log2(budget) with a random intercept and a "
+        "random log2-budget slope per subject (the intercept only with fewer than 3 budgets, or"
+        " where the model with the slope does not converge); each budget against the largest by"
+        " paired t-tests with Holm-adjusted p-values; a plateau fit improvement = delta_max·(1 "
+        "- exp(-budget/tau)) of the improvement over the naive controller, and the budget "
+        "reaching 90% of the plateau improvement (tau·ln 10), with the smallest tested budget "
+        "at or beyond it." + MISSING_OUTCOMES
     ),
     section=section,
 )

@@ -11,23 +11,20 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import warnings
 
 import numpy as np
 import pandas as pd
 import scipy.stats
-import statsmodels.formula.api as smf
 from statsmodels.stats.power import TTestPower
 
 from reports import figures
 from reports.blinding import ARMS, CODES, interpretations
+from reports.mixed import fit_subject_mixedlm
 from reports.populations import OUTCOME, subject_means
 from reports.render import Bullets, Heading, Paragraph
 from reports.results import (
-    NOT_ESTIMABLE_ERRORS,
     AnalysisResult,
     Estimate,
-    fit_warnings,
     not_estimable,
     p_text,
 )
@@ -90,31 +87,21 @@ def arm_effect_mixedlm(
         method="",
         n=int(data["subject_id"].nunique()),
     )
-    notes: list[str] = []
-    fit, caught, error = None, [], None
-    if replicated:
-        fit, caught, error = _fit_mixedlm(formula, data, re_formula="~treated")
-        if fit is None or not fit.converged:
-            fit = None
-            notes.append(
-                "the model with a random arm slope did not converge; the pre-specified "
-                "random-intercept model was fitted instead"
-            )
-    slope = fit is not None
-    if fit is None:
-        fit, caught, error = _fit_mixedlm(formula, data, re_formula=None)
-    if fit is None:
-        reason = f"the model cannot be fitted on {template.n} subjects: {error}"
-        template = dataclasses.replace(template, method=_mixedlm_method(formula, False))
+    result = fit_subject_mixedlm(
+        formula, data, slope="treated" if replicated else None, label="arm"
+    )
+    method = (
+        f"linear mixed model {formula}, {result.effects}, REML (statsmodels MixedLM); Wald 95% CI"
+    )
+    template = dataclasses.replace(template, method=method)
+    if result.fit is None:
+        reason = f"the model cannot be fitted on {template.n} subjects: {result.error}"
         return AnalysisResult(
             "Primary analysis: linear mixed model", (not_estimable(template, reason),)
         )
-    template = dataclasses.replace(template, method=_mixedlm_method(formula, slope))
+    fit, notes = result.fit, list(result.notes)
     term = f"{arm}[T.{treatment}]"
     low, high = fit.conf_int(alpha=ALPHA).loc[term]
-    notes += fit_warnings(caught)
-    if not fit.converged:
-        notes.append("MixedLM did not report convergence")
     params = pd.DataFrame(
         {
             "estimate": fit.fe_params,
@@ -136,26 +123,6 @@ def arm_effect_mixedlm(
         tables={"mixedlm_params": params.reset_index()},
         notes=tuple(dict.fromkeys(notes)),
     )
-
-
-def _fit_mixedlm(
-    formula: str, data: pd.DataFrame, *, re_formula: str | None
-) -> tuple[object | None, list[warnings.WarningMessage], Exception | None]:
-    """REML fit of ``formula`` grouped by subject: ``(fit or None, its warnings, error)``."""
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        try:
-            fit = smf.mixedlm(formula, data, groups=data["subject_id"], re_formula=re_formula)
-            return fit.fit(reml=True), list(caught), None
-        except NOT_ESTIMABLE_ERRORS as error:
-            return None, list(caught), error
-
-
-def _mixedlm_method(formula: str, slope: bool) -> str:
-    effects = (
-        "random intercept and arm slope per subject" if slope else "random intercept per subject"
-    )
-    return f"linear mixed model {formula}, {effects}, REML (statsmodels MixedLM); Wald 95% CI"
 
 
 def paired_differences(

@@ -34,8 +34,11 @@ def sessions(study):
 
 def test_log2_slope_equals_mixedlm_with_explicit_exog_and_covers_truth(results, sessions, study):
     exog = sm.add_constant(np.log2(sessions["budget_strides"].to_numpy(float)))
-    fit = sm.MixedLM(sessions["knee_rmse_deg"], exog, groups=sessions["subject_id"]).fit(reml=True)
+    fit = sm.MixedLM(
+        sessions["knee_rmse_deg"], exog, groups=sessions["subject_id"], exog_re=exog
+    ).fit(reml=True)
     estimate = results["rmse_log2_budget_mixedlm"]
+    assert "random intercept and log2-budget slope per subject" in estimate.method
     assert estimate.estimate == pytest.approx(fit.fe_params.iloc[1], abs=1e-6)
     assert (estimate.ci_low, estimate.ci_high) == pytest.approx(
         tuple(fit.conf_int().iloc[1]), abs=1e-6
@@ -75,3 +78,32 @@ def test_plateau_fit_equals_curve_fit_and_covers_truth(results, sessions, study)
     assert plateau.ci_low < study.truth["delta_max_deg"] < plateau.ci_high
     assert b90.ci_low < study.truth["budget_90pct"] < b90.ci_high
     assert results["smallest_budget_90pct"].estimate == study.truth["smallest_budget_90pct"]
+
+
+@pytest.mark.slow
+def test_the_budget_test_keeps_its_size_when_learning_differs_between_subjects():
+    """No budget effect on average, a per-subject slope SD equal to the residual SD: the
+    model rejects about 5% of 200 studies of 12 subjects x 5 budgets; a random-intercept model,
+    which reads the slopes' spread as residual noise, rejects far more (it can fail)."""
+    import pandas as pd
+    import statsmodels.formula.api as smf
+
+    rng = np.random.default_rng(3)
+    budgets = np.array([250, 500, 1000, 2000, 4000])
+    centred = np.log2(budgets) - np.log2(budgets).mean()
+    primary = intercept_only = 0
+    for _ in range(200):
+        rows = [
+            {"subject_id": f"S{k:02d}", "budget_strides": int(b), "knee_rmse_deg": y}
+            for k in range(12)
+            for u, slope in [(rng.normal(0, 2.0), rng.normal(0, 0.5))]
+            for b, c in zip(budgets, centred, strict=True)
+            for y in [10.0 + u + slope * c + rng.normal(0, 0.5)]
+        ]
+        data = pd.DataFrame(rows)
+        primary += budget.log2_budget_mixedlm(data).estimates[0].p_value < 0.05
+        data = data.assign(log2_budget=np.log2(data["budget_strides"]))
+        fit = smf.mixedlm("knee_rmse_deg ~ log2_budget", data, groups=data["subject_id"]).fit()
+        intercept_only += fit.pvalues["log2_budget"] < 0.05
+    assert primary / 200 <= 0.085  # 5% + 2.3 Monte-Carlo SEs
+    assert intercept_only / 200 >= 0.15
