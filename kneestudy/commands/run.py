@@ -101,11 +101,11 @@ def run(args: argparse.Namespace) -> int:
         f"strides in {format_duration(result.elapsed_s)} on {result.executor} "
         f"x{result.workers}; wrote {result.out}"
     )
-    _say_if_stopped(result.out)
+    say_if_stopped(result.out)
     return _write_report(result.out)
 
 
-def _say_if_stopped(out: Path) -> None:
+def say_if_stopped(out: Path) -> None:
     """One line when the study's stopping rule for harm fired (``manifest.json``'s ``stopping``)."""
     import json
 

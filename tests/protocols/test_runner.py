@@ -638,12 +638,12 @@ def test_a_fired_stopping_rule_keeps_only_the_days_before_it(tmp_path, monkeypat
     assert set(pd.read_csv(out / "knee_curves.csv")["session"]) == {1}
     reasons = pd.read_csv(out / "sealed" / "discontinuations.csv")
     assert reasons["discontinuation_reason"].str.contains("study stopped after day 1").all()
-    from kneestudy.commands.run import _say_if_stopped
+    from kneestudy.commands.run import say_if_stopped
     from reports import write_report
 
     write_report(out)
     assert "It fired at the end of day 1 of 2" in (out / "report" / "report.md").read_text()
-    _say_if_stopped(out)
+    say_if_stopped(out)
     assert "fired after day 1: the later days' sessions were not walked" in capsys.readouterr().out
 
 
