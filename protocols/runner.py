@@ -2,9 +2,10 @@
 
 :func:`run_study` is the whole of ``kneestudy run`` below the command line. It writes
 ``manifest.json`` (with ``finished_at: null``), ``subjects.csv`` and the sealed key first, then
-runs the jobs not yet finished, writing each result as it arrives, and finally assembles the
-tables and completes the manifest (with the SHA-256 of every sealed table). A blinded
-crossover's job files are sealed too (``sealed/jobs/``): each holds its arm's whole record. A
+runs the jobs not yet finished, writing each result as it arrives, then applies the study's
+stopping rule for harm (``infra.stopping``), assembles the tables and completes the manifest
+(with the SHA-256 of every sealed file and open table). A blinded crossover's job files are
+sealed too (``sealed/jobs/``, padded to one size): each holds its arm's whole record. A
 job that needs another's result (the pretrained runs need the pretraining) starts when that
 result is in. Progress goes to a callback, one :class:`Progress` per finished job.
 """

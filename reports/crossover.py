@@ -188,37 +188,30 @@ def wilcoxon(differences: pd.DataFrame, *, contrast: str) -> AnalysisResult:
         contrast: ``"treatment - reference"`` as printed.
     """
     d = differences["difference"].to_numpy(dtype=float)
-    if len(d) < MIN_PAIRED:
-        template = Estimate(
-            name="wilcoxon",
-            protocol=PROTOCOL,
-            estimand="Hodges–Lehmann shift of per-subject differences in knee RMSE (deg)",
-            contrast=contrast,
-            estimate=math.nan,
-            method="Wilcoxon signed-rank test (scipy wilcoxon); Hodges–Lehmann estimate",
-            n=len(d),
-        )
-        return AnalysisResult(
-            "Sensitivity: Wilcoxon signed-rank test", (not_estimable(template, _too_few(len(d))),)
-        )
-    test = scipy.stats.wilcoxon(d)
-    low, high = hodges_lehmann_interval(d)
-    estimate = Estimate(
+    template = Estimate(
         name="wilcoxon",
         protocol=PROTOCOL,
         estimand="Hodges–Lehmann shift of per-subject differences in knee RMSE (deg)",
         contrast=contrast,
-        estimate=float(hodges_lehmann(d)),
-        ci_low=low,
-        ci_high=high,
-        p_value=float(test.pvalue),
+        estimate=math.nan,
         method=(
             "Wilcoxon signed-rank test (scipy wilcoxon); Hodges–Lehmann estimate with the 95% "
             "CI that inverts the same test"
         ),
         n=len(d),
     )
-    return AnalysisResult("Sensitivity: Wilcoxon signed-rank test", (estimate,))
+    title = "Sensitivity: Wilcoxon signed-rank test"
+    if len(d) < MIN_PAIRED:
+        return AnalysisResult(title, (not_estimable(template, _too_few(len(d))),))
+    low, high = hodges_lehmann_interval(d)
+    estimate = dataclasses.replace(
+        template,
+        estimate=float(hodges_lehmann(d)),
+        ci_low=low,
+        ci_high=high,
+        p_value=float(scipy.stats.wilcoxon(d).pvalue),
+    )
+    return AnalysisResult(title, (estimate,))
 
 
 def hodges_lehmann_interval(differences: np.ndarray) -> tuple[float, float]:

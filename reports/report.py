@@ -127,8 +127,8 @@ def _blinded_report(study: Study, writer: ReportWriter, *, seed: int) -> list[An
         writer.add(
             Paragraph(
                 "Blinded report: the arms are named by code (A, B) only. The sealed files (the "
-                f"allocation key {KEY_FILE}, the learning curves, the per-stride costs, "
-                "exploration, impedances and states, and the discontinuation reasons) were not "
+                f"allocation key {KEY_FILE}, the learning curves, every per-stride "
+                "measurement, the knee curves' SDs and the discontinuation reasons) were not "
                 "opened. Every contrast is B - A."
             )
         )
