@@ -157,6 +157,9 @@ def parse_yaml(text: str, *, source: str | None = None) -> YamlDocument:
         if node is None:
             return YamlDocument(data=None, lines={}, source=source)
         _check_size(node, source)
+        # Before construction, which splices merged keys (``<<: *base``) into the node tree.
+        lines: dict[str, int] = {}
+        _record_lines(node, "", lines, source)
         data = loader.construct_document(node)
     except yaml.MarkedYAMLError as error:
         mark = error.problem_mark or error.context_mark
@@ -190,8 +193,6 @@ def parse_yaml(text: str, *, source: str | None = None) -> YamlDocument:
     finally:
         if loader is not None:
             loader.dispose()
-    lines: dict[str, int] = {}
-    _record_lines(node, "", lines, source)
     return YamlDocument(data=data, lines=lines, source=source)
 
 
@@ -250,10 +251,19 @@ def _children(node: yaml.Node) -> list[yaml.Node]:
 
 
 def _record_lines(node: yaml.Node, path: str, lines: dict[str, int], source: str | None) -> None:
+    """Record the line of every field under ``node``; refuse a key written twice.
+
+    A key merged in with ``<<`` may be overridden by one written in the mapping itself (as
+    YAML's merge rule says); only keys written twice in the same mapping are refused.
+    """
     lines.setdefault(path, node.start_mark.line + 1)
     if isinstance(node, yaml.MappingNode):
         seen: set[str] = set()
+        merged: list[yaml.Node] = []
         for key_node, value_node in node.value:
+            if key_node.tag == _MERGE_TAG:
+                merged.append(value_node)
+                continue
             key = str(key_node.value)
             child = join_path(path, key)
             if key in seen:
@@ -266,6 +276,23 @@ def _record_lines(node: yaml.Node, path: str, lines: dict[str, int], source: str
             seen.add(key)
             lines[child] = key_node.start_mark.line + 1
             _record_lines(value_node, child, lines, source)
+        for value_node in merged:
+            many = isinstance(value_node, yaml.SequenceNode)
+            for source_node in value_node.value if many else [value_node]:
+                if not isinstance(source_node, yaml.MappingNode):
+                    continue  # PyYAML's constructor refuses it with its line
+                for key_node, inner in source_node.value:
+                    key = str(key_node.value)
+                    if key_node.tag == _MERGE_TAG or key in seen:
+                        continue
+                    seen.add(key)
+                    child = join_path(path, key)
+                    lines[child] = key_node.start_mark.line + 1
+                    _record_lines(inner, child, lines, source)
     elif isinstance(node, yaml.SequenceNode):
         for index, item in enumerate(node.value):
             _record_lines(item, join_path(path, index), lines, source)
+
+
+#: Tag of YAML's merge key ``<<``.
+_MERGE_TAG = "tag:yaml.org,2002:merge"

@@ -107,3 +107,17 @@ def test_hostile_documents_are_one_line_errors_fast(text, message):
     with pytest.raises(InputError, match=message):
         parse_yaml(text, source="x.yaml")
     assert time.perf_counter() - started < 2.0
+
+
+def test_a_merge_key_may_be_overridden_and_keeps_the_lines():
+    doc = parse_yaml("base: &b\n  x: 1\n  y: 2\nchild:\n  <<: *b\n  x: 3\n")
+    assert doc.data["child"] == {"x": 3, "y": 2}
+    # The override's line, and the merged key's line in the anchored mapping.
+    assert doc.lines["child.x"] == 6
+    assert doc.lines["child.y"] == 3
+
+
+def test_a_key_written_twice_beside_a_merge_is_still_refused():
+    with pytest.raises(InputError, match="appears twice") as error:
+        parse_yaml("base: &b\n  x: 1\nchild:\n  <<: *b\n  x: 2\n  x: 3\n")
+    assert error.value.line == 6
