@@ -40,9 +40,10 @@ class StepBudget:
 
     kind: Literal["step_budget"] = field(metadata=doc("the protocol kind"))
     budgets: tuple[int, ...] = field(
-        default=(250, 500, 1000, 2000, 4000),
+        default=(200, 500, 1000, 2000, 4000),
         metadata=doc(
-            "training budgets, strides", allowed="distinct multiples of learning.batch_size"
+            "training budgets, strides (the defaults are whole batches of the default batch size)",
+            allowed="distinct multiples of learning.batch_size",
         ),
     )
     eval_strides: int = field(

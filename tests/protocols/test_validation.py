@@ -19,6 +19,7 @@ from kneestudy.cli import main
 from protocols import expand, load_protocol, shipped_protocols
 from protocols.kinds.blinded_crossover import BlindedCrossover
 from protocols.kinds.step_budget import StepBudget
+from protocols.schema import LearningBlock
 
 from .conftest import write
 
@@ -311,11 +312,13 @@ def test_an_unknown_name_lists_the_shipped_protocols(capsys):
     )
 
 
-def test_step_budget_defaults_are_the_issue_s(tmp_path):
-    text = BASE[: BASE.index("protocol:\n")].replace("batch_size: 10", "batch_size: 50")
+def test_step_budget_defaults_validate_together(tmp_path):
+    """The default budgets are whole batches of the default batch size."""
+    text = BASE[: BASE.index("learning:\n")]
     loaded = load_protocol(write(tmp_path, text + "protocol:\n  kind: step_budget\n"))
     assert isinstance(loaded.settings.protocol, StepBudget)
-    assert loaded.settings.protocol.budgets == (250, 500, 1000, 2000, 4000)
+    assert loaded.settings.learning.batch_size == LearningBlock().batch_size
+    assert loaded.settings.protocol.budgets == (200, 500, 1000, 2000, 4000)
     assert loaded.settings.protocol.eval_strides == 100
 
 
