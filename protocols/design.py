@@ -231,7 +231,7 @@ def _cohort(loaded: LoadedProtocol, size: CohortSize | None) -> Cohort:
     except InputError as error:
         if error.source is None:
             error = InputError(error.message, source=str(path), field=error.field)
-        raise error from None
+        raise loaded.error(f"points to {error}", "cohort.csv") from None
     n = block.n if block.n is not None else len(cohort)
     if n > len(cohort):
         raise loaded.error(f"must be <= {len(cohort)}, the subjects in {path}, got {n}", "cohort.n")

@@ -219,6 +219,16 @@ def _display_path(path: Path) -> str:
     return str(path)
 
 
+def _referenced_file_error(
+    document: YamlDocument, field_path: str, error: InputError
+) -> InputError:
+    """An error in a file that the protocol names, located at the protocol line naming it.
+
+    ``p.yaml:6: cohort.spec points to spec.yaml:2: male_fraction must be a number, ...``
+    """
+    return _fail(document, f"points to {error}", field_path)
+
+
 def _fail(document: YamlDocument, message: str, field_path: str) -> InputError:
     return InputError(
         message,
@@ -403,7 +413,10 @@ def _cohort_source(
         return None, base_dir / cohort.csv
     spec = CohortSpec()
     if cohort.spec != "default":
-        spec = CohortSpec.from_yaml(base_dir / cohort.spec)
+        try:
+            spec = CohortSpec.from_yaml(base_dir / cohort.spec)
+        except InputError as error:
+            raise _referenced_file_error(document, "cohort.spec", error) from None
     overrides = dict(cohort.overrides or {})
     source, lines = document.source, document.lines
     if POPULATION_GROUP in overrides:

@@ -266,10 +266,13 @@ def test_cohort_spec_and_csv_paths_are_relative_to_the_protocol(tmp_path):
     loaded = load_protocol(write(tmp_path, BASE.replace("  n: 2\n", "  n: 2\n  spec: spec.yaml\n")))
     assert {plan.subject.sex for plan in expand(loaded).subjects} == {"female"}
     message = error_of(tmp_path, BASE.replace("  n: 2\n", "  n: 2\n  spec: nope.yaml\n"))
-    assert message == f"{tmp_path / 'nope.yaml'}: file not found"
+    assert message == f"x.yaml:6: cohort.spec points to {tmp_path / 'nope.yaml'}: file not found"
     (tmp_path / "bad.yaml").write_text("male_fraction: x\n", encoding="utf-8")
     message = error_of(tmp_path, BASE.replace("  n: 2\n", "  n: 2\n  spec: bad.yaml\n"))
-    assert message == f"{tmp_path / 'bad.yaml'}:1: male_fraction must be a number, got 'x' (str)"
+    assert message == (
+        f"x.yaml:6: cohort.spec points to {tmp_path / 'bad.yaml'}:1: male_fraction must be a "
+        "number, got 'x' (str)"
+    )
 
 
 def test_a_cohort_csv_gives_its_subjects(tmp_path):
@@ -282,6 +285,12 @@ def test_a_cohort_csv_gives_its_subjects(tmp_path):
         InputError, match=r"p.yaml:6: cohort.n must be <= 3, the subjects in .*c.csv, got 5"
     ):
         expand(load_protocol(write(tmp_path, too_many)))
+    missing = BASE.replace("  n: 2\n", "  csv: gone.csv\n")
+    with pytest.raises(InputError) as caught:
+        expand(load_protocol(write(tmp_path, missing)))
+    assert str(caught.value).endswith(
+        f"p.yaml:5: cohort.csv points to {tmp_path}/gone.csv: file not found"
+    )
 
 
 @pytest.mark.parametrize("name", shipped_protocols())
