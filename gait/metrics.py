@@ -26,6 +26,11 @@ SWING_WINDOW_PCT = (50, 95)
 #: counts as none: the mean curve's noise is a few tenths of a degree, a human's loading
 #: response 10-20 degrees.
 LOADING_FLEXION_MIN_DEG = 1.0
+#: A stride that does not fall but moves forward slower than this, m/s, is a stall: the walker
+#: shuffles or stands in place, it does not walk. The slowest household ambulators walk about
+#: 0.4 m/s (Perry et al. 1995, Stroke 26:982), transfemoral prosthesis users 0.6-1.1 m/s; a
+#: tenth of a metre per second is well below any walking a gait lab would score.
+STALL_SPEED_M_S = 0.1
 #: A stride scuffs when the prosthetic foot's vertical GRF in swing exceeds this, body weights.
 SCUFF_THRESHOLD_BW = 0.02
 #: Parts of a foot's stance (fractions of its duration) in which the GRF features are looked
@@ -112,6 +117,11 @@ def knee_rmse_deg(curve_deg: np.ndarray, target_deg: np.ndarray) -> float | np.n
     error = np.asarray(curve_deg, dtype=float)[..., :-1] - np.asarray(target_deg, dtype=float)[:-1]
     rmse = np.sqrt(np.mean(error**2, axis=-1))
     return float(rmse) if np.ndim(rmse) == 0 else rmse
+
+
+def stride_stalled(speed_m_s: float, fell: bool) -> bool:
+    """Whether a stride that did not fall stalled (moved slower than ``STALL_SPEED_M_S``)."""
+    return not fell and not speed_m_s >= STALL_SPEED_M_S
 
 
 def stance_peak(curve_deg: np.ndarray) -> tuple[float, float, float]:

@@ -368,9 +368,15 @@ STRIDES = Table(
             "knee_rmse_deg",
             "float",
             "the stride's knee RMSE vs the target, deg; NaN for a stride that fell (a fall, "
-            "stall, divergence or non-finite curve)",
+            "a stride over the time limit, a divergence or a non-finite curve) or stalled",
         ),
         Column("fell", "bool", "the stride fell"),
+        Column(
+            "stalled",
+            "bool",
+            "the stride did not fall but moved forward slower than 0.1 m/s "
+            "(`gait.metrics.STALL_SPEED_M_S`): kept out of outcomes, not counted as a fall",
+        ),
     ),
     optional=(
         Column("exploring", "bool", "exploration noise was added to the action"),
@@ -381,8 +387,12 @@ STRIDES = Table(
             "the action walked (`u = 0` for the naive controller); the agent's fixed fall cost "
             "for a fall; NaN for a naive stride with no state before it",
         ),
-        Column("speed_m_s", "float", "mean forward speed over the stride, m/s"),
-        Column("duration_s", "float", "stride time, s"),
+        Column(
+            "speed_m_s",
+            "float",
+            "mean forward speed over the stride, m/s; NaN for a stride that fell",
+        ),
+        Column("duration_s", "float", "stride time, s; NaN for a stride that fell"),
         Column("swe_stiffness_nm_per_rad", "float", "SWE stiffness walked, N·m/rad"),
         Column("swe_equilibrium_deg", "float", "SWE set-point walked, deg"),
         Column("swe_damping_nms_per_rad", "float", "SWE damping walked, N·m·s/rad"),

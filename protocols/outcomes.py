@@ -1,8 +1,9 @@
 """Session-level outcomes computed from per-stride values: the window mean and convergence.
 
 Per-stride tracking RMSE itself is :func:`gait.metrics.knee_rmse_deg`; these functions only
-aggregate a session's strides. Fallen strides never count toward an outcome: their curves are
-those of a fall, not of walking.
+aggregate a session's strides. Strides that fell or stalled never count toward an outcome: their
+curves are those of a fall or of standing, not of walking (the callers pass which strides are
+excluded).
 """
 
 from __future__ import annotations
@@ -13,23 +14,24 @@ from dataclasses import dataclass
 import numpy as np
 
 
-def outcome_strides(fell: Sequence[bool], window: int) -> np.ndarray:
-    """Indices of the last ``window`` non-fallen strides of a session, in order.
+def outcome_strides(excluded: Sequence[bool], window: int) -> np.ndarray:
+    """Indices of the last ``window`` strides of a session that are not excluded, in order.
 
     Args:
-        fell: per stride, whether it ended in a fall, shape ``(n_strides,)``.
+        excluded: per stride, whether it is kept out of outcomes (it fell or stalled), shape
+            ``(n_strides,)``.
         window: how many strides the outcome averages.
 
     Returns:
         Integer indices, shape ``(min(window, n_ok),)``.
     """
-    ok = np.flatnonzero(~np.asarray(fell, dtype=bool))
+    ok = np.flatnonzero(~np.asarray(excluded, dtype=bool))
     return ok[-window:] if window > 0 else ok[:0]
 
 
-def window_mean(values: Sequence[float], fell: Sequence[bool], window: int) -> float:
-    """Mean of ``values`` over the last ``window`` non-fallen strides (NaN if there are none)."""
-    chosen = outcome_strides(fell, window)
+def window_mean(values: Sequence[float], excluded: Sequence[bool], window: int) -> float:
+    """Mean of ``values`` over the last ``window`` strides not excluded (NaN if there are none)."""
+    chosen = outcome_strides(excluded, window)
     if chosen.size == 0:
         return float("nan")
     selected = np.asarray(values, dtype=float)[chosen]
@@ -55,7 +57,7 @@ class Convergence:
 
 
 def convergence(
-    values: Sequence[float], fell: Sequence[bool], *, window: int, tolerance: float
+    values: Sequence[float], excluded: Sequence[bool], *, window: int, tolerance: float
 ) -> Convergence:
     """The stride at which a run's rolling metric settles within ``tolerance`` of its plateau.
 
@@ -68,7 +70,7 @@ def convergence(
 
     Args:
         values: per-stride metric, shape ``(n,)``.
-        fell: per-stride falls, shape ``(n,)``.
+        excluded: per stride, whether it is kept out (it fell or stalled), shape ``(n,)``.
         window: rolling window, strides.
         tolerance: relative band around the plateau.
 
@@ -76,9 +78,9 @@ def convergence(
         The convergence stride, whether it converged, and the plateau.
     """
     x = np.asarray(values, dtype=float).copy()
-    x[np.asarray(fell, dtype=bool) | ~np.isfinite(x)] = np.nan
+    x[np.asarray(excluded, dtype=bool) | ~np.isfinite(x)] = np.nan
     n = x.size
-    plateau = window_mean(values, fell, window)
+    plateau = window_mean(values, excluded, window)
     if n < 2 * window or not np.isfinite(plateau):
         return Convergence(n, False, plateau)
     ok = np.isfinite(x)

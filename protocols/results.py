@@ -153,16 +153,17 @@ def learning_curve_rows(
 ) -> list[dict[str, Any]]:
     """Rows of ``learning_curves.csv`` for one session's iterations.
 
-    ``mean_rmse_deg`` is recomputed from the session's strides (non-fallen), so both tables use
-    one RMSE definition; iteration ``i`` covers the session's strides ``start + (i-1) K_b ..``.
+    ``mean_rmse_deg`` is recomputed from the session's strides (neither fallen nor stalled), so
+    both tables use one RMSE definition; iteration ``i`` covers the session's strides
+    ``start + (i-1) K_b ..``.
     """
     rows = []
     for i, iteration in enumerate(iterations, start=1):
         lo, hi = start + (i - 1) * batch_size, start + i * batch_size
         rmse = [
             row["knee_rmse_deg"]
-            for row, fell in zip(log.rows[lo:hi], log.fell[lo:hi], strict=True)
-            if not fell and math.isfinite(row["knee_rmse_deg"])
+            for row, excluded in zip(log.rows[lo:hi], log.excluded[lo:hi], strict=True)
+            if not excluded and math.isfinite(row["knee_rmse_deg"])
         ]
         be = float(iteration["bellman_error"])
         rows.append(

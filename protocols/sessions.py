@@ -28,7 +28,7 @@ import numpy as np
 
 from gait import PHASES, Walker, WalkerError
 from gait.cycle import CYCLE_POINTS
-from gait.metrics import knee_rmse_deg
+from gait.metrics import knee_rmse_deg, stride_stalled
 from gait.targets import contralateral_knee_deg, normative_knee_deg
 from learning.session import Batch, train_in_batches
 from learning.strides import stride_fell
@@ -63,6 +63,8 @@ class SessionLog:
         self.rows: list[dict[str, Any]] = []
         self.curves: list[np.ndarray] = []
         self.fell: list[bool] = []
+        # Strides kept out of outcomes: those that fell and those that stalled.
+        self.excluded: list[bool] = []
         self.diverged: list[bool] = []
 
     def __len__(self) -> int:
@@ -82,16 +84,24 @@ class SessionLog:
         cost: float,
         extra: Mapping[str, Any] | None = None,
     ) -> None:
-        """Record one stride."""
+        """Record one stride.
+
+        A stride that fell has no speed, duration or RMSE (NaN): it is not a stride walked. One
+        that stalled (``gait.metrics.stride_stalled``) keeps its speed and duration, has no RMSE
+        and is kept out of outcomes; it is not a fall.
+        """
         curve = np.asarray(curve_deg, dtype=float)
-        rmse = math.nan if fell else float(knee_rmse_deg(curve, self.target_deg))
+        stalled = stride_stalled(float(speed_m_s), fell)
+        excluded = fell or stalled
+        rmse = math.nan if excluded else float(knee_rmse_deg(curve, self.target_deg))
         row: dict[str, Any] = {
             "stride": len(self.rows),
             "knee_rmse_deg": rmse,
             "fell": bool(fell),
+            "stalled": stalled,
             "cost": float(cost),
-            "speed_m_s": float(speed_m_s),
-            "duration_s": float(duration_s),
+            "speed_m_s": math.nan if fell else float(speed_m_s),
+            "duration_s": math.nan if fell else float(duration_s),
         }
         for phase in self.phases:
             impedance = knee[phase]
@@ -108,6 +118,7 @@ class SessionLog:
         self.rows.append(row)
         self.curves.append(curve)
         self.fell.append(bool(fell))
+        self.excluded.append(excluded)
         self.diverged.append(bool(diverged))
 
     def add_record(self, record: Any, *, state: Sequence[float] | None, cost: float) -> None:
@@ -161,19 +172,19 @@ class SessionLog:
         return ""
 
     def outcome(self, window: int, start: int = 0) -> dict[str, float]:
-        """``knee_rmse_deg`` and ``speed_m_s``: means over the last ``window`` non-fallen strides
-        from stride ``start`` on."""
+        """``knee_rmse_deg`` and ``speed_m_s``: means over the last ``window`` strides from stride
+        ``start`` on that neither fell nor stalled."""
         rmse = [row["knee_rmse_deg"] for row in self.rows[start:]]
         speed = [row["speed_m_s"] for row in self.rows[start:]]
-        fell = self.fell[start:]
+        excluded = self.excluded[start:]
         return {
-            "knee_rmse_deg": window_mean(rmse, fell, window),
-            "speed_m_s": window_mean(speed, fell, window),
+            "knee_rmse_deg": window_mean(rmse, excluded, window),
+            "speed_m_s": window_mean(speed, excluded, window),
         }
 
     def knee_curve(self, window: int, start: int = 0) -> list[dict[str, Any]]:
         """Mean and SD of the knee curve over the outcome strides, one row per cycle percent."""
-        chosen = [start + int(i) for i in outcome_strides(self.fell[start:], window)]
+        chosen = [start + int(i) for i in outcome_strides(self.excluded[start:], window)]
         curves = (
             np.array([self.curves[i] for i in chosen])
             if chosen

@@ -78,7 +78,8 @@ def impedances(strides: pd.DataFrame, *, arm: str, window: int) -> pd.DataFrame:
     """
     parameters = [c for c in strides.columns if c.endswith(_IMPEDANCE_SUFFIXES)]
     ordered = strides.sort_values(["subject_id", "session", "stride"])
-    standing = ordered[~ordered["fell"]]
+    excluded = ordered["fell"] | ordered["stalled"] if "stalled" in ordered else ordered["fell"]
+    standing = ordered[~excluded]
     windowed = standing.groupby(["subject_id", "session"], sort=False).tail(window)
     records = []
     for level, group in windowed.groupby(arm, sort=True):

@@ -325,7 +325,7 @@ def _pool_row(
     """A row of ``pretraining.csv``: one iteration on one pool subject, or a note about it."""
     recent = []
     if log is not None and record is not None:
-        rows, falls = log.rows[-batch:], log.fell[-batch:]
+        rows, falls = log.rows[-batch:], log.excluded[-batch:]
         recent = [row["knee_rmse_deg"] for row, fell in zip(rows, falls, strict=True) if not fell]
     return {
         "iteration": iteration,
@@ -384,7 +384,7 @@ def pretrained_run(
     iterations, reason = train(agent, walker, entry.budget_strides, log, settings)
     rmse = [row["knee_rmse_deg"] for row in log.rows]
     settled = convergence(
-        rmse, log.fell, window=entry.convergence.window, tolerance=entry.convergence.tolerance
+        rmse, log.excluded, window=entry.convergence.window, tolerance=entry.convergence.tolerance
     )
     converged_stride = settled.converged_stride if settled.converged else entry.budget_strides
     row = session_row(

@@ -427,6 +427,41 @@ def test_repeated_falls_stop_a_session():
     assert log.stop_reason(10, 1) == "the simulation diverged 1 time(s)"
 
 
+def test_fallen_strides_have_no_speed_and_stalls_stay_out_of_outcomes():
+    """A fall has no speed or duration; a stall (0.03 m/s) is no fall but no outcome either."""
+    import numpy as np
+
+    from gait import naive_knee
+    from gait.metrics import STALL_SPEED_M_S
+    from protocols.sessions import SessionLog
+
+    log = SessionLog(np.zeros(101), ("swe",), 1)
+    knee = naive_knee(__import__("cohort").Subject.from_anthropometry(1.75, 75.0, "male"))
+    strides = [(1.0, 1.2, False), (2.0, 1.65, True), (3.0, 1.1, False), (9.0, 0.03, False)]
+    for offset_deg, speed_m_s, fell in strides:
+        log.add(
+            curve_deg=np.full(101, offset_deg),
+            fell=fell,
+            diverged=False,
+            speed_m_s=speed_m_s,
+            duration_s=0.015 if fell else 1.0,
+            knee=knee,
+            exploring=False,
+            state=None,
+            cost=0.0,
+        )
+    fall, stall = log.rows[1], log.rows[3]
+    assert np.isnan(fall["speed_m_s"]) and np.isnan(fall["duration_s"]) and fall["fell"]
+    assert not fall["stalled"]
+    assert stall["stalled"] and not stall["fell"] and np.isnan(stall["knee_rmse_deg"])
+    assert stall["speed_m_s"] == 0.03 < STALL_SPEED_M_S
+    # The two-stride window reaches back past the stall and the fall: strides 0 and 2.
+    assert log.outcome(2) == {"knee_rmse_deg": 2.0, "speed_m_s": 1.15}
+    curve = log.knee_curve(2)
+    assert curve[0]["knee_mean_deg"] == 2.0 and curve[0]["n_strides"] == 2
+    assert log.stop_reason(2, 1) == ""  # a stall is not a fall
+
+
 # ------------------------------------------------------------------------ the other kinds
 PVS = """\
 study: {name: pvs, seed: 11}

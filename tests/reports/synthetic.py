@@ -541,6 +541,7 @@ def _per_session_tables(
                 "stride": np.arange(n),
                 "knee_rmse_deg": outcome + rng.normal(0.0, 0.5, n),
                 "fell": rng.random(n) < 0.005,
+                "stalled": np.zeros(n, dtype=bool),
                 "cost": rng.random(n),
                 "speed_m_s": 1.1 + rng.normal(0.0, 0.03, n),
                 "duration_s": 1.1 + rng.normal(0.0, 0.02, n),
