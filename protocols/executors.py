@@ -14,7 +14,12 @@ study folder.
 * ``dask``: ``dask.distributed``; ``scheduler`` is the address of a running scheduler
   (``tcp://host:8786``), otherwise a ``LocalCluster`` of ``workers`` single-threaded worker
   processes. Needs the ``dask`` extra (``pip install 'kneestudy[dask]'``); remote workers need
-  kneestudy installed.
+  kneestudy installed. A scheduler runs whatever any client that reaches it submits, on every
+  worker, and sees the jobs, which carry a blinded study's arm allocation: giving an address
+  means trusting everyone who can reach it. Across machines use a ``tls://`` scheduler with
+  certificates (:class:`TlsFiles`, or dask's own ``distributed.comm.tls`` configuration), which
+  encrypts the traffic and admits only holders of a certificate the CA signed. The local
+  cluster listens on 127.0.0.1 only.
 """
 
 from __future__ import annotations
@@ -27,9 +32,12 @@ import threading
 import time
 import uuid
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+from pathlib import Path
 from typing import Any
 
 from infra.errors import InputError
+from infra.yamlfile import read_bytes
 from protocols.design import Job
 from protocols.jobs import run_job
 
@@ -150,13 +158,63 @@ class NoWorkerError(RuntimeError):
     """No dask worker has been alive for :data:`WORKER_WAIT_S` while jobs wait."""
 
 
+@dataclass(frozen=True, slots=True)
+class TlsFiles:
+    """The client's TLS files for a ``tls://`` dask scheduler (PEM).
+
+    Attributes:
+        ca_file: the certificate authority that signed the scheduler's and workers' certificates.
+        cert_file: this client's certificate (it may hold the private key too).
+        key_file: this client's private key, if not in ``cert_file``.
+    """
+
+    ca_file: Path
+    cert_file: Path
+    key_file: Path | None = None
+
+    def check(self) -> None:
+        """Refuse, before any work, a file that is missing, unreadable or not a regular file.
+
+        Raises:
+            InputError: naming the option and the file.
+        """
+        options = (
+            ("--tls-ca-file", self.ca_file),
+            ("--tls-cert", self.cert_file),
+            ("--tls-key", self.key_file),
+        )
+        for option, path in options:
+            if path is None:
+                continue
+            try:
+                read_bytes(path)
+            except InputError as error:
+                raise InputError(str(error), field=option) from None
+
+    def security(self) -> Any:
+        """The ``distributed.Security`` of a client that requires encryption."""
+        from distributed.security import Security
+
+        return Security(
+            tls_ca_file=str(self.ca_file),
+            tls_client_cert=str(self.cert_file),
+            tls_client_key=None if self.key_file is None else str(self.key_file),
+            require_encryption=True,
+        )
+
+
 class DaskExecutor(Executor):
     """Jobs on a ``dask.distributed`` cluster: a scheduler's, or a fresh ``LocalCluster``."""
 
     name = "dask"
 
     def __init__(
-        self, workers: int | None, scheduler: str | None, *, worker_wait_s: float = WORKER_WAIT_S
+        self,
+        workers: int | None,
+        scheduler: str | None,
+        *,
+        worker_wait_s: float = WORKER_WAIT_S,
+        tls: TlsFiles | None = None,
     ) -> None:
         self.worker_wait_s = worker_wait_s
         try:
@@ -169,8 +227,16 @@ class DaskExecutor(Executor):
         self._distributed = distributed
         self._cluster = None
         if scheduler:
+            # Without TlsFiles, dask's configuration (distributed.comm.tls) still applies.
+            security = None if tls is None else tls.security()
+            if security is None and scheduler.startswith("tls://") and not _tls_configured():
+                raise InputError(
+                    f"{scheduler!r} is a tls:// scheduler: give the client's certificates "
+                    "(--tls-ca-file, --tls-cert) or dask's distributed.comm.tls configuration",
+                    field="--scheduler",
+                )
             try:
-                self._client = distributed.Client(scheduler, timeout="10s")
+                self._client = distributed.Client(scheduler, timeout="10s", security=security)
             except (OSError, TimeoutError, ValueError) as error:
                 raise InputError(
                     f"cannot reach the dask scheduler {scheduler!r}: {error}", field="--scheduler"
@@ -236,14 +302,25 @@ class DaskExecutor(Executor):
             self._cluster.close()
 
 
+def _tls_configured() -> bool:
+    """Whether dask's configuration gives this client a TLS context."""
+    from distributed.security import Security
+
+    return Security().get_connection_args("client").get("ssl_context") is not None
+
+
 def make_executor(
-    name: str, *, workers: int | None = None, scheduler: str | None = None
+    name: str,
+    *,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    tls: TlsFiles | None = None,
 ) -> Executor:
     """The executor ``name`` with ``workers`` workers (default: one per core).
 
     Raises:
-        InputError: an unknown name, ``workers < 1``, ``scheduler`` without dask, dask not
-            installed or its scheduler unreachable.
+        InputError: an unknown name, ``workers < 1``, ``scheduler`` without dask, TLS files
+            without a ``tls://`` scheduler, dask not installed or its scheduler unreachable.
     """
     if name not in EXECUTORS:
         raise InputError(f"must be one of {', '.join(EXECUTORS)}, got {name!r}", field="--executor")
@@ -251,8 +328,26 @@ def make_executor(
         raise InputError(f"must be >= 1, got {workers}", field="--workers")
     if scheduler and name != "dask":
         raise InputError(f"needs --executor dask, got --executor {name}", field="--scheduler")
+    check_tls(scheduler, tls)
     if name == "serial":
         return SerialExecutor()
     if name == "process":
         return ProcessExecutor(workers or default_workers())
-    return DaskExecutor(workers, scheduler)
+    return DaskExecutor(workers, scheduler, tls=tls)
+
+
+def check_tls(scheduler: str | None, tls: TlsFiles | None) -> None:
+    """Refuse TLS files without a ``tls://`` scheduler, or unreadable ones.
+
+    Raises:
+        InputError: one line naming the option.
+    """
+    if tls is None:
+        return
+    if not scheduler:
+        raise InputError("needs --scheduler tls://HOST:PORT", field="--tls-ca-file")
+    if not scheduler.startswith("tls://"):
+        raise InputError(
+            f"needs a tls:// scheduler address, got {scheduler!r}", field="--tls-ca-file"
+        )
+    tls.check()

@@ -21,7 +21,7 @@ from typing import Any
 from infra import stopping
 from protocols import storage
 from protocols.design import Design, Job, expand
-from protocols.executors import Executor, NoWorkerError, make_executor
+from protocols.executors import Executor, NoWorkerError, TlsFiles, check_tls, make_executor
 from protocols.validation import LoadedProtocol, load_protocol
 
 
@@ -115,6 +115,7 @@ def run_study(
     progress: Callable[[Progress], None] | None = None,
     executor_factory: Callable[[], Executor] | None = None,
     allow_large: bool = False,
+    tls: TlsFiles | None = None,
 ) -> StudyResult:
     """Run (or resume) a study and write its folder.
 
@@ -128,6 +129,7 @@ def run_study(
         progress: called after every finished job (and once at the start).
         executor_factory: makes the executor instead of ``executor``/``workers`` (tests).
         allow_large: run a design above ``protocols.design.MAX_PLANNED_STRIDES``.
+        tls: the client's certificates for a ``tls://`` dask scheduler.
 
     Returns:
         What the run did.
@@ -145,6 +147,7 @@ def run_study(
     loaded = protocol if isinstance(protocol, LoadedProtocol) else load_protocol(protocol)
     design = expand(loaded)
     design.check_size(allow_large=allow_large)
+    check_tls(scheduler, tls)
     folder = Path(out)
     with storage.FolderLock(folder):
         return _run_locked(
@@ -156,6 +159,7 @@ def run_study(
             resume=resume,
             progress=progress,
             executor_factory=executor_factory,
+            tls=tls,
         )
 
 
@@ -169,6 +173,7 @@ def _run_locked(
     resume: bool,
     progress: Callable[[Progress], None] | None,
     executor_factory: Callable[[], Executor] | None,
+    tls: TlsFiles | None,
 ) -> StudyResult:
     """:func:`run_study` once the folder's lock is held."""
     previous = storage.prepare_folder(folder, design, resume=resume)
@@ -182,7 +187,7 @@ def _run_locked(
     pool = (
         executor_factory()
         if executor_factory
-        else make_executor(executor, workers=workers, scheduler=scheduler)
+        else make_executor(executor, workers=workers, scheduler=scheduler, tls=tls)
     )
     with pool:
         manifest_args: dict[str, Any] = {

@@ -5,9 +5,13 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from infra.errors import InputError
 from kneestudy.progress import ProgressDisplay, format_duration
+
+if TYPE_CHECKING:
+    from protocols.executors import TlsFiles
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -46,6 +50,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         metavar="ADDR",
         help="dask scheduler address, e.g. tcp://10.0.0.5:8786 (default: a local cluster)",
     )
+    for option, what in (
+        ("--tls-ca-file", "the CA certificate (PEM) that signed a tls:// scheduler's certificate"),
+        ("--tls-cert", "this client's certificate (PEM; it may hold the key too)"),
+        ("--tls-key", "this client's private key (PEM), if not in --tls-cert"),
+    ):
+        parser.add_argument(option, type=Path, metavar="FILE", help=what)
     parser.add_argument(
         "--resume",
         action="store_true",
@@ -75,6 +85,7 @@ def run(args: argparse.Namespace) -> int:
     executor = args.executor or ("dask" if args.scheduler else "process")
     if args.scheduler and executor != "dask":
         raise InputError(f"needs --executor dask, got --executor {executor}", field="--scheduler")
+    tls = _tls_files(args)
     loaded = load_protocol(args.protocol)
     display = ProgressDisplay()
     try:
@@ -87,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
             resume=args.resume,
             progress=display,
             allow_large=args.allow_large,
+            tls=tls,
         )
     except StudyError as error:
         display.close()
@@ -103,6 +115,23 @@ def run(args: argparse.Namespace) -> int:
     )
     say_if_stopped(result.out)
     return _write_report(result.out)
+
+
+def _tls_files(args: argparse.Namespace) -> TlsFiles | None:
+    """The client's TLS files, or ``None`` when no ``--tls-*`` option is given.
+
+    Raises:
+        InputError: a key or certificate without the CA file, or the CA without a certificate.
+    """
+    if args.tls_ca_file is None and args.tls_cert is None and args.tls_key is None:
+        return None
+    if args.tls_ca_file is None:
+        raise InputError("is needed with --tls-cert and --tls-key", field="--tls-ca-file")
+    if args.tls_cert is None:
+        raise InputError("is needed with --tls-ca-file", field="--tls-cert")
+    from protocols.executors import TlsFiles
+
+    return TlsFiles(args.tls_ca_file, args.tls_cert, args.tls_key)
 
 
 def say_if_stopped(out: Path) -> None:
