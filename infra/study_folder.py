@@ -544,8 +544,13 @@ What an informed analyst can still infer from the open files is the outcomes the
 learning arm's session outcomes may trend across days and differ from the other arm's, which is
 the effect the study measures. On main before this design the stride-to-stride SD of the open
 per-stride knee RMSE, speed and knee curves named the RL code in 8 of 8 studies; those are
-sealed now. The hashes detect a table altered after the run, not a forger who rewrites the
-manifest too (no secret signs it). A live watcher of a run sees how long each job takes.
+sealed now. Before that, too, the key itself followed from the study seed, which the open
+manifest holds: one call to `protocols.expand` on the manifest's protocol text named the agent's
+code. It is drawn now from an allocation secret sealed beside it (`sealed/allocation_key.json`),
+so whoever runs a study must keep `sealed/` (or the secret) from the analyst, as a trial's
+unblinded statistician keeps the randomisation list. The hashes detect a table altered after the
+run, not a forger who rewrites the manifest too (no secret signs it). A live watcher of a run
+sees how long each job takes, and the operator who passes `--allocation-secret` knows the key.
 
 | file | `blinded_crossover` | other kinds |
 |---|---|---|
@@ -610,8 +615,12 @@ Opened only to unblind, after each file's SHA-256 matches `manifest.json` (`seal
 `allocation_key_sha256`). No open file names the arm of a code or differs between the codes in
 anything but the values of the outcomes.
 - `allocation_key.json`: `{"A": "rl" | "naive", "B": "naive" | "rl", "nonce": "<32 hex>"}` —
-  the key. The nonce (drawn from the study seed) makes its SHA-256 in the open manifest
-  impossible to match against the two possible keys.
+  the key. The nonce is the study's allocation secret: 128 bits from the operating system's
+  entropy, from which the key was drawn (never from the study seed, which is open in the
+  manifest: a key drawn from it could be recomputed by anyone who reads the folder). It also
+  makes the key's SHA-256 in the open manifest impossible to match against the two possible
+  keys. A resumed run draws the key from it again; `kneestudy run --allocation-secret NONCE`
+  reproduces the study byte for byte.
 - `learning_curves.csv`: as `learning_curves.csv` above.
 - `strides_detail.parquet`: `subject_id, session, arm_code, stride` and every other
   `strides.parquet` column (`knee_rmse_deg`, `fell`, `cost`, speed, duration, the impedances,

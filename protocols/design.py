@@ -1,18 +1,32 @@
 """Expand a validated protocol into its design: subjects, randomisation, seeds and jobs.
 
 :func:`expand` is the same for every kind: it draws or reads the cohort, lets the kind allocate
-its subjects (roles, crossover sequences, a sealed key: ``ProtocolKind.allocate``), gives every
-subject its seeds (:mod:`protocols.plan` documents them) and asks the kind for its jobs
-(``ProtocolKind.expand``). So a design, and every job's result, depends only on the protocol,
-not on the executor, the worker count or the order the jobs run in.
+its subjects (roles, crossover sequences: ``ProtocolKind.allocate``), gives every subject its
+seeds (:mod:`protocols.plan` documents them) and asks the kind for its jobs
+(``ProtocolKind.expand``). So a design, and every job's result, depends only on the protocol
+(and, for a blinded kind, its allocation secret), not on the executor, the worker count or the
+order the jobs run in.
+
+A blinded kind's key (which code is the agent) is drawn from an **allocation secret**, 128
+random bits, not from the study seed: the seed is open (the protocol text is in
+``manifest.json``), and a key drawn from it could be recomputed by anyone who reads the folder.
+The secret is drawn from the operating system's entropy for a new study and sealed beside the
+key (``sealed/allocation_key.json``'s ``nonce``); a resumed run reads it back, and a study is
+reproduced byte for byte by passing it again (``kneestudy run --allocation-secret``), as a
+trial's randomisation list is kept by its unblinded statistician.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import json
+import re
+import secrets
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
+
+import numpy as np
 
 from cohort import Cohort, generate
 from cohort.screening import Screening
@@ -41,9 +55,10 @@ class Design:
         allocation_key: ``{"A": "rl" | "naive", "B": ...}`` of a sealed kind (crossovers),
             else ``None``.
         jobs: the jobs, in design order (the order of every output table).
-        key_nonce: 32 hex digits written into the key file beside the key (crossovers), so
-            that its SHA-256 in the open manifest cannot be matched against the only two
-            possible keys; empty otherwise.
+        key_nonce: the allocation secret the key was drawn from, 32 hex digits, written into
+            the key file beside the key (crossovers): the key cannot be recomputed from the open
+            study seed, and the file's SHA-256 in the open manifest cannot be matched against
+            the only two possible keys; empty otherwise.
     """
 
     loaded: LoadedProtocol
@@ -174,17 +189,45 @@ def _duration(hours: float) -> str:
 
 
 # ---------------------------------------------------------------------------------- expansion
-def expand(loaded: LoadedProtocol) -> Design:
+#: An allocation secret: 128 bits as 32 lower-case hex digits.
+SECRET_PATTERN = re.compile(r"[0-9a-f]{32}")
+
+
+def new_allocation_secret() -> str:
+    """A fresh allocation secret from the operating system's entropy (32 hex digits)."""
+    return secrets.token_hex(16)
+
+
+def check_allocation_secret(secret: str, field: str = "--allocation-secret") -> str:
+    """``secret`` if it is 32 hex digits (lower-cased).
+
+    Raises:
+        InputError: it is not.
+    """
+    text = str(secret).strip().lower()
+    if not SECRET_PATTERN.fullmatch(text):
+        raise InputError(
+            "must be 32 hex digits (the nonce of a study's sealed/allocation_key.json)",
+            field=field,
+        )
+    return text
+
+
+def expand(loaded: LoadedProtocol, *, allocation_secret: str | None = None) -> Design:
     """Expand a validated protocol into its design.
 
     Args:
         loaded: from :func:`protocols.validation.load_protocol`.
+        allocation_secret: 32 hex digits a blinded kind draws its key from (``None``: a fresh
+            one, so the key is unknown to anyone without the sealed key file); ignored by
+            open-label kinds.
 
     Returns:
-        The design; the same protocol always gives the same design.
+        The design; the same protocol and allocation secret always give the same design.
 
     Raises:
-        InputError: the cohort cannot be drawn or read, or has the wrong size.
+        InputError: the cohort cannot be drawn or read, or has the wrong size; a malformed
+            ``allocation_secret``.
     """
     settings = loaded.settings
     kind = KINDS[settings.kind]
@@ -199,6 +242,14 @@ def expand(loaded: LoadedProtocol) -> Design:
     )
     seed = settings.study.seed
     allocation = kind.allocate(protocol, len(cohort), seed)
+    if kind.draw_key is not None:
+        secret = (
+            new_allocation_secret()
+            if allocation_secret is None
+            else check_allocation_secret(allocation_secret)
+        )
+        key_rng = np.random.default_rng(np.random.SeedSequence(int(secret, 16)))
+        allocation = dataclasses.replace(allocation, key=kind.draw_key(key_rng), nonce=secret)
     plans = tuple(
         SubjectPlan(
             subject=subject,

@@ -116,6 +116,7 @@ def run_study(
     executor_factory: Callable[[], Executor] | None = None,
     allow_large: bool = False,
     tls: TlsFiles | None = None,
+    allocation_secret: str | None = None,
 ) -> StudyResult:
     """Run (or resume) a study and write its folder.
 
@@ -130,6 +131,9 @@ def run_study(
         executor_factory: makes the executor instead of ``executor``/``workers`` (tests).
         allow_large: run a design above ``protocols.design.MAX_PLANNED_STRIDES``.
         tls: the client's certificates for a ``tls://`` dask scheduler.
+        allocation_secret: the 32 hex digits a blinded crossover draws its key from, to
+            reproduce a study (``None``: a resumed study's sealed one, else a fresh one; see
+            :mod:`protocols.design`).
 
     Returns:
         What the run did.
@@ -145,10 +149,12 @@ def run_study(
         module: call ``run_study`` from a script under ``if __name__ == "__main__":``.
     """
     loaded = protocol if isinstance(protocol, LoadedProtocol) else load_protocol(protocol)
-    design = expand(loaded)
+    folder = Path(out)
+    if allocation_secret is None and resume:
+        allocation_secret = storage.sealed_allocation_secret(folder)
+    design = expand(loaded, allocation_secret=allocation_secret)
     design.check_size(allow_large=allow_large)
     check_tls(scheduler, tls)
-    folder = Path(out)
     with storage.FolderLock(folder):
         return _run_locked(
             design,

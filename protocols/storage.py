@@ -46,7 +46,7 @@ from infra import study_folder as contract
 from infra.build import to_plain
 from infra.errors import InputError
 from learning.representation import state_width
-from protocols.design import Design
+from protocols.design import SECRET_PATTERN, Design
 from protocols.kinds import KINDS
 from protocols.sessions import parameter_phases
 
@@ -170,11 +170,30 @@ def write_job(
 
 
 def study_identity(design: Design) -> dict[str, Any]:
-    """What ties a job file to its study: the protocol text's SHA-256 and the study seed."""
-    return {
+    """What ties a job file to its study: the protocol text's SHA-256, the study seed and (a
+    blinded kind) the sealed key file's SHA-256, so that no job walked under another key is
+    reused."""
+    identity: dict[str, Any] = {
         "protocol_sha256": design.loaded.sha256,
         "study_seed": design.loaded.settings.study.seed,
     }
+    key = design.allocation_key_bytes()
+    if key is not None:
+        identity["allocation_key_sha256"] = hashlib.sha256(key).hexdigest()
+    return identity
+
+
+def sealed_allocation_secret(out: Path) -> str | None:
+    """The allocation secret sealed in a study folder's key file (``None``: no readable key).
+
+    A resumed blinded study draws its key from it again (:func:`protocols.design.expand`).
+    """
+    try:
+        document = json.loads((out / ALLOCATION_KEY).read_bytes())
+        secret = str(document["nonce"])
+    except (OSError, ValueError, KeyError, TypeError):
+        return None
+    return secret if SECRET_PATTERN.fullmatch(secret) else None
 
 
 def read_job(
@@ -244,6 +263,14 @@ def prepare_folder(out: Path, design: Design, *, resume: bool) -> dict[str, Any]
                 f"was run with a different protocol text (SHA-256 {old_hash[:12]}…, now "
                 f"{design.loaded.sha256[:12]}…); refusing to resume. Restore the protocol "
                 "file or choose another --out",
+                source=str(out),
+            )
+        key = design.allocation_key_bytes()
+        old_key = previous.get("allocation_key_sha256")
+        if key is not None and old_key != hashlib.sha256(key).hexdigest():
+            raise InputError(
+                "has no sealed allocation key matching its manifest (sealed/allocation_key.json "
+                "missing, altered or of another study); refusing to resume under another key",
                 source=str(out),
             )
     elif out.exists() and not out.is_dir():

@@ -57,6 +57,12 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     ):
         parser.add_argument(option, type=Path, metavar="FILE", help=what)
     parser.add_argument(
+        "--allocation-secret",
+        metavar="HEX",
+        help="a blinded crossover's allocation secret (the nonce in sealed/allocation_key.json "
+        "of the study to reproduce; default: a fresh one, sealed)",
+    )
+    parser.add_argument(
         "--resume",
         action="store_true",
         help="continue the study in DIR, skipping finished jobs (the protocol must be unchanged)",
@@ -86,6 +92,11 @@ def run(args: argparse.Namespace) -> int:
     if args.scheduler and executor != "dask":
         raise InputError(f"needs --executor dask, got --executor {executor}", field="--scheduler")
     tls = _tls_files(args)
+    secret = args.allocation_secret
+    if secret is not None:
+        from protocols.design import check_allocation_secret
+
+        secret = check_allocation_secret(secret)
     loaded = load_protocol(args.protocol)
     display = ProgressDisplay()
     try:
@@ -99,6 +110,7 @@ def run(args: argparse.Namespace) -> int:
             progress=display,
             allow_large=args.allow_large,
             tls=tls,
+            allocation_secret=secret,
         )
     except StudyError as error:
         display.close()

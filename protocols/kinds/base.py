@@ -13,6 +13,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
+import numpy as np
+
 from infra import study_folder as contract
 from infra.errors import InputError
 from protocols.plan import Job, Role, RunSettings, SubjectPlan
@@ -31,8 +33,10 @@ class Allocation:
     Attributes:
         roles: each subject's role (``test`` or ``pretrain_pool``).
         sequences: each subject's arm-code sequence (``ABBA``; empty where not randomised).
-        key: the sealed ``{"A": "rl" | "naive", "B": ...}`` of a blinded kind, else ``None``.
-        nonce: 32 hex digits written beside the key (see :class:`protocols.design.Design`).
+        key: the sealed ``{"A": "rl" | "naive", "B": ...}`` of a blinded kind, else ``None``
+            (set by :func:`protocols.design.expand` from the allocation secret).
+        nonce: the allocation secret, 32 hex digits, written beside the key (see
+            :class:`protocols.design.Design`).
     """
 
     roles: tuple[Role, ...]
@@ -156,8 +160,11 @@ class ProtocolKind:
             every output table.
         jobs: its job functions by the name a :class:`~protocols.plan.Job` gives
             (``Job.function``); unique across kinds.
-        allocate: ``allocate(protocol, n_subjects, study_seed)``: roles, crossover sequences
-            and the sealed key.
+        allocate: ``allocate(protocol, n_subjects, study_seed)``: roles and crossover
+            sequences.
+        draw_key: ``draw_key(rng)``: the sealed key of a blinded kind, drawn from the study's
+            allocation secret (:func:`protocols.design.expand`), never from the study seed;
+            ``None`` for open-label kinds.
         cohort_size: ``cohort_size(protocol)``: the cohort size its block fixes, if any.
         describe: ``describe(protocol, plans)``: lines it adds to the design's description.
         design_warnings: ``design_warnings(protocol, plans)``: what makes the design too small
@@ -177,6 +184,7 @@ class ProtocolKind:
     expand: Callable[[Draft], list[Job]]
     jobs: Mapping[str, JobFunction]
     allocate: Callable[[Any, int, int], Allocation] = every_subject_tested
+    draw_key: Callable[[np.random.Generator], dict[str, str]] | None = None
     cohort_size: Callable[[Any], CohortSize | None] = no_cohort_size
     describe: Callable[[Any, Sequence[SubjectPlan]], tuple[str, ...]] = no_description
     design_warnings: Callable[[Any, Sequence[SubjectPlan]], tuple[str, ...]] = (

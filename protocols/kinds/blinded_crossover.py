@@ -131,16 +131,15 @@ def check(settings: StudyProtocol, fail: Fail) -> None:
 
 
 def allocate(protocol: BlindedCrossover, n_subjects: int, study_seed: int) -> Allocation:
-    """Every subject's balanced sequence, the sealed key and its nonce."""
+    """Every subject's balanced sequence of arm codes (open: ``sessions.csv`` shows them).
+
+    Which code is the agent is not drawn here: the key comes from the study's allocation
+    secret (``draw_key``), which the open folder does not hold.
+    """
     sequences = crossover_sequences(
         n_subjects, protocol.days, protocol.design, child_rng(study_seed, RANDOMISATION, 0)
     )
-    return Allocation(
-        roles=("test",) * n_subjects,
-        sequences=tuple(sequences),
-        key=allocation_key(child_rng(study_seed, RANDOMISATION, 1)),
-        nonce=child_rng(study_seed, RANDOMISATION, 3).bytes(16).hex(),
-    )
+    return Allocation(roles=("test",) * n_subjects, sequences=tuple(sequences))
 
 
 def expand(draft: Draft) -> list[Job]:
@@ -373,6 +372,7 @@ KIND = ProtocolKind(
     expand=expand,
     jobs={"crossover_arm": crossover_arm},
     allocate=allocate,
+    draw_key=allocation_key,
     describe=describe,
     design_warnings=design_warnings,
 )

@@ -35,6 +35,11 @@ protocol:
 """
 
 
+#: The allocation secret of the tiny crossover's runs that must give identical bytes (a run
+#: without one draws a fresh secret, so its key, and which code holds which outcomes, differ).
+TINY_SECRET = "0123456789abcdef0123456789abcdef"
+
+
 @pytest.fixture(scope="session")
 def tiny_protocol(tmp_path_factory) -> Path:
     """The tiny crossover as a file."""
@@ -49,7 +54,7 @@ def serial_study(tmp_path_factory, tiny_protocol) -> Path:
     from protocols import run_study
 
     out = tmp_path_factory.mktemp("serial") / "study"
-    run_study(tiny_protocol, out, executor="serial")
+    run_study(tiny_protocol, out, executor="serial", allocation_secret=TINY_SECRET)
     return out
 
 

@@ -99,13 +99,21 @@ def test_a_study_runs_on_a_tls_scheduler_with_the_client_s_certificates(
 ):
     from protocols.runner import run_study
 
+    from .conftest import TINY_SECRET
     from .test_runner import same_files
 
     assert tls_scheduler.startswith("tls://")
     tls = executors.TlsFiles(
         certificates / "ca.pem", certificates / "node.pem", certificates / "node.key"
     )
-    run_study(tiny_protocol, tmp_path / "s", executor="dask", scheduler=tls_scheduler, tls=tls)
+    run_study(
+        tiny_protocol,
+        tmp_path / "s",
+        executor="dask",
+        scheduler=tls_scheduler,
+        tls=tls,
+        allocation_secret=TINY_SECRET,
+    )
     assert same_files(serial_study, tmp_path / "s") == []
 
 

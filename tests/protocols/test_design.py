@@ -11,17 +11,26 @@ from protocols import expand, load_protocol
 from protocols.kinds.blinded_crossover import allocation_key, crossover_sequences
 from protocols.plan import child_seed
 
-from .conftest import TINY_CROSSOVER, write
+from .conftest import TINY_CROSSOVER, TINY_SECRET, write
 
 
-def _crossover(tmp_path, *, n: int, days: int, design: str = "random_balanced", seed: int = 7):
+def _crossover(
+    tmp_path,
+    *,
+    n: int,
+    days: int,
+    design: str = "random_balanced",
+    seed: int = 7,
+    secret: str | None = TINY_SECRET,
+):
     text = (
         TINY_CROSSOVER.replace("  n: 3\n", f"  n: {n}\n")
         .replace("  days: 2\n", f"  days: {days}\n")
         .replace("design: random_balanced", f"design: {design}")
         .replace("  seed: 7\n", f"  seed: {seed}\n")
     )
-    return expand(load_protocol(write(tmp_path, text, f"x{n}-{days}-{design}-{seed}.yaml")))
+    loaded = load_protocol(write(tmp_path, text, f"x{n}-{days}-{design}-{seed}.yaml"))
+    return expand(loaded, allocation_secret=secret)
 
 
 @pytest.mark.parametrize("design", ["abab", "random_balanced"])
@@ -62,7 +71,7 @@ def test_the_key_is_either_way_round_and_the_design_is_reproducible(tmp_path):
     )
 
 
-def test_the_sealed_key_carries_a_nonce_so_its_hash_names_no_arm(tmp_path):
+def test_the_sealed_key_carries_its_secret_so_its_hash_names_no_arm(tmp_path):
     import hashlib
     import json
 
@@ -70,15 +79,37 @@ def test_the_sealed_key_carries_a_nonce_so_its_hash_names_no_arm(tmp_path):
     data = design.allocation_key_bytes()
     sealed = json.loads(data)
     assert {k: sealed[k] for k in "AB"} == design.allocation_key
-    assert sealed["nonce"] == design.key_nonce and len(bytes.fromhex(sealed["nonce"])) == 16
+    assert sealed["nonce"] == design.key_nonce == TINY_SECRET
     assert _crossover(tmp_path, n=6, days=4).allocation_key_bytes() == data  # reproducible
-    assert _crossover(tmp_path, n=6, days=4, seed=8).key_nonce != design.key_nonce
     # the two keys without a nonce, as the file would hold them: neither matches the hash
     bare = [
         (json.dumps(key, indent=2, sort_keys=True) + "\n").encode()
         for key in ({"A": "rl", "B": "naive"}, {"A": "naive", "B": "rl"})
     ]
     assert hashlib.sha256(data).digest() not in {hashlib.sha256(b).digest() for b in bare}
+
+
+def test_the_key_cannot_be_recomputed_from_the_open_protocol_and_seed(tmp_path):
+    """On main the key followed from the study seed in the open manifest: one call to expand()
+    named the agent's code. Now it follows from a secret that only the sealed key file holds."""
+    fresh = [_crossover(tmp_path, n=6, days=4, secret=None) for _ in range(24)]
+    assert len({d.key_nonce for d in fresh}) == 24
+    assert {d.allocation_key["A"] for d in fresh} == {"rl", "naive"}
+    # the open parts of the design do not depend on the secret
+    assert len({tuple(p.sequence for p in d.subjects) for d in fresh}) == 1
+    assert len({str(d.seeds()) for d in fresh}) == 1
+    # the sealed secret gives the key back
+    for design in fresh[:4]:
+        again = _crossover(tmp_path, n=6, days=4, secret=design.key_nonce)
+        assert again.allocation_key == design.allocation_key
+
+
+@pytest.mark.parametrize("secret", ["", "xyz", "0" * 31, "0" * 33, "g" * 32])
+def test_a_malformed_allocation_secret_is_refused(tmp_path, secret):
+    from infra.errors import InputError
+
+    with pytest.raises(InputError, match="--allocation-secret must be 32 hex digits"):
+        _crossover(tmp_path, n=2, days=2, secret=secret)
 
 
 def test_jobs_are_blind_and_seeded_by_position(tmp_path):

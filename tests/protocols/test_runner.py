@@ -26,7 +26,7 @@ from protocols.storage import OPEN_STRIDE_COLUMNS, job_path, read_job, session_c
 from reports.blinding import unseal
 from reports.study import load_study
 
-from .conftest import REPO, TINY_CROSSOVER, write
+from .conftest import REPO, TINY_CROSSOVER, TINY_SECRET, write
 
 #: Files compared byte for byte between runs (the manifest differs: times, executor).
 COMPARED = (
@@ -123,7 +123,9 @@ def test_executors_give_identical_bytes(executor, serial_study, tiny_protocol, t
     if executor == "dask":
         pytest.importorskip("distributed")
     out = tmp_path / executor
-    result = run_study(tiny_protocol, out, executor=executor, workers=2)
+    result = run_study(
+        tiny_protocol, out, executor=executor, workers=2, allocation_secret=TINY_SECRET
+    )
     assert result.workers == 2
     assert same_files(serial_study, out) == []
     for job in result.design.jobs:
@@ -250,6 +252,7 @@ def test_a_killed_run_resumes_to_the_same_files(tiny_protocol, serial_study, tmp
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join(filter(None, [str(REPO), env.get("PYTHONPATH", "")]))
     command = [sys.executable, "-m", "kneestudy", "run", str(tiny_protocol), "--out", str(out)]
+    command += ["--allocation-secret", TINY_SECRET]
     runner = subprocess.Popen(
         [*command, "--workers", "2"],
         env=env,
@@ -636,6 +639,48 @@ def test_job_files_of_another_study_are_not_reused(serial_study, tmp_path):
     assert result.jobs_run == len(result.design.jobs)  # every old job file refused
 
 
+def test_job_files_walked_under_another_key_are_not_reused(serial_study, tiny_protocol, tmp_path):
+    """Same protocol and seed, another allocation secret: no job of the old key is reused."""
+    out = tmp_path / "copy"
+    shutil.copytree(serial_study, out)
+    (out / "manifest.json").unlink()
+    other_secret = "f" * 32
+    result = run_study(tiny_protocol, out, executor="serial", allocation_secret=other_secret)
+    assert result.jobs_run == len(result.design.jobs)
+    key = json.loads((out / "sealed" / "allocation_key.json").read_text())
+    assert key["nonce"] == other_secret
+
+
+def test_a_run_seals_a_fresh_secret_that_alone_gives_the_key_back(tiny_protocol, tmp_path):
+    from protocols import expand, load_protocol
+
+    out = tmp_path / "study"
+    run_study(tiny_protocol, out, executor="serial")
+    sealed = json.loads((out / "sealed" / "allocation_key.json").read_text())
+    assert sealed["nonce"] != TINY_SECRET and re.fullmatch(r"[0-9a-f]{32}", sealed["nonce"])
+    # the open manifest's protocol text and seed do not give the key; the sealed secret does
+    manifest = json.loads((out / "manifest.json").read_text())
+    recovered = write(tmp_path, manifest["protocol"]["text"], "recovered.yaml")
+    again = expand(load_protocol(recovered), allocation_secret=sealed["nonce"])
+    assert again.allocation_key == {code: sealed[code] for code in "AB"}
+
+
+def test_resume_without_the_sealed_key_is_refused(serial_study, tiny_protocol, tmp_path, capsys):
+    out = tmp_path / "copy"
+    shutil.copytree(serial_study, out)
+    (out / "sealed" / "allocation_key.json").unlink()
+    (out / "sessions.csv").unlink()
+    assert main(["run", str(tiny_protocol), "--out", str(out), "--resume"]) == 2
+    err = capsys.readouterr().err
+    assert "has no sealed allocation key matching its manifest" in err and err.count("\n") == 1
+    code = main(
+        ["run", str(tiny_protocol), "--out", str(tmp_path / "o"), "--allocation-secret", "x"]
+    )
+    assert code == 2
+    err = capsys.readouterr().err
+    assert "--allocation-secret must be 32 hex digits" in err and err.count("\n") == 1
+
+
 # ------------------------------------------------------------------------- the stopping rule
 STOPPING = "safety:\n  stop_fall_rate_ratio: 3.0\n  stop_min_falls: 2\n"
 
@@ -643,7 +688,7 @@ STOPPING = "safety:\n  stop_fall_rate_ratio: 3.0\n  stop_min_falls: 2\n"
 def test_a_stopping_rule_that_does_not_fire_changes_no_table(tmp_path, serial_study):
     path = write(tmp_path, TINY_CROSSOVER + STOPPING)
     out = tmp_path / "study"
-    run_study(path, out, executor="serial")
+    run_study(path, out, executor="serial", allocation_secret=TINY_SECRET)
     manifest = json.loads((out / "manifest.json").read_text())
     assert manifest["stopping"]["fired"] is False
     assert manifest["stopping"]["days_checked"] == [1, 2]
