@@ -39,6 +39,9 @@ STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 #: Raw steps per subject per raw measurement, and steps between state restores.
 RAW_STEPS = 20_000
 RESTORE_EVERY = 250
+#: One allocation secret for every run, so that the counted and the timed runs walk the same
+#: sessions (a blinded crossover draws a fresh key otherwise).
+SECRET = "0" * 32
 
 #: Breakdown groups: (label, how a profile entry is recognised, whose time counts).
 GROUPS: tuple[tuple[str, str, str], ...] = (
@@ -65,7 +68,7 @@ def count_physics_steps(protocol: str, out: Path) -> int:
 
     mujoco.mj_step = counting
     try:
-        run_study(protocol, out, executor="serial")
+        run_study(protocol, out, executor="serial", allocation_secret=SECRET)
     finally:
         mujoco.mj_step = original
     return total
@@ -73,7 +76,7 @@ def count_physics_steps(protocol: str, out: Path) -> int:
 
 def walking_states(protocol: str) -> list[tuple[Walker, np.ndarray, np.ndarray]]:
     """Per test subject of the design: its walker after the warm-up, its state and ``ctrl``."""
-    design = expand(load_protocol(protocol))
+    design = expand(load_protocol(protocol), allocation_secret=SECRET)
     states = []
     for plan in design.subjects:
         if plan.role != "test":
@@ -116,7 +119,7 @@ def breakdown(protocol: str, out: Path) -> dict[str, float]:
     """Shares of the profiled study's time per :data:`GROUPS` entry (and the rest)."""
     profile = cProfile.Profile()
     profile.enable()
-    run_study(protocol, out, executor="serial")
+    run_study(protocol, out, executor="serial", allocation_secret=SECRET)
     write_report(out)
     profile.disable()
     stats = pstats.Stats(profile)
@@ -148,7 +151,9 @@ def main() -> None:
         walls = []
         for k in range(args.repeats):
             started = time.perf_counter()
-            run_study(args.protocol, root / f"timed{k}", executor="serial")
+            run_study(
+                args.protocol, root / f"timed{k}", executor="serial", allocation_secret=SECRET
+            )
             write_report(root / f"timed{k}")  # as kneestudy run does
             walls.append(time.perf_counter() - started)
             raw.append(raw_seconds_per_step(states))
