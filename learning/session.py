@@ -26,10 +26,12 @@ from learning.agent import HarmonicQAgent
 
 __all__ = [
     "Batch",
+    "Checkpoint",
     "SessionResult",
     "agent_call",
     "naive_evaluation",
     "train_and_evaluate",
+    "train_at_checkpoints",
     "train_in_batches",
 ]
 
@@ -219,21 +221,10 @@ def train_and_evaluate(
     train_s = time.perf_counter() - started
     learned: tuple[Mapping[str, Any], ...] | None = None
     if not reason:
-        try:
-            eval_walker = make_walker(subject, seed=eval_seed)
-        except WalkerError as error:
-            reason = f"cannot walk for the evaluation: {error}"
-        else:
-            walked: list[Mapping[str, Any]] = []
-            reason = agent_call(lambda: walked.extend(agent.evaluate(eval_walker, eval_strides)))
-            learned = None if reason else tuple(walked)
-    walk_naive = naive_evaluation(agent) if naive is None else naive
-    naive_result: Any = None
-    naive_error = ""
-    try:
-        naive_result = walk_naive(make_walker(subject, seed=eval_seed), eval_strides)
-    except WalkerError as error:
-        naive_error = f"cannot walk for the naive evaluation: {error}"
+        reason, learned = _evaluate(agent, make_walker, subject, eval_seed, eval_strides)
+    naive_result, naive_error = _evaluate_naive(
+        agent, naive, make_walker, subject, eval_seed, eval_strides
+    )
     return SessionResult(
         iterations=iterations,
         reason=reason,
@@ -242,3 +233,115 @@ def train_and_evaluate(
         naive=naive_result,
         naive_error=naive_error,
     )
+
+
+@dataclass(frozen=True, slots=True)
+class Checkpoint:
+    """One checkpoint of :func:`train_at_checkpoints`: the agent after ``strides`` strides.
+
+    Attributes:
+        strides: the learning strides asked for up to this checkpoint.
+        strides_walked: learning strides walked up to it (fewer once the training stopped).
+        iterations: the agent's ``iteration_log_`` entries up to it.
+        reason: ``""``, or why this checkpoint has no evaluation: the training stopped before it
+            (the stop's reason), or its evaluation failed as in :func:`train_and_evaluate`.
+        learned: the evaluation strides of the agent at this checkpoint, or ``None``.
+    """
+
+    strides: int
+    strides_walked: int
+    iterations: tuple[Mapping[str, Any], ...]
+    reason: str
+    learned: tuple[Mapping[str, Any], ...] | None
+
+
+def train_at_checkpoints(
+    agent: Any,
+    subject: Any,
+    *,
+    checkpoints: Sequence[int],
+    eval_strides: int,
+    train_seed: int,
+    eval_seed: int,
+    on_batch: Callable[[Batch], str | None] | None = None,
+    naive: Callable[[Any, int], Any] | None = None,
+    walker_factory: Callable[..., Any] | None = None,
+) -> tuple[tuple[Checkpoint, ...], Any, str]:
+    """Train once and evaluate the agent at every checkpoint: :func:`train_and_evaluate` for
+    each budget in ``checkpoints``, at the cost of the largest.
+
+    The training walks one walker with ``train_seed`` up to the largest checkpoint; at each
+    checkpoint (in increasing order) the agent walks ``eval_strides`` greedy strides on a fresh
+    walker with ``eval_seed``, then training goes on. Training is the same whatever the total
+    (whole batches, one ``fit`` per batch), and an agent's ``evaluate`` draws no random numbers
+    and leaves its learning state alone, so each checkpoint's strides, iterations and evaluation
+    are those of a training of exactly that budget from scratch (tested for the built-in tuners).
+    The naive controller is walked once (its evaluation is the same for every budget).
+
+    Args:
+        checkpoints: learning-stride budgets, each a multiple of ``agent.batch_size`` (any
+            order; the result follows it).
+        Others: as for :func:`train_and_evaluate`.
+
+    Returns:
+        The checkpoints (in the order given), the naive evaluation's result (``None`` if its
+        walker cannot walk) and its error (``""`` or ``"cannot walk for the naive evaluation:
+        ..."``).
+
+    Raises:
+        gait.WalkerError: the training walker cannot walk the subject (nothing was walked).
+    """
+    make_walker = Walker if walker_factory is None else walker_factory
+    walker = make_walker(subject, seed=train_seed)
+    walked = 0
+
+    def count(batch: Batch) -> str | None:
+        nonlocal walked
+        walked += len(batch.strides)
+        return on_batch(batch) if on_batch is not None else None
+
+    results: dict[int, Checkpoint] = {}
+    iterations: list[Mapping[str, Any]] = []
+    done, stop = 0, ""
+    for budget in sorted(set(checkpoints)):
+        if not stop and budget > done:
+            new, stop = train_in_batches(agent, walker, budget - done, on_batch=count)
+            iterations.extend(new)
+            done = budget
+        reason, learned = stop, None
+        if not reason:
+            reason, learned = _evaluate(agent, make_walker, subject, eval_seed, eval_strides)
+        results[budget] = Checkpoint(budget, walked, tuple(iterations), reason, learned)
+    naive_result, naive_error = _evaluate_naive(
+        agent, naive, make_walker, subject, eval_seed, eval_strides
+    )
+    return tuple(results[b] for b in checkpoints), naive_result, naive_error
+
+
+def _evaluate(
+    agent: Any, make_walker: Callable[..., Any], subject: Any, eval_seed: int, eval_strides: int
+) -> tuple[str, tuple[Mapping[str, Any], ...] | None]:
+    """The agent's greedy evaluation on a fresh walker: ``(reason, strides)``."""
+    try:
+        eval_walker = make_walker(subject, seed=eval_seed)
+    except WalkerError as error:
+        return f"cannot walk for the evaluation: {error}", None
+    walked: list[Mapping[str, Any]] = []
+    reason = agent_call(lambda: walked.extend(agent.evaluate(eval_walker, eval_strides)))
+    return reason, None if reason else tuple(walked)
+
+
+def _evaluate_naive(
+    agent: Any,
+    naive: Callable[[Any, int], Any] | None,
+    make_walker: Callable[..., Any],
+    subject: Any,
+    eval_seed: int,
+    eval_strides: int,
+) -> tuple[Any, str]:
+    """The naive controller's evaluation on a fresh walker: ``(result, error)``."""
+    walk_naive = naive_evaluation(agent) if naive is None else naive
+    try:
+        return walk_naive(make_walker(subject, seed=eval_seed), eval_strides), ""
+    except WalkerError as error:
+        return None, f"cannot walk for the naive evaluation: {error}"

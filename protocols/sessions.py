@@ -70,6 +70,16 @@ class SessionLog:
     def __len__(self) -> int:
         return len(self.rows)
 
+    def head(self, n_strides: int) -> SessionLog:
+        """A new log holding this log's first ``n_strides`` strides (the rows copied)."""
+        head = SessionLog(self.target_deg, self.phases, self.width)
+        head.rows = [dict(row) for row in self.rows[:n_strides]]
+        head.curves = list(self.curves[:n_strides])
+        head.fell = list(self.fell[:n_strides])
+        head.excluded = list(self.excluded[:n_strides])
+        head.diverged = list(self.diverged[:n_strides])
+        return head
+
     def add(
         self,
         *,

@@ -153,7 +153,12 @@ class Tuner(Protocol):
         ...
 
     def evaluate(self, walker: Any, n_strides: int) -> list[dict[str, Any]]:
-        """Walk ``n_strides`` strides of the current best setting, without learning."""
+        """Walk ``n_strides`` strides of the current best setting, without learning.
+
+        It must leave the learning alone: no random draws the search uses, nothing a later
+        ``fit`` reads (``step_budget`` evaluates a tuner between fits, and each budget must be
+        the one a from-scratch training of that budget gives).
+        """
         ...
 
     def diagnostics(self) -> TunerDiagnostics:

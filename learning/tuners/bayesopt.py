@@ -20,6 +20,7 @@ the told setting with the best GP posterior mean (not the best noisy score).
 
 from __future__ import annotations
 
+import copy
 import warnings
 from typing import Any
 
@@ -118,13 +119,19 @@ class BayesOptTuner(AskTellTuner):
         self._told += 1
 
     def recommend(self) -> FloatArray:
-        """The told setting with the best GP posterior mean (naive if none told)."""
+        """The told setting with the best GP posterior mean (naive if none told).
+
+        The posterior comes from a copy of the optimiser: fitting its GP draws from the GP's
+        random state, and a recommendation (an evaluation) must not change what the search
+        asks next.
+        """
         if self._told == 0:
             return self.naive_action()
         actions = [action for action, _ in self.history]
+        optimizer = copy.deepcopy(self._optimizer)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            mean = np.atleast_1d(self._optimizer.predict([self._as_params(a) for a in actions]))
+            mean = np.atleast_1d(optimizer.predict([self._as_params(a) for a in actions]))
         return self.clip(actions[int(np.argmax(mean))])
 
     def details(self) -> dict[str, Any]:

@@ -1,24 +1,38 @@
 """``step_budget``: each subject × budget trains that many strides, then is evaluated.
 
-One job per subject and budget (:func:`step_budget_run`) trains from scratch, then walks the
-learned greedy controller and the naive controller for the same evaluation strides on the same
-gait noise. Its strides carry a ``phase`` column (``train`` or ``eval``), a per-stride condition
-column of the contract (:data:`infra.study_folder.STRIDE_CONDITIONS`).
+One job per subject (:func:`step_budget_subject`) trains once, up to the largest budget, and at
+each budget walks the learned greedy controller for the evaluation strides on a fresh walker
+(:func:`learning.session.train_at_checkpoints`); the naive controller walks the same evaluation
+strides on the same gait noise once. A budget's session is exactly the session of a training of
+that budget from scratch (training is the same whatever its total; an evaluation leaves the
+agent's learning alone; tested byte for byte for the built-in tuners), at the cost of the
+largest budget instead of their sum. Its strides carry a ``phase`` column (``train`` or
+``eval``), a per-stride condition column of the contract
+(:data:`infra.study_folder.STRIDE_CONDITIONS`); each budget's session lists its own training
+strides (the first ``budget`` of the one training).
 """
 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from gait import WalkerError
 from infra.errors import InputError
 from learning.representation import state_width
-from learning.session import train_and_evaluate
+from learning.session import Checkpoint, train_at_checkpoints
 from protocols.kinds.base import Draft, Fail, ProtocolKind, require_whole_batches
 from protocols.plan import AGENT, Job, RunSettings, SubjectPlan, child_seed
-from protocols.results import session_row, trained_session_result
+from protocols.results import (
+    identified,
+    job_result,
+    learning_curve_rows,
+    not_walked_result,
+    session_row,
+    target_rows,
+)
 from protocols.schema import MAX_STRIDES, StudyProtocol, doc, require_int
 from protocols.sessions import (
     SessionLog,
@@ -27,7 +41,6 @@ from protocols.sessions import (
     make_tuner,
     parameter_phases,
     recorder,
-    subject_job,
     walk_naive,
 )
 
@@ -71,11 +84,17 @@ class StepBudget:
 
 @dataclass(frozen=True, slots=True)
 class StepBudgetEntry:
-    """One subject trained for one budget, then evaluated greedily (and naive, for reference)."""
+    """One subject trained once and evaluated at every budget (and naive, for reference).
+
+    Attributes:
+        subject: the subject.
+        budgets: the budgets in the protocol's order; budget ``i`` is session ``i + 1``.
+        eval_strides: evaluation strides per controller.
+        settings: learning, outcome and safety blocks.
+    """
 
     subject: SubjectPlan
-    session: int
-    budget_strides: int
+    budgets: tuple[int, ...]
     eval_strides: int
     settings: RunSettings
 
@@ -89,54 +108,47 @@ def check(settings: StudyProtocol, fail: Fail) -> None:
 
 
 def expand(draft: Draft) -> list[Job]:
-    """One job per test subject and budget (``S001-b0250``), budgets in the protocol's order."""
+    """One job per test subject (``S001``): every budget's session of that subject."""
     protocol: StepBudget = draft.protocol
-    width = len(str(max(protocol.budgets)))
-    jobs = []
-    for plan in draft.tests:
-        for session, budget in enumerate(protocol.budgets, start=1):
-            entry = StepBudgetEntry(plan, session, budget, protocol.eval_strides, draft.run)
-            jobs.append(
-                Job(
-                    f"{plan.subject_id}-b{budget:0{width}d}",
-                    "step_budget_run",
-                    entry,
-                    child_seed(draft.study_seed, AGENT, plan.index, 0),
-                    planned_strides=budget + 2 * protocol.eval_strides,
-                )
-            )
-    return jobs
+    evaluations = (len(protocol.budgets) + 1) * protocol.eval_strides
+    return [
+        Job(
+            plan.subject_id,
+            "step_budget_subject",
+            StepBudgetEntry(plan, tuple(protocol.budgets), protocol.eval_strides, draft.run),
+            child_seed(draft.study_seed, AGENT, plan.index, 0),
+            planned_strides=max(protocol.budgets) + evaluations,
+        )
+        for plan in draft.tests
+    ]
 
 
 # ---------------------------------------------------------------------------------- the job
-@subject_job
-def step_budget_run(entry: StepBudgetEntry, seed: int) -> dict[str, Any]:
-    """Train for the budget, then evaluate greedily on a fresh walker; the naive controller is
-    evaluated on a walker with the same noise seed for ``rmse_naive_deg``.
+def step_budget_subject(entry: StepBudgetEntry, seed: int) -> dict[str, Any]:
+    """Train once up to the largest budget, evaluating greedily at every budget on a fresh
+    walker; the naive controller is evaluated once on a walker with the same noise seed for
+    ``rmse_naive_deg``.
 
-    The session is :func:`learning.session.train_and_evaluate`'s; the protocol adds its
+    The training is :func:`learning.session.train_at_checkpoints`'; the protocol adds its
     discontinuation rule, records every stride (``phase`` ``train`` or ``eval``) and walks the
-    naive reference with the naive controller itself
-    (:func:`~protocols.sessions.walk_naive`).
+    naive reference with the naive controller itself (:func:`~protocols.sessions.walk_naive`).
+    A discontinuation during training ends every budget from the one it falls in on.
     """
     plan, settings = entry.subject, entry.settings
     learning, outcome = settings.learning, settings.outcome
-    condition = {"budget_strides": entry.budget_strides, "eval_strides": entry.eval_strides}
-    subject = SubjectSessions(
-        plan, (entry.session,), missing={**condition, "rmse_naive_deg": math.nan}
-    )
-    # The walkers are train_and_evaluate's own: the opening gives the target only.
-    target = subject.open(outcome.target, walk=False).target_deg
+    sessions = tuple(range(1, len(entry.budgets) + 1))
+    # The walkers are train_at_checkpoints' own: the opening gives the target only.
+    target = SubjectSessions(plan, sessions).open(outcome.target, walk=False).target_deg
     phases = parameter_phases(learning.phases)
     width = state_width([learning.representation], learning.n_harmonics)
     log = SessionLog(target, phases, width)
     naive = SessionLog(target, phases, width)
     agent = make_tuner(settings, seed=seed, target_deg=agent_target(outcome.target, target))
     try:
-        session = train_and_evaluate(
+        checkpoints, _, naive_error = train_at_checkpoints(
             agent,
             plan.subject,
-            strides=entry.budget_strides // learning.batch_size * learning.batch_size,
+            checkpoints=[b // learning.batch_size * learning.batch_size for b in entry.budgets],
             eval_strides=entry.eval_strides,
             train_seed=plan.walker_seed,
             eval_seed=plan.eval_seed,
@@ -151,42 +163,89 @@ def step_budget_run(entry: StepBudgetEntry, seed: int) -> dict[str, Any]:
             ),
         )
     except WalkerError as error:
-        raise subject.cannot_walk(error) from None
-    iterations, reason = session.iterations, session.reason
-    trained = len(log)
-    for stride in session.learned or ():
-        log.add_agent_row(stride, {"phase": "eval"})
-    evaluated = None if reason else log.outcome(entry.eval_strides, start=trained)
-    rmse_naive = (
-        math.nan if session.naive_error else naive.outcome(entry.eval_strides)["knee_rmse_deg"]
+        return _not_walked(entry, f"cannot walk: {error}")
+    rmse_naive = math.nan if naive_error else naive.outcome(entry.eval_strides)["knee_rmse_deg"]
+    rows, strides, curves, knees = [], [], [], []
+    for session, budget, checkpoint in zip(sessions, entry.budgets, checkpoints, strict=True):
+        session_log = log.head(checkpoint.strides_walked)
+        trained = len(session_log)
+        for stride in checkpoint.learned or ():
+            session_log.add_agent_row(stride, {"phase": "eval"})
+        reason = checkpoint.reason
+        evaluated = None if reason else session_log.outcome(entry.eval_strides, start=trained)
+        identity = {
+            "subject_id": plan.subject_id,
+            "session": session,
+            "arm_code": "",
+            "budget_strides": budget,
+        }
+        condition = {"budget_strides": budget, "eval_strides": entry.eval_strides}
+        rows.append(
+            session_row(
+                plan,
+                session=session,
+                period=1,
+                arm_code="",
+                log=session_log,
+                outcome=evaluated,
+                reason=reason,
+                extra={**condition, "rmse_naive_deg": rmse_naive},
+            )
+        )
+        strides.append(session_log.columns(identity))
+        iterations = checkpoint.iterations
+        first_be = float(iterations[0]["bellman_error"]) if iterations else math.nan
+        curves += identified(
+            learning_curve_rows(
+                iterations,
+                session_log,
+                batch_size=learning.batch_size,
+                first_bellman_error=first_be,
+            ),
+            identity,
+        )
+        if evaluated is not None:
+            knees += identified(session_log.knee_curve(entry.eval_strides, start=trained), identity)
+    return job_result(
+        sessions=rows,
+        strides=strides,
+        learning_curves=curves,
+        knee_curves=knees,
+        targets=target_rows(plan.subject_id, target),
+        reason=next(
+            (c.reason for c in sorted(checkpoints, key=lambda c: c.strides) if c.reason), ""
+        ),
     )
-    identity = {
-        "subject_id": plan.subject_id,
-        "session": entry.session,
-        "arm_code": "",
-        "budget_strides": entry.budget_strides,
-    }
-    row = session_row(
-        plan,
-        session=entry.session,
-        period=1,
-        arm_code="",
-        log=log,
-        outcome=evaluated,
-        reason=reason,
-        extra={**condition, "rmse_naive_deg": rmse_naive},
-    )
-    return trained_session_result(
-        plan,
-        row=row,
-        log=log,
-        identity=identity,
-        iterations=iterations,
-        batch_size=learning.batch_size,
-        knee_curves=log.knee_curve(entry.eval_strides, start=trained)
-        if evaluated is not None
-        else [],
-        target=target,
+
+
+def _first_stop(checkpoints: Sequence[Checkpoint]) -> str:
+    """The job's reason: the first discontinuation, by budget (``""``: none)."""
+    by_budget = sorted(checkpoints, key=lambda checkpoint: checkpoint.strides)
+    return next((c.reason for c in by_budget if c.reason), "")
+
+
+def _not_walked(entry: StepBudgetEntry, reason: str) -> dict[str, Any]:
+    """One discontinued row per budget: the subject cannot walk (no target rows either)."""
+    parts = [
+        not_walked_result(
+            entry.subject,
+            sessions=(session,),
+            arm_code="",
+            reason=reason,
+            extra={
+                "budget_strides": budget,
+                "eval_strides": entry.eval_strides,
+                "rmse_naive_deg": math.nan,
+            },
+        )
+        for session, budget in enumerate(entry.budgets, start=1)
+    ]
+    return job_result(
+        sessions=[row for part in parts for row in part["sessions"]],
+        strides=[],
+        learning_curves=[],
+        knee_curves=[],
+        targets=[],
         reason=reason,
     )
 
@@ -196,5 +255,5 @@ KIND = ProtocolKind(
     schema=StepBudget,
     check=check,
     expand=expand,
-    jobs={"step_budget_run": step_budget_run},
+    jobs={"step_budget_subject": step_budget_subject},
 )
