@@ -214,22 +214,22 @@ def train_and_evaluate(
     Raises:
         gait.WalkerError: the training walker cannot walk the subject (nothing was walked).
     """
-    make_walker = Walker if walker_factory is None else walker_factory
-    walker = make_walker(subject, seed=train_seed)
-    started = time.perf_counter()
-    iterations, reason = train_in_batches(agent, walker, strides, on_batch=on_batch)
-    train_s = time.perf_counter() - started
-    learned: tuple[Mapping[str, Any], ...] | None = None
-    if not reason:
-        reason, learned = _evaluate(agent, make_walker, subject, eval_seed, eval_strides)
-    naive_result, naive_error = _evaluate_naive(
-        agent, naive, make_walker, subject, eval_seed, eval_strides
+    (checkpoint,), naive_result, naive_error = train_at_checkpoints(
+        agent,
+        subject,
+        checkpoints=[strides],
+        eval_strides=eval_strides,
+        train_seed=train_seed,
+        eval_seed=eval_seed,
+        on_batch=on_batch,
+        naive=naive,
+        walker_factory=walker_factory,
     )
     return SessionResult(
-        iterations=iterations,
-        reason=reason,
-        train_s=train_s,
-        learned=learned,
+        iterations=checkpoint.iterations,
+        reason=checkpoint.reason,
+        train_s=checkpoint.train_s,
+        learned=checkpoint.learned,
         naive=naive_result,
         naive_error=naive_error,
     )
@@ -246,6 +246,8 @@ class Checkpoint:
         reason: ``""``, or why this checkpoint has no evaluation: the training stopped before it
             (the stop's reason), or its evaluation failed as in :func:`train_and_evaluate`.
         learned: the evaluation strides of the agent at this checkpoint, or ``None``.
+        train_s: wall time of the training up to this checkpoint, s (the hook's time included,
+            the evaluations' not).
     """
 
     strides: int
@@ -253,6 +255,7 @@ class Checkpoint:
     iterations: tuple[Mapping[str, Any], ...]
     reason: str
     learned: tuple[Mapping[str, Any], ...] | None
+    train_s: float
 
 
 def train_at_checkpoints(
@@ -302,16 +305,18 @@ def train_at_checkpoints(
 
     results: dict[int, Checkpoint] = {}
     iterations: list[Mapping[str, Any]] = []
-    done, stop = 0, ""
+    done, stop, train_s = 0, "", 0.0
     for budget in sorted(set(checkpoints)):
-        if not stop and budget > done:
+        if not stop and (budget > done or not results):
+            started = time.perf_counter()
             new, stop = train_in_batches(agent, walker, budget - done, on_batch=count)
+            train_s += time.perf_counter() - started
             iterations.extend(new)
             done = budget
         reason, learned = stop, None
         if not reason:
             reason, learned = _evaluate(agent, make_walker, subject, eval_seed, eval_strides)
-        results[budget] = Checkpoint(budget, walked, tuple(iterations), reason, learned)
+        results[budget] = Checkpoint(budget, walked, tuple(iterations), reason, learned, train_s)
     naive_result, naive_error = _evaluate_naive(
         agent, naive, make_walker, subject, eval_seed, eval_strides
     )
