@@ -69,6 +69,7 @@ def test_one_training_gives_every_budget_its_from_scratch_session(tmp_path, tune
     (job,) = design.jobs
     assert job.job_id == "S001" and job.planned_strides == 30 + 4 * 10
     result = run_job(job)
+    assert result["strides_walked"] == 30 + 3 * 10 + 10  # once, not once per budget
     sessions = {row["session"]: row for row in result["sessions"]}
     assert [sessions[s]["budget_strides"] for s in (1, 2, 3)] == [20, 10, 30]
     strides = result["strides"]
