@@ -206,16 +206,21 @@ def step_budget_subject(entry: StepBudgetEntry, seed: int) -> dict[str, Any]:
         )
         if evaluated is not None:
             knees += identified(session_log.knee_curve(entry.eval_strides, start=trained), identity)
-    return job_result(
+    result = job_result(
         sessions=rows,
         strides=strides,
         learning_curves=curves,
         knee_curves=knees,
         targets=target_rows(plan.subject_id, target),
-        reason=next(
-            (c.reason for c in sorted(checkpoints, key=lambda c: c.strides) if c.reason), ""
-        ),
+        reason=_first_stop(checkpoints),
     )
+    # The tables list each budget's training strides again; the job walked them once.
+    result["strides_walked"] = (
+        max(c.strides_walked for c in checkpoints)
+        + sum(len(c.learned or ()) for c in checkpoints)
+        + len(naive)
+    )
+    return result
 
 
 def _first_stop(checkpoints: Sequence[Checkpoint]) -> str:
