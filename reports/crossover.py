@@ -319,14 +319,7 @@ def effect_size_dz(
             f"with {len(d)} subjects the bootstrap CI of d_z is unreliable (resamples repeat "
             "few values); read it as descriptive"
         )
-    try:
-        needed = float(
-            TTestPower().solve_power(
-                effect_size=abs(dz), alpha=ALPHA, power=TARGET_POWER, alternative="two-sided"
-            )
-        )
-    except (ValueError, RuntimeError, ZeroDivisionError):
-        needed = math.nan
+    needed = subjects_for_power(dz)
     if not math.isfinite(needed) and not few:
         notes.append("d_z is too close to 0 for a finite sample size")
     power = Estimate(
@@ -337,8 +330,11 @@ def effect_size_dz(
             f"(two-sided alpha {ALPHA})"
         ),
         contrast=contrast,
-        estimate=math.ceil(needed) if math.isfinite(needed) else math.nan,
-        method="paired t-test power (statsmodels TTestPower.solve_power), rounded up",
+        estimate=needed,
+        method=(
+            "paired t-test power (statsmodels TTestPower.solve_power), rounded up; at least 2 "
+            "(a paired t-test needs two subjects)"
+        ),
         n=len(d),
     )
     if few:
@@ -388,7 +384,7 @@ def mcid_power(d: np.ndarray, *, contrast: str, mcid_deg: float) -> tuple[Estima
         ),
         contrast=contrast,
         estimate=math.nan,
-        method=method + ", rounded up",
+        method=method + ", rounded up, at least 2",
         n=len(d),
     )
     if not (math.isfinite(sd) and sd > 0):
@@ -396,18 +392,35 @@ def mcid_power(d: np.ndarray, *, contrast: str, mcid_deg: float) -> tuple[Estima
         return not_estimable(at_mcid, reason), not_estimable(needed, reason)
     effect = mcid_deg / sd
     power = paired_t_power(effect, len(d))
+    return (
+        dataclasses.replace(at_mcid, estimate=power),
+        dataclasses.replace(needed, estimate=subjects_for_power(effect)),
+    )
+
+
+def subjects_for_power(effect_size: float, *, power: float = TARGET_POWER) -> int | float:
+    """Subjects a two-sided paired t-test needs for ``power`` at ``effect_size``, rounded up.
+
+    At least 2, the smallest paired design: where 2 subjects already give the power (a large
+    standardised effect), statsmodels' root finder has nothing to bracket and returned NaN.
+
+    Returns:
+        The whole number of subjects (an ``int``); NaN for an effect of 0 or not finite.
+    """
+    effect = abs(float(effect_size))
+    if not (math.isfinite(effect) and effect > 0):
+        return math.nan
+    if paired_t_power(effect, 2) >= power:
+        return 2
     try:
         n = float(
             TTestPower().solve_power(
-                effect_size=effect, alpha=ALPHA, power=TARGET_POWER, alternative="two-sided"
+                effect_size=effect, alpha=ALPHA, power=power, alternative="two-sided"
             )
         )
     except (ValueError, RuntimeError, ZeroDivisionError):
-        n = math.nan
-    return (
-        dataclasses.replace(at_mcid, estimate=power),
-        dataclasses.replace(needed, estimate=math.ceil(n) if math.isfinite(n) else math.nan),
-    )
+        return math.nan
+    return math.ceil(n) if math.isfinite(n) else math.nan
 
 
 def paired_t_power(effect_size: float, n_subjects: int, *, alpha: float = ALPHA) -> float:

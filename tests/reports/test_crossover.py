@@ -270,3 +270,14 @@ def test_the_report_gives_pre_specified_and_post_hoc_power(reports_written):
     assert analyses["power_at_mcid"]["estimand"].startswith("power to detect the pre-specified")
     assert "MCID of 2 deg" in analyses["n_for_mcid"]["estimand"]
     assert analyses["power_n_subjects"]["estimand"].startswith("post hoc:")
+
+
+def test_a_design_already_powered_with_two_subjects_needs_two_not_nan():
+    """statsmodels' root finder returns NaN where n = 2 already gives the power (the quickstart
+    printed an empty 'subjects needed' at power 1.00)."""
+    d = np.array([0.10, 0.12, 0.11, 0.13])  # SD 0.013 deg: the 2 deg MCID is 150 SDs
+    at_mcid, needed = crossover.mcid_power(d, contrast="B - A", mcid_deg=2.0)
+    assert at_mcid.estimate > 0.99 and needed.estimate == 2 and not needed.reason
+    assert crossover.subjects_for_power(0.5) == 34  # the textbook paired-t figure
+    assert crossover.subjects_for_power(-0.5) == 34
+    assert np.isnan(crossover.subjects_for_power(0.0))
