@@ -11,11 +11,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import warnings
 
 import numpy as np
 import pandas as pd
 import scipy.stats
 from statsmodels.stats.power import TTestPower
+from statsmodels.tools.sm_exceptions import ConvergenceWarning
 
 from reports import figures
 from reports.blinding import ARMS, CODES, interpretations
@@ -413,11 +415,14 @@ def subjects_for_power(effect_size: float, *, power: float = TARGET_POWER) -> in
     if paired_t_power(effect, 2) >= power:
         return 2
     try:
-        n = float(
-            TTestPower().solve_power(
-                effect_size=effect, alpha=ALPHA, power=power, alternative="two-sided"
+        with warnings.catch_warnings():
+            # A root finder that fails warns and returns NaN; the NaN is reported with a note.
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            n = float(
+                TTestPower().solve_power(
+                    effect_size=effect, alpha=ALPHA, power=power, alternative="two-sided"
+                )
             )
-        )
     except (ValueError, RuntimeError, ZeroDivisionError):
         return math.nan
     return math.ceil(n) if math.isfinite(n) else math.nan
