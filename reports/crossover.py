@@ -400,11 +400,16 @@ def mcid_power(d: np.ndarray, *, contrast: str, mcid_deg: float) -> tuple[Estima
     )
 
 
+#: Designs up to this many subjects are sized by counting (see :func:`subjects_for_power`).
+SMALL_DESIGN_MAX = 50
+
+
 def subjects_for_power(effect_size: float, *, power: float = TARGET_POWER) -> int | float:
     """Subjects a two-sided paired t-test needs for ``power`` at ``effect_size``, rounded up.
 
-    At least 2, the smallest paired design: where 2 subjects already give the power (a large
-    standardised effect), statsmodels' root finder has nothing to bracket and returned NaN.
+    At least 2, the smallest paired design. Up to :data:`SMALL_DESIGN_MAX` subjects the answer is
+    counted with the noncentral-t power; beyond, statsmodels' ``TTestPower.solve_power`` (whose
+    root finder returned NaN for large standardised effects, whose answer is 2-4 subjects).
 
     Returns:
         The whole number of subjects (an ``int``); NaN for an effect of 0 or not finite.
@@ -412,8 +417,11 @@ def subjects_for_power(effect_size: float, *, power: float = TARGET_POWER) -> in
     effect = abs(float(effect_size))
     if not (math.isfinite(effect) and effect > 0):
         return math.nan
-    if paired_t_power(effect, 2) >= power:
-        return 2
+    # Small designs by counting (power grows with n): statsmodels' root finder fails to
+    # bracket the answer when it lies between 2 and a few subjects.
+    for n_subjects in range(2, SMALL_DESIGN_MAX + 1):
+        if paired_t_power(effect, n_subjects) >= power:
+            return n_subjects
     try:
         with warnings.catch_warnings():
             # A root finder that fails warns and returns NaN; the NaN is reported with a note.

@@ -272,12 +272,18 @@ def test_the_report_gives_pre_specified_and_post_hoc_power(reports_written):
     assert analyses["power_n_subjects"]["estimand"].startswith("post hoc:")
 
 
-def test_a_design_already_powered_with_two_subjects_needs_two_not_nan():
-    """statsmodels' root finder returns NaN where n = 2 already gives the power (the quickstart
+def test_subjects_needed_for_a_large_effect_is_a_small_count_not_nan():
+    """statsmodels' root finder returns NaN where the answer is 2-4 subjects (the quickstart
     printed an empty 'subjects needed' at power 1.00)."""
     d = np.array([0.10, 0.12, 0.11, 0.13])  # SD 0.013 deg: the 2 deg MCID is 150 SDs
     at_mcid, needed = crossover.mcid_power(d, contrast="B - A", mcid_deg=2.0)
     assert at_mcid.estimate > 0.99 and needed.estimate == 2 and not needed.reason
+    # the quickstart's 2 deg MCID over an SD of 0.28 deg: 3 subjects (n = 2 gives 0.4)
+    assert crossover.subjects_for_power(2.0 / 0.28) == 3
+    assert crossover.paired_t_power(2.0 / 0.28, 2) < 0.8 <= crossover.paired_t_power(2.0 / 0.28, 3)
+    # counting agrees with statsmodels where its root finder works
+    for effect, expected in ((2.0, 5), (1.0, 10), (0.2, 199)):
+        assert crossover.subjects_for_power(effect) == expected
     assert crossover.subjects_for_power(0.5) == 34  # the textbook paired-t figure
     assert crossover.subjects_for_power(-0.5) == 34
     assert np.isnan(crossover.subjects_for_power(0.0))
