@@ -234,8 +234,8 @@ SESSIONS = Table(
             "knee_rmse_deg",
             "float",
             "the session outcome: mean per-stride prosthetic-knee RMSE vs the target over the "
-            "last `outcome.window_strides` non-fallen strides (`step_budget`: over the "
-            "evaluation strides), deg",
+            "last `outcome.window_strides` strides that neither fell nor stalled (`step_budget`: "
+            "over the evaluation strides), deg",
         ),
         Column("speed_m_s", "float", "mean walking speed over the same strides, m/s"),
         Column("discontinued", "bool", "the job stopped early (divergence, repeated falls)"),
@@ -492,7 +492,9 @@ PRETRAINING = Table(
         Column("bellman_error", "float", "its Bellman error"),
         Column("subject_strides", "int", "that subject's running total of strides"),
         Column("subject_falls", "int", "that subject's running total of falls"),
-        Column("mean_rmse_deg", "float", "over the batch's non-fallen strides, deg"),
+        Column(
+            "mean_rmse_deg", "float", "over the batch's strides that neither fell nor stalled, deg"
+        ),
         Column(
             "note",
             "str",

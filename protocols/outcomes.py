@@ -48,7 +48,8 @@ class Convergence:
             rolling mean stays within the band around the plateau; the strides walked if
             censored.
         converged: ``False`` when censored (never settled before the final window).
-        plateau: the run's final plateau, the mean over its last ``window`` non-fallen strides.
+        plateau: the run's final plateau, the mean over its last ``window`` strides not excluded
+            (that neither fell nor stalled).
     """
 
     converged_stride: int
@@ -62,8 +63,8 @@ def convergence(
     """The stride at which a run's rolling metric settles within ``tolerance`` of its plateau.
 
     The rolling metric at stride ``t`` (1-based, ``t >= window``) is the mean over strides
-    ``t - window + 1 .. t`` of ``values``, fallen strides left out. The plateau is the mean over
-    the last ``window`` non-fallen strides. The run has converged at the first ``s`` from which
+    ``t - window + 1 .. t`` of ``values``, excluded strides left out. The plateau is the mean over
+    the last ``window`` strides not excluded. The run has converged at the first ``s`` from which
     ``|rolling(t) - plateau| <= tolerance × |plateau|`` for every ``t >= s``. The rolling mean
     always reaches the plateau at the last stride, so convergence must be shown before the final
     window: if ``s > n - window``, the run is censored at ``n``.

@@ -347,8 +347,8 @@ class OutcomeBlock:
     window_strides: int = field(
         default=50,
         metadata=doc(
-            "a session's outcome is the mean over its last `window_strides` non-fallen strides "
-            "(`step_budget`: over its evaluation strides)",
+            "a session's outcome is the mean over its last `window_strides` strides that neither "
+            "fell nor stalled (`step_budget`: over its evaluation strides)",
             allowed=f"1 to {MAX_STRIDES}",
         ),
     )

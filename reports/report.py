@@ -178,7 +178,8 @@ def _design(study: Study, writer: ReportWriter, *, seed: int) -> None:
         + ("; every subject's and job's seed: tables/seeds.csv" if seeds is not None else ""),
         f"Primary outcome: {outcome.get('primary', OUTCOME)}, mean per-stride prosthetic knee "
         f"RMSE against the {outcome.get('target', '?')} target over the last "
-        f"{outcome.get('window_strides', '?')} non-fallen strides (deg; lower is better)",
+        f"{outcome.get('window_strides', '?')} strides that neither fell nor stalled "
+        "(deg; lower is better)",
         f"Subjects: {len(study.test_subject_ids)} in the trial"
         + (
             f", {int((study.subjects['role'] == 'pretrain_pool').sum())} in the pretraining pool"

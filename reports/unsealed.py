@@ -70,7 +70,8 @@ def impedances(strides: pd.DataFrame, *, arm: str, window: int) -> pd.DataFrame:
     Args:
         strides: the strides with the sealed detail joined and an ``arm`` column.
         arm: the column naming the arm.
-        window: the outcome window (the last ``window`` non-fallen strides of a session).
+        window: the outcome window (a session's last ``window`` strides that neither fell nor
+            stalled).
 
     Returns:
         One row per arm × impedance parameter: ``mean``, ``sd`` over the window's strides,

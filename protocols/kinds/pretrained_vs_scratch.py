@@ -100,7 +100,7 @@ class ConvergenceBlock:
         default=50,
         metadata=doc(
             "strides of the rolling mean; the run's plateau is the mean over its last `window` "
-            "non-fallen strides",
+            "strides that neither fell nor stalled",
             allowed="1 to budget_strides",
         ),
     )
