@@ -270,7 +270,8 @@ def prepare_folder(out: Path, design: Design, *, resume: bool) -> dict[str, Any]
         if key is not None and old_key != hashlib.sha256(key).hexdigest():
             raise InputError(
                 "has no sealed allocation key matching its manifest (sealed/allocation_key.json "
-                "missing, altered or of another study); refusing to resume under another key",
+                "missing, altered or of another study, or another --allocation-secret); refusing "
+                "to resume under another key",
                 source=str(out),
             )
     elif out.exists() and not out.is_dir():

@@ -673,6 +673,11 @@ def test_resume_without_the_sealed_key_is_refused(serial_study, tiny_protocol, t
     assert main(["run", str(tiny_protocol), "--out", str(out), "--resume"]) == 2
     err = capsys.readouterr().err
     assert "has no sealed allocation key matching its manifest" in err and err.count("\n") == 1
+    other = tmp_path / "other"
+    shutil.copytree(serial_study, other)
+    resumed = ["run", str(tiny_protocol), "--out", str(other), "--resume"]
+    assert main([*resumed, "--allocation-secret", "f" * 32]) == 2
+    assert "or another --allocation-secret" in capsys.readouterr().err
     code = main(
         ["run", str(tiny_protocol), "--out", str(tmp_path / "o"), "--allocation-secret", "x"]
     )
