@@ -278,7 +278,8 @@ def train_at_checkpoints(
     walker with ``eval_seed``, then training goes on. Training is the same whatever the total
     (whole batches, one ``fit`` per batch), and an agent's ``evaluate`` draws no random numbers
     and leaves its learning state alone, so each checkpoint's strides, iterations and evaluation
-    are those of a training of exactly that budget from scratch (tested for the built-in tuners).
+    are those of a training of exactly that budget from scratch (tested for harmonic_q, cmaes,
+    expert_rules and bayesopt in ``tests/protocols/test_step_budget.py``).
     The naive controller is walked once (its evaluation is the same for every budget).
 
     Args:
@@ -307,7 +308,7 @@ def train_at_checkpoints(
     iterations: list[Mapping[str, Any]] = []
     done, stop, train_s = 0, "", 0.0
     for budget in sorted(set(checkpoints)):
-        if not stop and (budget > done or not results):
+        if not stop:  # (a 0-stride segment trains nothing)
             started = time.perf_counter()
             new, stop = train_in_batches(agent, walker, budget - done, on_batch=count)
             train_s += time.perf_counter() - started
