@@ -152,6 +152,7 @@ def parse_yaml(text: str, *, source: str | None = None) -> YamlDocument:
     loader = None
     try:
         # Inside the try: the loader's reader rejects unprintable characters (NUL, ...) at once.
+        _check_nesting(text, source)
         loader = yaml.SafeLoader(text)
         node = loader.get_single_node()
         if node is None:
@@ -180,11 +181,6 @@ def parse_yaml(text: str, *, source: str | None = None) -> YamlDocument:
         raise InputError(f"invalid YAML: {message}", source=source) from None
     except InputError:
         raise
-    except RecursionError:
-        raise InputError(
-            f"invalid YAML: nests more than {MAX_DEPTH} levels deep (or an alias refers to itself)",
-            source=source,
-        ) from None
     except ValueError as error:  # e.g. an integer beyond Python's digit limit
         message = " ".join(str(error).split())[:200]
         if "integer string conversion" in message:
@@ -194,6 +190,37 @@ def parse_yaml(text: str, *, source: str | None = None) -> YamlDocument:
         if loader is not None:
             loader.dispose()
     return YamlDocument(data=data, lines=lines, source=source)
+
+
+def _check_nesting(text: str, source: str | None) -> None:
+    """Refuse a document that nests more than :data:`MAX_DEPTH` levels, before it is composed.
+
+    PyYAML's parser is iterative but its composer recurses once per level: composing a deeply
+    nested document would run into Python's recursion limit, and an exception raised that deep
+    (a finaliser's included) cannot even be reported. Counting the parser's events keeps the
+    stack flat whatever the input.
+
+    Raises:
+        InputError: more than :data:`MAX_DEPTH` levels.
+        yaml.YAMLError: a syntax error (the caller turns it into an :class:`InputError`).
+    """
+    loader = yaml.SafeLoader(text)
+    try:
+        depth = 0
+        while loader.check_event():
+            event = loader.get_event()
+            if isinstance(event, yaml.CollectionStartEvent):
+                depth += 1
+                if depth > MAX_DEPTH:
+                    raise InputError(
+                        f"invalid YAML: nests more than {MAX_DEPTH} levels deep",
+                        source=source,
+                        line=event.start_mark.line + 1,
+                    )
+            elif isinstance(event, yaml.CollectionEndEvent):
+                depth -= 1
+    finally:
+        loader.dispose()
 
 
 def _check_size(root: yaml.Node, source: str | None) -> None:

@@ -149,10 +149,7 @@ def parse_protocol(
     Raises:
         InputError: invalid YAML or an invalid field, naming file, line, field and expectation.
     """
-    try:
-        document = parse_yaml(text, source=source)
-    except RecursionError:
-        raise InputError("invalid YAML: an alias refers to itself", source=source) from None
+    document = parse_yaml(text, source=source)
     data = document.data
     if data is None:
         raise InputError(

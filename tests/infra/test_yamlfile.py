@@ -121,3 +121,25 @@ def test_a_key_written_twice_beside_a_merge_is_still_refused():
     with pytest.raises(InputError, match="appears twice") as error:
         parse_yaml("base: &b\n  x: 1\nchild:\n  <<: *b\n  x: 2\n  x: 3\n")
     assert error.value.line == 6
+
+
+@pytest.mark.parametrize("opening", ["[", "{a: ", "- "])
+def test_deep_nesting_is_refused_without_recursing(opening):
+    # Under a recursion limit far below the document's depth: the nesting is counted on the
+    # parser's events, never by recursing into the document (an error raised near the limit
+    # could not even be reported, as a CI run showed).
+    import sys
+
+    if opening == "- ":
+        text = "a:\n" + "".join("  " * k + "- \n" for k in range(3000)) + "  " * 3000 + "x\n"
+    else:
+        closing = "]" if opening == "[" else "}"
+        text = "a: " + opening * 3000 + ("x" if opening != "[" else "") + closing * 3000 + "\n"
+    limit = sys.getrecursionlimit()
+    sys.setrecursionlimit(150)
+    try:
+        with pytest.raises(InputError, match="nests more than 64 levels deep") as error:
+            parse_yaml(text, source="x.yaml")
+    finally:
+        sys.setrecursionlimit(limit)
+    assert error.value.line in (1, 65)
