@@ -50,10 +50,12 @@ from gait.model import (
     TIMESTEP_S,
     ModelIndex,
     build_model,
+    build_spec,
     foot_sphere_name,
     joint_name,
     touch_sensor_name,
 )
+from gait.perturbation import Perturbation
 from gait.prosthesis import PHASES, KneeImpedance, naive_knee_for_mass
 
 CONTROL_RATE_HZ = 200
@@ -233,6 +235,9 @@ class Walker:
         warmup_strides: strides walked before the steady state is saved.
         timestep_s: physics timestep, s (``None``: the model's, ``gait.model.TIMESTEP_S``);
             the controller stays at 200 Hz, so it must divide 5 ms into whole steps.
+        perturbation: one parameter group of the walker scaled for a sensitivity analysis
+            (:mod:`gait.perturbation`); ``None``: the nominal walker. The seed's noise draws
+            are the same either way.
 
     Attributes:
         model, data: the subject's compiled walker and its state.
@@ -253,12 +258,23 @@ class Walker:
         gait: GaitParameters | None = None,
         warmup_strides: int = WARMUP_STRIDES,
         timestep_s: float | None = None,
+        perturbation: Perturbation | None = None,
     ) -> None:
         # Checked before the model is built: a bad timestep fails at once.
         self.steps_per_tick = steps_per_tick(TIMESTEP_S if timestep_s is None else timestep_s)
+        self.perturbation = perturbation
+        if perturbation is not None:
+            subject = perturbation.subject(subject)
+            gait = perturbation.gait(gait or GaitParameters())
         self.subject = subject
         self.body = body_parameters(subject)
-        self.model = build_model(self.body)
+        if perturbation is None:
+            self.model = build_model(self.body)
+        else:
+            self.body = perturbation.body(self.body)
+            spec = build_spec(self.body)
+            perturbation.spec(spec)
+            self.model = spec.compile()
         self.index = ModelIndex.from_model(self.model)
         if timestep_s is not None:
             self.model.opt.timestep = timestep_s

@@ -23,6 +23,9 @@ __all__ = [
     "DISCONTINUATIONS",
     "DTYPES",
     "FILES",
+    "GAIT_CURVES",
+    "GAIT_FEATURES",
+    "GAIT_FEATURE_COLUMNS",
     "IDENTIFYING_COLUMNS",
     "JOBS_DIR",
     "KINDS",
@@ -34,6 +37,7 @@ __all__ = [
     "OPEN_TABLES",
     "OPTIONAL_SEALED_FILES",
     "PRETRAINING",
+    "REFERENCE_RANGES",
     "SEALED_DIR",
     "SEALED_FILES",
     "SEALED_KINDS",
@@ -111,6 +115,7 @@ KINDS: tuple[str, ...] = (
     "step_budget",
     "representation_comparison",
     "tuner_comparison",
+    "walker_validation",
 )
 MANIFEST = "manifest.json"
 JOBS_DIR = "jobs"
@@ -156,6 +161,7 @@ CONDITION_COLUMNS: Mapping[str, str] = {
     "step_budget": "budget_strides",
     "representation_comparison": "representation",
     "tuner_comparison": "tuner",
+    "walker_validation": "condition",
 }
 #: The condition columns that identify a session in the per-stride and per-iteration tables.
 IDENTIFYING_COLUMNS: Mapping[str, tuple[str, ...]] = {
@@ -164,6 +170,7 @@ IDENTIFYING_COLUMNS: Mapping[str, tuple[str, ...]] = {
     "step_budget": ("budget_strides",),
     "representation_comparison": ("representation",),
     "tuner_comparison": ("tuner",),
+    "walker_validation": ("condition",),
 }
 
 _SUBJECT_ID = Column("subject_id", "str", "the subject (`S001`, ...), as in `subjects.csv`")
@@ -322,6 +329,21 @@ SESSION_CONDITIONS: Mapping[str, tuple[Column, ...]] = {
             "the tuner's own convergence criterion held at the end of training",
         ),
     ),
+    "walker_validation": (
+        Column(
+            "condition",
+            "str",
+            "`nominal`, `timestep <dt> s` (verification) or `<parameter> x<factor>` (sensitivity)",
+        ),
+        Column("group", "str", "`nominal` | `verification` | `sensitivity`"),
+        Column(
+            "parameter",
+            "str",
+            "the perturbed walker parameter (`gait.perturbation.PARAMETERS`), empty otherwise",
+        ),
+        Column("factor", "float", "its multiplier (1 for the nominal and verification walks)"),
+        Column("timestep_s", "float", "the physics timestep of the walk, s"),
+    ),
 }
 
 #: The per-stride condition columns a kind adds after its identifying ones (``strides.parquet``
@@ -336,6 +358,7 @@ STRIDE_CONDITIONS: Mapping[str, tuple[Column, ...]] = {
     "tuner_comparison": (
         Column("phase", "str", "`train` (a learning stride) or `eval` (an evaluation one)"),
     ),
+    "walker_validation": (),
 }
 
 STRIDES = Table(
@@ -504,6 +527,161 @@ PRETRAINING = Table(
     ),
 )
 
+_CONDITION = Column("condition", "str", "the session's condition, as in `sessions.csv`")
+
+
+def _side_features(side: str, who: str) -> tuple[Column, ...]:
+    return (
+        Column(f"{side}_stance_pct", "float", f"{who} foot's stance, % of its own cycle"),
+        Column(
+            f"{side}_knee_stance_flexion_deg",
+            "float",
+            f"{who} knee's loading-response flexion above the lowest angle before it, deg "
+            "(0: none)",
+        ),
+        Column(
+            f"{side}_knee_stance_peak_deg",
+            "float",
+            f"{who} knee's loading-response peak (its lowest stance angle without one), deg",
+        ),
+        Column(
+            f"{side}_knee_stance_peak_pct",
+            "float",
+            "where that peak is, % of the cycle (NaN: no loading flexion)",
+        ),
+        Column(f"{side}_knee_swing_peak_deg", "float", f"{who} knee's swing flexion peak, deg"),
+        Column(f"{side}_knee_swing_peak_pct", "float", "where the swing peak is, % of the cycle"),
+        Column(f"{side}_knee_heel_strike_deg", "float", f"{who} knee at heel strike, deg"),
+        Column(f"{side}_hip_flexion_peak_deg", "float", f"{who} hip's largest flexion, deg"),
+        Column(
+            f"{side}_hip_extension_peak_deg",
+            "float",
+            f"{who} hip's smallest flexion (negative: extension), deg",
+        ),
+        Column(
+            f"{side}_grf_heel_transient_bw",
+            "float",
+            f"{who} foot's largest vertical GRF in the first 5% of its stance, BW",
+        ),
+        Column(f"{side}_grf_loading_peak_bw", "float", f"{who} foot's loading GRF peak, BW"),
+        Column(f"{side}_grf_valley_bw", "float", f"{who} foot's mid-stance GRF minimum, BW"),
+        Column(f"{side}_grf_pushoff_peak_bw", "float", f"{who} foot's push-off GRF peak, BW"),
+    )
+
+
+#: The per-stride gait features of ``gait_features.csv`` (``gait.stride_features`` computes
+#: them), in file order.
+GAIT_FEATURE_COLUMNS: tuple[Column, ...] = (
+    Column("stride_time_s", "float", "prosthetic heel strike to the next, s"),
+    Column("speed_m_s", "float", "mean forward speed over the stride, m/s"),
+    Column("cadence_steps_min", "float", "steps per minute (two per stride)"),
+    Column("double_support_pct", "float", "share of the cycle with both feet loaded, %"),
+    Column(
+        "prosthetic_toe_off_pct", "float", "prosthetic toe-off (the controller's), % of the cycle"
+    ),
+    *_side_features("prosthetic", "the prosthetic"),
+    *_side_features("healthy", "the intact"),
+    Column(
+        "stance_asymmetry_pct",
+        "float",
+        "intact stance minus prosthetic stance, % of the cycle (> 0: the intact side stands "
+        "longer)",
+    ),
+    Column(
+        "grf_peak_asymmetry_bw",
+        "float",
+        "intact minus prosthetic larger GRF peak, BW (> 0: the intact side is loaded more)",
+    ),
+    Column(
+        "min_toe_clearance_mm",
+        "float",
+        "lowest point of the prosthetic foot above the floor from toe-off + 5% to heel strike "
+        "- 5% of the cycle, mm",
+    ),
+    Column(
+        "swing_grf_max_bw",
+        "float",
+        "largest vertical GRF on the prosthetic foot in that window, BW",
+    ),
+    Column(
+        "scuff",
+        "float",
+        "1 if the prosthetic foot carries more than 0.02 BW in that window (or has no toe-off), "
+        "else 0",
+    ),
+)
+
+GAIT_FEATURES = Table(
+    file="gait_features.csv",
+    title="`gait_features.csv` (`walker_validation` only) — one row per stride",
+    doc=(
+        "What a gait lab would measure on each stride (`gait.stride_features`), for every "
+        "condition a subject walked. The prosthetic side is read on the stride's own cycle "
+        "(prosthetic heel strike at 0%), the intact side on its own (its curves rolled to the "
+        "intact heel strike). A stride that fell has every feature empty; one that stalled "
+        "keeps its features and is flagged."
+    ),
+    columns=(
+        _SUBJECT_ID,
+        _SESSION,
+        _CONDITION,
+        Column("stride", "int", "0-based index of the stride in the session"),
+        Column("fell", "bool", "the stride fell"),
+        Column("stalled", "bool", "the stride moved forward slower than 0.1 m/s"),
+        *GAIT_FEATURE_COLUMNS,
+    ),
+)
+
+GAIT_CURVES = Table(
+    file="gait_curves.csv",
+    title="`gait_curves.csv` (`walker_validation` only) — mean gait curves per session",
+    doc=(
+        "Over the strides that neither fell nor stalled, 101 rows per session (0-100% of each "
+        "side's own cycle)."
+    ),
+    columns=(
+        _SUBJECT_ID,
+        _SESSION,
+        _CONDITION,
+        _CYCLE_PCT,
+        Column("prosthetic_knee_deg", "float", "mean prosthetic knee flexion, deg"),
+        Column("healthy_knee_deg", "float", "mean intact knee flexion, deg"),
+        Column(
+            "prosthetic_grf_bw", "float", "mean 20 ms moving-average vertical GRF, prosthetic foot"
+        ),
+        Column("healthy_grf_bw", "float", "the same for the intact foot, BW"),
+        Column("n_strides", "int", "strides averaged"),
+    ),
+)
+
+REFERENCE_RANGES = Table(
+    file="reference_ranges.csv",
+    title="`reference_ranges.csv` (`walker_validation` only) — what the cohort is validated "
+    "against",
+    doc=(
+        "A copy of `gait/data/reference_ranges.csv` as the study ran, so that the folder says "
+        "which references its report judged it by. One row per feature and population; the "
+        "report's criterion is that the cohort's median of the subjects' per-subject statistic "
+        "lies in `[low, high]`."
+    ),
+    columns=(
+        Column("feature", "str", "a column of `gait_features.csv`"),
+        Column(
+            "population",
+            "str",
+            "`healthy` (able-bodied adults) or `prosthetic` (unilateral transfemoral "
+            "prosthesis users)",
+        ),
+        Column("low", "float", "the range's lower end (`-inf`: none)"),
+        Column("high", "float", "its upper end (`inf`: none)"),
+        Column("per_subject", "str", "`median` or `mean` over the subject's strides"),
+        Column("source_value", "str", "what the source reports"),
+        Column("n", "str", "the source study's sample size (empty: not a sample, or unknown)"),
+        Column("source", "str", "the citation"),
+        Column("basis", "str", "how the range was set from the source"),
+    ),
+)
+
 #: Every table, in the order of ``STUDY_FOLDER.md``.
 TABLES: tuple[Table, ...] = (
     SUBJECTS,
@@ -513,6 +691,9 @@ TABLES: tuple[Table, ...] = (
     TARGET,
     LEARNING_CURVES,
     PRETRAINING,
+    GAIT_FEATURES,
+    GAIT_CURVES,
+    REFERENCE_RANGES,
     DISCONTINUATIONS,
 )
 

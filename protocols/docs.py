@@ -36,7 +36,9 @@ def _type_name(annotation: Any) -> str:
         return "text"
     if origin is tuple:
         item = typing.get_args(annotation)[0]
-        return "list of integers" if item is int else "list of names"
+        if dataclasses.is_dataclass(item):
+            return "list of mappings"
+        return {int: "list of integers", float: "list of numbers"}.get(item, "list of names")
     if origin is not None and issubclass(origin, Mapping):
         return "mapping"
     if dataclasses.is_dataclass(annotation):

@@ -590,7 +590,10 @@ def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]
     write(contract.TARGET.file, csv_bytes(target_rows, TARGET_COLUMNS))
 
     for extra in KINDS[kind].extra_tables:
-        extra_rows = [row for r in ordered for row in r.get(extra.result_key, [])]
+        parts = [r.get(extra.result_key, []) for r in ordered]
+        if extra.once:
+            parts = [next((part for part in parts if part), [])]
+        extra_rows = [row for part in parts for row in part]
         write(extra.table.file, csv_bytes(extra_rows, contract.names(extra.table.columns)))
 
     columns = stride_columns(design)

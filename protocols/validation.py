@@ -236,7 +236,7 @@ def _fail(document: YamlDocument, message: str, field_path: str) -> InputError:
 
 
 def _sequence_item_type(annotation: Any) -> type | None:
-    """``int`` for ``tuple[int, ...]``, ``str`` for ``tuple[str, ...]``, else ``None``."""
+    """``int``, ``float`` or ``str`` for ``tuple[int | float | str, ...]``, else ``None``."""
     if typing.get_origin(annotation) is tuple:
         args = typing.get_args(annotation)
         if len(args) == 2 and args[1] is Ellipsis:
@@ -280,16 +280,18 @@ def _build(cls: type, data: Any, path: str, document: YamlDocument) -> Any:
 
 
 def _sequence(value: Any, item_type: type, path: str, document: YamlDocument) -> tuple[Any, ...]:
-    noun = {int: "integers", str: "names"}[item_type]
+    noun = {int: "integers", float: "numbers", str: "names"}[item_type]
     if not isinstance(value, list):
         raise _fail(document, f"must be a list of {noun}, got {describe(value)}", path)
+    # A number may be written as an integer (``2``) where a float is expected.
+    accepted = (int, float) if item_type is float else item_type
     items = []
     for index, item in enumerate(value):
-        wrong = isinstance(item, bool) or not isinstance(item, item_type)
+        wrong = isinstance(item, bool) or not isinstance(item, accepted)
         if wrong:
-            what = "an integer" if item_type is int else "a name (text)"
+            what = {int: "an integer", float: "a number", str: "a name (text)"}[item_type]
             raise _fail(document, f"must be {what}, got {describe(item)}", join_path(path, index))
-        items.append(item)
+        items.append(float(item) if item_type is float else item)
     return tuple(items)
 
 

@@ -12,7 +12,7 @@ from collections.abc import Mapping
 from types import MappingProxyType
 
 from infra import study_folder as contract
-from reports import budget, crossover, representation, survival, tuners
+from reports import budget, crossover, representation, survival, tuners, validation
 from reports.writer import ReportKind
 
 __all__ = ["REPORT_KINDS", "ReportKind"]
@@ -33,4 +33,5 @@ REPORT_KINDS: Mapping[str, ReportKind] = _register(
     budget.REPORT,
     representation.REPORT,
     tuners.REPORT,
+    validation.REPORT,
 )

@@ -255,7 +255,9 @@ def _design_lines(study: Study) -> list[str]:
         counts = sequences.value_counts().sort_index()
         lines.append("Sequences: " + ", ".join(f"{seq} × {n}" for seq, n in counts.items()))
     tuner = settings.get("tuner") or {}
-    if tuner and "tuners" not in block:  # a comparison lists its own tuners in the design
+    uses_tuner = REPORT_KINDS[study.kind].uses_tuner
+    # A comparison lists its own tuners in the design.
+    if tuner and uses_tuner and "tuners" not in block:
         name = tuner.get("entry_point") or tuner.get("name") or "harmonic_q"
         lines.append(
             f"Tuner: {name}" + (f", params {tuner['params']}" if tuner.get("params") else "")

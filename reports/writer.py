@@ -38,12 +38,14 @@ class ReportKind:
         title: what the kind compares, after its name in the design section.
         plan: the pre-specified analysis, in words.
         section: adds the results section (see :data:`Section`).
+        uses_tuner: the kind runs the protocol's ``tuner`` (the design names it).
     """
 
     name: str
     title: str
     plan: str
     section: Section
+    uses_tuner: bool = True
 
 
 class ReportWriter:

@@ -18,6 +18,7 @@ from protocols.kinds import (
     representation_comparison,
     step_budget,
     tuner_comparison,
+    walker_validation,
 )
 from protocols.kinds.base import (
     Allocation,
@@ -67,6 +68,7 @@ KINDS: Mapping[str, ProtocolKind] = _register(
     step_budget.KIND,
     representation_comparison.KIND,
     tuner_comparison.KIND,
+    walker_validation.KIND,
 )
 
 _JOB_FUNCTIONS: Mapping[str, JobFunction] = {

@@ -66,10 +66,13 @@ class ExtraTable:
     Attributes:
         result_key: the key of the job results that holds the rows.
         table: the contract's table (file and columns).
+        once: the table is the same in every job that returns it (the reference ranges of a
+            validation study): the first such job's rows, in design order, are written.
     """
 
     result_key: str
     table: contract.Table
+    once: bool = False
 
 
 @dataclass(frozen=True, slots=True)

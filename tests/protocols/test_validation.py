@@ -89,8 +89,8 @@ def test_the_base_protocol_is_valid(tmp_path):
             "  kind: blinded_crossover\n",
             "  kind: blinded_crosover\n",
             "x.yaml:11: protocol.kind must be 'blinded_crossover' or 'pretrained_vs_scratch' or "
-            "'step_budget' or 'representation_comparison' or 'tuner_comparison', got "
-            "'blinded_crosover' (str); did you mean 'blinded_crossover'?",
+            "'step_budget' or 'representation_comparison' or 'tuner_comparison' or "
+            "'walker_validation', got 'blinded_crosover' (str); did you mean 'blinded_crossover'?",
         ),
         (
             "  seed: 20261213\n",
@@ -232,7 +232,7 @@ def test_each_rule_names_file_line_field_and_expectation(tmp_path, old, new, exp
             "  budgets: [10]\n",
             "x.yaml:10: protocol.kind is missing; expected 'blinded_crossover' or "
             "'pretrained_vs_scratch' or 'step_budget' or 'representation_comparison' or "
-            "'tuner_comparison'",
+            "'tuner_comparison' or 'walker_validation'",
         ),
         (
             "  kind: step_budget\n  days: 2\n",
@@ -301,7 +301,7 @@ def test_each_shipped_protocol_validates(name, capsys):
     assert "Jobs: " in printed
 
 
-def test_the_library_ships_the_seven_protocols():
+def test_the_library_ships_the_eight_protocols():
     assert set(shipped_protocols()) == {
         "quickstart",
         "blinded_crossover",
@@ -310,6 +310,7 @@ def test_the_library_ships_the_seven_protocols():
         "representation_comparison",
         "tuner_comparison",
         "tuner_comparison_small",
+        "walker_validation",
     }
 
 

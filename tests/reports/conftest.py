@@ -20,6 +20,7 @@ SEEDS = {
     "step_budget": 13,
     "representation_comparison": 15,
     "tuner_comparison": 16,
+    "walker_validation": 17,
 }
 
 

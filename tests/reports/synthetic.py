@@ -20,6 +20,11 @@ Models (knee RMSE in degrees; ``u_i`` subject intercept, ``e`` residual noise):
 - ``tuner_comparison``: ``y = 12 + u_i + TUNER_EFFECTS_DEG[tuner] + e`` for tuners naive,
   harmonic_q, cmaes, best_fixed in a random order per subject; each session's batch means fall
   from the subject's naive level to its final RMSE as ``1 - exp(-strides / TUNER_TAU[tuner])``.
+- ``walker_validation``: every feature of a stride is ``VALIDATION_BASE[feature] + u_i + e``,
+  the same ``u_i`` and ``e`` under every condition (common random numbers), plus
+  ``VALIDATION_DT_SLOPE · (dt - 0.00025)`` at timestep ``dt`` (first order) and
+  ``VALIDATION_SLOPES[parameter] · ln(factor)`` under a perturbation; the session knee RMSE
+  moves the same way. ``VALIDATION_REFERENCES`` gives the ranges and the results they must get.
 """
 
 from __future__ import annotations
@@ -63,6 +68,21 @@ TUNER_EFFECTS_DEG = {"naive": 0.0, "harmonic_q": -0.8, "cmaes": -0.5, "best_fixe
 TUNER_TAU = {"naive": 1.0, "harmonic_q": 300.0, "cmaes": 150.0, "best_fixed": 1.0}
 TUNER_STRIDES = 1000
 TUNER_BATCH = 100
+# walker_validation
+VALIDATION_BASE = {"speed_m_s": 1.2, "cadence_steps_min": 130.0, "stance_asymmetry_pct": 3.0}
+VALIDATION_TIMESTEPS = (0.001, 0.0005, 0.00025)
+VALIDATION_DT_SLOPE = 400.0  # per second of timestep: 0.3 at the model's 0.001 s
+VALIDATION_SLOPES = {"contact_stiffness": 0.8, "prosthesis_mass": -1.5}
+VALIDATION_FACTORS = (0.5, 2.0)
+VALIDATION_SCUFF_FRACTION = 0.2
+#: (feature, population, low, high, per_subject, the result the cohort must get).
+VALIDATION_REFERENCES = (
+    ("speed_m_s", "healthy", 1.0, 1.5, "median", "pass"),
+    ("cadence_steps_min", "healthy", 100.0, 120.0, "median", "fail"),
+    ("stance_asymmetry_pct", "prosthetic", 0.0, math.inf, "median", "pass"),
+    ("scuff", "prosthetic", 0.0, 0.05, "mean", "fail"),
+)
+VALIDATION_STRIDES = 40
 # the contract's names, as the runner uses them
 SEALED = contract.SEALED_FILES
 SEALED_REASON = contract.SEALED_REASON
@@ -129,6 +149,7 @@ def write_study(
         "step_budget": _step_budget,
         "representation_comparison": _representation,
         "tuner_comparison": _tuners,
+        "walker_validation": _validation,
     }[kind]
     n_pool = 6 if kind == "pretrained_vs_scratch" else 0
     default_n = {"blinded_crossover": 24, "pretrained_vs_scratch": 30, "step_budget": 16}
@@ -220,6 +241,9 @@ def write_study(
             "discontinued": int(sessions["discontinued"].sum()),
         },
     }
+    for table in (contract.GAIT_FEATURES, contract.GAIT_CURVES, contract.REFERENCE_RANGES):
+        if table.file in tables:
+            _write_csv(_ordered(tables[table.file], table.columns), folder / table.file)
     (folder / contract.MANIFEST).write_text(json.dumps(manifest, indent=2) + "\n", encoding="utf-8")
     (folder / ("sealed/jobs" if key is not None else "jobs")).mkdir(exist_ok=True)
     return SyntheticStudy(folder, kind, truth, key)
@@ -509,6 +533,112 @@ def _tuners(
     tables["sessions"] = sessions
     truth = {f"effect_{t}": e for t, e in TUNER_EFFECTS_DEG.items()}
     settings = {"protocol": {"kind": "tuner_comparison", "reference": "naive", "tuners": names}}
+    return tables, truth, None, settings
+
+
+def _validation(
+    ids: list[str], rng: np.random.Generator
+) -> tuple[dict[str, pd.DataFrame], dict[str, float], None, dict[str, Any]]:
+    conditions = [("nominal", "nominal", "", 1.0, VALIDATION_TIMESTEPS[0])]
+    conditions += [
+        (f"timestep {dt:g} s", "verification", "", 1.0, dt) for dt in VALIDATION_TIMESTEPS[1:]
+    ]
+    conditions += [
+        (f"{p} x{f:g}", "sensitivity", p, f, VALIDATION_TIMESTEPS[0])
+        for p in VALIDATION_SLOPES
+        for f in VALIDATION_FACTORS
+    ]
+    finest = VALIDATION_TIMESTEPS[-1]
+    feature_names = contract.names(contract.GAIT_FEATURE_COLUMNS)
+    rows, features, curves = [], [], []
+    for subject in ids:
+        u = rng.normal(0.0, 0.05)
+        noise = rng.normal(0.0, 0.02, VALIDATION_STRIDES)
+        scuff = (np.arange(VALIDATION_STRIDES) % 5 == 0).astype(float)  # 20% of strides
+        rmse = 10.0 + rng.normal(0.0, 0.5)
+        for session, (name, group, parameter, factor, dt) in enumerate(conditions, start=1):
+            shift = VALIDATION_DT_SLOPE * (dt - finest)
+            if parameter:
+                shift += VALIDATION_SLOPES[parameter] * math.log(factor)
+            rows.append(
+                {
+                    "subject_id": subject,
+                    "session": session,
+                    "period": 1,
+                    "sequence": "",
+                    "arm_code": "",
+                    "strides": VALIDATION_STRIDES,
+                    "falls": 0,
+                    "knee_rmse_deg": rmse + shift,
+                    "speed_m_s": 1.2,
+                    "discontinued": False,
+                    "discontinuation_reason": "",
+                    "condition": name,
+                    "group": group,
+                    "parameter": parameter,
+                    "factor": factor,
+                    "timestep_s": dt,
+                }
+            )
+            frame = pd.DataFrame(
+                {
+                    "subject_id": subject,
+                    "session": session,
+                    "condition": name,
+                    "stride": np.arange(VALIDATION_STRIDES),
+                    "fell": False,
+                    "stalled": False,
+                    **{f: 1.0 + u + noise + shift for f in feature_names},
+                }
+            )
+            for feature, base in VALIDATION_BASE.items():
+                frame[feature] = base + u + noise + shift
+            frame["scuff"] = scuff
+            features.append(frame)
+            curves.append(
+                pd.DataFrame(
+                    {
+                        "subject_id": subject,
+                        "session": session,
+                        "condition": name,
+                        "cycle_pct": CYCLE_PCT,
+                        "prosthetic_knee_deg": normative_knee_deg(CYCLE_PCT) * 1.1,
+                        "healthy_knee_deg": normative_knee_deg(CYCLE_PCT),
+                        "prosthetic_grf_bw": np.sin(np.pi * CYCLE_PCT / 60.0).clip(0.0),
+                        "healthy_grf_bw": np.sin(np.pi * CYCLE_PCT / 62.0).clip(0.0),
+                        "n_strides": VALIDATION_STRIDES,
+                    }
+                )
+            )
+    sessions = pd.DataFrame(rows)
+    tables = _per_session_tables(
+        sessions, rng, bias=lambda row: 0.0, n_iterations=1, keys=("condition",)
+    )
+    tables["learning_curves"] = tables["learning_curves"].iloc[0:0]
+    tables["sessions"] = sessions
+    tables[contract.GAIT_FEATURES.file] = pd.concat(features, ignore_index=True)
+    tables[contract.GAIT_CURVES.file] = pd.concat(curves, ignore_index=True)
+    tables[contract.REFERENCE_RANGES.file] = pd.DataFrame(
+        [
+            {
+                "feature": feature,
+                "population": population,
+                "low": low,
+                "high": high,
+                "per_subject": per_subject,
+                "source_value": "synthetic",
+                "n": "",
+                "source": "synthetic reference",
+                "basis": "project criterion" if feature == "scuff" else "the stated range",
+            }
+            for feature, population, low, high, per_subject, _ in VALIDATION_REFERENCES
+        ]
+    )
+    truth = {
+        "dt_slope": VALIDATION_DT_SLOPE,
+        **{f"slope_{p}": b for p, b in VALIDATION_SLOPES.items()},
+    }
+    settings = {"protocol": {"kind": "walker_validation", "strides": VALIDATION_STRIDES}}
     return tables, truth, None, settings
 
 

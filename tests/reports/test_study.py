@@ -185,7 +185,7 @@ def test_unknown_kind_and_invalid_json(folder):
     assert str(caught.value) == (
         f"{folder / 'manifest.json'}: protocol.kind must be one of blinded_crossover, "
         "pretrained_vs_scratch, step_budget, representation_comparison, tuner_comparison, "
-        "got 'open_label'"
+        "walker_validation, got 'open_label'"
     )
     (folder / "manifest.json").write_text('{"study": ', encoding="utf-8")
     with pytest.raises(

@@ -1,0 +1,90 @@
+"""Reference ranges of human gait with their provenance (``gait/data/reference_ranges.csv``).
+
+The ``walker_validation`` study judges a virtual cohort by them; ``gait/data/README.md`` says
+what each column means and how the ranges were set.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import math
+from dataclasses import asdict, dataclass
+from importlib import resources
+from typing import Any
+
+from gait.stride_features import FEATURE_NAMES
+from infra.study_folder import REFERENCE_RANGES, names
+
+#: The populations a reference describes.
+POPULATIONS: tuple[str, ...] = ("healthy", "prosthetic")
+#: The statistic taken over a subject's strides.
+PER_SUBJECT: tuple[str, ...] = ("median", "mean")
+
+
+@dataclass(frozen=True, slots=True)
+class ReferenceRange:
+    """One row of ``reference_ranges.csv`` (see ``gait/data/README.md``).
+
+    Attributes:
+        feature: a per-stride feature (``gait.stride_features.FEATURE_NAMES``).
+        population: ``healthy`` or ``prosthetic``.
+        low, high: the criterion range, in the feature's unit (``±inf``: open).
+        per_subject: ``median`` or ``mean`` over the subject's strides.
+        source_value: what the source reports.
+        n: its sample size as text (empty: unknown or not a sample).
+        source: the citation.
+        basis: how the range was set from the source.
+    """
+
+    feature: str
+    population: str
+    low: float
+    high: float
+    per_subject: str
+    source_value: str
+    n: str
+    source: str
+    basis: str
+
+    def __post_init__(self) -> None:
+        where = f"reference range {self.feature!r} ({self.population})"
+        if self.feature not in FEATURE_NAMES:
+            raise ValueError(f"{where}: not a per-stride feature")
+        if self.population not in POPULATIONS:
+            raise ValueError(f"{where}: population must be one of {', '.join(POPULATIONS)}")
+        if self.per_subject not in PER_SUBJECT:
+            raise ValueError(f"{where}: per_subject must be one of {', '.join(PER_SUBJECT)}")
+        if math.isnan(self.low) or math.isnan(self.high) or not self.low <= self.high:
+            raise ValueError(f"{where}: needs low <= high, got [{self.low}, {self.high}]")
+        if not self.source.strip():
+            raise ValueError(f"{where}: names no source")
+
+
+def reference_ranges() -> tuple[ReferenceRange, ...]:
+    """Every reference range shipped in ``gait/data/reference_ranges.csv``, in file order.
+
+    Raises:
+        ValueError: a malformed row (a feature that is not measured, no source, low > high).
+    """
+    text = resources.files("gait").joinpath("data/reference_ranges.csv").read_text("utf-8")
+    reader = csv.DictReader(io.StringIO(text))
+    if tuple(reader.fieldnames or ()) != names(REFERENCE_RANGES.columns):
+        raise ValueError(
+            f"reference_ranges.csv has the columns {reader.fieldnames}; expected "
+            f"{list(names(REFERENCE_RANGES.columns))}"
+        )
+    rows = []
+    for row in reader:
+        values: dict[str, Any] = dict(row)
+        values["low"], values["high"] = float(row["low"]), float(row["high"])
+        rows.append(ReferenceRange(**values))
+    keys = [(r.feature, r.population) for r in rows]
+    if len(set(keys)) != len(keys):
+        raise ValueError("reference_ranges.csv lists a feature twice for one population")
+    return tuple(rows)
+
+
+def reference_rows() -> list[dict[str, Any]]:
+    """The reference ranges as rows of the study folder's ``reference_ranges.csv``."""
+    return [asdict(reference) for reference in reference_ranges()]

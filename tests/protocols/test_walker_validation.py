@@ -1,0 +1,106 @@
+"""The walker_validation kind: its block is checked before anything runs, and a tiny study
+writes the features, curves and reference ranges its report reads."""
+
+from __future__ import annotations
+
+import csv
+from importlib import resources
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from infra.errors import InputError
+from protocols import load_protocol, run_study
+from reports import write_report
+
+TINY = """\
+study:
+  name: tiny-validation
+  seed: 5
+cohort:
+  n: 2
+outcome:
+  window_strides: 8
+protocol:
+  kind: walker_validation
+  strides: 12
+  timesteps_s: [0.0005]
+  sensitivity:
+    - parameter: gait_noise
+      factors: [2.0]
+"""
+
+
+def _protocol(tmp_path: Path, text: str) -> Path:
+    path = tmp_path / "validation.yaml"
+    path.write_text(text, encoding="utf-8")
+    return path
+
+
+@pytest.mark.parametrize(("old", "new", "message"), [
+    ("timesteps_s: [0.0005]", "timesteps_s: [0.003]", r"yaml:11: protocol.timesteps_s\[0\]"),
+    ("timesteps_s: [0.0005]", "timesteps_s: [0.001]", "the model's own timestep"),
+    ("timesteps_s: [0.0005]", "timesteps_s: [0.0005, 0.0005]", "repeats 0.0005"),
+    ("timesteps_s: [0.0005]", "timesteps_s: [fast]", r"timesteps_s\[0\] must be a number"),
+    ("factors: [2.0]", "factors: [1]", "differ from 1"),
+    ("factors: [2.0]", "factors: [20]", r"must lie in \[0.1, 10.0\]"),
+    ("gait_noise", "contact_friction", "must be one of contact_stiffness"),
+    ("strides: 12", "strides: 4", r"must be >= outcome.window_strides \(8\)"),
+])  # fmt: skip
+def test_a_bad_block_is_one_line_naming_the_field(tmp_path, old, new, message):
+    assert old in TINY
+    with pytest.raises(InputError, match=message) as error:
+        load_protocol(_protocol(tmp_path, TINY.replace(old, new)))
+    assert "\n" not in str(error.value)
+
+
+def test_a_parameter_listed_twice_is_refused(tmp_path):
+    text = TINY + "    - parameter: gait_noise\n      factors: [0.5]\n"
+    with pytest.raises(InputError, match="lists 'gait_noise' twice"):
+        load_protocol(_protocol(tmp_path, text))
+
+
+@pytest.fixture(scope="module")
+def tiny_study(tmp_path_factory) -> Path:
+    folder = tmp_path_factory.mktemp("validation")
+    out = folder / "study"
+    run_study(_protocol(folder, TINY), out, executor="serial")
+    write_report(out)
+    return out
+
+
+def test_every_subject_walks_every_condition_on_one_seed(tiny_study):
+    sessions = pd.read_csv(tiny_study / "sessions.csv", keep_default_na=False)
+    assert list(sessions["condition"]) == ["nominal", "timestep 0.0005 s", "gait_noise x2"] * 2
+    assert list(sessions["group"]) == ["nominal", "verification", "sensitivity"] * 2
+    assert (sessions["strides"] == 12).all()
+    features = pd.read_csv(tiny_study / "gait_features.csv")
+    assert len(features) == 2 * 3 * 12
+    walked = features[~features["fell"]]
+    assert walked["stride_time_s"].between(0.7, 1.5).all()
+    # Common random numbers: the same stride-time draws, so the nominal and the noisier walk
+    # differ, but a second run of the study gives the same bytes (checked elsewhere for all
+    # kinds); here, the noisier walk's stride times spread more.
+    spread = walked.groupby("condition")["stride_time_s"].std()
+    assert spread["gait_noise x2"] > spread["nominal"]
+
+
+def test_the_folder_keeps_the_reference_ranges_it_was_judged_by(tiny_study):
+    shipped = resources.files("gait").joinpath("data/reference_ranges.csv").read_text("utf-8")
+    expected = list(csv.DictReader(shipped.splitlines()))
+    written = list(
+        csv.DictReader((tiny_study / "reference_ranges.csv").read_text("utf-8").splitlines())
+    )
+    assert [r["feature"] for r in written] == [r["feature"] for r in expected]
+    assert [r["source"] for r in written] == [r["source"] for r in expected]
+
+
+def test_the_curves_and_the_report(tiny_study):
+    curves = pd.read_csv(tiny_study / "gait_curves.csv")
+    assert len(curves) == 2 * 3 * 101
+    assert curves["prosthetic_knee_deg"].max() > 40.0  # a swing
+    report = (tiny_study / "report" / "report.md").read_text(encoding="utf-8")
+    assert "## Credibility summary" in report
+    assert "Verification (calculation)" in report
+    assert "gait_noise x2" in report
