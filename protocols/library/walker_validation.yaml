@@ -2,7 +2,7 @@
 # and the FDA's 2023 guidance on computational models (verification, validation, sensitivity).
 #
 # Thirty subjects of the default population each walk the naive controller for 30 strides under
-# 19 conditions: the nominal walker; the same walker at two finer physics timesteps (halving,
+# 15 conditions: the nominal walker; the same walker at two finer physics timesteps (halving,
 # for the observed order of convergence); and six walker assumptions scaled down and up by a
 # quarter, one at a time. Every condition of a subject walks on that subject's one seed (common
 # random numbers). The report judges the nominal walk by gait/data/reference_ranges.csv (a copy
@@ -11,7 +11,7 @@
 study:
   name: walker-validation
   seed: 20261218
-  description: 30 subjects x 19 conditions x 30 naive strides (verification, validation, sensitivity)
+  description: 30 subjects x 15 conditions x 30 naive strides (verification, validation, sensitivity)
 cohort:
   n: 30
   spec: default
