@@ -333,15 +333,22 @@ SESSION_CONDITIONS: Mapping[str, tuple[Column, ...]] = {
         Column(
             "condition",
             "str",
-            "`nominal`, `timestep <dt> s` (verification) or `<parameter> x<factor>` (sensitivity)",
+            "`nominal`, `timestep <dt> s` (verification), `<parameter> x<factor>` "
+            "(sensitivity) or `knee <label>` (a fixed knee setting)",
         ),
-        Column("group", "str", "`nominal` | `verification` | `sensitivity`"),
+        Column("group", "str", "`nominal` | `verification` | `sensitivity` | `knee_setting`"),
         Column(
             "parameter",
             "str",
-            "the perturbed walker parameter (`gait.perturbation.PARAMETERS`), empty otherwise",
+            "the perturbed walker parameter (`gait.perturbation.PARAMETERS`), `knee_<phase>` "
+            "for a knee setting, empty otherwise",
         ),
-        Column("factor", "float", "its multiplier (1 for the nominal and verification walks)"),
+        Column(
+            "factor",
+            "float",
+            "its multiplier (a knee setting: its stiffness factor; 1 for the nominal and "
+            "verification walks)",
+        ),
         Column("timestep_s", "float", "the physics timestep of the walk, s"),
     ),
 }

@@ -218,16 +218,21 @@ def verification_table(
 
 
 def sensitivity_table(
-    features: pd.DataFrame, sessions: pd.DataFrame, columns: Sequence[str]
+    features: pd.DataFrame,
+    sessions: pd.DataFrame,
+    columns: Sequence[str],
+    *,
+    group: str = "sensitivity",
 ) -> pd.DataFrame:
-    """Each perturbation's paired change of every measure against the nominal walk.
+    """Each perturbation's (or, ``group="knee_setting"``, each fixed knee setting's) paired
+    change of every measure against the nominal walk.
 
     Returns:
         One row per perturbation and measure: ``parameter, factor, condition, measure,
         delta, ci_low, ci_high, n_subjects`` (the mean over subjects of condition minus
         nominal, with its t 95% CI); empty without sensitivity walks.
     """
-    perturbed = sessions[sessions["group"] == "sensitivity"]
+    perturbed = sessions[sessions["group"] == group]
     if perturbed.empty:
         return pd.DataFrame()
     measures = _measures(features, sessions, columns)
@@ -439,6 +444,17 @@ def section(
         )
     else:
         writer.add(Paragraph("No sensitivity study: the protocol lists no `sensitivity`."))
+    knees = sensitivity_table(features, study.test_sessions, columns, group="knee_setting")
+    if len(knees):
+        writer.add(Heading("Fixed knee settings"))
+        writer.table(knees, "knee_settings", show=False)
+        writer.table(
+            knees[knees["measure"].isin([KNEE_RMSE, FALL_RATE])].reset_index(drop=True),
+            "knee_settings_headline",
+            "Fixed knee settings: change of the knee RMSE (deg) and the fall rate against the "
+            "naive knee (paired over subjects, same seed; mean and t 95% CI); every feature's "
+            "change is in tables/knee_settings.csv",
+        )
     return [
         AnalysisResult(
             "Walker validation",

@@ -16,6 +16,7 @@ condition against those ranges; the report is ``reports/validation.py``.
 from __future__ import annotations
 
 import math
+import re
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
@@ -24,6 +25,7 @@ import numpy as np
 from gait.cycle import CYCLE_POINTS
 from gait.model import TIMESTEP_S
 from gait.perturbation import FACTOR_RANGE, PARAMETERS, Perturbation
+from gait.prosthesis import KNEE_PARAMETER_BOUNDS, KneeImpedance
 from gait.references import reference_rows
 from gait.stride_features import FEATURE_NAMES, stride_features
 from gait.targets import rolled_to_heel_strike
@@ -48,8 +50,19 @@ NAME = "walker_validation"
 GAIT_FEATURES = "gait_features"
 GAIT_CURVES = "gait_curves"
 REFERENCES = "reference_ranges"
-#: Most conditions (nominal, timesteps, perturbations) one subject walks.
+#: Most conditions (nominal, timesteps, perturbations, knee settings) one subject walks.
 MAX_CONDITIONS = 100
+#: A knee setting's label is a file-safe word.
+LABEL_PATTERN = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]{0,39}$")
+
+
+def knee_factor_range(phase: str, which: str) -> tuple[float, float]:
+    """The multipliers of the naive stiffness or damping that stay inside the phase's
+    ``KNEE_PARAMETER_BOUNDS`` (the bounds are multiples of the naive value)."""
+    low, high = KNEE_PARAMETER_BOUNDS[phase]
+    attribute = "stiffness_nm_per_rad" if which == "stiffness" else "damping_nms_per_rad"
+    ratio = getattr(high, attribute) / getattr(low, attribute)
+    return 0.5, 0.5 * ratio
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -91,6 +104,67 @@ class SensitivityEntry:
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
+class KneeSettingEntry:
+    """A fixed setting of one knee phase, walked by every subject instead of the naive one."""
+
+    label: str = field(metadata=doc("the setting's name (the condition is `knee <label>`)"))
+    phase: Literal["stf", "ste", "swf", "swe"] = field(metadata=doc("the phase it sets"))
+    stiffness_factor: float = field(
+        default=1.0,
+        metadata=doc(
+            "the phase's stiffness as a multiple of the subject's naive one",
+            allowed="inside the phase's `KNEE_PARAMETER_BOUNDS`: 0.5 to 2",
+        ),
+    )
+    damping_factor: float = field(
+        default=1.0,
+        metadata=doc(
+            "the phase's damping as a multiple of the subject's naive one",
+            allowed="0.5 to 2 (stance phases) or 1.5 (swing phases)",
+        ),
+    )
+    equilibrium_deg: float | None = field(
+        default=None,
+        metadata=doc(
+            "the phase's equilibrium angle, deg (null: the naive one)",
+            allowed="inside the phase's bounds (stf 0-10, ste 3-13, swf 45-75, swe 0-20)",
+        ),
+    )
+
+    def __post_init__(self) -> None:
+        if not LABEL_PATTERN.match(self.label):
+            raise InputError(
+                f"must be 1-40 letters, digits, '_', '-' or '.', got {self.label!r}",
+                field="label",
+            )
+        for which in ("stiffness", "damping"):
+            value = getattr(self, f"{which}_factor")
+            low, high = knee_factor_range(self.phase, which)
+            if not low <= value <= high:
+                raise InputError(
+                    f"must lie in [{low:g}, {high:g}] for {self.phase} (its bounds), got {value!r}",
+                    field=f"{which}_factor",
+                )
+        if self.equilibrium_deg is not None:
+            low_imp, high_imp = KNEE_PARAMETER_BOUNDS[self.phase]
+            low, high = low_imp.equilibrium_deg, high_imp.equilibrium_deg
+            if not low <= self.equilibrium_deg <= high:
+                raise InputError(
+                    f"must lie in [{low:g}, {high:g}] deg for {self.phase} (its bounds), got "
+                    f"{self.equilibrium_deg!r}",
+                    field="equilibrium_deg",
+                )
+
+    def impedance(self, naive: KneeImpedance) -> KneeImpedance:
+        """The phase's impedance for a subject whose naive one is ``naive``."""
+        return KneeImpedance(
+            naive.stiffness_nm_per_rad * self.stiffness_factor,
+            naive.equilibrium_deg if self.equilibrium_deg is None else self.equilibrium_deg,
+            naive.damping_nms_per_rad * self.damping_factor,
+        )
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
 class WalkerValidation:
     """Every subject walks naive under the nominal walker, each timestep and perturbation."""
 
@@ -124,8 +198,25 @@ class WalkerValidation:
         ),
     )
 
+    knee_settings: tuple[KneeSettingEntry, ...] = field(
+        default=(),
+        metadata=doc(
+            "fixed knee settings walked besides the naive one, each a mapping of `label`, "
+            "`phase`, `stiffness_factor`, `damping_factor` and `equilibrium_deg`; the report "
+            "gives each one's paired change against the nominal (naive) walk",
+            allowed="distinct labels; values inside `KNEE_PARAMETER_BOUNDS`",
+        ),
+    )
+
     def __post_init__(self) -> None:
         require_int(self, "strides", 1, MAX_STRIDES)
+        labels = [entry.label for entry in self.knee_settings]
+        for index, label in enumerate(labels):
+            if label in labels[:index]:
+                raise InputError(
+                    f"repeats the label {label!r}; give each setting its own",
+                    field=f"knee_settings[{index}].label",
+                )
         for index, timestep in enumerate(self.timesteps_s):
             where = f"timesteps_s[{index}]"
             try:
@@ -171,6 +262,17 @@ class WalkerValidation:
             for entry in self.sensitivity
             for factor in entry.factors
         ]
+        out += [
+            Condition(
+                f"knee {entry.label}",
+                "knee_setting",
+                f"knee_{entry.phase}",
+                entry.stiffness_factor,
+                TIMESTEP_S,
+                entry,
+            )
+            for entry in self.knee_settings
+        ]
         return tuple(out)
 
 
@@ -183,6 +285,7 @@ class Condition:
     parameter: str
     factor: float
     timestep_s: float
+    knee: KneeSettingEntry | None = None
 
     def columns(self) -> dict[str, Any]:
         """The condition's ``sessions.csv`` columns."""
@@ -261,7 +364,9 @@ def validation_walk(entry: ValidationEntry, seed: int) -> dict[str, Any]:
             seed=plan.walker_seed,
             timestep_s=condition.timestep_s,
             perturbation=(
-                Perturbation(condition.parameter, condition.factor) if condition.parameter else None
+                Perturbation(condition.parameter, condition.factor)
+                if condition.group == "sensitivity"
+                else None
             ),
         )
     except WalkerError as error:
@@ -281,8 +386,12 @@ def validation_walk(entry: ValidationEntry, seed: int) -> dict[str, Any]:
     records = []
     reason = ""
     batch = learning.batch_size
+    knee = None
+    if condition.knee is not None:
+        phase = condition.knee.phase
+        knee = {phase: condition.knee.impedance(walker.naive[phase])}
     for walked in range(1, entry.strides + 1):
-        record = walker.step_stride()
+        record = walker.step_stride(knee)
         log.add_record(record, state=None, cost=math.nan)
         records.append(record)
         if walked % batch == 0 or walked == entry.strides:
