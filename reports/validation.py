@@ -261,9 +261,13 @@ def sensitivity_table(
 
 
 def credibility_summary(
-    validation: pd.DataFrame, verification: pd.DataFrame, sensitivity: pd.DataFrame
+    validation: pd.DataFrame,
+    verification: pd.DataFrame,
+    sensitivity: pd.DataFrame,
+    knees: pd.DataFrame | None = None,
 ) -> list[str]:
-    """The credibility summary's lines, in V&V 40's terms (the evidence, not a verdict)."""
+    """The credibility summary's lines, in V&V 40's terms (the evidence, not a verdict);
+    ``knees``: the fixed knee settings' changes (:func:`sensitivity_table` of that group)."""
     lines = []
     if len(validation):
         for kind in ("published", "project criterion"):
@@ -317,6 +321,15 @@ def credibility_summary(
             )
     else:
         lines.append("Sensitivity: no perturbations in this protocol")
+    if knees is not None and len(knees):
+        rmse = knees[knees["measure"] == KNEE_RMSE]
+        parts = []
+        for parameter, rows in rmse.groupby("parameter", sort=False):
+            largest = rows.loc[rows["delta"].abs().idxmax()]
+            parts.append(f"{parameter}: {largest['condition']} {largest['delta']:+.2f} deg")
+        lines.append(
+            "Fixed knee settings, largest change of the knee RMSE per phase: " + "; ".join(parts)
+        )
     lines.append(
         "Whether this evidence is enough for a question is the user's call: V&V 40 weighs "
         "credibility against the model's influence on a decision and that decision's "
@@ -326,7 +339,9 @@ def credibility_summary(
 
 
 # ---------------------------------------------------------------------------- the section
-def _estimates(validation: pd.DataFrame, sensitivity: pd.DataFrame) -> tuple[Estimate, ...]:
+def _estimates(
+    validation: pd.DataFrame, sensitivity: pd.DataFrame, knees: pd.DataFrame
+) -> tuple[Estimate, ...]:
     estimates = []
     for row in validation.itertuples(index=False):
         estimates.append(
@@ -341,11 +356,18 @@ def _estimates(validation: pd.DataFrame, sensitivity: pd.DataFrame) -> tuple[Est
                 reason="" if row.n_subjects else "no subject has a valid stride",
             )
         )
-    if len(sensitivity):
-        for row in sensitivity[sensitivity["measure"] == KNEE_RMSE].itertuples(index=False):
+    for table, prefix in ((sensitivity, "sensitivity"), (knees, "knee_setting")):
+        if table.empty:
+            continue
+        for row in table[table["measure"] == KNEE_RMSE].itertuples(index=False):
+            name = (
+                f"{prefix}_{row.parameter}_x{row.factor:g}"
+                if prefix == "sensitivity"
+                else f"{prefix}_{row.condition.removeprefix('knee ')}"
+            )
             estimates.append(
                 Estimate(
-                    name=f"sensitivity_{row.parameter}_x{row.factor:g}",
+                    name=name,
                     protocol=PROTOCOL,
                     estimand="change of the naive knee RMSE, deg",
                     contrast=f"{row.condition} - nominal",
@@ -374,9 +396,10 @@ def section(
     validation = validation_table(features, references)
     verification = verification_table(features, study.test_sessions, columns)
     sensitivity = sensitivity_table(features, study.test_sessions, columns)
+    knees = sensitivity_table(features, study.test_sessions, columns, group="knee_setting")
     writer.add(
         Heading("Credibility summary"),
-        Bullets(tuple(credibility_summary(validation, verification, sensitivity))),
+        Bullets(tuple(credibility_summary(validation, verification, sensitivity, knees))),
     )
     writer.add(Heading("Validation"))
     writer.table(
@@ -444,7 +467,6 @@ def section(
         )
     else:
         writer.add(Paragraph("No sensitivity study: the protocol lists no `sensitivity`."))
-    knees = sensitivity_table(features, study.test_sessions, columns, group="knee_setting")
     if len(knees):
         writer.add(Heading("Fixed knee settings"))
         writer.table(knees, "knee_settings", show=False)
@@ -458,7 +480,7 @@ def section(
     return [
         AnalysisResult(
             "Walker validation",
-            _estimates(validation, sensitivity),
+            _estimates(validation, sensitivity, knees),
             tables={"validation": validation},
         )
     ]

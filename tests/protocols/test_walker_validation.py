@@ -4,6 +4,7 @@ writes the features, curves and reference ranges its report reads."""
 from __future__ import annotations
 
 import csv
+import json
 from importlib import resources
 from pathlib import Path
 
@@ -133,3 +134,7 @@ def test_the_curves_and_the_report(tiny_study):
     assert "Verification (calculation)" in report
     assert "gait_noise x2" in report
     assert "## Fixed knee settings" in report
+    assert "largest change of the knee RMSE per phase: knee_swe: knee stiff_swe" in report
+    results = json.loads((tiny_study / "report" / "results.json").read_text(encoding="utf-8"))
+    names = {analysis["name"] for analysis in results["analyses"]}
+    assert {"knee_setting_stiff_swe", "sensitivity_gait_noise_x2"} <= names
