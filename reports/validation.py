@@ -445,19 +445,12 @@ def section(
         writer.add(Paragraph("No timestep study: the protocol lists no `timesteps_s`."))
     writer.add(Heading("Sensitivity"))
     if len(sensitivity):
-        writer.table(
+        _changes(
+            writer,
             sensitivity,
             "sensitivity",
-            "Sensitivity: change of each measure against the nominal walk (paired over "
-            "subjects, common random numbers; mean and t 95% CI)",
-            show=False,
-        )
-        shown = sensitivity[sensitivity["measure"].isin([KNEE_RMSE, FALL_RATE])]
-        writer.table(
-            shown.reset_index(drop=True),
-            "sensitivity_headline",
-            "Sensitivity of the naive knee RMSE (deg) and the fall rate (falls per stride); "
-            "every feature's change is in tables/sensitivity.csv",
+            "Sensitivity of the naive knee RMSE (deg) and the fall rate (falls per stride), "
+            "paired over subjects on common random numbers (mean, t 95% CI)",
         )
         writer.figure(
             validation_figures.plot_tornado(sensitivity, [KNEE_RMSE, FALL_RATE]),
@@ -469,13 +462,12 @@ def section(
         writer.add(Paragraph("No sensitivity study: the protocol lists no `sensitivity`."))
     if len(knees):
         writer.add(Heading("Fixed knee settings"))
-        writer.table(knees, "knee_settings", show=False)
-        writer.table(
-            knees[knees["measure"].isin([KNEE_RMSE, FALL_RATE])].reset_index(drop=True),
-            "knee_settings_headline",
+        _changes(
+            writer,
+            knees,
+            "knee_settings",
             "Fixed knee settings: change of the knee RMSE (deg) and the fall rate against the "
-            "naive knee (paired over subjects, same seed; mean and t 95% CI); every feature's "
-            "change is in tables/knee_settings.csv",
+            "naive knee, paired over subjects on the same seed (mean, t 95% CI)",
         )
     return [
         AnalysisResult(
@@ -484,6 +476,15 @@ def section(
             tables={"validation": validation},
         )
     ]
+
+
+def _changes(writer: ReportWriter, changes: pd.DataFrame, name: str, caption: str) -> None:
+    """Write every measure's change to ``tables/<name>.csv``; show the knee RMSE and falls."""
+    writer.table(changes, name, show=False)
+    headline = changes[changes["measure"].isin([KNEE_RMSE, FALL_RATE])].reset_index(drop=True)
+    writer.table(
+        headline, f"{name}_headline", f"{caption}; every feature's change: tables/{name}.csv"
+    )
 
 
 REPORT = ReportKind(

@@ -28,9 +28,9 @@ def _cohort_band(curves: pd.DataFrame, column: str) -> tuple[np.ndarray, np.ndar
     return wide.index.to_numpy(float), mean, sd
 
 
-def _side_panels(
-    curves: pd.DataFrame, columns: dict[str, str], ylabel: str, axes: Sequence[Axes]
-) -> None:
+def _side_panels(curves: pd.DataFrame, columns: dict[str, str], ylabel: str) -> Sequence[Axes]:
+    """A new figure with one panel per side: the column's cohort mean ± SD; its axes."""
+    axes = Figure(figsize=(9.0, 3.8), layout="constrained").subplots(1, 2, sharey=True)
     for ax, (side, column) in zip(axes, columns.items(), strict=True):
         x, mean, sd = _cohort_band(curves, column)
         colour = SIDE_COLOURS[side]
@@ -39,6 +39,7 @@ def _side_panels(
         ax.set_xlabel("% of the side's own gait cycle")
         ax.set_ylabel(ylabel)
         ax.set_title(f"{side} side")
+    return axes
 
 
 def plot_knee_curves(curves: pd.DataFrame, target: pd.DataFrame) -> Axes:
@@ -48,13 +49,10 @@ def plot_knee_curves(curves: pd.DataFrame, target: pd.DataFrame) -> Axes:
         curves: the nominal sessions of ``gait_curves.csv``.
         target: ``target_knee.csv`` (its first subject's curve is drawn).
     """
-    fig = Figure(figsize=(9.0, 3.8), layout="constrained")
-    axes = fig.subplots(1, 2, sharey=True)
-    _side_panels(
+    axes = _side_panels(
         curves,
         {"prosthetic": "prosthetic_knee_deg", "healthy": "healthy_knee_deg"},
         "knee flexion, deg",
-        axes,
     )
     if len(target):
         first = target[target["subject_id"] == target["subject_id"].iloc[0]]
@@ -73,13 +71,8 @@ def plot_knee_curves(curves: pd.DataFrame, target: pd.DataFrame) -> Axes:
 
 def plot_grf_curves(curves: pd.DataFrame) -> Axes:
     """Both feet's vertical GRF, cohort mean ± SD over their own cycles."""
-    fig = Figure(figsize=(9.0, 3.8), layout="constrained")
-    axes = fig.subplots(1, 2, sharey=True)
-    _side_panels(
-        curves,
-        {"prosthetic": "prosthetic_grf_bw", "healthy": "healthy_grf_bw"},
-        "vertical GRF, body weights",
-        axes,
+    axes = _side_panels(
+        curves, {"prosthetic": "prosthetic_grf_bw", "healthy": "healthy_grf_bw"}, "vertical GRF, BW"
     )
     for ax in axes:
         ax.legend(loc="upper right", fontsize=8)

@@ -211,12 +211,12 @@ class WalkerValidation:
     def __post_init__(self) -> None:
         require_int(self, "strides", 1, MAX_STRIDES)
         labels = [entry.label for entry in self.knee_settings]
-        for index, label in enumerate(labels):
-            if label in labels[:index]:
-                raise InputError(
-                    f"repeats the label {label!r}; give each setting its own",
-                    field=f"knee_settings[{index}].label",
-                )
+        index = _first_repeat(labels)
+        if index is not None:
+            raise InputError(
+                f"repeats the label {labels[index]!r}; give each setting its own",
+                field=f"knee_settings[{index}].label",
+            )
         for index, timestep in enumerate(self.timesteps_s):
             where = f"timesteps_s[{index}]"
             try:
@@ -232,12 +232,12 @@ class WalkerValidation:
             if any(math.isclose(timestep, other) for other in self.timesteps_s[:index]):
                 raise InputError(f"repeats {timestep!r}; list each once", field=where)
         parameters = [entry.parameter for entry in self.sensitivity]
-        for index, parameter in enumerate(parameters):
-            if parameter in parameters[:index]:
-                raise InputError(
-                    f"lists {parameter!r} twice; give all its factors in one entry",
-                    field=f"sensitivity[{index}].parameter",
-                )
+        index = _first_repeat(parameters)
+        if index is not None:
+            raise InputError(
+                f"lists {parameters[index]!r} twice; give all its factors in one entry",
+                field=f"sensitivity[{index}].parameter",
+            )
         if len(self.conditions) > MAX_CONDITIONS:
             raise InputError(
                 f"gives {len(self.conditions)} conditions per subject; at most {MAX_CONDITIONS}",
@@ -274,6 +274,11 @@ class WalkerValidation:
             for entry in self.knee_settings
         ]
         return tuple(out)
+
+
+def _first_repeat(values: list[Any]) -> int | None:
+    """The index of the first value that repeats an earlier one (``None``: all distinct)."""
+    return next((i for i, value in enumerate(values) if value in values[:i]), None)
 
 
 @dataclass(frozen=True, slots=True)
