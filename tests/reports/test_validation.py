@@ -4,6 +4,7 @@ are what the synthetic walker-validation folder was built to give."""
 from __future__ import annotations
 
 import math
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -119,3 +120,45 @@ def test_the_report_opens_with_the_credibility_summary(reports_written):
         assert (reports_written["walker_validation"] / "figures" / f"{name}.png").is_file()
     tables = reports_written["walker_validation"] / "tables"
     assert set(pd.read_csv(tables / "validation.csv")["result"]) == {"pass", "fail"}
+
+
+def _cohort_at(references: pd.DataFrame, value_of) -> pd.DataFrame:
+    """A nominal walk of 5 subjects x 10 strides whose every feature is ``value_of(row)``."""
+    rows = []
+    for subject in ("S001", "S002", "S003", "S004", "S005"):
+        for stride in range(10):
+            row = {"subject_id": subject, "condition": "nominal", "stride": stride}
+            row |= {"fell": False, "stalled": False}
+            row |= {ref.feature: value_of(ref) for ref in references.itertuples()}
+            rows.append(row)
+    return pd.DataFrame(rows)
+
+
+@pytest.fixture(scope="module")
+def shipped_references() -> pd.DataFrame:
+    path = Path(__file__).resolve().parents[2] / "gait" / "data" / "reference_ranges.csv"
+    return pd.read_csv(path, keep_default_na=False).astype({"low": float, "high": float})
+
+
+def test_an_oracle_cohort_passes_every_shipped_reference(shipped_references):
+    # Every feature in the middle of its range (a sign-only range: just inside it). Features
+    # shared by two populations take the healthy row's value; both ranges hold it here.
+    def middle(ref):
+        low, high = ref.low, ref.high
+        return low + 0.01 if math.isinf(high) else 0.5 * (low + high)
+
+    first = shipped_references.drop_duplicates("feature")
+    table = validation_table(_cohort_at(first, middle), shipped_references)
+    assert (table["result"] == "pass").all(), table[table["result"] != "pass"]
+
+
+def test_a_cohort_that_knows_nothing_fails_nearly_every_reference(shipped_references):
+    # Every feature far above its range: nothing of a human walk is in it.
+    def far_above(ref):
+        return (ref.low if math.isinf(ref.high) else ref.high) + 1000.0
+
+    table = validation_table(_cohort_at(shipped_references, far_above), shipped_references)
+    passed = table[table["result"] == "pass"]
+    # Only sign-only ranges (>= 0) hold a value far above their lower end.
+    assert set(passed["reference"]) <= {">= 0"}
+    assert len(passed) <= 2
