@@ -160,7 +160,8 @@ def _blinded_report(study: Study, writer: ReportWriter, *, seed: int) -> list[An
     safety = _adverse_events(
         study, writer, with_arm(sessions, study, key=None), arm=arm, name="adverse_events"
     )
-    _outcome_figures(study, writer, rows, key=None)
+    if REPORT_KINDS[study.kind].condition_figures:
+        _outcome_figures(study, writer, rows, key=None)
     return [*results, *safety]
 
 

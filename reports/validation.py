@@ -505,4 +505,6 @@ REPORT = ReportKind(
     ),
     section=section,
     uses_tuner=False,
+    # Its 20-odd conditions would crowd one trajectory figure; it draws the cohort's curves.
+    condition_figures=False,
 )

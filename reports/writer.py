@@ -39,6 +39,8 @@ class ReportKind:
         plan: the pre-specified analysis, in words.
         section: adds the results section (see :data:`Section`).
         uses_tuner: the kind runs the protocol's ``tuner`` (the design names it).
+        condition_figures: the report draws the knee trajectory and the outcomes per
+            condition (a kind with many conditions draws its own figures instead).
     """
 
     name: str
@@ -46,6 +48,7 @@ class ReportKind:
     plan: str
     section: Section
     uses_tuner: bool = True
+    condition_figures: bool = True
 
 
 class ReportWriter:

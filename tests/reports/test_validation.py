@@ -116,8 +116,12 @@ def test_the_report_opens_with_the_credibility_summary(reports_written):
     assert "outside: cadence_steps_min (healthy) 130" in text
     assert "observed order 1" in text
     assert "Tuner:" not in text  # a validation study runs no tuner
-    for name in ("validation_knee", "validation_grf", "sensitivity_tornado"):
-        assert (reports_written["walker_validation"] / "figures" / f"{name}.png").is_file()
+    figures = {
+        path.stem for path in (reports_written["walker_validation"] / "figures").glob("*.png")
+    }
+    assert {"validation_knee", "validation_grf", "sensitivity_tornado"} <= figures
+    # No per-condition trajectory: a validation study's conditions would crowd it.
+    assert "knee_trajectory" not in figures
     tables = reports_written["walker_validation"] / "tables"
     assert set(pd.read_csv(tables / "validation.csv")["result"]) == {"pass", "fail"}
 
