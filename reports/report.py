@@ -327,11 +327,13 @@ def _adverse_events(
     )
     by_subject = falls_by_subject(sessions, arm)
     writer.table(by_subject, f"{name}_by_subject", "Falls and strides by subject and arm")
-    writer.figure(
-        figures.plot_fall_rates(rates, by_subject),
-        f"{name}_falls",
-        "Falls per 1000 strides: each arm's rate with its exact 95% CI; grey lines, each subject.",
-    )
+    if REPORT_KINDS[study.kind].condition_figures:
+        writer.figure(
+            figures.plot_fall_rates(rates, by_subject),
+            f"{name}_falls",
+            "Falls per 1000 strides: each arm's rate with its exact 95% CI; grey lines, each "
+            "subject.",
+        )
     _stopping_rule(study, writer, sessions, unblinded=name != "adverse_events")
     levels = sorted(str(level) for level in sessions[arm].unique())
     if len(levels) != 2:

@@ -39,8 +39,9 @@ class ReportKind:
         plan: the pre-specified analysis, in words.
         section: adds the results section (see :data:`Section`).
         uses_tuner: the kind runs the protocol's ``tuner`` (the design names it).
-        condition_figures: the report draws the knee trajectory and the outcomes per
-            condition (a kind with many conditions draws its own figures instead).
+        condition_figures: the report draws the knee trajectory, the outcomes and the fall
+            rates per condition (a kind with many conditions draws its own figures instead;
+            the tables stay).
     """
 
     name: str

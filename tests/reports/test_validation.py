@@ -121,7 +121,7 @@ def test_the_report_opens_with_the_credibility_summary(reports_written):
     }
     assert {"validation_knee", "validation_grf", "sensitivity_tornado"} <= figures
     # No per-condition trajectory: a validation study's conditions would crowd it.
-    assert "knee_trajectory" not in figures
+    assert not {"knee_trajectory", "adverse_events_falls"} & figures
     tables = reports_written["walker_validation"] / "tables"
     assert set(pd.read_csv(tables / "validation.csv")["result"]) == {"pass", "fail"}
 
