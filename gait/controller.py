@@ -84,6 +84,15 @@ class GaitParameters:
     Angles in radians (flexion, dorsiflexion and forward lean positive), times in
     seconds, stiffness ``*_kp`` in N·m/rad and damping ``*_kd`` in N·m·s/rad for the
     reference body.
+
+    ``healthy_preswing_hip_nm_per_kg`` caps the intact swing hip's torque, N·m per kg of body
+    mass, from the prosthetic heel strike until the trailing intact foot unloads (pre-swing);
+    ``inf``, the shipped value, caps nothing. It is the lever of the credible-amputee issue: in
+    double support the swing-hip PD saturates and the prosthetic stance hip answers it on the
+    trunk, pushing the prosthetic foot back, so the GRF passes in front of the knee. Capped at
+    0 the naive knee yields 11 degrees at 14% of the cycle (default body), but the intact swing
+    weakens; no retune with it has yet kept the rest of the gait human
+    (``../shared/FINDINGS.md``, the issue's notes).
     """
 
     swing_flex_s: float = 0.2786
@@ -122,6 +131,7 @@ class GaitParameters:
     prosthetic_thigh_retract_rad: float = 0.09554
     pushoff_hold_s: float = 0.05305
     healthy_swing_time_scale: float = 0.8102
+    healthy_preswing_hip_nm_per_kg: float = math.inf
 
     def with_values(self, **changes: float) -> GaitParameters:
         """A copy with some parameters changed."""
@@ -227,6 +237,7 @@ class GaitController:
         self._swing_hip_kd_over_kp = g.hip_swing_kd / g.hip_swing_kp
         self._torso_kd_over_kp = g.torso_kd / g.torso_kp
         self.contact_threshold_n = CONTACT_THRESHOLD_BW * body.mass_kg * GRAVITY_M_S2
+        self._preswing_limit_nm = g.healthy_preswing_hip_nm_per_kg * body.mass_kg
         # Writes go straight into data.ctrl (the buffer lives as long as data).
         self.ctrl = memoryview(data.ctrl)
         self.knee: dict[str, KneeImpedance] | None = None
@@ -250,6 +261,8 @@ class GaitController:
         self.knee_phase = PHASE_INDEX["stf"] if stance == self.prosthetic else PHASE_INDEX["ste"]
         self.swing_state = 0
         self._loaded = False
+        # The trailing intact foot is still loaded (pre-swing) until it first unloads.
+        self._preswing = self.swing != self.prosthetic
         # Addresses of this step's roles, so the 200 Hz update does no name look-ups.
         self._sw_hip_q = self._hip_q[self.swing]
         self._sw_hip_v = self._hip_v[self.swing]
@@ -364,6 +377,16 @@ class GaitController:
             g.hip_swing_kd * (pitch_rate - qvel[self._sw_hip_v])
         )
         ctrl[self._act_swing_hip] = swing_hip_setpoint + self._swing_hip_kd_over_kp * pitch_rate
+        if self._preswing:
+            if swing_state != 0 or sensor[self._touch_swing] < self.contact_threshold_n:
+                self._preswing = False
+            elif abs(swing_hip_torque) > self._preswing_limit_nm:
+                # The capped torque, written as the servo's set-point: kp (u - q) - kd qdot.
+                swing_hip_torque = math.copysign(self._preswing_limit_nm, swing_hip_torque)
+                ctrl[self._act_swing_hip] = (
+                    qpos[self._sw_hip_q]
+                    + (swing_hip_torque + g.hip_swing_kd * qvel[self._sw_hip_v]) / g.hip_swing_kp
+                )
         # Stance hip: trunk PD minus the swing hip's torque, as an impedance on the joint.
         stance_setpoint = (
             qpos[self._st_hip_q] - pitch + g.torso_lean_rad - swing_hip_torque / g.torso_kp

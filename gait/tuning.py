@@ -34,7 +34,12 @@ strides with these defaults, added to the objective; 25 iterations, sigma 0.1, s
 ``--subjects-falls-only``) removed nearly every fall of held-out drawn subjects (8 of 90 walks
 with a fall -> 0 and 2 of 90) but cost the nominal bodies' prosthetic stance flexion (6.3 ->
 3.8-4.4 deg on the default body) and their speed (1.31 -> 1.42-1.44 m/s), so they were not
-kept either (the credible-amputee issue's notes give the figures).
+kept either (the credible-amputee issue's notes give the figures). Three stages with the
+intact pre-swing hip cap free (``healthy_preswing_hip_nm_per_kg`` from 0.2; the loading-response
+timing, then also the stance-peak size and the swing peak, weighted twice) moved the prosthetic
+stance peak into loading response on every body without a fall, but left swing peaks of 70-75
+degrees, an intact side loaded less than the prosthetic one and (last stage) intact swing peaks
+of 50-53 degrees; not kept (the same notes).
 The best parameters are printed as a ``GaitParameters(...)`` literal to paste into
 ``gait/controller.py`` (``--progress-file`` keeps the best so far).
 """
@@ -98,6 +103,8 @@ def _scale(name: str) -> tuple[str, float]:
         return "log", 0.25
     if name == "speed_ref_m_s":
         return "lin", 0.15
+    if name == "healthy_preswing_hip_nm_per_kg":  # an infinite cap stays infinite
+        return "lin", 0.3
     return "lin", 0.08
 
 

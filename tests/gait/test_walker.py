@@ -10,6 +10,7 @@ import pytest
 import gait.walker
 from cohort import CohortSpec, Subject, generate
 from gait import KneeImpedance, Walker, naive_knee, scaled_bounds
+from gait.controller import GaitParameters
 from gait.metrics import knee_summary, summarise
 from gait.prosthesis import PHASES
 
@@ -359,3 +360,17 @@ def test_restart_replays_the_same_strides_and_reseeds_on_request(default_subject
     np.testing.assert_array_equal(reseeded, curves(seed=11))
     assert not np.array_equal(reseeded, replay)  # the measurement noise differs
     assert walker.n_restarts == 4 and walker.n_strides == 15
+
+
+def test_a_preswing_cap_on_the_intact_hip_lets_the_prosthetic_knee_yield(default_subject):
+    # The lever of the credible-amputee issue: without the saturated intact swing hip in double
+    # support, the GRF passes behind the prosthetic knee and it flexes in loading response.
+    def stance(params: GaitParameters) -> dict:
+        walk = Walker(default_subject, seed=0, gait=params).walk(30)
+        return summarise(walk)["prosthetic_knee"]
+
+    shipped = stance(GaitParameters())
+    capped = stance(GaitParameters(healthy_preswing_hip_nm_per_kg=0.0))
+    assert shipped["stance_peak_pct"] > LOADING_RESPONSE_END_PCT
+    assert capped["stance_peak_pct"] <= 20.0
+    assert capped["stance_flexion_deg"] >= 8.0
