@@ -261,8 +261,9 @@ class GaitController:
         self.knee_phase = PHASE_INDEX["stf"] if stance == self.prosthetic else PHASE_INDEX["ste"]
         self.swing_state = 0
         self._loaded = False
-        # The trailing intact foot is still loaded (pre-swing) until it first unloads.
-        self._preswing = self.swing != self.prosthetic
+        # The trailing intact foot is still loaded (pre-swing) until it first unloads; with no
+        # cap (the shipped walker) there is nothing to watch.
+        self._preswing = self.swing != self.prosthetic and math.isfinite(self._preswing_limit_nm)
         # Addresses of this step's roles, so the 200 Hz update does no name look-ups.
         self._sw_hip_q = self._hip_q[self.swing]
         self._sw_hip_v = self._hip_v[self.swing]
