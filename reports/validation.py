@@ -159,16 +159,25 @@ def session_measures(sessions: pd.DataFrame) -> pd.DataFrame:
     return rows[["subject_id", "condition", KNEE_RMSE, FALL_RATE]]
 
 
-def _measures(
-    features: pd.DataFrame, sessions: pd.DataFrame, columns: Sequence[str]
-) -> pd.DataFrame:
+#: Feature columns, each with the statistic taken over a subject's strides (``median`` or
+#: ``mean``, as ``reference_ranges.csv``'s ``per_subject`` says); a plain list means medians.
+Columns = Mapping[str, str] | Sequence[str]
+
+
+def _measures(features: pd.DataFrame, sessions: pd.DataFrame, columns: Columns) -> pd.DataFrame:
     """Per subject and condition: the session measures and the features' subject values."""
-    values = subject_values(features, columns)
-    return session_measures(sessions).merge(values, on=["subject_id", "condition"], how="left")
+    statistics = dict(columns) if isinstance(columns, Mapping) else dict.fromkeys(columns, "median")
+    out = session_measures(sessions)
+    for statistic in ("median", "mean"):
+        chosen = [name for name, s in statistics.items() if s == statistic]
+        if chosen:
+            values = subject_values(features, chosen, statistic=statistic)
+            out = out.merge(values, on=["subject_id", "condition"], how="left")
+    return out
 
 
 def verification_table(
-    features: pd.DataFrame, sessions: pd.DataFrame, columns: Sequence[str]
+    features: pd.DataFrame, sessions: pd.DataFrame, columns: Columns
 ) -> pd.DataFrame:
     """Each measure at each physics timestep (cohort mean of the subjects' values).
 
@@ -220,7 +229,7 @@ def verification_table(
 def sensitivity_table(
     features: pd.DataFrame,
     sessions: pd.DataFrame,
-    columns: Sequence[str],
+    columns: Columns,
     *,
     group: str = "sensitivity",
 ) -> pd.DataFrame:
@@ -392,7 +401,8 @@ def section(
 ) -> list[AnalysisResult]:
     """The credibility summary, validation, verification and sensitivity sections."""
     features, curves, references = load_tables(study)
-    columns = list(dict.fromkeys(references["feature"]))
+    # Each feature with the statistic its reference rows take (the scuff flag: a mean).
+    columns = dict(zip(references["feature"], references["per_subject"], strict=True))
     validation = validation_table(features, references)
     verification = verification_table(features, study.test_sessions, columns)
     sensitivity = sensitivity_table(features, study.test_sessions, columns)

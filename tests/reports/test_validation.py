@@ -87,6 +87,16 @@ def test_the_first_order_synthetic_series_gives_order_one(folder):
     assert math.isnan(table.loc[FALL_RATE, "observed_order"])  # no falls at any timestep
 
 
+def test_a_flag_feature_is_a_fraction_of_strides_in_every_table(folder):
+    study, features, _, references = folder
+    columns = dict(zip(references["feature"], references["per_subject"], strict=True))
+    table = verification_table(features, study.test_sessions, columns).set_index("measure")
+    # The scuff flag is 1 on every fifth stride: its per-subject mean is 0.2 (a median: 0).
+    assert table.loc["scuff", "dt=0.001"] == pytest.approx(0.2)
+    plain = verification_table(features, study.test_sessions, list(columns)).set_index("measure")
+    assert plain.loc["scuff", "dt=0.001"] == 0.0
+
+
 def test_sensitivity_signs_and_sizes_follow_the_synthetic_linear_model(folder):
     study, features, _, references = folder
     columns = list(dict.fromkeys(references["feature"]))
