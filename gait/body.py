@@ -16,23 +16,22 @@ Prosthesis inertial properties (documented choice, not fitted):
     radius of gyration of 0.30 L about the COM, and 70% of the intact foot mass
     with the foot's own geometry.
 
-Prosthetic foot geometry (documented choice; the lever that moves the ground reaction
-force behind the knee, measured in ``../shared/FINDINGS.md`` and by ``kneestudy walk``):
+Prosthetic foot geometry (documented choice, not fitted; the lever that moves the ground
+reaction force behind the knee in loading response):
     The pylon of a prosthetic foot stands over the keel, and the heel of foot and
     shoe reaches further behind it than the calcaneus reaches behind the intact
     ankle; the shoe's heel also sits lower than the forefoot. We put the prosthetic
     heel contact 0.37 foot lengths behind the ankle (intact: 0.22) and 0.038 foot
-    lengths (about 1 cm) below the sole. With the intact geometry the ground
+    lengths (about 1 cm) below the sole. With the intact geometry the walker's ground
     reaction force passes 3-4.5 cm in front of the knee through loading response
     and the knee sits on its extension stop from heel strike to toe-off, which is
     not how users of powered impedance knees walk (they flex about 5-15 degrees in
-    loading response; Azocar et al. 2020, Nat Biomed Eng 4:941-953). With this heel,
-    on the gait parameters tuned for the intact heel, the naive knee yielded 11.4
-    degrees at 19% of the cycle (default subject) but the user fell when the knee's
-    impedances were redrawn every stride; after the retune with this heel
-    (``gait/tuning.py``) the naive knee held its stop to about 15% and peaked at about 6
-    degrees near 29%, and with the intact pre-swing hip cap of the shipped gait
-    (``GaitParameters.healthy_preswing_hip_nm_per_kg``) it yields about 6 degrees at 11%.
+    loading response; Azocar et al. 2020, Nat Biomed Eng 4:941-953). With this heel
+    and the shipped gait, whose intact pre-swing hip cap
+    (``GaitParameters.healthy_preswing_hip_nm_per_kg``) keeps the intact swing hip from
+    pushing the prosthetic foot back, the default subject's naive knee yields about 6
+    degrees at 11% of the cycle (``kneestudy walk``; how earlier gaits fared with this heel:
+    ``gait/tuning_candidates/README.md``).
     The heel extension is a light keel: the foot's COM stays where the intact foot's is.
 """
 

@@ -87,12 +87,13 @@ class GaitParameters:
 
     ``healthy_preswing_hip_nm_per_kg`` caps the intact swing hip's torque, N·m per kg of body
     mass, from the prosthetic heel strike until the trailing intact foot unloads (pre-swing);
-    ``inf`` caps nothing. It is the lever of the credible-amputee issue: uncapped, in double
-    support the swing-hip PD saturates and the prosthetic stance hip answers it on the trunk,
-    pushing the prosthetic foot back, so the GRF passes in front of the knee and the naive knee
-    stays on its stop through loading response. The shipped values are the sixth retune stage
-    with the cap free (``gait/tuning.py``, ``gait/tuning_candidates/``): the naive knee yields
-    in loading response on every tuning body.
+    ``inf`` caps nothing. It is the lever that lets the naive prosthetic knee yield: uncapped, in
+    double support the swing-hip PD saturates and the prosthetic stance hip answers it on the
+    trunk, pushing the prosthetic foot back, so the GRF passes in front of the knee and the naive
+    knee stays on its stop through loading response. The shipped values come from the CMA-ES
+    search with the cap free (``gait/tuning.py``; the candidate
+    ``gait/tuning_candidates/cap_stage6_emphasis.txt``): the naive knee yields in loading
+    response on every tuning body.
     """
 
     swing_flex_s: float = 0.3239

@@ -16,44 +16,16 @@ scores (time and speed targets Froude-scaled by leg length):
 * robustness: with ``randomise_knee`` the prosthetic knee's phase impedances are
   redrawn within ``KNEE_PARAMETER_BOUNDS`` every stride, as an RL agent would.
 
-Needs the optional ``cma`` package (``pip install -e ".[tune]"``). The shipped
-defaults came from a chain of stages, each 10-30 minutes on 2 cores, every stage starting
-from the previous one's best (or a kept one's). Stages 1-3 had the healthy-side objective and the
-intact-shaped prosthetic heel. Stage 4 added the prosthetic-side targets above,
-the prosthetic heel of ``gait.body``, the hard knee stop, the asymmetric user
-parameters and the narrowed stance-equilibrium bounds (``--iterations 45 --strides
-24 --random-strides 40 --sigma 0.2 --population 12 --randomise-knee``; its objective
-differed from this one in four scales: prosthetic stance peak 2 deg, swing peak 3 deg,
-prosthetic heel strike 1.5 deg, heel transient a 0.02 BW margin at 0.05 BW). Stage
-5 is this objective as it stands (``python -m gait.tuning --iterations 35 --strides
-24 --random-strides 60 --sigma 0.12 --population 12 --randomise-knee``). A sixth
-stage with heavier swing-peak, stance-timing and intact-loading terms (20
-iterations, sigma 0.1) found nothing better and was not kept. Two robustness stages
-(``--robustness``: the drawn subjects of ``ROBUSTNESS_SUBJECTS``, who fall on 5-40% of naive
-strides with these defaults, added to the objective; 25 iterations, sigma 0.1, scored in full or
-``--subjects-falls-only``) removed nearly every fall of held-out drawn subjects (8 of 90 walks
-with a fall -> 0 and 2 of 90) but cost the nominal bodies' prosthetic stance flexion (6.3 ->
-3.8-4.4 deg on the default body) and their speed (1.31 -> 1.42-1.44 m/s), so they were not
-kept either (the credible-amputee issue's notes give the figures). Three stages with the
-intact pre-swing hip cap free (``healthy_preswing_hip_nm_per_kg`` from 0.2; the loading-response
-timing, then also the stance-peak size and the swing peak, weighted twice) moved the prosthetic
-stance peak into loading response on every body without a fall, but left swing peaks of 70-75
-degrees, an intact side loaded less than the prosthetic one and (last stage) intact swing peaks
-of 50-53 degrees; not kept (the same notes; the last of them is
-``tuning_candidates/cap_stage4.txt``). Two more stages from it kept the cohort on its feet:
-stage 5 (``--start tuning_candidates/cap_stage4.txt --robustness --subjects-falls-only
---subject-fall-cap 3 --strides 24 --random-strides 60 --sigma 0.1 --population 12
---randomise-knee --iterations 25``, with the ``--emphasis`` terms less the intact stance peak)
-and stage 6, shipped (from stage 5, ``--emphasis``, ``--random-strides 100``, 22 iterations;
-``tuning_candidates/cap_stage6_emphasis.txt``). On 30 default-population subjects (30 naive
-strides each) the shipped stage 6 falls on 0 strides in 900 where the stage before the cap
-fell on 30, and the naive knee of 17 of them (none before) yields in loading response (the
-stance peak at 5-25% of the cycle; cohort median 12.5%);
-it walks slower (1.19 m/s) with a less flexed intact knee (stance peak 8.7 degrees, swing
-53.8) and an intact push-off peak of 0.85 BW (``tuning_candidates/README.md``).
-The best parameters are printed as a ``GaitParameters(...)`` literal to paste into
-``gait/controller.py`` (``--progress-file`` keeps the best so far; ``--start FILE`` goes on
-from one).
+Needs the optional ``cma`` package (``pip install -e ".[tune]"``). A search (10-30 minutes on 2
+cores with the settings of the candidates) starts from the shipped defaults or, with ``--start
+FILE``, from a ``GaitParameters(...)`` literal; ``--progress-file`` keeps the best so far.
+``--emphasis`` counts the targets the shipped gait still misses once more (:func:`emphasis_cost`);
+``--robustness`` adds the drawn subjects of :data:`ROBUSTNESS_SUBJECTS` to the objective
+(``--subjects-falls-only`` scores them by their falls only, ``--subject-fall-cap N`` counts a
+subject's falls at most N times). The best parameters are printed as a ``GaitParameters(...)``
+literal to paste into ``gait/controller.py``. The shipped defaults are the candidate
+``gait/tuning_candidates/cap_stage6_emphasis.txt``; that folder's ``README.md`` gives the
+command of each search that led to it and how the candidates compare.
 """
 
 from __future__ import annotations
@@ -87,11 +59,12 @@ TUNING_BODIES: tuple[tuple[float, float], ...] = (
 
 
 #: Default-population subjects (cohort seed, index in ``cohort.generate(CohortSpec(), ...)``)
-#: that fell on 3-25 of 60 naive strides at every walker seed and day with the stage-5
-#: parameters: one with a soft prosthetic ankle (0.54 of the mean stiffness per kg), two
-#: with their drawn segment proportions (e.g. the HAT's COM 8-9 % lower than nominal).
-#: Stage 6 adds them to the objective so that the controller is robust to the population's
-#: individual variation, not tuned to nominal bodies only.
+#: who fell on 3-25 of 60 naive strides at every walker seed and day with a gait tuned on the
+#: nominal bodies only (the "no cap" column of ``gait/tuning_candidates/README.md``): one
+#: with a soft prosthetic ankle (0.54 of the mean stiffness per kg), two with their drawn
+#: segment proportions (e.g. the HAT's COM 8-9 % lower than nominal). ``--robustness`` adds
+#: them to the objective so that the controller is robust to the population's individual
+#: variation, not tuned to nominal bodies only.
 ROBUSTNESS_SUBJECTS: tuple[tuple[int, int], ...] = ((21, 0), (23, 0), (20261218, 1))
 
 
@@ -200,16 +173,17 @@ def _triple(imp: KneeImpedance) -> tuple[float, float, float]:
 def human_gait_cost(summary: dict, froude: float) -> float:
     """Distance of a walk's summary (``gait.metrics.summarise``) from human gait targets.
 
-    Bands sit inside the gait issues' ranges so that a walker on a band's edge keeps a
-    margin. Healthy side: stride time and speed (Froude-scaled by ``froude``, the square
-    root of the leg-length ratio), knee stance and swing peaks, heel strike, correlation
-    with Winter. Prosthetic side (a powered-knee user): loading-response flexion, toe-off,
-    swing peak and its timing, heel strike, toe scuff. Both feet: a loading and a push-off
-    GRF peak, a valley below both and no heel transient above the loading peak; the intact
-    side loaded at least as much and as long as the prosthetic side (unilateral transfemoral
-    users stand longer on, and load more, the intact limb: e.g. Cutti et al. 2018, J
-    NeuroEng Rehabil, stance and first-peak symmetry of 37 transfemoral users; Schmid-Zalaudek
-    et al. 2022, PMID 35628810, stance time and push-off peak differences in 865 amputees).
+    Bands sit inside the target ranges that the walk tests check (``tests/gait/test_walker.py``)
+    so that a walker on a band's edge keeps a margin. Healthy side: stride time and speed
+    (Froude-scaled by ``froude``, the square root of the leg-length ratio), knee stance and
+    swing peaks, heel strike, correlation with Winter. Prosthetic side (a powered-knee user):
+    loading-response flexion, toe-off, swing peak and its timing, heel strike, toe scuff. Both
+    feet: a loading and a push-off GRF peak, a valley below both and no heel transient above
+    the loading peak; the intact side loaded at least as much and as long as the prosthetic
+    side (unilateral transfemoral users stand longer on, and load more, the intact limb: e.g.
+    Cutti et al. 2018, J NeuroEng Rehabil, stance and first-peak symmetry of 37 transfemoral
+    users; Schmid-Zalaudek et al. 2022, PMID 35628810, stance time and push-off peak
+    differences in 865 amputees).
     """
     healthy = summary["healthy_knee"]
     prosthetic = summary["prosthetic_knee"]
@@ -246,8 +220,8 @@ def emphasis_cost(summary: dict) -> float:
 
     Loading-response timing and size of the prosthetic stance peak, the prosthetic and
     intact swing peaks, the intact stance peak, toe scuff (twice more), the intact push-off
-    peak and the intact side loaded more and longer: the terms that stages with the
-    pre-swing hip cap free traded against each other (see the module docstring).
+    peak and the intact side loaded more and longer: the terms that searches with the
+    pre-swing hip cap free trade against each other (``gait/tuning_candidates/README.md``).
     """
     prosthetic, healthy = summary["prosthetic_knee"], summary["healthy_knee"]
     intact, prosthesis = summary["healthy_foot"], summary["prosthetic_foot"]

@@ -732,13 +732,13 @@ and seal nothing.
 
 What an informed analyst can still infer from the open files is the outcomes themselves: a
 learning arm's session outcomes may trend across days and differ from the other arm's, which is
-the effect the study measures. On main before this design the stride-to-stride SD of the open
-per-stride knee RMSE, speed and knee curves named the RL code in 8 of 8 studies; those are
-sealed now. Before that, too, the key itself followed from the study seed, which the open
-manifest holds: one call to `protocols.expand` on the manifest's protocol text named the agent's
-code. It is drawn now from an allocation secret sealed beside it (`sealed/allocation_key.json`),
-so whoever runs a study must keep `sealed/` (or the secret) from the analyst, as a trial's
-unblinded statistician keeps the randomisation list. The hashes detect a table altered after the
+the effect the study measures. The stride-to-stride SD of the per-stride knee RMSE, speed and
+knee curves would name the RL code (it did in 8 of 8 studies while they were open), so they are
+sealed. The key is not drawn from the study seed, which the open manifest holds (one call to
+`protocols.expand` on the manifest's protocol text would then name the agent's code), but from
+an allocation secret sealed beside it (the nonce of `sealed/allocation_key.json`), so whoever
+runs a study must keep `sealed/` (or the secret) from the analyst, as a trial's unblinded
+statistician keeps the randomisation list. The hashes detect a table altered after the
 run, not a forger who rewrites the manifest too (no secret signs it). A live watcher of a run
 sees how long each job takes, and the operator who passes `--allocation-secret` knows the key.
 
@@ -824,9 +824,12 @@ What blinding cannot hide: the session outcomes (knee RMSE, falls, speed, the me
 are open, as in any blinded trial, and differ between the arms as much as the arms differ. So
 does how many strides a discontinued session walked: the naive controller is checked for safety
 after each batch, while an agent that fails inside a batch (its weights diverge) stops at that
-stride. And the design is seeded: whoever re-expands the protocol in `manifest.json` with
-the toolkit (`protocols.expand(...).allocation_key`) derives the key, as anyone holding a
-trial's randomisation seed could; a blinded analyst must not do that.
+stride. The key is not in the open files: re-expanding the protocol in `manifest.json` with
+the toolkit (`protocols.expand(...)`) draws a fresh allocation secret and so a key that tells
+nothing of the study's. Only the secret (the nonce in `sealed/allocation_key.json`) gives the
+study's key again (`protocols.expand(..., allocation_secret=NONCE).allocation_key`, or
+`kneestudy run --allocation-secret NONCE`), as a trial's randomisation list does; a blinded
+analyst must not hold it.
 
 ## `jobs/`
 The runner's finished-job files (one per job, written atomically; `sealed/jobs/` in a blinded

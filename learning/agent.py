@@ -26,7 +26,7 @@ Actions are scaled deviations from the naive impedances (:mod:`learning.actions`
 weights are :func:`learning.qfunction.naive_q_matrix` (``S / (1 - γ)`` on the state block,
 ``R_u + I`` on the action block), so ``u = 0``, the naive controller, is greedy before learning.
 
-Stabilisers (:data:`Q_OPTIONS`, the issue's "facts established" for the walker): Gauss-Newton
+Stabilisers (:data:`Q_OPTIONS`, what keeps the learner stable on the walker): Gauss-Newton
 gradient preconditioning, a small ridge pulling toward the initial weights (a prior of fixed
 total weight, :data:`PRIOR_STRENGTH`), the bootstrapped
 ``min Q`` clipped at 0 (costs are non-negative), and a floor of 0.01 (the scale of ``R_u``) on the

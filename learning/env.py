@@ -134,11 +134,11 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
     `restart()` are bit-identical to a freshly built walker's first strides, and the first lies
     within the gait's own stride-to-stride variation (1.5° RMS from the mean curve, against
     0.4-2.2° over the next 20 strides); walking it gives the first observation the episode's own
-    noise. Strides simulated per reset, measured on `gait.Walker` with the defaults: 13 in v0
-    (standing start, 6 walker warm-up, 6 env warm-up, a new walker every reset); now 1 on a reset
-    that reuses the walker and 8 on one that builds it. A factory walker without a `restart`
-    method is built anew at every reset from `walker_seed` (the `episode_seed` of `info` is then
-    that seed), followed by the same `warmup_strides`.
+    noise. Strides simulated per reset, measured on `gait.Walker` with the defaults: 1 on a reset
+    that reuses the walker and 8 on one that builds it (standing start, 6 walker warm-up, 1 env
+    warm-up). A factory walker without a `restart` method is built anew at every reset from
+    `walker_seed` (the `episode_seed` of `info` is then that seed), followed by the same
+    `warmup_strides`.
 
     `info` of `reset`: `walker_seed`, `episode_seed`, `walker_built` (this reset built the walker),
     `warmup_strides` (naive strides walked after the restart) and `knee_rmse_deg` (deg, of the

@@ -42,7 +42,7 @@ def default_walk(default_subject):
 
 
 def _healthy_side_failures(summary: dict) -> list[str]:
-    """Where a walk's healthy side leaves the human ranges of the gait issues."""
+    """Where a walk's healthy side leaves the ranges of human gait."""
     healthy = summary["healthy_knee"]
     checks = {
         "falls": summary["falls"] == 0,
@@ -57,7 +57,7 @@ def _healthy_side_failures(summary: dict) -> list[str]:
 
 
 def _prosthetic_side_failures(summary: dict) -> list[str]:
-    """Where a walk's prosthetic side leaves the powered-knee-user ranges (items 1-3)."""
+    """Where a walk's prosthetic side leaves the powered-knee-user ranges (groups 1-3)."""
     knee = summary["prosthetic_knee"]
     checks = {
         # 1. A yielding stance: loading-response flexion of 5-15 degrees.
@@ -91,19 +91,21 @@ def _prosthetic_side_failures(summary: dict) -> list[str]:
     return [name for name, ok in checks.items() if not ok]
 
 
-#: Targets of the credible-amputee issue (issue 9) that the walker does not reach yet, per
-#: (height m, mass kg): measured on the shipped defaults and listed in that issue's closing
-#: note. The walk tests check every other target, and the strict expected failures below
-#: turn red the day a listed target is reached, so that it moves into the checked set.
+#: Targets of a powered-knee user's gait (``_healthy_side_failures`` and
+#: ``_prosthetic_side_failures``) that the walker does not reach yet, per (height m, mass kg),
+#: measured on the shipped defaults. The walk tests check every other target, and the strict
+#: expected failures below turn red the day a listed target is reached, so that it moves into
+#: the checked set.
 NOT_YET_REACHED: dict[tuple[float, float], set[str]] = {
     # Swing peak 71.9 deg; intact push-off 0.83 BW; intact GRF peak 1.06 BW vs prosthetic
     # 1.12 BW (kneestudy walk --strides 200 --seed 0). The other bodies' figures below were
-    # measured at commit bb47bbd, before the day-speed offset followed the subject.
+    # measured at commit bb47bbd, where the day-speed offset followed the walker's seed.
     (1.75, 75.0): {"swing peak", "healthy_foot push-off peak", "intact side loaded more"},
     # Swing peak 70.5 deg; toe scuff on 18% of strides; intact heel transient 1.05 BW above
     # its 1.05 BW loading peak; intact push-off 0.82 BW; intact GRF peak 1.05 vs 1.15 BW.
-    # (Stride time, the loading-response peak and the prosthetic heel transient reached;
-    # the toe scuff and the intact heel transient lost with the sixth stage.)
+    # (Stride time, the loading-response peak and the prosthetic heel transient reached; the
+    # toe scuff and the intact heel transient, reached by the candidate before the shipped one,
+    # missed: gait/tuning_candidates/README.md.)
     (1.50, 45.0): {
         "swing peak",
         "toe scuff",
@@ -227,10 +229,11 @@ def test_the_knee_responds_to_swing_extension(default_subject):
 BODIES = [(1.75, 75.0), (1.50, 45.0), (2.00, 130.0)]
 
 
-#: Bodies and seeds on which random-knee walking falls more than once in 200 strides, measured:
-#: since a subject's day-speed offset follows the subject (not the seed) and the stance
-#: stiffness and equilibrium caps are the published ones (286.5 N·m/rad, 13 and 16 deg).
-#: With the old caps the 1.50/45 body at seed 1 fell 3 times (the day change alone).
+#: Bodies and seeds on which random-knee walking falls more than once in 200 strides, measured
+#: with the day-speed offset that follows the subject (not the seed) and the published stance
+#: stiffness and equilibrium caps (286.5 N·m/rad, 13 and 16 deg). The reasons also give the
+#: falls with the narrower stance caps the bounds had before ("the old stance caps"); with
+#: them the 1.50/45 body at seed 1 fell 3 times (the change of the day-speed offset alone).
 ROBUST_NOT_YET_REACHED = {
     (1.75, 75.0, 3): "3 falls in 200 random-knee strides (1 with the old stance caps)",
     (1.50, 45.0, 1): "2 falls in 200 random-knee strides (3 with the old stance caps)",
@@ -402,7 +405,7 @@ def test_restart_replays_the_same_strides_and_reseeds_on_request(default_subject
 
 
 def test_a_preswing_cap_on_the_intact_hip_lets_the_prosthetic_knee_yield(default_subject):
-    # The lever of the credible-amputee issue: without the saturated intact swing hip in double
+    # The lever that lets the naive knee yield: without the saturated intact swing hip in double
     # support, the GRF passes behind the prosthetic knee and it flexes in loading response.
     def stance(params: GaitParameters) -> dict:
         walk = Walker(default_subject, seed=0, gait=params).walk(30)
