@@ -11,7 +11,7 @@ seconds); the imports are timed in a fresh interpreter.
 
     python benchmarks/bench_study.py [PROTOCOL] [--repeats 2] [--json]
 
-Goal (the throughput issue): measured / ideal <= 1.15 serially on a quiet machine.
+Goal: measured / ideal <= 1.15 serially on a quiet machine.
 """
 
 from __future__ import annotations

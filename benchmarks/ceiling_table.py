@@ -28,7 +28,7 @@ from typing import Any
 import numpy as np
 
 PHASE_SETS: tuple[tuple[str, ...], ...] = (("stf", "ste", "swf", "swe"), ("swf", "swe"), ("swe",))
-#: Seed of every search (as the measurements the issues quote).
+#: Seed of every search (the one behind the ceiling figures in the README).
 SEED = 11
 #: Strides of the window analysis, per setting.
 WINDOW_STRIDES = 200

@@ -153,7 +153,7 @@ def test_default_and_extreme_bodies_walk_like_powered_knee_users(body_summaries,
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="issue 9: targets in NOT_YET_REACHED not reached yet")
+@pytest.mark.xfail(strict=True, reason="the targets in NOT_YET_REACHED are not reached yet")
 @pytest.mark.parametrize("body", list(BODY_WALKS))
 def test_default_and_extreme_bodies_reach_every_target(body_summaries, body):
     assert _all_failures(body_summaries[body]) == set()
@@ -193,7 +193,7 @@ def test_a_default_cohort_walks():
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "issue 9: 10 of 10 subjects miss a target (4 do not yield in loading response, 6 swing "
+        "10 of 10 subjects miss a target (4 do not yield in loading response, 6 swing "
         "above 70 deg, 10 have an intact push-off below 1 BW)"
     ),
 )
