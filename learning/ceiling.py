@@ -21,16 +21,24 @@ scores the same), not much less noisy: on the default subject the SD of the diff
 nearby settings' 40-stride scores is 0.096° under CRN and 0.107° without
 (``benchmarks/ceiling_noise.py``).
 
-The search runs generations until it has converged (its best score improved by less than
-:data:`STALL_TOLERANCE_DEG` over :data:`STALL_GENERATIONS` generations in a row, or CMA-ES stopped
-by itself) or its budget is spent; the default budget holds :data:`GENERATIONS_PER_PHASE`
+The search runs generations until it has converged (the median score of a generation improved
+on the earlier generations' best median by less than :data:`STALL_TOLERANCE_DEG` for
+:data:`STALL_GENERATIONS` generations in a row, or CMA-ES stopped by itself) or its budget is
+spent; the default budget holds :data:`GENERATIONS_PER_PHASE`
 generations per tuned phase, at least :data:`MIN_BUDGET_GENERATIONS` (the search space grows
 with the phases, and so does the number of generations CMA-ES needs). ``stop_reason`` says which
 ended it.
 
-The search's best score is optimistic (it is the minimum of noisy scores), so the returned
-``rmse_deg`` and ``rmse_naive_deg`` come from a re-evaluation of the best and the naive setting on
-a fresh noise stream (``walker.restart(seed=...)``, the same one for both). Each re-evaluation
+The search's best score is optimistic (it is the minimum of many noisy scores), and so is a stall
+rule on it: a lucky draw early on holds the best still while the search is still improving
+(measured: learners that recommend a CMA-ES mean beat a best-candidate ceiling by up to 0.9° on
+the same strides). So convergence is judged on the generation's median, and the setting returned
+is chosen between two on a selection stream: the best-scored candidate and the distribution's
+mean (``xfavorite``, what a noisy CMA-ES estimates the optimum by), each walked as a learner's
+evaluation walks (a fall counts against it first, then the mean RMSE). The returned ``rmse_deg``
+and ``rmse_naive_deg`` come from a re-evaluation of the chosen and the naive setting on another
+fresh noise stream (``walker.restart(seed=...)``, the same one for both), so the choice does not
+flatter the reported figure. Each re-evaluation
 walks the naive warm-up every learner's evaluation walks (:data:`EVAL_WARMUP_STRIDES`), then as
 many scored strides as give each mean a standard error of about :data:`TARGET_SE_DEG` (sized from
 the naive setting's per-stride SD in the search, within ``eval_strides`` and
@@ -97,9 +105,11 @@ SETTLE_STRIDES = 1
 FALL_PENALTY_DEG = 100.0
 
 #: CMA-ES's initial SD in every coordinate, as a fraction of the box's side in that coordinate
-#: (``sigma0`` with ``CMA_stds`` = the sides): wide enough to reach the box's far side in a few
-#: generations from naive, narrow enough that few first candidates land on a bound.
-SIGMA0_BOX_FRACTION = 0.25
+#: (``sigma0`` with ``CMA_stds`` = the sides). The landscape has more than one basin: on the
+#: default subject (four phases, seed 11, the learners' evaluation strides) a search from naive
+#: at 0.25 stalled in a soft-swing-extension basin at 6.51° (11 generations), below which a
+#: CMA-ES *learner* found 5.59° in a stiff, damped one; at 0.5 the search reached 5.55° there.
+SIGMA0_BOX_FRACTION = 0.5
 
 #: A coordinate within this fraction of the box's side from a bound sits on it
 #: (:meth:`BestFixed.on_bounds`).
@@ -108,11 +118,13 @@ BOUND_TOLERANCE = 0.02
 #: Generations of CMA-ES the budget must hold at least.
 MIN_GENERATIONS = 2
 
-#: The search has converged when its best score improved by less than this, deg (below the
-#: 0.077° SD of a 40-stride mean: a lucky draw alone rarely moves it that far) ...
+#: The search has converged when a generation's median score improved on the best median of the
+#: earlier generations by less than this, deg (the median of 11 scores, each with the 0.077° SD
+#: of a 40-stride mean, moves about 0.03° by chance) ...
 STALL_TOLERANCE_DEG = 0.05
-#: ... over this many generations in a row.
-STALL_GENERATIONS = 4
+#: ... over this many generations in a row (4 stopped a search of the quadratic test walker on
+#: a plateau 0.13° above its floor; 6 did not, on three seeds).
+STALL_GENERATIONS = 6
 #: Generations per tuned phase that :func:`default_budget_strides` holds, and the fewest it holds
 #: for any phase set. Measured on four bodies (``benchmarks/ceiling_table.py``): with 6 per
 #: phase, the four-phase searches stalled after 9-18 generations, while 2 of 4 one-phase (7
@@ -130,6 +142,9 @@ TARGET_SE_DEG = 0.05
 #: Most scored strides of each setting in the re-evaluation (the per-stride SD of the default
 #: subject, 0.75°, needs 225 for :data:`TARGET_SE_DEG`).
 MAX_FINAL_STRIDES = 400
+#: Settings walked after the search: the best candidate and the distribution's mean on the
+#: selection stream, then the chosen and the naive setting on the reporting stream.
+FINAL_WALKS = 4
 
 FloatArray = NDArray[np.float64]
 
@@ -149,8 +164,11 @@ class BestFixed:
         rmse_naive_se_deg: the same for ``rmse_naive_deg``, deg.
         improvement_se_deg: standard error of :attr:`improvement_deg` from the per-stride
             differences of the two re-evaluations (paired by stride: the same noise stream), deg.
-        search_rmse_deg: the best setting's score in the search, deg (optimistic: the lowest of
-            many noisy scores).
+        search_rmse_deg: the best candidate's score in the search, deg (optimistic: the lowest
+            of many noisy scores).
+        solution: which setting was chosen on the selection stream: ``"mean"`` (the CMA-ES
+            distribution's mean) or ``"best candidate"`` (the best-scored one; also when the
+            search ran no generation).
         eval_strides: scored strides per candidate in the search.
         final_strides: scored strides of each setting in the re-evaluation (after
             ``final_warmup_strides`` naive ones).
@@ -158,12 +176,14 @@ class BestFixed:
             (:data:`EVAL_WARMUP_STRIDES`; more after a fall).
         evaluations: candidates scored in the search, the naive setting included.
         generations: CMA-ES generations.
-        stop_reason: what ended the search: ``"stall"`` (converged: the best score moved less
-            than :data:`STALL_TOLERANCE_DEG` in :data:`STALL_GENERATIONS` generations),
+        stop_reason: what ended the search: ``"stall"`` (converged: no generation's median
+            score beat the earlier best median by :data:`STALL_TOLERANCE_DEG` in
+            :data:`STALL_GENERATIONS` generations),
             ``"cma:<criterion>"`` (CMA-ES stopped by itself) or ``"budget"`` (not converged).
-        falls: candidates that fell in the search plus strides that fell in the re-evaluation.
-        strides_spent: every stride walked: the walker's warm-up, the search and the
-            re-evaluation (settling strides included).
+        falls: candidates that fell in the search plus strides that fell in the selection and
+            the re-evaluation.
+        strides_spent: every stride walked: the walker's warm-up, the search, the selection and
+            the re-evaluation (settling strides included).
         budget_strides: the budget it was given (or the default for the phases).
         seed: the seed it was given.
         day: the session day its walker walked (``gait.days``).
@@ -178,6 +198,7 @@ class BestFixed:
     rmse_naive_se_deg: float
     improvement_se_deg: float
     search_rmse_deg: float
+    solution: str
     eval_strides: int
     final_strides: int
     final_warmup_strides: int
@@ -242,6 +263,7 @@ class BestFixed:
             "rmse_naive_se_deg": self.rmse_naive_se_deg,
             "improvement_se_deg": self.improvement_se_deg,
             "search_rmse_deg": self.search_rmse_deg,
+            "solution": self.solution,
             "eval_strides": self.eval_strides,
             "final_strides": self.final_strides,
             "final_warmup_strides": self.final_warmup_strides,
@@ -274,7 +296,8 @@ class BestFixed:
             )
         lines.append(
             f"  {self.evaluations} candidates x {self.eval_strides} strides in "
-            f"{self.generations} generations (stopped: {self.stop_reason}), {self.falls} falls, "
+            f"{self.generations} generations (stopped: {self.stop_reason}; chosen: the "
+            f"{self.solution}), {self.falls} falls, "
             f"{self.strides_spent}/{self.budget_strides} strides"
         )
         for contact in self.on_bounds():
@@ -303,8 +326,8 @@ def minimum_budget_strides(
     warmup_strides: int = 1 + WARMUP_STRIDES,
 ) -> int:
     """The smallest ``budget_strides`` :func:`best_fixed` accepts (checkable before any walking):
-    the walker's warm-up, the naive score, :data:`MIN_GENERATIONS` generations and the
-    re-evaluation of two settings at ``eval_strides`` scored strides each.
+    the walker's warm-up, the naive score, :data:`MIN_GENERATIONS` generations, the selection
+    between two settings and the re-evaluation of two, at ``eval_strides`` scored strides each.
 
     Args:
         phases: the tuned phases.
@@ -313,7 +336,7 @@ def minimum_budget_strides(
     """
     popsize = _popsize(3 * len(check_phases(phases)))
     per_candidate = SETTLE_STRIDES + int(eval_strides)
-    final = 2 * (EVAL_WARMUP_STRIDES + int(eval_strides))
+    final = FINAL_WALKS * (EVAL_WARMUP_STRIDES + int(eval_strides))
     return warmup_strides + per_candidate * (1 + MIN_GENERATIONS * popsize) + final
 
 
@@ -325,15 +348,16 @@ def default_budget_strides(
 ) -> int:
     """The budget :func:`best_fixed` gets by default: the walker's warm-up, the naive score,
     :data:`GENERATIONS_PER_PHASE` generations per tuned phase (at least
-    :data:`MIN_BUDGET_GENERATIONS`) and the largest re-evaluation (2 x
-    (:data:`EVAL_WARMUP_STRIDES` + :data:`MAX_FINAL_STRIDES`)): 5,452 strides for one phase,
-    6,764 for two, 11,684 for four (at most: a converged search stops sooner).
+    :data:`MIN_BUDGET_GENERATIONS`) and the largest selection and re-evaluation
+    (:data:`FINAL_WALKS` x (:data:`EVAL_WARMUP_STRIDES` + :data:`MAX_FINAL_STRIDES`)): 6,264
+    strides for one phase, 7,576 for two, 12,496 for four (at most: a converged search stops
+    sooner).
     """
     tuned = check_phases(phases)
     popsize = _popsize(3 * len(tuned))
     per_candidate = SETTLE_STRIDES + int(eval_strides)
     generations = max(MIN_BUDGET_GENERATIONS, GENERATIONS_PER_PHASE * len(tuned))
-    final = 2 * (EVAL_WARMUP_STRIDES + max(MAX_FINAL_STRIDES, int(eval_strides)))
+    final = FINAL_WALKS * (EVAL_WARMUP_STRIDES + max(MAX_FINAL_STRIDES, int(eval_strides)))
     return warmup_strides + per_candidate * (1 + generations * popsize) + final
 
 
@@ -474,15 +498,17 @@ def best_fixed(
     each coordinate and CMA-ES's default population ``4 + ⌊3 ln m⌋`` (7 for one phase, 11 for
     four). It runs generations until the search converges (see the module docstring), CMA-ES
     stops by itself, or one more generation, scored in full, would leave no room for the
-    re-evaluation. The best-scored candidate (possibly the naive one) is then re-evaluated,
-    together with the naive setting, on one fresh noise stream, each after the naive
-    evaluation warm-up and for the strides that give its mean a standard error of about
-    :data:`TARGET_SE_DEG` (at least ``eval_strides``; fewer if the budget runs out).
+    selection and the re-evaluation. The best-scored candidate (possibly the naive one) and the
+    distribution's mean are walked on a selection stream and the better kept (fewer falls, then
+    the lower mean RMSE); it is then re-evaluated, together with the naive setting, on another
+    fresh noise stream. Every such walk starts with the naive evaluation warm-up and scores the
+    strides that give its mean a standard error of about :data:`TARGET_SE_DEG` (at least
+    ``eval_strides``; fewer if the budget runs out).
 
-    Randomness: ``numpy.random.SeedSequence(seed)`` spawns three children: the walker's seed,
+    Randomness: ``numpy.random.SeedSequence(seed)`` spawns four children: the walker's seed,
     the generator behind CMA-ES's normal draws (passed as its ``randn`` option, so CMA-ES never
-    seeds numpy's global generator) and the re-evaluation stream's seed. The same arguments
-    give the same result.
+    seeds numpy's global generator), the re-evaluation stream's seed and the selection
+    stream's. The same arguments give the same result.
 
     Args:
         subject: a ``cohort.Subject`` (or what ``walker_factory`` takes).
@@ -522,7 +548,9 @@ def best_fixed(
     budget = _check_count(budget_strides, "budget_strides", 1)
     target = check_target(normative_knee_deg() if target_deg is None else target_deg)
 
-    walker_seq, cma_seq, final_seq = np.random.SeedSequence(seed).spawn(3)
+    # spawn(4)'s first three children are spawn(3)'s: the walker, the search and the reporting
+    # stream are those of a search that chose no solution; the fourth is the selection stream.
+    walker_seq, cma_seq, final_seq, select_seq = np.random.SeedSequence(seed).spawn(4)
     if walker_factory is None:
         walker = Walker(subject, seed=seed_word(walker_seq, bits=32), day=day)
     else:
@@ -535,8 +563,9 @@ def best_fixed(
     if budget < needed:
         raise InputError(
             f"= {budget} cannot hold the warm-up ({warmup}), the naive score, {MIN_GENERATIONS} "
-            f"CMA-ES generations of {popsize} candidates and the re-evaluation of 2 settings at "
-            f"{EVAL_WARMUP_STRIDES} + {n_eval} strides each; expected at least {needed} "
+            f"CMA-ES generations of {popsize} candidates, and the selection and the re-evaluation "
+            f"of 2 settings each at {EVAL_WARMUP_STRIDES} + {n_eval} strides a walk; expected at "
+            f"least {needed} "
             "(or fewer eval_strides)",
             field="budget_strides",
         )
@@ -560,13 +589,15 @@ def best_fixed(
     best_score, fell = scorer.search_score(naive, n_eval)
     # The re-evaluation is sized now, from the naive setting's stride-to-stride spread, so that
     # the search knows what to leave for it; the minimum budget always leaves ``n_eval``.
-    room = (budget - warmup - scorer.strides - MIN_GENERATIONS * popsize * per_candidate) // 2
+    room = (
+        budget - warmup - scorer.strides - MIN_GENERATIONS * popsize * per_candidate
+    ) // FINAL_WALKS
     final_strides = max(
         n_eval, min(_final_strides_for(scorer.last_rmse, n_eval), room - EVAL_WARMUP_STRIDES)
     )
-    reserve = 2 * (EVAL_WARMUP_STRIDES + final_strides)
+    reserve = FINAL_WALKS * (EVAL_WARMUP_STRIDES + final_strides)
     falls, evaluations, generations = int(fell), 1, 0
-    best_by_generation = [best_score]
+    medians: list[float] = []
     stop_reason = "budget"
     while warmup + scorer.strides + popsize * per_candidate + reserve <= budget:
         if es.stop():
@@ -584,15 +615,30 @@ def best_fixed(
         es.tell(candidates, scores)
         evaluations += len(candidates)
         generations += 1
-        best_by_generation.append(best_score)
+        medians.append(float(np.median(scores)))
         if on_generation is not None:
             on_generation(warmup + scorer.strides, budget, float(best_score))
         if (
-            generations >= max(MIN_GENERATIONS, STALL_GENERATIONS)
-            and best_by_generation[-1 - STALL_GENERATIONS] - best_score < STALL_TOLERANCE_DEG
+            generations > max(MIN_GENERATIONS, STALL_GENERATIONS)
+            and min(medians[:-STALL_GENERATIONS]) - min(medians[-STALL_GENERATIONS:])
+            < STALL_TOLERANCE_DEG
         ):
             stop_reason = "stall"
             break
+
+    chosen, solution = best_action, "best candidate"
+    if generations:
+        mean_action = scaling.clip(np.asarray(es.result.xfavorite, dtype=float))
+        select_seed = seed_word(select_seq, bits=32)
+        ranks = []
+        for action in (best_action, mean_action):
+            walked, _ = scorer.final_rmse(action, final_strides, select_seed)
+            fallen = int(np.sum(~np.isfinite(walked)))
+            falls += fallen
+            ranks.append((fallen, _mean_and_se(walked)[0]))
+        if ranks[1] <= ranks[0]:
+            chosen, solution = mean_action, "mean"
+    best_action = chosen
 
     final_seed = seed_word(final_seq, bits=32)
     best_rmse, best_warmup = scorer.final_rmse(best_action, final_strides, final_seed)
@@ -611,6 +657,7 @@ def best_fixed(
         rmse_naive_se_deg=rmse_naive_se,
         improvement_se_deg=improvement_se,
         search_rmse_deg=float(best_score),
+        solution=solution,
         eval_strides=n_eval,
         final_strides=final_strides,
         final_warmup_strides=best_warmup,

@@ -83,7 +83,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         help=(
             "stride budget of the search for the best fixed setting of the tuned phases, the "
             "learner's ceiling (CMA-ES to convergence, learning.best_fixed; default the "
-            "phases' default budget, 5452 strides for one phase, 11684 for four; 0: skip)"
+            "phases' default budget, 6264 strides for one phase, 12496 for four; 0: skip)"
         ),
     )
     parser.add_argument(

@@ -17,6 +17,7 @@ from learning import BestFixed, best_fixed
 from learning.actions import ActionScaling
 from learning.ceiling import (
     EVAL_WARMUP_STRIDES,
+    FINAL_WALKS,
     MAX_FINAL_STRIDES,
     SETTLE_STRIDES,
     STALL_GENERATIONS,
@@ -89,7 +90,8 @@ def run(**kwargs: Any) -> tuple[BestFixed, list[QuadraticWalker]]:
         return made[-1]
 
     kwargs.setdefault("seed", 0)
-    kwargs.setdefault("budget_strides", 1500)
+    # The search starts wide (half the box's side): it needs about 30 generations here.
+    kwargs.setdefault("budget_strides", 2500)
     kwargs.setdefault("eval_strides", 10)
     return best_fixed(None, walker_factory=factory, **kwargs), made
 
@@ -116,23 +118,24 @@ def test_spends_at_most_the_budget_and_counts_every_stride() -> None:
     result, (walker,) = run(budget_strides=800)
     assert result.strides_spent == walker.n_strides <= 800
     assert result.budget_strides == 800
-    # Every candidate and both re-evaluations start with a restart.
-    assert walker.n_restarts == result.evaluations + 2
+    # Every candidate, both selection walks and both re-evaluations start with a restart.
+    assert walker.n_restarts == result.evaluations + FINAL_WALKS == result.evaluations + 4
     assert result.evaluations == 1 + 7 * result.generations
-    # Each re-evaluation walks the naive warm-up of a learner's evaluation, then its strides.
+    # Each of those walks starts with the naive warm-up of a learner's evaluation.
     assert result.final_warmup_strides == EVAL_WARMUP_STRIDES
     search = result.evaluations * (SETTLE_STRIDES + result.eval_strides)
-    assert result.strides_spent == search + 2 * (EVAL_WARMUP_STRIDES + result.final_strides)
+    final = FINAL_WALKS * (EVAL_WARMUP_STRIDES + result.final_strides)
+    assert result.strides_spent == search + final
     assert result.final_strides >= result.eval_strides
     # 800 strides end the search before it converges: less than one more generation is left.
     assert result.stop_reason == "budget" and not result.converged
     assert 800 - result.strides_spent < 7 * 11
 
 
-def test_stops_when_the_best_stalls() -> None:
+def test_stops_when_the_median_stalls() -> None:
     result, (walker,) = run(budget_strides=20_000)
     assert result.stop_reason == "stall" and result.converged
-    assert result.generations >= STALL_GENERATIONS
+    assert result.generations > STALL_GENERATIONS
     assert walker.n_strides == result.strides_spent < 20_000
     np.testing.assert_allclose(result.action, OPTIMUM, atol=0.1)
 
@@ -140,8 +143,8 @@ def test_stops_when_the_best_stalls() -> None:
 def test_the_default_budget_grows_with_the_phases() -> None:
     one, four = default_budget_strides(("swe",)), default_budget_strides(PHASES)
     assert minimum_budget_strides(("swe",)) < one < four
-    # 7 + 41 x (1 + 16 x 7) + 2 x (6 + 400) and 7 + 41 x (1 + 24 x 11) + 2 x (6 + 400).
-    assert (one, four) == (5452, 11684)
+    # 7 + 41 x (1 + 16 x 7) + 4 x (6 + 400) and 7 + 41 x (1 + 24 x 11) + 4 x (6 + 400).
+    assert (one, four) == (6264, 12496)
 
 
 def test_the_re_evaluation_is_sized_for_its_standard_error() -> None:
@@ -219,8 +222,9 @@ def test_summary_and_dict() -> None:
         ({"eval_strides": 0}, "eval_strides must be an integer >= 1, got 0"),
         ({"budget_strides": 0}, "budget_strides must be an integer >= 1, got 0"),
         ({"target_deg": np.zeros(100)}, "target_deg must be 101 finite knee angles"),
-        # naive 11 + 2 generations x 7 x 11 + re-evaluation 2 x (6 warm-up + 10) = 197 strides.
-        ({"budget_strides": 196}, "expected at least 197"),
+        # naive 11 + 2 generations x 7 x 11 + selection and re-evaluation 4 x (6 warm-up + 10)
+        # = 229 strides.
+        ({"budget_strides": 228}, "expected at least 229"),
         ({"day": -1}, "day must be an integer >= 0, got -1"),
     ],
 )
@@ -250,3 +254,13 @@ def test_a_setting_on_a_bound_is_reported_with_the_bounds_basis() -> None:
     assert "on the high bound of swe stiffness_nm_per_rad" in result.summary()
     inside, _ = run(budget_strides=3000)
     assert inside.on_bounds() == []
+
+
+def test_the_solution_is_the_better_of_the_mean_and_the_best_candidate() -> None:
+    # Noisier strides than the default: the best candidate is a lucky draw, the mean is not.
+    result, _ = run(walker_kwargs={"noise_sd_deg": 3.0}, budget_strides=3000)
+    assert result.solution in ("mean", "best candidate")
+    np.testing.assert_allclose(result.action, OPTIMUM, atol=0.15)
+    # A search with no generation has no mean to offer.
+    first = run(budget_strides=minimum_budget_strides(("swe",), eval_strides=10))[0]
+    assert first.generations >= 2

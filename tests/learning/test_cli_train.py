@@ -67,7 +67,7 @@ def test_json_has_every_documented_key_and_the_agent_is_saved(tmp_path, capsys):
         (["--subject", "S001"], "--cohort and --subject go together"),
         (["--phases", "swf,swx"], "--phases has unknown phase(s) ['swx']"),
         (["--phases", "swe,swe"], "--phases repeats a phase: ['swe', 'swe']"),
-        (["--ceiling-strides", "500"], "--ceiling-strides must be 0 (no ceiling) or at least 714"),
+        (["--ceiling-strides", "500"], "--ceiling-strides must be 0 (no ceiling) or at least 806"),
     ],
 )
 def test_bad_arguments_exit_2_with_one_line(args, message, capsys):
@@ -91,11 +91,11 @@ def test_phases_choose_the_tuned_phases(capsys):
 
 @pytest.mark.slow
 def test_the_ceiling_is_walked_on_the_evaluation_strides(capsys):
-    args = ["train", "--strides", "100", "--eval-strides", "20", "--ceiling-strides", "714"]
+    args = ["train", "--strides", "100", "--eval-strides", "20", "--ceiling-strides", "806"]
     assert main([*args, "--json"]) == 0
     result = json.loads(capsys.readouterr().out)
     best = result["best_fixed"]
-    assert best["strides_spent"] <= 714 and len(best["action"]) == 3
+    assert best["strides_spent"] <= 806 and len(best["action"]) == 3
     assert 3.0 < result["rmse_best_fixed_deg"] < 40.0
     room = result["rmse_naive_deg"] - result["rmse_best_fixed_deg"]
     gain = result["rmse_naive_deg"] - result["rmse_learned_deg"]

@@ -151,7 +151,7 @@ def test_a_learner_tunes_all_four_phases_to_the_optimums_neighbourhood(name, str
 
 
 def test_best_fixed_finds_the_synthetic_optimum():
-    with pytest.raises(InputError, match="must be an integer >= 714") as caught:
+    with pytest.raises(InputError, match="must be an integer >= 806") as caught:
         _tuner("best_fixed", {"search_strides": 600})
     assert caught.value.field == "params.search_strides"
     tuner = _tuner("best_fixed", {"search_strides": 1500})

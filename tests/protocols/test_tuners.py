@@ -202,7 +202,7 @@ protocol:
     - {name: cmaes, params: {strides_per_setting: 5}}
     - {name: bayesopt, params: {n_initial: 2, strides_per_setting: 5}}
     - {name: expert_rules, params: {strides_per_setting: 5}}
-    - {name: best_fixed, params: {search_strides: 714}}
+    - {name: best_fixed, params: {search_strides: 806}}
   strides: 20
   eval_strides: 10
 """
