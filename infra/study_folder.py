@@ -723,12 +723,15 @@ detail (every per-stride measurement), the knee curves' SDs, the discontinuation
 the job files. Its open files hold only what the blinded primary analysis needs: each session's
 outcomes (`sessions.csv`) and mean knee curve (`knee_curves.csv`), with the same columns, the
 same kinds of rows and as many of them for both arm codes. `manifest.json` records the SHA-256
-of every sealed file and, once the run ends, of every open table (`open_sha256`). A blinded
-report reads the open files only; `--unblind` checks each sealed file and each open table
-against the manifest before it reads any. `sealed/` is readable by its owner only (mode 0700),
-and the run pads the sealed job files to one size (an agent's record is larger). The console
-shows no discontinuation reason of a blinded study. The other kinds are open-label by design
-and seal nothing.
+of every sealed file and, once the run ends, of every open table (`open_sha256`). Every report
+checks each open table `open_sha256` lists before it reads any and refuses one that differs or
+is missing, unless `kneestudy report --accept-modified` (the report's first line then names
+them); a manifest without `open_sha256` has nothing to check. A blinded report reads the open
+files only; `--unblind` checks each sealed file and each open table against the manifest before
+it reads any, and refuses a modified one even with `--accept-modified`. `sealed/` is readable
+by its owner only (mode 0700), and the run pads the sealed job files to one size (an agent's
+record is larger). The console shows no discontinuation reason of a blinded study. The other
+kinds are open-label by design and seal nothing.
 
 What an informed analyst can still infer from the open files is the outcomes themselves: a
 learning arm's session outcomes may trend across days and differ from the other arm's, which is

@@ -5,6 +5,9 @@ the pre-specified analyses of its protocol kind and writes ``DIR/report/``: ``re
 (one self-contained file), ``report.md``, ``figures/*.png``, ``tables/*.csv`` and
 ``results.json`` = ``{"analyses": [{"name", "protocol", "estimand", "contrast", "estimate",
 "ci_low", "ci_high", "p_value", "method", "n"}], "blinded": true | false}`` (NaN as null).
+It first checks every open table against the SHA-256 the manifest's ``open_sha256`` records and
+refuses a modified folder; ``accept_modified=True`` reports it anyway, opening the report with
+the tables that differ and listing them in ``results.json`` (``"modified_tables": [...]``).
 
 Modules: :mod:`~reports.study` (loading), :mod:`~reports.crossover`, :mod:`~reports.survival`,
 :mod:`~reports.budget`, :mod:`~reports.representation` (analyses per protocol kind, each with

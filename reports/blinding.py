@@ -6,6 +6,11 @@ possible keys. Unblinding opens ``sealed/allocation_key.json`` only after its SH
 ``manifest.json``'s ``allocation_key_sha256``, and reads the other sealed files only after each
 one's SHA-256 matches the manifest's ``sealed``. Each report ends with the SHA-256 of its own
 text, so the blinded report written before unblinding can be shown unchanged afterwards.
+
+The open tables are signed too (the manifest's ``open_sha256``): every report checks them
+before it reads any (:func:`check_open`, which may accept a modified folder and have the report
+say so), and unblinding refuses a modified one whatever the caller accepts
+(:func:`verify_open`); both compare with :func:`modified_open_tables`.
 """
 
 from __future__ import annotations
@@ -14,9 +19,11 @@ import hashlib
 import json
 import math
 import re
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
+from typing import Any
 
 from infra.errors import InputError
 from infra.study_folder import OPEN_TABLES
@@ -89,34 +96,153 @@ def read_allocation_key(study: Study) -> dict[str, str]:
     return {code: str(key[code]) for code in CODES}
 
 
+@dataclass(frozen=True, slots=True)
+class ModifiedTable:
+    """An open table that is not the file the study's run wrote.
+
+    Attributes:
+        name: the table's file name, as the manifest's ``open_sha256`` lists it.
+        path: the table's path in the study folder.
+        expected: the SHA-256 the manifest records (the run's file).
+        actual: the SHA-256 of the file now, or ``None`` where it is missing.
+    """
+
+    name: str
+    path: Path
+    expected: str
+    actual: str | None
+
+    def refusal(self) -> str:
+        """What differs, as the message of a refusal whose source is :attr:`path`."""
+        if self.actual is None:
+            return (
+                f"is missing, but the manifest's open_sha256 lists it (the run wrote it with "
+                f"SHA-256 {self.expected[:16]}…)"
+            )
+        return (
+            f"its SHA-256 differs from the manifest's open_sha256: it is {self.actual[:16]}…, "
+            f"the run wrote {self.expected[:16]}…; the table was altered after the run or "
+            "belongs to another study"
+        )
+
+    def notice(self) -> str:
+        """What differs, as the report states it."""
+        if self.actual is None:
+            return f"{self.name} is missing (the run wrote it with SHA-256 {self.expected})"
+        return (
+            f"{self.name} differs from the file the run wrote (SHA-256 {self.actual}; the run "
+            f"wrote {self.expected})"
+        )
+
+
+def modified_open_tables(
+    folder: Path, manifest: Mapping[str, Any], *, refusing: str
+) -> tuple[ModifiedTable, ...]:
+    """Compare every open table the manifest's ``open_sha256`` lists with the file in ``folder``.
+
+    A study run before the manifest signed its open tables lists none, and has none modified.
+
+    Args:
+        folder: the study folder.
+        manifest: its ``manifest.json`` as plain data.
+        refusing: what the caller does not do on a malformed ``open_sha256`` (the end of the
+            message, e.g. ``"not unblinding"``).
+
+    Returns:
+        The listed tables that are missing or have another SHA-256, in the order of their names.
+
+    Raises:
+        InputError: ``open_sha256`` is not a map of file name to SHA-256, or names a file that
+            is not an open table (:data:`infra.study_folder.OPEN_TABLES`).
+    """
+    source = str(folder / FILES["manifest"])
+    listed = manifest.get("open_sha256") or {}
+    if not isinstance(listed, Mapping) or not all(
+        isinstance(name, str) and isinstance(digest, str) for name, digest in listed.items()
+    ):
+        raise InputError(
+            f"must map each open table to its SHA-256 (sessions.csv: <hex>, ...); {refusing}",
+            source=source,
+            field="open_sha256",
+        )
+    for name in sorted(listed):
+        if name not in OPEN_TABLES:
+            raise InputError(
+                f"names {name!r} in open_sha256, which is not an open table; {refusing}",
+                source=source,
+                field="open_sha256",
+            )
+    modified = []
+    for name, expected in sorted(listed.items()):
+        path = folder / name
+        actual = hashlib.sha256(path.read_bytes()).hexdigest() if path.is_file() else None
+        if actual != expected.lower():
+            modified.append(ModifiedTable(name, path, expected.lower(), actual))
+    return tuple(modified)
+
+
 def verify_open(study: Study) -> dict[str, str]:
-    """Check every open table's SHA-256 against the manifest's ``open_sha256``.
+    """Check every open table's SHA-256 against the manifest's ``open_sha256`` (unblinding).
 
     A study run before the manifest signed its open tables has none to check (``{}``).
 
+    Returns:
+        The verified ``{table: SHA-256}``.
+
     Raises:
         InputError: a listed table is missing or has another SHA-256 (altered after the run,
-            or another study's); one line, and nothing is unblinded.
+            or another study's), or ``open_sha256`` is malformed; one line, and nothing is
+            unblinded.
     """
-    listed = dict(study.manifest.get("open_sha256") or {})
-    for name, expected in sorted(listed.items()):
-        if name not in OPEN_TABLES:
-            raise InputError(
-                f"names {name!r} in open_sha256, which is not an open table; not unblinding",
-                source=str(study.path / FILES["manifest"]),
-                field="open_sha256",
-            )
-        path = study.path / name
-        data = path.read_bytes() if path.is_file() else b""
-        digest = hashlib.sha256(data).hexdigest()
-        if not path.is_file() or digest != str(expected).lower():
-            raise InputError(
-                "differs from the file this study's run wrote (its SHA-256 is not the "
-                "manifest's open_sha256): the open table was altered after the run or belongs "
-                "to another study; not unblinding",
-                source=str(path),
-            )
-    return listed
+    modified = modified_open_tables(study.path, study.manifest, refusing="not unblinding")
+    if modified:
+        raise InputError(
+            "differs from the file this study's run wrote (its SHA-256 is not the "
+            "manifest's open_sha256): the open table was altered after the run or belongs "
+            "to another study; not unblinding",
+            source=str(modified[0].path),
+        )
+    return dict(study.manifest.get("open_sha256") or {})
+
+
+def check_open(
+    folder: Path, manifest: Mapping[str, Any], *, accept_modified: bool = False
+) -> tuple[ModifiedTable, ...]:
+    """Check every open table's SHA-256 against the manifest's ``open_sha256`` (reporting).
+
+    Args:
+        folder: the study folder.
+        manifest: its ``manifest.json`` as plain data (:func:`reports.study.read_manifest`).
+        accept_modified: return the modified tables instead of refusing them.
+
+    Returns:
+        The modified tables (empty where every listed table is the run's, or none is listed).
+
+    Raises:
+        InputError: ``open_sha256`` is malformed, or (unless ``accept_modified``) a listed
+            table is missing or has another SHA-256; one line naming the first such table and
+            what differs, and nothing is reported.
+    """
+    modified = modified_open_tables(folder, manifest, refusing="not reporting")
+    if modified and not accept_modified:
+        first, others = modified[0], [table.name for table in modified[1:]]
+        raise InputError(
+            first.refusal()
+            + (f" (modified too: {', '.join(others)})" if others else "")
+            + "; not reporting (--accept-modified reports it anyway and says so on the "
+            "report's first line)",
+            source=str(first.path),
+        )
+    return modified
+
+
+def modified_notice(modified: Sequence[ModifiedTable]) -> str:
+    """The report's opening line about a study folder whose open tables were modified."""
+    return (
+        "Modified study folder: "
+        + "; ".join(table.notice() for table in modified)
+        + "; these results are not the run's."
+    )
 
 
 def verify_sealed(study: Study) -> dict[str, str]:

@@ -1,10 +1,13 @@
 """``write_report``: analyse a study folder and write ``DIR/report/``.
 
-The report restates the design (protocol, seeds, versions, manifest hash), then the flow of
-subjects, Table 1, the pre-specified analyses of the protocol kind, adverse events and the
-figures. A blinded crossover is reported by arm code only; ``unblind=True`` checks and opens
-the key, logs the unblinding and appends the unblinded section to the unchanged blinded
-report. Outputs: ``report.md``, ``report.html`` (self-contained), ``results.json``,
+Before it reads any table, the report checks every open table's SHA-256 against the
+manifest's ``open_sha256`` and refuses a folder the run did not write that way, unless told to
+accept it (then its first line says which tables differ). The report restates the design
+(protocol, seeds, versions, manifest hash), then the flow of subjects, Table 1, the
+pre-specified analyses of the protocol kind, adverse events and the figures. A blinded
+crossover is reported by arm code only; ``unblind=True`` checks and opens the key, logs the
+unblinding and appends the unblinded section to the unchanged blinded report. Outputs:
+``report.md``, ``report.html`` (self-contained), ``results.json``,
 ``figures/*.png``, ``tables/*.csv`` and, once unblinded, ``unblinding_log.txt``.
 """
 
@@ -24,8 +27,11 @@ from reports.baseline import table_one
 from reports.blinding import (
     KEY_FILE,
     LOG_FILE,
+    ModifiedTable,
     UnblindingRecord,
     append_log,
+    check_open,
+    modified_notice,
     recorded_blinded_sha256,
     seal,
     unseal,
@@ -36,7 +42,7 @@ from reports.populations import OUTCOME, allocation_groups, outcome_sessions
 from reports.render import Bullets, Code, Heading, Paragraph, to_html, to_markdown
 from reports.results import AnalysisResult, Estimate, json_safe
 from reports.safety import fall_rate_ratio, fall_rates, falls_by_arm, falls_by_subject
-from reports.study import Study, load_study
+from reports.study import Study, load_study, read_manifest
 from reports.trajectories import arm_trajectories, target_curve
 from reports.writer import ReportWriter, with_arm
 
@@ -44,25 +50,44 @@ from reports.writer import ReportWriter, with_arm
 REPORT_FOLDER = "report"
 
 
-def write_report(study_dir: str | Path, *, unblind: bool = False) -> Path:
+def write_report(
+    study_dir: str | Path, *, unblind: bool = False, accept_modified: bool = False
+) -> Path:
     """Analyse the study folder ``study_dir`` and write its report to ``study_dir/report/``.
+
+    Before any table is read, every open table the manifest's ``open_sha256`` lists is checked
+    against its SHA-256 there (a manifest without ``open_sha256`` lists none).
 
     Args:
         study_dir: a study folder (``protocols/STUDY_FOLDER.md``).
         unblind: open ``sealed/`` (blinded crossovers only) after checking the SHA-256 of the
-            key and of every sealed file against the manifest, log the unblinding and add the
-            unblinded section.
+            key, of every sealed file and of every open table against the manifest, log the
+            unblinding and add the unblinded section. A modified open table is refused
+            whatever ``accept_modified`` says.
+        accept_modified: report a folder whose open tables differ from (or lack) those the
+            run wrote; the report's first line after its title names them, and
+            ``results.json`` lists them under ``modified_tables``.
 
     Returns:
         The path of ``report.html``.
 
     Raises:
-        InputError: a malformed study folder, or (with ``unblind``) a study without a key,
-            a missing sealed file, or a sealed file (the key included) whose SHA-256 differs
-            from the manifest's; nothing is written then.
+        InputError: a malformed study folder, a listed open table that is missing or whose
+            SHA-256 differs from the manifest's (unless ``accept_modified``, and never with
+            ``unblind``), or (with ``unblind``) a study without a key, a missing sealed file,
+            or a sealed file (the key included) whose SHA-256 differs from the manifest's;
+            nothing is written then.
     """
-    study = load_study(study_dir)
-    key, opened = unseal(study) if unblind else (None, None)
+    if unblind:  # verify_open, after the key and the sealed files, refuses a modified table
+        study = load_study(study_dir)
+        key, opened = unseal(study)
+        modified: tuple[ModifiedTable, ...] = ()
+    else:
+        modified = check_open(
+            Path(study_dir), read_manifest(study_dir), accept_modified=accept_modified
+        )
+        study = load_study(study_dir)
+        key, opened = None, None
     folder = study.path / REPORT_FOLDER
     earlier_md = folder / "report.md"
     earlier = (
@@ -78,7 +103,7 @@ def write_report(study_dir: str | Path, *, unblind: bool = False) -> Path:
         # on a singular fit; the analyses detect that themselves (non-finite standard errors,
         # boundary fits) and say so in the report's notes.
         warnings.filterwarnings("ignore", category=RuntimeWarning, module=r"statsmodels\.")
-        results = _blinded_report(study, writer, seed=seed)
+        results = _blinded_report(study, writer, seed=seed, modified=modified)
     blinded_blocks = writer.take()
     blinded_md, blinded_sha = seal(to_markdown(blinded_blocks), label=_label(study, key=None))
     markdown, blocks = blinded_md, [*blinded_blocks, Paragraph(_last_line(blinded_md))]
@@ -100,10 +125,12 @@ def write_report(study_dir: str | Path, *, unblind: bool = False) -> Path:
     title = f"Study report: {study.manifest['study'].get('name', study.path.name)}"
     (folder / "report.md").write_text(markdown, encoding="utf-8")
     (folder / "report.html").write_text(to_html(blocks, title=title), encoding="utf-8")
-    payload = {
+    payload: dict[str, object] = {
         "analyses": [e.to_dict() for r in results for e in r.estimates],
         "blinded": study.blinded_design and key is None,
     }
+    if modified:
+        payload["modified_tables"] = [table.name for table in modified]
     (folder / "results.json").write_text(
         json.dumps(json_safe(payload), indent=2, ensure_ascii=False, allow_nan=False) + "\n",
         encoding="utf-8",
@@ -125,10 +152,17 @@ def _last_line(text: str) -> str:
 # The blinded (or open-label) report
 
 
-def _blinded_report(study: Study, writer: ReportWriter, *, seed: int) -> list[AnalysisResult]:
-    """Add the design, flow, Table 1, analyses, adverse events and figures; return results."""
+def _blinded_report(
+    study: Study, writer: ReportWriter, *, seed: int, modified: tuple[ModifiedTable, ...] = ()
+) -> list[AnalysisResult]:
+    """Add the design, flow, Table 1, analyses, adverse events and figures; return results.
+
+    ``modified`` (the open tables that are not the run's) opens the report, under its title.
+    """
     name = study.manifest["study"].get("name", study.path.name)
     writer.add(Heading(f"Study report: {name}", 1))
+    if modified:
+        writer.add(Paragraph(modified_notice(modified)))
     if study.blinded_design:
         writer.add(
             Paragraph(
@@ -150,7 +184,7 @@ def _blinded_report(study: Study, writer: ReportWriter, *, seed: int) -> list[An
             )
     else:
         writer.add(Paragraph(f"Open-label report of a {study.kind} study (nothing to conceal)."))
-    _design(study, writer, seed=seed)
+    _design(study, writer, seed=seed, modified=modified)
     _flow(study, writer)
     sessions = study.test_sessions
     rows = outcome_sessions(sessions)
@@ -171,7 +205,9 @@ def _blinded_report(study: Study, writer: ReportWriter, *, seed: int) -> list[An
     return [*results, *safety]
 
 
-def _design(study: Study, writer: ReportWriter, *, seed: int) -> None:
+def _design(
+    study: Study, writer: ReportWriter, *, seed: int, modified: tuple[ModifiedTable, ...]
+) -> None:
     manifest = study.manifest
     protocol = manifest["protocol"]
     outcome = manifest.get("outcome", {})
@@ -205,6 +241,18 @@ def _design(study: Study, writer: ReportWriter, *, seed: int) -> None:
         ),
         f"manifest.json SHA-256: {study.manifest_sha256}",
     ]
+    signed = sorted(manifest.get("open_sha256") or {})
+    if signed:
+        differ = [table.name for table in modified]
+        items.append(
+            f"Open tables checked against the manifest's open_sha256: {', '.join(signed)}; "
+            + (
+                f"{', '.join(differ)} {'differs' if len(differ) == 1 else 'differ'} (see the "
+                "report's first line)"
+                if differ
+                else "each one's SHA-256 is the run's"
+            )
+        )
     if study.blinded_design:
         items.append(
             f"Allocation key: sealed; its SHA-256 recorded in the manifest is "

@@ -142,13 +142,8 @@ def load_study(path: str | Path) -> Study:
             sessions of subjects that ``subjects.csv`` does not list.
     """
     folder = Path(path)
-    if not folder.is_dir():
-        raise InputError("is not a study folder (no such directory)", source=str(folder))
-    manifest_path = folder / FILES["manifest"]
-    if not manifest_path.is_file():
-        _missing(manifest_path, open_files(None))
-    manifest_bytes = manifest_path.read_bytes()
-    manifest = _parse_manifest(manifest_bytes, source=str(manifest_path))
+    manifest_bytes = _manifest_bytes(folder)
+    manifest = _parse_manifest(manifest_bytes, source=str(folder / FILES["manifest"]))
     kind = manifest["protocol"]["kind"]
     for name in open_files(kind):
         if not (folder / name).is_file():
@@ -220,6 +215,33 @@ def load_study(path: str | Path) -> Study:
         learning_curves=learning_curves,
         discontinuations=discontinuations,
     )
+
+
+def read_manifest(path: str | Path) -> dict[str, Any]:
+    """Read and check the ``manifest.json`` of a study folder, and no other file.
+
+    Args:
+        path: the study folder.
+
+    Returns:
+        The manifest as plain data, with the keys :func:`load_study` checks.
+
+    Raises:
+        InputError: a missing folder or manifest, invalid JSON, a missing manifest key or an
+            unknown protocol kind.
+    """
+    folder = Path(path)
+    return _parse_manifest(_manifest_bytes(folder), source=str(folder / FILES["manifest"]))
+
+
+def _manifest_bytes(folder: Path) -> bytes:
+    """The exact bytes of ``folder/manifest.json``; ``InputError`` where either is missing."""
+    if not folder.is_dir():
+        raise InputError("is not a study folder (no such directory)", source=str(folder))
+    manifest_path = folder / FILES["manifest"]
+    if not manifest_path.is_file():
+        _missing(manifest_path, open_files(None))
+    return manifest_path.read_bytes()
 
 
 def open_files(kind: str | None) -> tuple[str, ...]:

@@ -146,14 +146,16 @@ def run(args: argparse.Namespace) -> int:
     from kneestudy import jsonout
     from kneestudy.progress import ProgressDisplay
     from reports import figures
-    from reports.blinding import ARMS, CODES, LOG_FILE, read_allocation_key
+    from reports.blinding import ARMS, CODES, LOG_FILE, check_open, read_allocation_key
     from reports.crossover import DEFAULT_MCID_DEG
     from reports.populations import outcome_sessions
     from reports.power import simulate_power
     from reports.report import REPORT_FOLDER
-    from reports.study import load_study
+    from reports.study import load_study, read_manifest
     from reports.writer import with_arm
 
+    # A pilot is only what its run wrote: its open tables are checked as a report checks them.
+    check_open(Path(args.study), read_manifest(args.study))
     study = load_study(args.study)
     if study.kind not in SUPPORTED_KINDS:
         raise InputError(

@@ -15,7 +15,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "Run the pre-specified analyses of a study folder's protocol kind and write "
             "DIR/report/: report.html (one self-contained file), report.md, figures/*.png, "
             "tables/*.csv and results.json. A blinded crossover is reported by arm code "
-            "(contrast B - A) until --unblind."
+            "(contrast B - A) until --unblind. Before reading any table it checks every open "
+            "table against the SHA-256 manifest.json's open_sha256 records, and refuses a "
+            "folder whose tables differ from those the run wrote (exit 2) unless "
+            "--accept-modified."
         ),
         epilog=(
             "The folder is read as protocols/STUDY_FOLDER.md describes. "
@@ -28,9 +31,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "--unblind",
         action="store_true",
         help=(
-            "open sealed/ after checking the SHA-256 of the key and of every sealed file against "
-            "manifest.json, append to report/unblinding_log.txt and add the unblinded section "
-            "(rl - naive)"
+            "open sealed/ after checking the SHA-256 of the key, of every sealed file and of "
+            "every open table against manifest.json, append to report/unblinding_log.txt and "
+            "add the unblinded section "
+            "(rl - naive); a modified open table is refused even with --accept-modified"
+        ),
+    )
+    parser.add_argument(
+        "--accept-modified",
+        action="store_true",
+        help=(
+            "report a folder whose open tables differ from (or lack) those the run wrote, as "
+            "manifest.json's open_sha256 records them; the report's first line then names "
+            "them and says its results are not the run's. Unblinding never accepts them: "
+            "with --unblind a modified folder is still refused"
         ),
     )
     parser.set_defaults(func=run)
@@ -43,10 +57,12 @@ def run(args: argparse.Namespace) -> int:
         Exit code 0.
 
     Raises:
-        InputError: a malformed study folder or, with ``--unblind``, a missing or altered key.
+        InputError: a malformed study folder, an open table that differs from the manifest's
+            ``open_sha256`` (unless ``--accept-modified``, and always with ``--unblind``) or,
+            with ``--unblind``, a missing or altered key or sealed file.
     """
     from reports import write_report  # deferred: statsmodels and matplotlib load slowly
 
-    html = write_report(args.study, unblind=args.unblind)
+    html = write_report(args.study, unblind=args.unblind, accept_modified=args.accept_modified)
     print(f"Wrote {html} (and report.md, results.json, figures/, tables/ beside it)")
     return 0
