@@ -12,7 +12,16 @@ from infra.errors import InputError
 from kneestudy import __version__
 
 #: Subcommand modules under ``kneestudy.commands``, in the order ``--help`` lists them.
-COMMANDS: tuple[str, ...] = ("cohort", "walk", "train", "validate", "run", "report", "power")
+COMMANDS: tuple[str, ...] = (
+    "cohort",
+    "walk",
+    "train",
+    "validate",
+    "run",
+    "report",
+    "power",
+    "reproduce",
+)
 
 EXIT_OK = 0
 EXIT_FAILURE = 1

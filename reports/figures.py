@@ -16,6 +16,7 @@ import numpy as np
 import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
+from matplotlib.ticker import MaxNLocator
 
 from reports.consort import ConsortFlow
 from reports.results import Estimate
@@ -417,6 +418,7 @@ def plot_be_curves(be_curves: pd.DataFrame, *, ax: Axes | None = None) -> Axes:
         ax.fill_between(x, curve["ci_low"], curve["ci_high"], color=colour, alpha=0.2, linewidth=0)
         ax.plot(x, curve["mean"], color=colour, linewidth=2, label=arm_name(representation))
     ax.set_xlabel("learning iteration")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("Bellman error / first-iteration BE (unitless)")
     ax.set_title("Normalised Bellman error (mean ± 95% band across subjects)")
     ax.legend(frameon=False, fontsize=8)

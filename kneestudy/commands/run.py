@@ -133,7 +133,7 @@ def run(args: argparse.Namespace) -> int:
         f"x{result.workers}; wrote {result.out}"
     )
     say_if_stopped(result.out)
-    return _write_report(result.out)
+    return write_study_report(result.out)
 
 
 def _tls_files(args: argparse.Namespace) -> TlsFiles | None:
@@ -167,7 +167,7 @@ def say_if_stopped(out: Path) -> None:
         )
 
 
-def _write_report(out: Path) -> int:
+def write_study_report(out: Path) -> int:
     """Write the study's report with ``reports.write_report``; return the exit code.
 
     The study folder is complete before the report starts, so a failing report is reported in

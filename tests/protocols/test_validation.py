@@ -301,9 +301,11 @@ def test_each_shipped_protocol_validates(name, capsys):
     assert "Jobs: " in printed
 
 
-def test_the_library_ships_the_eight_protocols():
+def test_the_library_ships_the_ten_protocols():
     assert set(shipped_protocols()) == {
         "quickstart",
+        "reproduce_table2_swe",
+        "reproduce_table2_four_phases",
         "blinded_crossover",
         "pretrained_vs_scratch",
         "step_budget",
