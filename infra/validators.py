@@ -24,9 +24,15 @@ def require_number(obj: Any, name: str) -> float:
     value = getattr(obj, name)
     if isinstance(value, bool) or not isinstance(value, int | float):
         raise InputError(f"must be a number, got {describe(value)}", field=name)
-    if not math.isfinite(value):
+    try:
+        number = float(value)
+    except OverflowError:  # an integer beyond the float range
+        raise InputError(
+            f"must be a finite number, got an integer of {len(str(abs(value)))} digits", field=name
+        ) from None
+    if not math.isfinite(number):
         raise InputError(f"must be a finite number, got {value!r}", field=name)
-    return float(value)
+    return number
 
 
 def require_positive(obj: Any, name: str, what: str = "") -> float:

@@ -30,6 +30,9 @@ MAX_FILE_BYTES = 1 << 20
 MAX_EXPANDED_VALUES = 200_000
 #: Deepest nesting of mappings and sequences (the schema nests 4 levels).
 MAX_DEPTH = 64
+#: Integers a document may hold: 64 bits (seeds, the widest field, are < 2**64). Beyond them a
+#: value can only be a mistake, and float conversions of it overflow.
+INT_RANGE = (-(2**63), 2**64 - 1)
 
 
 @dataclass(frozen=True, slots=True)
@@ -284,6 +287,8 @@ def _record_lines(node: yaml.Node, path: str, lines: dict[str, int], source: str
     YAML's merge rule says); only keys written twice in the same mapping are refused.
     """
     lines.setdefault(path, node.start_mark.line + 1)
+    if isinstance(node, yaml.ScalarNode):
+        _check_scalar(node, path, source)
     if isinstance(node, yaml.MappingNode):
         seen: set[str] = set()
         merged: list[yaml.Node] = []
@@ -293,6 +298,7 @@ def _record_lines(node: yaml.Node, path: str, lines: dict[str, int], source: str
                 continue
             key = str(key_node.value)
             child = join_path(path, key)
+            _check_text(key, key_node, child, source, "key")
             if key in seen:
                 raise InputError(
                     "appears twice; each key may be given once",
@@ -323,3 +329,34 @@ def _record_lines(node: yaml.Node, path: str, lines: dict[str, int], source: str
 
 #: Tag of YAML's merge key ``<<``.
 _MERGE_TAG = "tag:yaml.org,2002:merge"
+_INT_TAG = "tag:yaml.org,2002:int"
+
+
+def _check_text(text: str, node: yaml.Node, path: str, source: str | None, what: str) -> None:
+    """Refuse a NUL or a lone surrogate (not text: it cannot be written as UTF-8) in ``text``."""
+    bad = next((c for c in text if c == "\0" or "\ud800" <= c <= "\udfff"), None)
+    if bad is not None:
+        name = "a NUL character" if bad == "\0" else f"a lone surrogate ({bad!r})"
+        raise InputError(
+            f"holds {name} in its {what}; expected plain text",
+            source=source,
+            line=node.start_mark.line + 1,
+            field=path or None,
+        )
+
+
+def _check_scalar(node: yaml.ScalarNode, path: str, source: str | None) -> None:
+    """Refuse text that is not text, and integers beyond :data:`INT_RANGE`, with their line."""
+    _check_text(str(node.value), node, path, source, "value")
+    if node.tag == _INT_TAG:
+        digits = str(node.value).replace("_", "").lstrip("+-")
+        # A decimal integer longer than 20 digits is beyond 64 bits; shorter ones are checked
+        # once constructed (hex, octal and binary forms included) by the caller's validators.
+        if digits.isdigit() and len(digits.lstrip("0")) > 20:
+            raise InputError(
+                f"is an integer of {len(digits.lstrip('0'))} digits; no field takes one beyond "
+                f"64 bits ({INT_RANGE[0]} to {INT_RANGE[1]})",
+                source=source,
+                line=node.start_mark.line + 1,
+                field=path or None,
+            )

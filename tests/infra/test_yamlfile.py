@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import re
+
 import pytest
 
 from infra.errors import InputError
@@ -101,7 +103,8 @@ def test_only_regular_files_of_bounded_size_are_read(tmp_path):
         ("a: " + "[" * 1000 + "]" * 1000 + "\n", "nests more than 64 levels deep"),
         ("a: " + "[" * 70 + "]" * 70 + "\n", "nests more than 64 levels deep"),
         ("a: &a\n  b: *a\n", "an alias refers to itself"),
-        ("a: " + "9" * 5000 + "\n", "an integer has more than 4300 digits"),
+        ("a: " + "9" * 5000 + "\n", "a is an integer of 5000 digits; no field takes one beyond"),
+        ("a: " + "9" * 21 + "\n", "a is an integer of 21 digits"),
     ],
 )
 def test_hostile_documents_are_one_line_errors_fast(text, message):
@@ -146,3 +149,24 @@ def test_deep_nesting_is_refused_without_recursing(opening):
     finally:
         sys.setrecursionlimit(limit)
     assert error.value.line in (1, 65)
+
+
+@pytest.mark.parametrize(
+    ("text", "message", "line"),
+    [
+        ('name: "ok"\nx: "a\\ud800b"\n', "x holds a lone surrogate ('\\ud800') in its value", 2),
+        ('x:\n  - "a\\0b"\n', "x[0] holds a NUL character in its value", 2),
+        ('"k\\udfff": 1\n', "holds a lone surrogate ('\\udfff') in its key", 1),
+    ],
+)
+def test_text_that_is_not_text_is_refused_with_its_line(text, message, line):
+    # A lone surrogate cannot be written as UTF-8 (a manifest, a message); a NUL cannot be in a
+    # path. Both are refused where they are written, before any field is checked.
+    with pytest.raises(InputError, match=re.escape(message)) as caught:
+        parse_yaml(text, source="x.yaml")
+    assert caught.value.line == line
+
+
+def test_the_widest_integers_a_field_may_take_still_parse():
+    document = parse_yaml(f"seed: {2**64 - 1}\nlow: {-(2**63)}\n", source="x.yaml")
+    assert document.data == {"seed": 2**64 - 1, "low": -(2**63)}

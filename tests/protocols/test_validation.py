@@ -20,6 +20,7 @@ from protocols import expand, load_protocol, shipped_protocols
 from protocols.kinds.blinded_crossover import BlindedCrossover
 from protocols.kinds.step_budget import StepBudget
 from protocols.schema import LearningBlock
+from protocols.validation import resolve_protocol
 
 from .conftest import write
 
@@ -499,3 +500,22 @@ def test_a_shipped_protocol_is_under_the_size_cap():
 
     for name in shipped_protocols():
         assert expand(load_protocol(name)).planned_strides <= MAX_PLANNED_STRIDES, name
+
+
+@pytest.mark.parametrize(
+    ("old", "new", "message"),
+    [
+        ("name: quickstart", 'name: "a\\ud800"', "study.name holds a lone surrogate"),
+        ("spec: default", 'spec: "a\\0b.yaml"', "cohort.spec holds a NUL character"),
+        ("window_strides: 50", "window_strides: 50\n  mcid_deg: " + "9" * 400, "integer of 400"),
+        ("days: 4", "days: " + "9" * 30, "protocol.days is an integer of 30 digits"),
+    ],
+)
+def test_text_and_numbers_no_field_takes_are_one_line_errors(tmp_path, capsys, old, new, message):
+    text = resolve_protocol("quickstart").read_text(encoding="utf-8")
+    assert old in text
+    path = tmp_path / "p.yaml"
+    path.write_text(text.replace(old, new), encoding="utf-8")
+    assert main(["validate", str(path)]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1 and "Traceback" not in err
