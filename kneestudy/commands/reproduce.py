@@ -3,11 +3,10 @@
 from __future__ import annotations
 
 import argparse
-import sys
 from pathlib import Path
 
 from infra.errors import InputError
-from kneestudy.progress import ProgressDisplay
+from kneestudy.commands.run import positive_int, run_with_progress, write_study_report
 
 #: The page's file name in ``--out`` unless ``--page`` says otherwise.
 PAGE = "reproduction.md"
@@ -42,7 +41,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         "FILE_figures/",
     )
     parser.add_argument(
-        "--workers", type=_positive_int, metavar="N", help="jobs at once (default: one per core)"
+        "--workers", type=positive_int, metavar="N", help="jobs at once (default: one per core)"
     )
     parser.set_defaults(func=run)
 
@@ -56,9 +55,7 @@ def run(args: argparse.Namespace) -> int:
     Raises:
         InputError: a bad ``--out`` or ``--page``, before any walking.
     """
-    from kneestudy.commands.run import write_study_report
     from protocols.reproduction import REPRODUCTION_SET
-    from protocols.runner import StudyError, run_study
     from protocols.validation import load_protocol
     from reports.reproduction import Setting, write_page
 
@@ -71,21 +68,16 @@ def run(args: argparse.Namespace) -> int:
     for study, protocol in loaded:
         folder = out / study.folder
         print(f"{study.folder}: {study.protocol} ({study.label})", flush=True)
-        display = ProgressDisplay()
-        try:
-            run_study(
-                protocol,
-                folder,
-                workers=args.workers,
-                resume=(folder / "manifest.json").is_file(),
-                progress=display,
-            )
-        except StudyError as error:
-            display.close()
-            print(f"kneestudy reproduce: error: {study.folder}: {error}", file=sys.stderr)
+        ran = run_with_progress(
+            protocol,
+            folder,
+            "reproduce",
+            context=f"{study.folder}: ",
+            workers=args.workers,
+            resume=(folder / "manifest.json").is_file(),
+        )
+        if ran is None:
             return 1
-        finally:
-            display.close()
         if write_study_report(folder) != 0:
             return 1
     text = write_page(
@@ -134,13 +126,3 @@ def _command(args: argparse.Namespace) -> str:
     """The command as the page quotes it (the folders as given, no worker count)."""
     text = f"kneestudy reproduce --out {args.out}"
     return text + (f" --page {args.page}" if args.page else "")
-
-
-def _positive_int(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be an integer >= 1, got {text!r}")
-    return value

@@ -5,13 +5,15 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from infra.errors import InputError
 from kneestudy.progress import ProgressDisplay, format_duration
 
 if TYPE_CHECKING:
     from protocols.executors import TlsFiles
+    from protocols.runner import StudyResult
+    from protocols.validation import LoadedProtocol
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -36,7 +38,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     parser.add_argument("--out", required=True, type=_folder, metavar="DIR", help="study folder")
     parser.add_argument(
         "--workers",
-        type=_positive_int,
+        type=positive_int,
         metavar="N",
         help="jobs at once (default: one per core; with --scheduler, the cluster's threads)",
     )
@@ -92,7 +94,6 @@ def run(args: argparse.Namespace) -> int:
     Raises:
         InputError: an invalid protocol, study folder or executor option.
     """
-    from protocols.runner import StudyError, run_study
     from protocols.validation import load_protocol
 
     executor = args.executor or ("dask" if args.scheduler else "process")
@@ -105,26 +106,20 @@ def run(args: argparse.Namespace) -> int:
 
         secret = check_allocation_secret(secret)
     loaded = load_protocol(args.protocol)
-    display = ProgressDisplay()
-    try:
-        result = run_study(
-            loaded,
-            args.out,
-            executor=executor,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            resume=args.resume,
-            progress=display,
-            allow_large=args.allow_large,
-            tls=tls,
-            allocation_secret=secret,
-        )
-    except StudyError as error:
-        display.close()
-        print(f"kneestudy run: error: {error}", file=sys.stderr)
+    result = run_with_progress(
+        loaded,
+        args.out,
+        "run",
+        executor=executor,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        resume=args.resume,
+        allow_large=args.allow_large,
+        tls=tls,
+        allocation_secret=secret,
+    )
+    if result is None:
         return 1
-    finally:
-        display.close()
     settings = loaded.settings
     print(
         f"Study '{settings.study.name}' ({settings.kind}): {len(result.design.jobs)} jobs "
@@ -134,6 +129,35 @@ def run(args: argparse.Namespace) -> int:
     )
     say_if_stopped(result.out)
     return write_study_report(result.out)
+
+
+def run_with_progress(
+    protocol: LoadedProtocol, out: Path, command: str, *, context: str = "", **options: Any
+) -> StudyResult | None:
+    """``protocols.runner.run_study`` with the progress display.
+
+    Args:
+        protocol: the validated protocol.
+        out: the study folder.
+        command: the subcommand named in an error line (``run``).
+        context: what precedes the error in that line (e.g. a study's folder name and ``": "``).
+        **options: ``run_study``'s keywords (``workers``, ``resume``, ...).
+
+    Returns:
+        What the run did, or ``None`` after one error line on stderr when a job failed (the
+        finished jobs are kept for a resume).
+    """
+    from protocols.runner import StudyError, run_study
+
+    display = ProgressDisplay()
+    try:
+        return run_study(protocol, out, progress=display, **options)
+    except StudyError as error:
+        display.close()
+        print(f"kneestudy {command}: error: {context}{error}", file=sys.stderr)
+        return None
+    finally:
+        display.close()
 
 
 def _tls_files(args: argparse.Namespace) -> TlsFiles | None:
@@ -193,7 +217,8 @@ def write_study_report(out: Path) -> int:
     return 0
 
 
-def _positive_int(text: str) -> int:
+def positive_int(text: str) -> int:
+    """An ``argparse`` type: an integer >= 1."""
     try:
         value = int(text)
     except ValueError:
