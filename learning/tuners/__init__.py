@@ -1,6 +1,6 @@
 """Knee tuners: the interface (:class:`Tuner`), the ask/tell base most methods use
-(:class:`AskTellTuner`), the built-in tuners and the registry that finds a tuner by name or by a
-user's entry point.
+(:class:`AskTellTuner`), the walker they drive (:class:`StrideWalker`), the built-in tuners and
+the registry that finds a tuner by name or by a user's entry point.
 
 Built-in (:data:`BUILTIN_TUNERS`): ``harmonic_q`` (:class:`learning.HarmonicQAgent`, the paper's
 Harmonic RL, ``representation: fourier | time``), ``naive``, ``fixed``, ``best_fixed`` (the offline
@@ -16,6 +16,7 @@ from learning.tuners.base import (
     STRIDE_LOG_KEYS,
     AskTellTuner,
     SettingResult,
+    StrideWalker,
     Tuner,
     TunerDiagnostics,
     is_tuner_class,
@@ -38,6 +39,7 @@ __all__ = [
     "STRIDE_LOG_KEYS",
     "AskTellTuner",
     "SettingResult",
+    "StrideWalker",
     "Tuner",
     "TunerContext",
     "TunerDiagnostics",

@@ -55,9 +55,15 @@ __all__ = [
     "ITERATION_LOG_KEYS",
     "STRIDE_LOG_KEYS",
     "AskTellTuner",
+    "BodyLike",
     "SettingResult",
+    "StrideRecordLike",
+    "StrideWalker",
     "Tuner",
     "TunerDiagnostics",
+    "WeighedWalker",
+    "check_count",
+    "check_random_state",
     "is_tuner_class",
 ]
 
@@ -132,6 +138,64 @@ class TunerDiagnostics:
         }
 
 
+class BodyLike(Protocol):
+    """The walker's body, as a tuner reads it (``gait.Walker.body``, a ``cohort`` body)."""
+
+    @property
+    def mass_kg(self) -> float:
+        """Body mass, kg (the naive impedances and the action box scale with it)."""
+        ...
+
+
+class StrideRecordLike(Protocol):
+    """One walked stride, as a tuner reads it (``gait.StrideRecord`` has more)."""
+
+    @property
+    def prosthetic_knee_deg(self) -> ArrayLike:
+        """The prosthetic knee curve, shape ``(101,)``, deg (a partial stride if it fell)."""
+        ...
+
+    @property
+    def fell(self) -> bool:
+        """Whether the stride fell, stalled or diverged (the walker has restarted itself)."""
+        ...
+
+    @property
+    def speed_m_s(self) -> float:
+        """Mean forward speed over the stride, m/s."""
+        ...
+
+    @property
+    def duration_s(self) -> float:
+        """Stride time, s."""
+        ...
+
+
+@runtime_checkable
+class WeighedWalker(Protocol):
+    """Anything with a body mass: enough to prepare a tuner's action box without walking."""
+
+    @property
+    def body(self) -> BodyLike:
+        """The walker's body (``mass_kg`` is read)."""
+        ...
+
+
+@runtime_checkable
+class StrideWalker(WeighedWalker, Protocol):
+    """What a tuner needs of a walker: ``gait.Walker`` and the tests' fakes have it.
+
+    Besides ``body.mass_kg`` and :meth:`step_stride`, a tuner reads, where the walker has them,
+    ``n_strides`` (strides walked so far: a walker fitted again unchanged continues from its
+    last state instead of warming up), ``subject`` and ``day`` (the subject and day walked, for
+    ``best_fixed``'s own search walker and ``sb3``'s env).
+    """
+
+    def step_stride(self, knee: Mapping[str, KneeImpedance] | None = None) -> StrideRecordLike:
+        """Walk one stride with the tuned phases' impedances (missing phases: naive)."""
+        ...
+
+
 @runtime_checkable
 class Tuner(Protocol):
     """The shape the protocols drive (``learning.session.train_in_batches``).
@@ -148,11 +212,11 @@ class Tuner(Protocol):
     batch_size: int
     representation: str
 
-    def fit(self, walker: Any, n_strides: int) -> Any:
+    def fit(self, walker: StrideWalker, n_strides: int) -> Any:
         """Walk and learn for ``n_strides`` learning strides; a second call continues."""
         ...
 
-    def evaluate(self, walker: Any, n_strides: int) -> list[dict[str, Any]]:
+    def evaluate(self, walker: StrideWalker, n_strides: int) -> list[dict[str, Any]]:
         """Walk ``n_strides`` strides of the current best setting, without learning.
 
         It must leave the learning alone: no random draws the search uses, nothing a later
@@ -225,10 +289,35 @@ class _MassOnly:
         self.body = type("Body", (), {"mass_kg": mass_kg})()
 
 
-def _check_count(value: Any, name: str, minimum: int) -> int:
+def _plain(value: Any) -> Any:
+    """``value`` as JSON data: arrays and tuples lists, numpy scalars Python ones (recursively)."""
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, list | tuple):
+        return [_plain(v) for v in value]
+    if isinstance(value, dict):
+        return {k: _plain(v) for k, v in value.items()}
+    return value
+
+
+def check_count(value: Any, name: str, minimum: int) -> int:
+    """``value`` as an int; an ``InputError`` naming ``name`` unless an integer >= ``minimum``."""
     if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < minimum:
         raise InputError(f"must be an integer >= {minimum}, got {value!r}", field=name)
     return int(value)
+
+
+def check_random_state(value: Any) -> None:
+    """Refuse a seed other than an integer >= 0, a ``numpy.random.SeedSequence`` or None."""
+    if value is None or isinstance(value, np.random.SeedSequence):
+        return
+    if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 0:
+        raise InputError(
+            f"must be an integer >= 0, a numpy.random.SeedSequence or null, got {value!r}",
+            field="random_state",
+        )
 
 
 class AskTellTuner(ABC):
@@ -240,12 +329,24 @@ class AskTellTuner(ABC):
     back); ``params`` of a protocol's ``tuner`` block are those keywords. A tuner's randomness
     must come from ``self.rng`` (or a seed drawn from it) for :meth:`load` to replay it.
 
+    Parameters follow scikit-learn's estimator contract: the constructor stores every one as
+    given (:meth:`get_params` returns exactly what was passed, so ``type(t)(**t.get_params())``
+    is an equal tuner) and rewrites none. :meth:`_check_params` refuses a bad one in one line
+    (an :class:`~infra.errors.InputError` naming it) and changes nothing; it runs when the tuner
+    is built, at the start of every :meth:`fit`, :meth:`evaluate` and :meth:`load`, and in
+    :meth:`set_params` (which then keeps the old values). What the methods use is derived from
+    the parameters at those starts by :meth:`_derive_params`, as attributes with a trailing
+    underscore (``phases_``, ``settle_strides_``, ``target_deg_``, ...). A subclass with
+    parameters of its own extends both through ``super()`` and stores its parameters *before*
+    calling ``super().__init__`` (the constructor checks them all).
+
     Args:
         phases: the tuned phases (3 scaled parameters each); the others run naive.
         batch_size: strides per learning batch (one ``iteration_log_`` entry each).
         strides_per_setting: strides each asked setting is walked before it is told.
-        settle_strides: leading strides of a setting left out of its score (0 when a setting is
-            walked for one stride).
+        settle_strides: leading strides of a setting left out of its score (none when it is not
+            below ``strides_per_setting``, e.g. when a setting is walked for one stride:
+            ``settle_strides_``).
         representation: ``fourier`` or ``time``: the state and stage cost recorded per stride.
         n_harmonics: ``N`` of the Fourier state.
         target_deg: target knee curve, shape ``(101,)``, deg; default Winter's normative curve.
@@ -259,6 +360,12 @@ class AskTellTuner(ABC):
         low, high: the action box, shape ``(m,)``, scaled units.
         history: every told ``(action, result)`` pair, in order.
         stride_log_, iteration_log_: see :class:`Tuner`.
+        phases_, batch_size_, strides_per_setting_, n_harmonics_, warmup_strides_: the
+            parameters as checked (a tuple; ints).
+        settle_strides_: the leading strides each setting's score leaves out:
+            ``settle_strides``, or 0 when that is not below ``strides_per_setting``.
+        target_deg_: the target curve, shape ``(101,)``, deg (Winter's when ``target_deg``
+            is None).
     """
 
     name: ClassVar[str] = ""
@@ -278,26 +385,20 @@ class AskTellTuner(ABC):
         warmup_strides: int = 6,
         random_state: int | np.random.SeedSequence | None = None,
     ) -> None:
-        self.phases = check_phases(phases)
-        self.batch_size = _check_count(batch_size, "batch_size", 1)
-        self.strides_per_setting = _check_count(strides_per_setting, "strides_per_setting", 1)
-        self.settle_strides = _check_count(settle_strides, "settle_strides", 0)
-        if self.settle_strides >= self.strides_per_setting:
-            self.settle_strides = 0
-        if representation not in ("fourier", "time"):
-            raise InputError(
-                f"must be 'fourier' or 'time', got {representation!r}", field="representation"
-            )
+        self.phases = phases
+        self.batch_size = batch_size
+        self.strides_per_setting = strides_per_setting
+        self.settle_strides = settle_strides
         self.representation = representation
-        self.n_harmonics = _check_count(n_harmonics, "n_harmonics", 1)
-        self.target_deg = check_target(normative_knee_deg() if target_deg is None else target_deg)
-        self.warmup_strides = _check_count(warmup_strides, "warmup_strides", 0)
+        self.n_harmonics = n_harmonics
+        self.target_deg = target_deg
+        self.warmup_strides = warmup_strides
         self.random_state = random_state
         self.stride_log_: list[dict[str, Any]] = []
         self.iteration_log_: list[dict[str, Any]] = []
         self.history: list[tuple[FloatArray, SettingResult]] = []
         self._started = False
-        self._walker: Any = None
+        self._walker: StrideWalker | None = None
         self._walker_strides: Any = None
         self._state: FloatArray | None = None
         self._pending: FloatArray | None = None
@@ -305,6 +406,49 @@ class AskTellTuner(ABC):
         self.n_strides_seen_ = 0
         self.n_falls_ = 0
         self.n_warmup_strides_ = 0
+        self._check_params()
+
+    # ------------------------------------------------------------------------------- parameters
+    def _check_params(self) -> None:
+        """Refuse a bad parameter: an ``InputError`` naming it, in one line; changes nothing.
+
+        A subclass with parameters of its own extends it (``super()._check_params()`` first).
+        """
+        check_phases(self.phases)
+        check_count(self.batch_size, "batch_size", 1)
+        check_count(self.strides_per_setting, "strides_per_setting", 1)
+        check_count(self.settle_strides, "settle_strides", 0)
+        if self.representation not in ("fourier", "time"):
+            raise InputError(
+                f"must be 'fourier' or 'time', got {self.representation!r}",
+                field="representation",
+            )
+        check_count(self.n_harmonics, "n_harmonics", 1)
+        if self.target_deg is not None:
+            check_target(self.target_deg)
+        check_count(self.warmup_strides, "warmup_strides", 0)
+        check_random_state(self.random_state)
+
+    def _derive_params(self) -> None:
+        """Set the derived (trailing-underscore) attributes from the checked parameters.
+
+        A subclass with derived values of its own extends it (``super()._derive_params()``).
+        """
+        self.phases_ = check_phases(self.phases)
+        self.batch_size_ = int(self.batch_size)
+        self.strides_per_setting_ = int(self.strides_per_setting)
+        settle = int(self.settle_strides)
+        self.settle_strides_ = settle if settle < self.strides_per_setting_ else 0
+        self.n_harmonics_ = int(self.n_harmonics)
+        self.target_deg_ = check_target(
+            normative_knee_deg() if self.target_deg is None else self.target_deg
+        )
+        self.warmup_strides_ = int(self.warmup_strides)
+
+    def _fit_params(self) -> None:
+        """Check the parameters, then derive from them (the start of a fit, evaluation or load)."""
+        self._check_params()
+        self._derive_params()
 
     # ---------------------------------------------------------------------------- subclass hooks
     @abstractmethod
@@ -368,16 +512,19 @@ class AskTellTuner(ABC):
         return self.scaling.high
 
     # ----------------------------------------------------------------------------------- walking
-    def _prepare(self, walker: Any) -> None:
-        self.scaling = ActionScaling(self.phases, float(walker.body.mass_kg))
+    def _prepare(self, walker: WeighedWalker) -> None:
+        self.scaling = ActionScaling(self.phases_, float(walker.body.mass_kg))
         self.representation_ = StrideRepresentation(
             self.representation,
             action_dim=self.scaling.dim,
-            n_harmonics=self.n_harmonics,
-            target_deg=self.target_deg,
+            n_harmonics=self.n_harmonics_,
+            target_deg=self.target_deg_,
         )
 
-    def _begin(self, walker: Any) -> None:
+    def _begin(self, walker: WeighedWalker) -> None:
+        """The start of tuning (every fit, a load): check and derive the parameters, then set
+        up the box, the generator and the method on the first call (again for a new body)."""
+        self._fit_params()
         mass = float(walker.body.mass_kg)
         if self._started and mass != self.scaling.mass_kg:
             # A new body (pretraining pool, a test subject): scaled actions carry over.
@@ -394,12 +541,12 @@ class AskTellTuner(ABC):
             self.start()
             self._started = True
 
-    def _warm_up(self, walker: Any) -> FloatArray:
-        result = warm_up(walker, self.representation_, self.warmup_strides)
+    def _warm_up(self, walker: StrideWalker) -> FloatArray:
+        result = warm_up(walker, self.representation_, self.warmup_strides_)
         self._last_warmup = result.n_strides
         return result.state
 
-    def _resume_state(self, walker: Any) -> FloatArray:
+    def _resume_state(self, walker: StrideWalker) -> FloatArray:
         same = (
             self._walker is walker
             and self._walker_strides == getattr(walker, "n_strides", None)
@@ -412,7 +559,7 @@ class AskTellTuner(ABC):
         self.n_warmup_strides_ += self._last_warmup
         return state
 
-    def _walk(self, walker: Any, state: FloatArray, action: FloatArray) -> dict[str, Any]:
+    def _walk(self, walker: StrideWalker, state: FloatArray, action: FloatArray) -> dict[str, Any]:
         outcome = walk_stride(
             walker, self.scaling, self.representation_, state, action, fall_cost=FALL_COST
         )
@@ -434,7 +581,7 @@ class AskTellTuner(ABC):
         if action.shape != (self.scaling.dim,) or not np.all(np.isfinite(action)):
             raise InputError(
                 f"{type(self).__name__}.ask must return {self.scaling.dim} finite scaled values "
-                f"for phases {list(self.phases)}, got {action.tolist()}",
+                f"for phases {list(self.phases_)}, got {action.tolist()}",
                 field="ask",
             )
         return self.clip(action)
@@ -446,15 +593,15 @@ class AskTellTuner(ABC):
             rmse_deg=np.array([e["knee_rmse_deg"] for e in block], dtype=np.float64),
             fell=np.array([e["fell"] for e in block], dtype=bool),
             curves_deg=np.array([e["curve_deg"] for e in block], dtype=np.float64),
-            target_deg=self.target_deg,
-            settle_strides=self.settle_strides,
+            target_deg=self.target_deg_,
+            settle_strides=self.settle_strides_,
         )
 
     def _tell(self, action: FloatArray, result: SettingResult) -> None:
         self.history.append((action, result))
         self.tell(action, result)
 
-    def fit(self, walker: Any, n_strides: int) -> AskTellTuner:
+    def fit(self, walker: StrideWalker, n_strides: int) -> AskTellTuner:
         """Walk and learn for ``n_strides`` learning strides on ``walker``.
 
         Asked settings are walked ``strides_per_setting`` strides each and told when complete (a
@@ -469,15 +616,16 @@ class AskTellTuner(ABC):
             ``self``.
 
         Raises:
-            InputError: bad ``n_strides``, or an ``ask`` that returns a wrong shape.
+            InputError: bad ``n_strides``, a bad parameter (:meth:`_check_params`), or an
+                ``ask`` that returns a wrong shape.
             RuntimeError: the walker cannot walk with the naive controller.
         """
-        remaining = _check_count(n_strides, "n_strides", 1)
+        remaining = check_count(n_strides, "n_strides", 1)
         self._begin(walker)
         state = self._resume_state(walker)
         with single_blas_thread():
             while remaining > 0:
-                size = min(self.batch_size, remaining)
+                size = min(self.batch_size_, remaining)
                 rmse, falls, told = [], 0, 0
                 for _ in range(size):
                     if self._pending is None:
@@ -497,7 +645,7 @@ class AskTellTuner(ABC):
                     else:
                         rmse.append(entry["knee_rmse_deg"])
                         state = entry["state"]
-                    if len(self._block) == self.strides_per_setting:
+                    if len(self._block) == self.strides_per_setting_:
                         action, self._pending = self._pending, None
                         self._tell(action, self._result(action, self._block))
                         told += 1
@@ -519,7 +667,7 @@ class AskTellTuner(ABC):
         self._walker_strides = getattr(walker, "n_strides", None)
         return self
 
-    def evaluate(self, walker: Any, n_strides: int) -> list[dict[str, Any]]:
+    def evaluate(self, walker: StrideWalker, n_strides: int) -> list[dict[str, Any]]:
         """Walk ``n_strides`` strides of :meth:`recommend`'s setting: no asking, no telling.
 
         Starts with the naive warm-up (also after a fall); before any fit it walks the naive
@@ -527,8 +675,12 @@ class AskTellTuner(ABC):
 
         Returns:
             One dict per stride with the keys of ``stride_log_`` (``exploring`` False).
+
+        Raises:
+            InputError: bad ``n_strides`` or a bad parameter (:meth:`_check_params`).
         """
-        count = _check_count(n_strides, "n_strides", 1)
+        count = check_count(n_strides, "n_strides", 1)
+        self._fit_params()
         if not self._started:
             self._prepare(walker)
             action = self.naive_action()
@@ -562,24 +714,34 @@ class AskTellTuner(ABC):
         )
 
     def set_params(self, **params: Any) -> AskTellTuner:
-        """Change constructor parameters; ``target_deg`` applies from the next stride.
+        """Change constructor parameters, stored as given and checked as the constructor checks
+        them; once tuning has started the derived attributes follow at once (``target_deg``
+        applies from the next stride).
 
         Returns:
             ``self``.
 
         Raises:
-            InputError: an unknown parameter.
+            InputError: an unknown parameter, or a bad value (:meth:`_check_params`); the
+                tuner then keeps its parameters as they were.
         """
         known = set(self.get_params())
         unknown = sorted(set(params) - known)
         if unknown:
             raise InputError(f"unknown parameter(s) {unknown}")
+        before = {name: getattr(self, name) for name in params}
         for name, value in params.items():
-            if name == "target_deg":
-                value = check_target(value)
             setattr(self, name, value)
-        if self._started and "target_deg" in params:
-            self._prepare(_MassOnly(self.scaling.mass_kg))
+        try:
+            self._check_params()
+        except InputError:
+            for name, value in before.items():
+                setattr(self, name, value)
+            raise
+        if self._started:
+            self._derive_params()
+            if "target_deg" in params:
+                self._prepare(_MassOnly(self.scaling.mass_kg))
         return self
 
     def reseed(self, random_state: int | np.random.SeedSequence) -> AskTellTuner:
@@ -589,7 +751,11 @@ class AskTellTuner(ABC):
 
         Returns:
             ``self``.
+
+        Raises:
+            InputError: a seed other than an integer >= 0 or a ``numpy.random.SeedSequence``.
         """
+        check_random_state(random_state)
         self.random_state = random_state
         parent = (
             random_state
@@ -607,7 +773,8 @@ class AskTellTuner(ABC):
 
     # ------------------------------------------------------------------------------ persistence
     def get_params(self) -> dict[str, Any]:
-        """The constructor's arguments (plain data), from the signatures up the class tree."""
+        """The constructor's arguments exactly as given (or set), from the signatures up the
+        class tree: ``type(self)(**self.get_params())`` is a tuner with equal parameters."""
         params: dict[str, Any] = {}
         for klass in reversed(type(self).__mro__):
             init = klass.__dict__.get("__init__")
@@ -616,8 +783,17 @@ class AskTellTuner(ABC):
             for name, parameter in inspect.signature(init).parameters.items():
                 if parameter.kind is parameter.KEYWORD_ONLY and hasattr(self, name):
                     params[name] = getattr(self, name)
-        params["phases"] = list(self.phases)
-        params["target_deg"] = np.asarray(self.target_deg).tolist()
+        return params
+
+    def _saved_params(self) -> dict[str, Any]:
+        """:meth:`get_params` as JSON data: the phases a list, the target curve its 101 values
+        (the normative curve when None), a ``SeedSequence`` its entropy and spawn key, arrays
+        lists and numpy scalars Python numbers."""
+        self._check_params()
+        params = {name: _plain(value) for name, value in self.get_params().items()}
+        params["phases"] = list(check_phases(self.phases))
+        target = normative_knee_deg() if self.target_deg is None else self.target_deg
+        params["target_deg"] = check_target(target).tolist()
         seed = self.random_state
         if isinstance(seed, np.random.SeedSequence):
             params["random_state"] = {"entropy": seed.entropy, "spawn_key": list(seed.spawn_key)}
@@ -644,7 +820,7 @@ class AskTellTuner(ABC):
         document = {
             "format": SAVE_FORMAT,
             "class": f"{type(self).__module__}:{type(self).__qualname__}",
-            "params": self.get_params(),
+            "params": self._saved_params(),
             "mass_kg": self.scaling.mass_kg if self._started else None,
             "told": told,
         }
@@ -689,8 +865,8 @@ class AskTellTuner(ABC):
                 rmse_deg=rmse,
                 fell=np.array(told["fell"], dtype=bool),
                 curves_deg=np.array(told["curves_deg"], dtype=np.float64),
-                target_deg=tuner.target_deg,
-                settle_strides=tuner.settle_strides,
+                target_deg=tuner.target_deg_,
+                settle_strides=tuner.settle_strides_,
             )
             tuner._tell(action, result)
         return tuner

@@ -59,15 +59,27 @@ class BayesOptTuner(AskTellTuner):
     def __init__(
         self, *, n_initial: int = 5, kappa: float = 2.0, noise_deg: float = 0.25, **common: Any
     ) -> None:
+        self.n_initial = n_initial
+        self.kappa = kappa
+        self.noise_deg = noise_deg
         super().__init__(**common)
+
+    def _check_params(self) -> None:
+        """The common parameters, then ``n_initial`` >= 1 and ``kappa``, ``noise_deg`` > 0."""
+        super()._check_params()
+        n_initial = self.n_initial
         if isinstance(n_initial, bool) or not isinstance(n_initial, int) or n_initial < 1:
             raise InputError(f"must be an integer >= 1, got {n_initial!r}", field="n_initial")
-        for name, value in (("kappa", kappa), ("noise_deg", noise_deg)):
+        for name in ("kappa", "noise_deg"):
+            value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or value <= 0:
                 raise InputError(f"must be a number > 0, got {value!r}", field=name)
-        self.n_initial = n_initial
-        self.kappa = float(kappa)
-        self.noise_deg = float(noise_deg)
+
+    def _derive_params(self) -> None:
+        """``kappa_``, ``noise_deg_``: ``kappa`` and ``noise_deg`` as floats."""
+        super()._derive_params()
+        self.kappa_ = float(self.kappa)
+        self.noise_deg_ = float(self.noise_deg)
 
     @classmethod
     def check_available(cls) -> None:
@@ -91,12 +103,12 @@ class BayesOptTuner(AskTellTuner):
         self._optimizer = bayes_opt.BayesianOptimization(
             f=None,
             pbounds=bounds,
-            acquisition_function=UpperConfidenceBound(kappa=self.kappa),
+            acquisition_function=UpperConfidenceBound(kappa=self.kappa_),
             random_state=seed,
             verbose=0,
             allow_duplicate_points=True,
         )
-        self._optimizer.set_gp_params(alpha=self.noise_deg**2)
+        self._optimizer.set_gp_params(alpha=self.noise_deg_**2)
         self._told = 0
 
     def _as_params(self, action: FloatArray) -> dict[str, float]:

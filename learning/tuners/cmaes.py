@@ -38,25 +38,39 @@ class CMAESTuner(AskTellTuner):
     name = "cmaes"
 
     def __init__(self, *, sigma0: float = 0.25, popsize: int | None = None, **common: Any) -> None:
+        self.sigma0 = sigma0
+        self.popsize = popsize
         super().__init__(**common)
-        if not (isinstance(sigma0, int | float) and 0.0 < float(sigma0) <= 1.0):
+
+    def _check_params(self) -> None:
+        """The common parameters, then ``sigma0`` in (0, 1] and ``popsize`` >= 2 or None."""
+        super()._check_params()
+        sigma0, popsize = self.sigma0, self.popsize
+        if not (
+            isinstance(sigma0, int | float)
+            and not isinstance(sigma0, bool)
+            and 0.0 < float(sigma0) <= 1.0
+        ):
             raise InputError(f"must be in (0, 1], got {sigma0!r}", field="sigma0")
         if popsize is not None and (
             isinstance(popsize, bool) or not isinstance(popsize, int) or popsize < 2
         ):
             raise InputError(f"must be an integer >= 2 or null, got {popsize!r}", field="popsize")
-        self.sigma0 = float(sigma0)
-        self.popsize = popsize
+
+    def _derive_params(self) -> None:
+        """``sigma0_``: ``sigma0`` as a float."""
+        super()._derive_params()
+        self.sigma0_ = float(self.sigma0)
 
     def start(self) -> None:
-        """Build the CMA-ES state at the naive setting."""
+        """Build the CMA-ES state at the naive setting (``popsize_``: the population used)."""
         import cma  # imported here: cma pulls in matplotlib.pyplot
 
-        popsize = self.popsize or 4 + int(3 * math.log(self.scaling.dim))
+        self.popsize_ = self.popsize or 4 + int(3 * math.log(self.scaling.dim))
         options = {
             "bounds": [self.low.tolist(), self.high.tolist()],
             "CMA_stds": (self.high - self.low).tolist(),
-            "popsize": popsize,
+            "popsize": self.popsize_,
             # ``self.rng`` at each draw, so that a reseeded tuner draws from its new generator.
             "randn": lambda *shape: self.rng.standard_normal(shape),
             "seed": math.nan,  # "do not seed": draws come from ``randn``
@@ -64,7 +78,7 @@ class CMAESTuner(AskTellTuner):
             "verb_log": 0,
             "verb_disp": 0,
         }
-        self._es = cma.CMAEvolutionStrategy(self.naive_action(), self.sigma0, options)
+        self._es = cma.CMAEvolutionStrategy(self.naive_action(), self.sigma0_, options)
         self._generation: list[np.ndarray] = []
         self._scores: list[float] = []
         self.generations = 0

@@ -79,12 +79,23 @@ class ExpertRulesTuner(AskTellTuner):
     name = "expert_rules"
 
     def __init__(self, *, gain: float = 1.0, max_step: float = 0.2, **common: Any) -> None:
+        self.gain = gain
+        self.max_step = max_step
         super().__init__(**common)
-        for name, value in (("gain", gain), ("max_step", max_step)):
+
+    def _check_params(self) -> None:
+        """The common parameters, then ``gain`` and ``max_step`` > 0."""
+        super()._check_params()
+        for name in ("gain", "max_step"):
+            value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, int | float) or value <= 0:
                 raise InputError(f"must be a number > 0, got {value!r}", field=name)
-        self.gain = float(gain)
-        self.max_step = float(max_step)
+
+    def _derive_params(self) -> None:
+        """``gain_``, ``max_step_``: ``gain`` and ``max_step`` as floats."""
+        super()._derive_params()
+        self.gain_ = float(self.gain)
+        self.max_step_ = float(self.max_step)
 
     def start(self) -> None:
         """Start at the naive setting."""
@@ -103,11 +114,11 @@ class ExpertRulesTuner(AskTellTuner):
             return
         curve = result.mean_curve_deg
         step = np.zeros(self.scaling.dim)
-        for i, phase in enumerate(self.phases):
+        for i, phase in enumerate(self.phases_):
             error = phase_error_deg(curve, result.target_deg, phase)
             self.errors_deg[phase] = error
-            step[3 * i : 3 * i + 3] = self.gain * error * np.asarray(RULES[phase][3])
-        step = np.clip(step, -self.max_step, self.max_step)
+            step[3 * i : 3 * i + 3] = self.gain_ * error * np.asarray(RULES[phase][3])
+        step = np.clip(step, -self.max_step_, self.max_step_)
         moved = self.clip(action + step)
         self._still = self._still + 1 if np.max(np.abs(moved - action)) <= CONVERGED_STEP else 0
         self._setting = moved

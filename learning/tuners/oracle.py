@@ -13,8 +13,9 @@ from collections.abc import Callable
 from typing import Any
 
 from infra.errors import InputError
+from learning.actions import check_phases
 from learning.ceiling import BestFixed, best_fixed, minimum_budget_strides
-from learning.tuners.base import AskTellTuner, FloatArray, SettingResult
+from learning.tuners.base import AskTellTuner, FloatArray, SettingResult, StrideWalker
 
 __all__ = ["BestFixedTuner"]
 
@@ -42,8 +43,18 @@ class BestFixedTuner(AskTellTuner):
         walker_factory: Callable[..., Any] | None = None,
         **common: Any,
     ) -> None:
+        self.search_strides = search_strides
+        self.walker_factory = walker_factory
+        self.search: BestFixed | None = None
         super().__init__(**common)
-        needed = minimum_budget_strides(self.phases)
+
+    def _check_params(self) -> None:
+        """The common parameters, then ``search_strides``: None or at least the search's
+        minimum for the phases; ``walker_factory``: None or callable."""
+        super()._check_params()
+        phases = check_phases(self.phases)
+        needed = minimum_budget_strides(phases)
+        search_strides = self.search_strides
         if search_strides is not None and (
             isinstance(search_strides, bool)
             or not isinstance(search_strides, int)
@@ -51,29 +62,32 @@ class BestFixedTuner(AskTellTuner):
         ):
             raise InputError(
                 f"must be an integer >= {needed} (the search's warm-up, 2 CMA-ES generations and "
-                f"the re-evaluation for phases {list(self.phases)}) or null (the default budget "
+                f"the re-evaluation for phases {list(phases)}) or null (the default budget "
                 f"for the phases), got {search_strides!r}",
                 field="search_strides",
             )
-        self.search_strides = search_strides
-        self.walker_factory = walker_factory
-        self.search: BestFixed | None = None
+        if self.walker_factory is not None and not callable(self.walker_factory):
+            raise InputError(
+                f"must be callable as walker_factory(subject, seed=...) or null, "
+                f"got {self.walker_factory!r}",
+                field="walker_factory",
+            )
 
     def start(self) -> None:
         """Nothing before the search (it needs the walker's subject)."""
 
-    def fit(self, walker: Any, n_strides: int) -> BestFixedTuner:
+    def fit(self, walker: StrideWalker, n_strides: int) -> BestFixedTuner:
         """Search once (on the first call), then walk the found setting."""
         if self.search is None:
             subject = getattr(walker, "subject", None)
             self._begin(walker)
             self.search = best_fixed(
                 subject,
-                phases=self.phases,
+                phases=self.phases_,
                 seed=self.seed_int(),
                 day=int(getattr(walker, "day", 0)),  # the day the subject walks it
                 budget_strides=self.search_strides,
-                target_deg=self.target_deg,
+                target_deg=self.target_deg_,
                 walker_factory=self.walker_factory,
             )
         super().fit(walker, n_strides)

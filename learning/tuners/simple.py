@@ -9,6 +9,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from infra.errors import InputError
+from learning.actions import check_phases
 from learning.tuners.base import AskTellTuner, FloatArray, SettingResult
 
 __all__ = ["FixedTuner", "NaiveTuner"]
@@ -51,24 +52,38 @@ class FixedTuner(AskTellTuner):
     name = "fixed"
 
     def __init__(self, *, action: Sequence[float] | None = None, **common: Any) -> None:
+        self.action = action
         super().__init__(**common)
+
+    def _check_params(self) -> None:
+        """The common parameters, then ``action``: None or 3 finite numbers per tuned phase."""
+        super()._check_params()
+        action = self.action
         if action is not None:
-            values = np.asarray(action, dtype=np.float64)
-            if values.shape != (3 * len(self.phases),) or not np.all(np.isfinite(values)):
+            phases = check_phases(self.phases)
+            try:
+                values = np.asarray(action, dtype=np.float64)
+            except (TypeError, ValueError):
+                values = np.full(0, np.nan)
+            if values.shape != (3 * len(phases),) or not np.all(np.isfinite(values)):
                 raise InputError(
-                    f"must be {3 * len(self.phases)} finite numbers (3 per tuned phase "
-                    f"{list(self.phases)}), got {action!r}",
+                    f"must be {3 * len(phases)} finite numbers (3 per tuned phase "
+                    f"{list(phases)}), got {action!r}",
                     field="action",
                 )
-        self.action = None if action is None else [float(x) for x in action]
+
+    def _derive_params(self) -> None:
+        """``action_``: ``action`` as a list of floats (None: naive)."""
+        super()._derive_params()
+        self.action_ = None if self.action is None else [float(x) for x in self.action]
 
     def start(self) -> None:
         """Check the setting lies in the box."""
-        if self.action is not None:
-            self.scaling.to_knee(np.asarray(self.action))
+        if self.action_ is not None:
+            self.scaling.to_knee(np.asarray(self.action_))
 
     def _setting(self) -> ArrayLike:
-        return self.naive_action() if self.action is None else np.asarray(self.action)
+        return self.naive_action() if self.action_ is None else np.asarray(self.action_)
 
     def ask(self) -> ArrayLike:
         """Always the given setting."""
