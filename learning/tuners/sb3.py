@@ -20,6 +20,7 @@ fall do not share gait noise with other tuners' (evaluation does: a fresh walker
 
 from __future__ import annotations
 
+import inspect
 import math
 from collections.abc import Sequence
 from typing import Any
@@ -29,8 +30,14 @@ from numpy.typing import ArrayLike
 
 from gait.targets import normative_knee_deg
 from infra.errors import InputError
+from learning.actions import check_phases
 from learning.representation import check_target
-from learning.tuners.base import TunerDiagnostics
+from learning.tuners.base import (
+    StrideWalker,
+    TunerDiagnostics,
+    check_count,
+    check_random_state,
+)
 
 __all__ = ["ALGORITHMS", "SB3Tuner"]
 
@@ -82,31 +89,98 @@ class SB3Tuner:
         target_deg: ArrayLike | None = None,
         random_state: int | np.random.SeedSequence | None = None,
     ) -> None:
-        if algorithm not in ALGORITHMS:
-            raise InputError(
-                f"must be one of {', '.join(ALGORITHMS)}, got {algorithm!r}", field="algorithm"
-            )
-        if algorithm_kwargs is not None and not isinstance(algorithm_kwargs, dict):
-            raise InputError(
-                f"must be a mapping of keyword arguments, got {algorithm_kwargs!r}",
-                field="algorithm_kwargs",
-            )
         self.algorithm = algorithm
         self.policy = policy
-        self.algorithm_kwargs = dict(algorithm_kwargs or {})
-        self.normalize_actions = bool(normalize_actions)
-        self.phases = tuple(phases)
-        self.batch_size = int(batch_size)
+        self.algorithm_kwargs = algorithm_kwargs
+        self.normalize_actions = normalize_actions
+        self.phases = phases
+        self.batch_size = batch_size
         self.representation = representation
-        self.n_harmonics = int(n_harmonics)
-        self.target_deg = check_target(normative_knee_deg() if target_deg is None else target_deg)
+        self.n_harmonics = n_harmonics
+        self.target_deg = target_deg
         self.random_state = random_state
         self.stride_log_: list[dict[str, Any]] = []
         self.iteration_log_: list[dict[str, Any]] = []
         self.model: Any = None
         self._env: Any = None
-        self._walker: Any = None
+        self._walker: StrideWalker | None = None
         self.n_falls_ = 0
+        self._check_params()
+
+    # ------------------------------------------------------------------------------- parameters
+    def get_params(self) -> dict[str, Any]:
+        """The constructor's arguments exactly as given (or set)."""
+        names = inspect.signature(type(self).__init__).parameters
+        return {name: getattr(self, name) for name in names if name != "self"}
+
+    def set_params(self, **params: Any) -> SB3Tuner:
+        """Change constructor parameters, checked as the constructor checks them (a bad value
+        is refused and the old ones kept); they apply from the next :meth:`fit` or
+        :meth:`evaluate` (an algorithm already built keeps its own).
+
+        Raises:
+            InputError: an unknown parameter or a bad value.
+        """
+        unknown = sorted(set(params) - set(self.get_params()))
+        if unknown:
+            raise InputError(f"unknown parameter(s) {unknown}")
+        before = {name: getattr(self, name) for name in params}
+        for name, value in params.items():
+            setattr(self, name, value)
+        try:
+            self._check_params()
+        except InputError:
+            for name, value in before.items():
+                setattr(self, name, value)
+            raise
+        return self
+
+    def _check_params(self) -> None:
+        """Refuse a bad parameter: an ``InputError`` naming it, in one line; changes nothing."""
+        if self.algorithm not in ALGORITHMS:
+            raise InputError(
+                f"must be one of {', '.join(ALGORITHMS)}, got {self.algorithm!r}",
+                field="algorithm",
+            )
+        if self.algorithm_kwargs is not None and not isinstance(self.algorithm_kwargs, dict):
+            raise InputError(
+                f"must be a mapping of keyword arguments, got {self.algorithm_kwargs!r}",
+                field="algorithm_kwargs",
+            )
+        if not isinstance(self.normalize_actions, bool | np.bool_):
+            raise InputError(
+                f"must be true or false, got {self.normalize_actions!r}",
+                field="normalize_actions",
+            )
+        check_phases(self.phases)
+        check_count(self.batch_size, "batch_size", 1)
+        if self.representation not in ("fourier", "time"):
+            raise InputError(
+                f"must be 'fourier' or 'time', got {self.representation!r}",
+                field="representation",
+            )
+        check_count(self.n_harmonics, "n_harmonics", 1)
+        if self.target_deg is not None:
+            check_target(self.target_deg)
+        check_random_state(self.random_state)
+
+    def _derive_params(self) -> None:
+        """The derived attributes: ``phases_`` (a tuple), ``batch_size_``, ``n_harmonics_``
+        (ints), ``normalize_actions_`` (a bool), ``target_deg_`` (the normative curve when
+        None) and ``algorithm_kwargs_`` (the algorithm's keywords, :meth:`_algorithm_kwargs`)."""
+        self.phases_ = check_phases(self.phases)
+        self.batch_size_ = int(self.batch_size)
+        self.n_harmonics_ = int(self.n_harmonics)
+        self.normalize_actions_ = bool(self.normalize_actions)
+        self.target_deg_ = check_target(
+            normative_knee_deg() if self.target_deg is None else self.target_deg
+        )
+        self.algorithm_kwargs_ = self._algorithm_kwargs()
+
+    def _fit_params(self) -> None:
+        """Check the parameters, then derive from them (the start of a fit or evaluation)."""
+        self._check_params()
+        self._derive_params()
 
     @classmethod
     def check_available(cls) -> None:
@@ -121,9 +195,9 @@ class SB3Tuner:
         to ``batch_size`` (and its minibatch to the largest divisor of the rollout up to 64),
         so that a batch is one rollout and one update.
         """
-        kwargs = dict(self.algorithm_kwargs)
+        kwargs = dict(self.algorithm_kwargs or {})
         if self.algorithm == "PPO":
-            kwargs.setdefault("n_steps", self.batch_size)
+            kwargs.setdefault("n_steps", int(self.batch_size))
             steps = int(kwargs["n_steps"])
             # the largest minibatch up to PPO's 64 that divides the rollout
             kwargs.setdefault("batch_size", max(b for b in range(1, 65) if steps % b == 0))
@@ -135,17 +209,17 @@ class SB3Tuner:
         child = np.random.SeedSequence(parent.entropy, spawn_key=(*parent.spawn_key, 0))
         return int(child.generate_state(1, dtype=np.uint32)[0] >> 1)
 
-    def _make_env(self, walker: Any) -> Any:
+    def _make_env(self, walker: StrideWalker) -> Any:
         from learning.env import KneeStrideEnv
 
         return KneeStrideEnv(
             getattr(walker, "subject", None),
             representation=self.representation,
-            n_harmonics=self.n_harmonics,
-            phases=self.phases,
-            target_deg=self.target_deg,
+            n_harmonics=self.n_harmonics_,
+            phases=self.phases_,
+            target_deg=self.target_deg_,
             walker_factory=lambda subject, seed, day: walker,
-            normalize_actions=self.normalize_actions,
+            normalize_actions=self.normalize_actions_,
         )
 
     def _callback(self) -> Any:
@@ -189,11 +263,12 @@ class SB3Tuner:
             self.n_falls_ += fell
         return entry
 
-    def fit(self, walker: Any, n_strides: int) -> SB3Tuner:
+    def fit(self, walker: StrideWalker, n_strides: int) -> SB3Tuner:
         """Continue ``model.learn`` for ``n_strides`` strides on ``walker`` (a new env if new)."""
         sb3 = _import_sb3()
         import torch
 
+        self._fit_params()
         torch.set_num_threads(1)
         if walker is not self._walker:
             self._walker = walker
@@ -207,7 +282,7 @@ class SB3Tuner:
                     seed=self._seed(),
                     device="cpu",
                     verbose=0,
-                    **self._algorithm_kwargs(),
+                    **self.algorithm_kwargs_,
                 )
                 # Without a logger of its own, every learn() call makes an empty
                 # SB3-<date> folder in the temporary directory (SB3's configure_logger).
@@ -218,7 +293,7 @@ class SB3Tuner:
                 self.model.set_env(self._env)
         remaining = int(n_strides)
         while remaining > 0:
-            size = min(self.batch_size, remaining)
+            size = min(self.batch_size_, remaining)
             before = len(self.stride_log_)
             self.model.learn(
                 total_timesteps=size, reset_num_timesteps=False, callback=self._callback()
@@ -237,7 +312,7 @@ class SB3Tuner:
             remaining -= size
         return self
 
-    def evaluate(self, walker: Any, n_strides: int) -> list[dict[str, Any]]:
+    def evaluate(self, walker: StrideWalker, n_strides: int) -> list[dict[str, Any]]:
         """Walk ``n_strides`` strides of the deterministic policy (naive before any fit).
 
         Walked like every tuner's evaluation: the walker as given (its own noise stream), a
@@ -246,8 +321,9 @@ class SB3Tuner:
         from learning.actions import ActionScaling
         from learning.strides import FALL_COST, walk_stride, warm_up
 
+        self._fit_params()
         env = self._make_env(walker)  # its action mapping and representation only
-        scaling = ActionScaling(self.phases, float(walker.body.mass_kg))
+        scaling = ActionScaling(self.phases_, float(walker.body.mass_kg))
         representation = env.representation
         state = warm_up(walker, representation, EVAL_WARMUP_STRIDES).state
         log = []
