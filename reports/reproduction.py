@@ -110,6 +110,8 @@ def write_page(
             "iteration's, mean and 95% band across subjects, one panel per setting."
         ),
         _figure_four(settings, studies, figure_dir / FIGURE_4, page),
+        Table(_last_iteration(settings, studies), "Normalised Bellman error at the last iteration"),
+        Bullets(tuple(_curve_reading(s, r) for s, r in zip(settings, studies, strict=True))),
     ]
     if ranking is not None:
         blocks += [
@@ -178,7 +180,8 @@ def _describe(folder: Path, report: _Report) -> str:
     if phases:
         parts.append(f"phases {phases}")
     parts.append(f"protocol SHA-256 {str(report.manifest['protocol'].get('sha256'))[:12]}")
-    parts.append(f"commit {str(report.manifest.get('git_commit') or 'unknown')[:12]}")
+    commit = str(report.manifest.get("git_commit") or "unknown")[:12]
+    parts.append(f"last run or resumed at commit {commit}")
     text = f"{folder.name}: {report.manifest['protocol'].get('path')} ({', '.join(parts)})"
     if report.modified:
         text += "; REPORTED FROM A MODIFIED FOLDER: its results are not the run's"
@@ -282,6 +285,54 @@ def _figure_four(
         path.relative_to(page.parent).as_posix(),
         "Fig. 4 on a cohort: normalised Bellman error per learning iteration, Fourier against "
         "time domain (mean ± 95% band across subjects)",
+    )
+
+
+def _last_iteration(settings: Sequence[Setting], studies: Sequence[_Report]) -> pd.DataFrame:
+    rows = []
+    for setting, study in zip(settings, studies, strict=True):
+        curves = study.table("be_curves")
+        for representation in PAPER_TABLE_II:
+            own = curves[curves["representation"] == representation]
+            if not len(own):
+                continue
+            last = own.loc[own["iteration"].idxmax()]
+            rows.append(
+                {
+                    "setting": setting.label,
+                    "representation": _NAMES[representation],
+                    "iteration": int(last["iteration"]),
+                    "n": int(last["n"]),
+                    "BE / first-iteration BE [95% CI]": _interval(
+                        float(last["mean"]), float(last["ci_low"]), float(last["ci_high"])
+                    ),
+                }
+            )
+    return pd.DataFrame(rows)
+
+
+def _curve_reading(setting: Setting, study: _Report) -> str:
+    """Whether the Fourier curve ends lower, as the paper's Fig. 4 shows, from the numbers."""
+    curves = study.table("be_curves")
+    last = {
+        rep: curves[curves["representation"] == rep].sort_values("iteration").iloc[-1]
+        for rep in PAPER_TABLE_II
+        if (curves["representation"] == rep).any()
+    }
+    if len(last) < 2:
+        return f"{setting.label}: one representation only"
+    fourier, time = last["fourier"], last["time"]
+    if fourier["ci_high"] < time["ci_low"]:
+        verdict = "ends lower, as in the paper's Fig. 4 (the bands do not overlap)"
+    elif time["ci_high"] < fourier["ci_low"]:
+        verdict = "ends higher, the reverse of the paper's Fig. 4 (the bands do not overlap)"
+    else:
+        lower = "lower" if fourier["mean"] < time["mean"] else "higher"
+        verdict = f"ends {lower} on average, within overlapping bands"
+    return (
+        f"{setting.label}: the Fourier curve {verdict}. Each curve is normalised by its own "
+        "first iteration, so it shows how far each representation's fit moved, not which "
+        "Q-function predicts better (the held-out ΔBE above does)."
     )
 
 

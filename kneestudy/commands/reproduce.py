@@ -28,7 +28,10 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "ceiling. The page's tables are printed too. Run again to resume: finished studies "
             "are kept, unfinished ones continue."
         ),
-        epilog="Example: kneestudy reproduce --out repro (about 40 min on two cores).",
+        epilog=(
+            "Example: kneestudy reproduce --out repro (the three studies took 42 CPU-minutes "
+            "of walking and learning, measured on a two-core machine)."
+        ),
     )
     parser.add_argument(
         "--out", required=True, type=Path, metavar="DIR", help="the reproduction folder"

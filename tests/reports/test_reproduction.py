@@ -94,6 +94,16 @@ def _ranking_row(text: str, tuner: str) -> list[str]:
     raise AssertionError(f"no ranking row for {tuner}")
 
 
+def test_the_last_iteration_and_its_reading_come_from_the_curves(page, studies):
+    _, text, _ = page
+    curves = pd.read_csv(studies["representation_comparison"].path / "report/tables/be_curves.csv")
+    last = curves[curves["iteration"] == curves["iteration"].max()].set_index("representation")
+    row = _row(text, "swing extension", "Fourier (harmonic)", str(int(curves["iteration"].max())))
+    assert row[4].startswith(f"{last.loc['fourier', 'mean']:.2f} [")
+    # The synthetic Fourier curve falls faster (its truth: fewer iterations to convergence).
+    assert "swing extension: the Fourier curve ends lower, as in the paper's Fig. 4" in text
+
+
 def test_figure_is_written_and_linked_relative_to_the_page(page):
     path, text, _ = page
     figure = path.parent / "reproduction_figures" / FIGURE_4
