@@ -23,6 +23,8 @@ from matplotlib.figure import Figure
 from infra.errors import InputError
 from reports import figures
 from reports.render import Block, Bullets, Heading, Image, Paragraph, Table, cell, to_markdown
+from reports.representation import PROTOCOL as REPRESENTATION_KIND
+from reports.tuners import PROTOCOL as TUNER_KIND
 
 #: The paper's Table II (swing extension, one simulated subject): representation →
 #: (ΔBE % by its eq. 18, iterations to convergence).
@@ -74,8 +76,8 @@ def write_page(
     Raises:
         InputError: a study folder without its report, or of another protocol kind.
     """
-    studies = [_Report.read(setting.folder, "representation_comparison") for setting in settings]
-    ranking = _Report.read(tuners, "tuner_comparison") if tuners is not None else None
+    studies = [_Report.read(setting.folder, REPRESENTATION_KIND) for setting in settings]
+    ranking = _Report.read(tuners, TUNER_KIND) if tuners is not None else None
     figure_dir = page.parent / f"{page.stem}_figures"
     figure_dir.mkdir(exist_ok=True)
     blocks: list[Block] = [
@@ -179,9 +181,8 @@ def _describe(folder: Path, report: _Report) -> str:
         parts.append(f"{protocol['strides']} learning strides each")
     if phases:
         parts.append(f"phases {phases}")
+    # No commit: a resume rewrites the manifest's, and the page would change on every rerun.
     parts.append(f"protocol SHA-256 {str(report.manifest['protocol'].get('sha256'))[:12]}")
-    commit = str(report.manifest.get("git_commit") or "unknown")[:12]
-    parts.append(f"last run or resumed at commit {commit}")
     text = f"{folder.name}: {report.manifest['protocol'].get('path')} ({', '.join(parts)})"
     if report.modified:
         text += "; REPORTED FROM A MODIFIED FOLDER: its results are not the run's"
