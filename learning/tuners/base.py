@@ -62,9 +62,11 @@ __all__ = [
     "Tuner",
     "TunerDiagnostics",
     "WeighedWalker",
+    "check_common_params",
     "check_count",
     "check_random_state",
     "is_tuner_class",
+    "set_checked_params",
 ]
 
 FloatArray = NDArray[np.float64]
@@ -289,6 +291,47 @@ class _MassOnly:
         self.body = type("Body", (), {"mass_kg": mass_kg})()
 
 
+def check_common_params(tuner: Any) -> None:
+    """Check the parameters every tuner has (``phases``, ``batch_size``, ``representation``,
+    ``n_harmonics``, ``target_deg``, ``random_state``), as its ``_check_params`` does.
+
+    Raises:
+        InputError: the first bad one, in one line naming it.
+    """
+    check_phases(tuner.phases)
+    check_count(tuner.batch_size, "batch_size", 1)
+    if tuner.representation not in ("fourier", "time"):
+        raise InputError(
+            f"must be 'fourier' or 'time', got {tuner.representation!r}",
+            field="representation",
+        )
+    check_count(tuner.n_harmonics, "n_harmonics", 1)
+    if tuner.target_deg is not None:
+        check_target(tuner.target_deg)
+    check_random_state(tuner.random_state)
+
+
+def set_checked_params(tuner: Any, params: dict[str, Any]) -> None:
+    """Set constructor parameters on ``tuner`` and check them with its ``_check_params``; on a
+    bad value put the old ones back.
+
+    Raises:
+        InputError: an unknown parameter (nothing set), or a bad value (the old ones kept).
+    """
+    unknown = sorted(set(params) - set(tuner.get_params()))
+    if unknown:
+        raise InputError(f"unknown parameter(s) {unknown}")
+    before = {name: getattr(tuner, name) for name in params}
+    for name, value in params.items():
+        setattr(tuner, name, value)
+    try:
+        tuner._check_params()
+    except InputError:
+        for name, value in before.items():
+            setattr(tuner, name, value)
+        raise
+
+
 def _plain(value: Any) -> Any:
     """``value`` as JSON data: arrays and tuples lists, numpy scalars Python ones (recursively)."""
     if isinstance(value, np.ndarray):
@@ -414,20 +457,10 @@ class AskTellTuner(ABC):
 
         A subclass with parameters of its own extends it (``super()._check_params()`` first).
         """
-        check_phases(self.phases)
-        check_count(self.batch_size, "batch_size", 1)
+        check_common_params(self)
         check_count(self.strides_per_setting, "strides_per_setting", 1)
         check_count(self.settle_strides, "settle_strides", 0)
-        if self.representation not in ("fourier", "time"):
-            raise InputError(
-                f"must be 'fourier' or 'time', got {self.representation!r}",
-                field="representation",
-            )
-        check_count(self.n_harmonics, "n_harmonics", 1)
-        if self.target_deg is not None:
-            check_target(self.target_deg)
         check_count(self.warmup_strides, "warmup_strides", 0)
-        check_random_state(self.random_state)
 
     def _derive_params(self) -> None:
         """Set the derived (trailing-underscore) attributes from the checked parameters.
@@ -725,19 +758,7 @@ class AskTellTuner(ABC):
             InputError: an unknown parameter, or a bad value (:meth:`_check_params`); the
                 tuner then keeps its parameters as they were.
         """
-        known = set(self.get_params())
-        unknown = sorted(set(params) - known)
-        if unknown:
-            raise InputError(f"unknown parameter(s) {unknown}")
-        before = {name: getattr(self, name) for name in params}
-        for name, value in params.items():
-            setattr(self, name, value)
-        try:
-            self._check_params()
-        except InputError:
-            for name, value in before.items():
-                setattr(self, name, value)
-            raise
+        set_checked_params(self, params)
         if self._started:
             self._derive_params()
             if "target_deg" in params:

@@ -35,8 +35,8 @@ from learning.representation import check_target
 from learning.tuners.base import (
     StrideWalker,
     TunerDiagnostics,
-    check_count,
-    check_random_state,
+    check_common_params,
+    set_checked_params,
 )
 
 __all__ = ["ALGORITHMS", "SB3Tuner"]
@@ -121,18 +121,7 @@ class SB3Tuner:
         Raises:
             InputError: an unknown parameter or a bad value.
         """
-        unknown = sorted(set(params) - set(self.get_params()))
-        if unknown:
-            raise InputError(f"unknown parameter(s) {unknown}")
-        before = {name: getattr(self, name) for name in params}
-        for name, value in params.items():
-            setattr(self, name, value)
-        try:
-            self._check_params()
-        except InputError:
-            for name, value in before.items():
-                setattr(self, name, value)
-            raise
+        set_checked_params(self, params)
         return self
 
     def _check_params(self) -> None:
@@ -152,17 +141,7 @@ class SB3Tuner:
                 f"must be true or false, got {self.normalize_actions!r}",
                 field="normalize_actions",
             )
-        check_phases(self.phases)
-        check_count(self.batch_size, "batch_size", 1)
-        if self.representation not in ("fourier", "time"):
-            raise InputError(
-                f"must be 'fourier' or 'time', got {self.representation!r}",
-                field="representation",
-            )
-        check_count(self.n_harmonics, "n_harmonics", 1)
-        if self.target_deg is not None:
-            check_target(self.target_deg)
-        check_random_state(self.random_state)
+        check_common_params(self)
 
     def _derive_params(self) -> None:
         """The derived attributes: ``phases_`` (a tuple), ``batch_size_``, ``n_harmonics_``
