@@ -123,6 +123,12 @@ def _check_page(page: Path, out: Path) -> None:
         raise InputError(f"is inside {str(page.parent)!r}, which does not exist", field="--page")
     if page.exists() and not page.is_file():
         raise InputError("exists and is not a file", field="--page", source=str(page))
+    figures = page.with_name(f"{page.stem}_figures")
+    if figures.exists() and not figures.is_dir():
+        raise InputError(
+            f"needs {str(figures)!r} for its figure, which exists and is not a folder",
+            field="--page",
+        )
 
 
 def _command(args: argparse.Namespace) -> str:

@@ -24,6 +24,11 @@ protocol: {kind: representation_comparison, representations: [fourier, time], st
         (lambda p: (p / "stray.txt").write_text("x"), ["--out", "{p}"], "holds stray.txt"),
         (lambda p: None, ["--out", "{p}/r", "--page", "{p}/page.txt"], "must end in .md"),
         (lambda p: None, ["--out", "{p}/r", "--page", "{p}/no/page.md"], "which does not exist"),
+        (
+            lambda p: (p / "pg_figures").write_text("x"),
+            ["--out", "{p}/r", "--page", "{p}/pg.md"],
+            "exists and is not a folder",
+        ),
     ],
 )
 def test_bad_folders_are_one_line_errors_before_any_work(tmp_path, capsys, make, argv, message):
