@@ -69,6 +69,13 @@ GRAVITY_M_S2 = 9.81
 
 #: Foot contact threshold as a fraction of body weight.
 CONTACT_THRESHOLD_BW = 0.05
+#: Late stance (the knee's ste phase) starts when the loaded prosthetic ankle dorsiflexes past
+#: this, rad: the Open Source Leg example controller's early-to-late-stance event (its
+#: ``ANKLE_THETA_ESTANCE_TO_LSTANCE`` = 6 deg, opensourceleg 1.2.7 and later), the onset of
+#: push-off (about 35-38 % of the cycle on the shipped gait). Mid-stance stays under the
+#: early-stance impedance, so a late-stance equilibrium such as the published push-off ones
+#: (Sup et al. 2009: 14-16 deg) flexes the knee into pre-swing, not through mid-stance.
+STE_ONSET_DORSIFLEXION_RAD = math.radians(6.0)
 #: Swing knee angle above which a velocity reversal counts as peak flexion, rad.
 PEAK_FLEXION_MIN_RAD = math.radians(20.0)
 #: Swing extension starts when the flexing knee slows below this rate, rad/s: at the
@@ -229,7 +236,7 @@ class GaitController:
         self._ankle_x = {side: sensor[ankle_sensor_name(side)] for side in SIDES}
         self._prosthetic_knee_q = self._knee_q[self.prosthetic]
         self._prosthetic_knee_v = qvel[joint_name(self.prosthetic, "knee")]
-        self._prosthetic_ankle_x = self._ankle_x[self.prosthetic]
+        self._prosthetic_ankle_q = qpos[joint_name(self.prosthetic, "ankle")]
         self._prosthetic_touch = self._touch[self.prosthetic]
         g = self.gait
         self._fall_z = -0.35 * body.leg_length_m
@@ -251,6 +258,7 @@ class GaitController:
         self.ste_onset_s = float("-inf")
         self.toe_off_s = float("-inf")
         self.swe_onset_s = float("-inf")
+        self.knee_phase = PHASE_INDEX["ste"]
         self.reset_state(stance="left", time_s=0.0)
 
     # ----------------------------------------------------------------- state
@@ -260,6 +268,10 @@ class GaitController:
         self.stance = stance
         self.swing = "right" if stance == "left" else "left"
         self.step_start_s = time_s
+        if stance != self.prosthetic and self.knee_phase == PHASE_INDEX["stf"]:
+            # The intact heel struck before the prosthetic ankle reached push-off: late
+            # stance starts now (recorded, so the stride's phase windows stay whole).
+            self.ste_onset_s = time_s
         self.knee_phase = PHASE_INDEX["stf"] if stance == self.prosthetic else PHASE_INDEX["ste"]
         self.swing_state = 0
         self._loaded = False
@@ -420,7 +432,7 @@ class GaitController:
 
         # Prosthetic knee phases.
         if self.knee is not None:
-            self._update_knee_phase(time_s, qpos, qvel, sensor, com_x)
+            self._update_knee_phase(time_s, qpos, qvel, sensor)
             ctrl[self._act_prosthetic_knee] = self._knee_setpoint_rad
         return event
 
@@ -430,14 +442,16 @@ class GaitController:
         qpos: list[float],
         qvel: list[float],
         sensor: list[float],
-        com_x: float,
     ) -> None:
         phase = self.knee_phase
-        # stf -> ste when the COM passes ahead of the prosthetic ankle;
+        # stf -> ste when the loaded prosthetic ankle dorsiflexes past push-off onset;
         # ste -> swf at toe-off (prosthetic leg in swing and unloaded);
         # swf -> swe at peak flexion (above 20 degrees the knee stops flexing).
         if phase == 0:
-            if com_x <= sensor[self._prosthetic_ankle_x]:
+            if (
+                qpos[self._prosthetic_ankle_q] <= STE_ONSET_DORSIFLEXION_RAD
+                or sensor[self._prosthetic_touch] < self.contact_threshold_n
+            ):
                 return
             self.knee_phase = 1
             self.ste_onset_s = time_s

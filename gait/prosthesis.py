@@ -6,10 +6,15 @@ Phases and the events that start them:
 phase  meaning                         starts at
 =====  ==============================  ===========================================
 stf    early stance (loading)          heel strike of the prosthetic foot
-ste    late stance                     body COM passing ahead of the prosthetic ankle
+ste    late stance (push-off)          the loaded prosthetic ankle dorsiflexing past 6 deg
 swf    swing flexion                   toe-off of the prosthetic foot
 swe    swing extension                 peak knee flexion in swing
 =====  ==============================  ===========================================
+
+Late stance starts on the Open Source Leg example controller's own event, the loaded ankle
+dorsiflexing past 6 deg (``gait.controller.STE_ONSET_DORSIFLEXION_RAD``): the onset of push-off,
+so the late-stance equilibrium is the pre-swing one a powered knee sets (Sup et al. 2009's
+push-off phase), and mid-stance is early stance's.
 
 Each phase is an impedance ``tau = -K (theta - theta_e) - B theta_dot``. The naive
 controller is the per-state knee impedance of the Open Source Leg's example walking

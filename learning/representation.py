@@ -29,14 +29,14 @@ and both representations' costs are O(1); timings in fractions of the cycle.
   weighs the walker's variability, not the target. Unlike eq. (9) this cost has no exact tie to
   eq. (2): over naive strides of the default subject (seeds 1-9, 150 strides each; ``python
   benchmarks/extrema_weights.py correlate``) its Pearson r with the squared knee RMSE is
-  0.49-0.61 per seed, 0.55 pooled (the Fourier cost: 0.9996-0.9997). What holds it down is
+  0.12-0.50 per seed, 0.35 pooled (the Fourier cost: 0.9995-0.9997). What holds it down is
   stance, where this walker's knee is unlike Winter's: it has a bump where Winter's has the
   stance extension minimum, flanked by two minima, so the ±15 % registration jumps between them
-  (``ΔD2`` SD 6.6 % of the cycle, its term's r with the squared RMSE -0.62; ``ΔP2``, read at that
-  timing, -0.20). The inverse-variance weight leaves ``ΔD2`` 0.5 % of the cost's variance (under
-  the phase-slope ``R_s`` this replaced: 101 %, and the cost's r was -0.40); ``ΔP2`` keeps 14 %.
-  Without that pair r would be about 0.72, with ±7 % windows about 0.78 (seeds 1-6); neither is
-  shipped, both having been found by looking at this outcome.
+  (``ΔD2`` SD 5.6 % of the cycle, its term's r with the squared RMSE -0.74), and the value read
+  at that timing, ``ΔP2``, steady from stride to stride (SD 0.78°) and so weighted heavily,
+  carries 29 % of the cost's variance with r -0.35. The inverse-variance weight leaves ``ΔD2``
+  under 1 % of the cost's variance (under the phase-slope ``R_s`` this replaced: 108 %, and the
+  cost's r was -0.56).
 
 A fall has no meaningful curve: its transition is priced by a fixed cost-to-go instead (see
 :class:`learning.agent.HarmonicQAgent`), never by :meth:`StrideRepresentation.cost`.
@@ -147,18 +147,18 @@ EXTREMA_CALIBRATION_STRIDES = 200
 #: at 714a69b and bb47bbd); ``tests/learning/test_representation.py`` re-walks it (slow) and
 #: fails when the walker's naive walk has moved.
 EXTREMA_NAIVE_VARIANCE: tuple[float, ...] = (
-    3.47085690e00,  # ΔP stance flexion peak
-    1.45542325e-04,  # ΔD stance flexion peak
-    2.51796836e00,  # ΔP stance extension minimum
-    4.10712979e-03,  # ΔD stance extension minimum
-    3.36402944e00,  # ΔP swing flexion peak
-    3.62493392e-04,  # ΔD swing flexion peak
-    4.19173967e-01,  # ΔP swing extension minimum
-    5.35668888e-05,  # ΔD swing extension minimum
+    3.25169422e00,  # ΔP stance flexion peak
+    7.72745848e-05,  # ΔD stance flexion peak
+    6.07996849e-01,  # ΔP stance extension minimum
+    3.19146653e-03,  # ΔD stance extension minimum
+    3.19729842e00,  # ΔP swing flexion peak
+    3.29709106e-04,  # ΔD swing flexion peak
+    4.24574942e-01,  # ΔP swing extension minimum
+    4.66083671e-05,  # ΔD swing extension minimum
 )
 #: ``c`` of ``R_s = c · diag(1 / σ_k²)``, deg²: the calibration strides' mean squared knee RMSE
 #: (eq. 2) over their mean ``Σ_k s_k² / σ_k²`` (the mean of the per-body means of each).
-EXTREMA_COST_SCALE_DEG2 = 7.54789588e-01
+EXTREMA_COST_SCALE_DEG2 = 4.09904796e-01
 
 
 def calibrate_extrema_weights(

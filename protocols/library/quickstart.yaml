@@ -4,7 +4,7 @@
 # Harmonic-RL agent adapts the knee's impedance in all four phases (continuing from its
 # previous agent day); in the other two the knee keeps its body-mass-normalised impedance.
 # All four phases, not the paper's swing extension alone: on this walker the best fixed
-# swing-extension setting gains 0-6 % of the knee RMSE, all four phases 35-48 %
+# swing-extension setting gains 0-6 % of the knee RMSE, all four phases 44-47 %
 # (benchmarks/ceiling_table.py); tuning swing extension alone here measured rl - naive
 # +0.12 deg (-0.00 to 0.24), all four -0.50 deg (-1.83 to 0.82), allocation secret 0*32.
 # Sessions are stored under the codes A and B only; the key is sealed in

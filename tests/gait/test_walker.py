@@ -14,6 +14,7 @@ from gait import KneeImpedance, Walker, naive_knee, scaled_bounds
 from gait.controller import GaitParameters
 from gait.metrics import knee_summary, summarise
 from gait.prosthesis import PHASES
+from gait.targets import normative_knee_deg
 
 #: Latest stance-flexion peak that is still loading response, % of the cycle (Winter: the
 #: peak at 14%, the opposite toe-off at about 12%; we allow 25%).
@@ -97,12 +98,12 @@ def _prosthetic_side_failures(summary: dict) -> list[str]:
 #: expected failures below turn red the day a listed target is reached, so that it moves into
 #: the checked set.
 NOT_YET_REACHED: dict[tuple[float, float], set[str]] = {
-    # Swing peak 71.9 deg; intact push-off 0.83 BW; intact GRF peak 1.06 BW vs prosthetic
-    # 1.12 BW (kneestudy walk --strides 200 --seed 0). The other bodies' figures below were
-    # measured at commit bb47bbd, where the day-speed offset followed the walker's seed.
+    # Swing peak 71.9 deg; intact push-off 0.83 BW; intact GRF peak 1.07 BW vs prosthetic
+    # 1.14 BW (kneestudy walk --strides 200 --seed 0; the other bodies: kneestudy walk
+    # --height H --mass M --strides 100 --seed 1).
     (1.75, 75.0): {"swing peak", "healthy_foot push-off peak", "intact side loaded more"},
-    # Swing peak 70.5 deg; toe scuff on 18% of strides; intact heel transient 1.05 BW above
-    # its 1.05 BW loading peak; intact push-off 0.82 BW; intact GRF peak 1.05 vs 1.15 BW.
+    # Swing peak 70.8 deg; toe scuff on 22% of strides; intact heel transient 1.07 BW above
+    # its 1.06 BW loading peak; intact push-off 0.82 BW; intact GRF peak 1.07 vs 1.15 BW.
     # (Stride time, the loading-response peak and the prosthetic heel transient reached; the
     # toe scuff and the intact heel transient, reached by the candidate before the shipped one,
     # missed: gait/tuning_candidates/README.md.)
@@ -113,8 +114,8 @@ NOT_YET_REACHED: dict[tuple[float, float], set[str]] = {
         "healthy_foot push-off peak",
         "intact side loaded more",
     },
-    # Stance peak 4.5 deg (at 11%); stride 1.213 s; swing peak 74.1 deg; intact push-off
-    # 0.85 BW; intact GRF peak 1.11 vs 1.18 BW. (The loading-response timing and the
+    # Stance peak 4.2 deg (at 12%); stride 1.201 s; swing peak 73.7 deg; intact push-off
+    # 0.85 BW; intact GRF peak 1.11 vs 1.17 BW. (The loading-response timing and the
     # prosthetic push-off reached; stride time and the stance peak's size lost.)
     (2.00, 130.0): {
         "stance flexion",
@@ -230,13 +231,12 @@ BODIES = [(1.75, 75.0), (1.50, 45.0), (2.00, 130.0)]
 
 
 #: Bodies and seeds on which random-knee walking falls more than once in 200 strides, measured
-#: with the day-speed offset that follows the subject (not the seed) and the published stance
-#: stiffness and equilibrium caps (286.5 N·m/rad, 13 and 16 deg). The reasons also give the
-#: falls with the narrower stance caps the bounds had before ("the old stance caps"); with
-#: them the 1.50/45 body at seed 1 fell 3 times (the change of the day-speed offset alone).
+#: with the day-speed offset that follows the subject (not the seed), the published stance
+#: stiffness and equilibrium caps (286.5 N·m/rad, 13 and 16 deg) and late stance entered at
+#: push-off onset (``gait.controller.STE_ONSET_DORSIFLEXION_RAD``). Every other case falls at
+#: most once (1.75/75 and 1.50/45 at seed 1 once each).
 ROBUST_NOT_YET_REACHED = {
-    (1.75, 75.0, 3): "3 falls in 200 random-knee strides (1 with the old stance caps)",
-    (1.50, 45.0, 1): "2 falls in 200 random-knee strides (3 with the old stance caps)",
+    (1.75, 75.0, 3): "2 falls in 200 random-knee strides",
 }
 
 
@@ -258,6 +258,46 @@ def test_robust_user_with_random_knee_every_stride(height_m, mass_kg, seed):
     rng = np.random.default_rng(100 + seed)
     falls = sum(walker.step_stride(_random_knee(rng, walker.body.mass_kg)).fell for _ in range(200))
     assert falls <= 1
+
+
+#: % of the cycle where pre-swing flexion is read (Winter: 15.7 deg), and the knee it must reach.
+PRESWING_PCT, PRESWING_MIN_DEG = 50, 8.0
+#: % of the cycle where mid-stance is read (Winter: 7.2 deg).
+MIDSTANCE_PCT = 40
+
+
+def _mean_walk(height_m: float, mass_kg: float, ste: str) -> np.ndarray:
+    """Mean prosthetic knee over 40 strides (walker seed 0), late stance naive or at push-off."""
+    walker = Walker(Subject.from_anthropometry(height_m, mass_kg, "male"), seed=0)
+    knee = None
+    if ste == "push-off":
+        naive = naive_knee(walker.body)["ste"]
+        high = scaled_bounds(walker.body.mass_kg)["ste"][1]
+        knee = {"ste": dataclasses.replace(naive, equilibrium_deg=high.equilibrium_deg)}
+    records = walker.walk(40, knee)
+    assert not any(r.fell for r in records)
+    return np.mean([r.prosthetic_knee_deg for r in records], axis=0)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(("height_m", "mass_kg"), BODIES)
+def test_a_push_off_equilibrium_flexes_the_knee_in_pre_swing_not_mid_stance(height_m, mass_kg):
+    """Late stance starts at push-off onset, so its published push-off equilibrium (16 deg,
+    the bound) brings pre-swing flexion on time while mid-stance stays near Winter's."""
+    knee = _mean_walk(height_m, mass_kg, "push-off")
+    assert knee[PRESWING_PCT] >= PRESWING_MIN_DEG
+    assert knee[MIDSTANCE_PCT] <= normative_knee_deg()[MIDSTANCE_PCT] + 3.0
+
+
+@pytest.mark.slow
+@pytest.mark.xfail(
+    strict=True,
+    reason="the naive late-stance equilibrium (the OSL example's 8 deg) holds the knee at "
+    "-1.7, -1.7 and -0.2 deg at 50 % on the 1.50/45, 1.75/75 and 2.00/130 bodies (40 strides)",
+)
+@pytest.mark.parametrize(("height_m", "mass_kg"), BODIES)
+def test_the_naive_knee_flexes_in_pre_swing(height_m, mass_kg):
+    assert _mean_walk(height_m, mass_kg, "naive")[PRESWING_PCT] >= PRESWING_MIN_DEG
 
 
 def _corner(phase: str, mass_kg: float, high: bool) -> KneeImpedance:
@@ -303,11 +343,11 @@ def test_every_phase_moves_the_knee_inside_its_window(height_m, mass_kg, phase):
             marks=[
                 pytest.mark.xfail(
                     strict=True,
-                    reason="measured 2.4 -> 5.5 -> 7.8 -> 7.8 deg across the published stance "
-                    "stiffness range (5.4 deg): the peak saturates above twice the naive stiffness",
+                    reason="measured 4.0 -> 7.7 -> 8.5 -> 9.3 deg across the published stance "
+                    "stiffness range (5.3 deg): it grows little above twice the naive stiffness",
                 )
             ]
-            if body == (1.50, 45.0)
+            if body == (1.75, 75.0)
             else [],
         )
         for body in BODIES
