@@ -6,7 +6,7 @@
 # All four phases, not the paper's swing extension alone: on this walker the best fixed
 # swing-extension setting gains 0-6 % of the knee RMSE, all four phases 44-47 %
 # (benchmarks/ceiling_table.py); tuning swing extension alone here measured rl - naive
-# +0.12 deg (-0.00 to 0.24), all four -0.50 deg (-1.83 to 0.82), allocation secret 0*32.
+# +0.14 deg (0.02 to 0.25), all four -0.49 deg (-1.27 to 0.29), allocation secret 0*32.
 # Sessions are stored under the codes A and B only; the key is sealed in
 # sealed/allocation_key.json. Run: kneestudy run quickstart --out study
 study:
