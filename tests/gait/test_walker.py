@@ -194,8 +194,9 @@ def test_a_default_cohort_walks():
 @pytest.mark.xfail(
     strict=True,
     reason=(
-        "10 of 10 subjects miss a target (4 do not yield in loading response, 6 swing "
-        "above 70 deg, 10 have an intact push-off below 1 BW)"
+        "10 of 10 subjects miss a target (10 have an intact push-off below 1 BW, 8 an intact "
+        "side loaded less, 6 swing above 70 deg, 5 a stance flexion outside 5-15 deg, 3 a "
+        "stance peak outside loading response)"
     ),
 )
 def test_a_default_cohort_walks_like_powered_knee_users():
