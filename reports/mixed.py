@@ -117,6 +117,28 @@ def _fit(
             return None, list(caught), error
 
 
+def _unidentifiable(formula: str, data: pd.DataFrame) -> str | None:
+    """Why the model has no residual variance to estimate, or ``None``.
+
+    Decided from the design's ranks before any fit: where the fixed effects and the subjects
+    leave no residual degree of freedom (e.g. two subjects, each its own sequence, one session
+    per period), statsmodels raises or returns a non-converged fit depending on rounding, so the
+    answer would not be reproducible.
+    """
+    try:
+        x = smf.mixedlm(formula, data, groups=data["subject_id"]).exog
+        z = pd.get_dummies(data["subject_id"]).to_numpy(dtype=float)
+        rank = int(np.linalg.matrix_rank(np.hstack([x, z])))
+    except NOT_ESTIMABLE_ERRORS:
+        return None  # the fit says why
+    if len(data) > rank:
+        return None
+    return (
+        f"no residual degree of freedom ({len(data)} sessions, the fixed effects and the "
+        f"subjects of rank {rank})"
+    )
+
+
 def fit_subject_mixedlm(
     formula: str, data: pd.DataFrame, *, slope: str | None, label: str | None = None
 ) -> SubjectFit:
@@ -135,6 +157,9 @@ def fit_subject_mixedlm(
     """
     words = label or slope or ""
     notes: list[str] = []
+    unidentifiable = _unidentifiable(formula, data)
+    if unidentifiable is not None:
+        return SubjectFit(None, None, words, (), ValueError(unidentifiable))
     if slope is not None:
         fit, caught, error = _fit(formula, data, f"~{slope}")
         if fit is not None and fit.converged:
