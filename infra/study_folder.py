@@ -837,7 +837,10 @@ analyst must not hold it.
 ## `jobs/`
 The runner's finished-job files (one per job, written atomically; `sealed/jobs/` in a blinded
 crossover); not read by reports. Each names the protocol text's SHA-256 and the study seed; a
-run uses a job file only when both are its own (a file of another study is rerun).
+run uses a job file only when both are its own (a file of another study is rerun). Each is strict
+JSON: a NaN or infinite number (an undefined or unbounded measure) is written as `null`, and its
+place and kind (`nan`, `inf`, `-inf`) are listed under `nonfinite`, from which the runner restores
+it; a file with a `NaN` or `Infinity` token, or of an older format, is rerun.
 
 ## `.kneestudy.lock`
 Held (`flock`, exclusive) by the run writing the folder, for the life of the run; it holds that

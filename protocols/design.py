@@ -96,7 +96,7 @@ class Design:
         if self.allocation_key is None:
             return None
         sealed = {**self.allocation_key, "nonce": self.key_nonce}
-        return (json.dumps(sealed, indent=2, sort_keys=True) + "\n").encode()
+        return (json.dumps(sealed, indent=2, sort_keys=True, allow_nan=False) + "\n").encode()
 
     @property
     def planned_strides(self) -> int:

@@ -5,10 +5,11 @@ is generated from it). Every file is written to
 a temporary name in its folder and renamed into place (``os.replace``), so a reader or a killed
 run never sees half a file; a kill loses at most the jobs in flight.
 
-A job file ``jobs/<job_id>.json`` holds ``{"format", "job_id", "result_sha256", "result"}``:
-the result as canonical JSON (sorted keys, shortest float text, so it reads back to the same
-floats) and the SHA-256 of exactly those bytes. A file whose hash does not match is treated as
-unfinished and its job runs again.
+A job file ``jobs/<job_id>.json`` holds ``{"format", "job_id", "nonfinite", "result_sha256",
+"result"}`` (and the study's identity): the result as canonical, strict JSON (sorted keys,
+shortest float text, so it reads back to the same floats; each NaN or infinity as ``null``, its
+place and kind listed in ``nonfinite``) and the SHA-256 of exactly those bytes and that list. A
+file whose hash does not match is treated as unfinished and its job runs again.
 
 Tables are assembled from the job results in design order, rows sorted by subject (cohort
 order), session and stride, and written with fixed columns and number formats, so the same
@@ -51,7 +52,7 @@ from protocols.design import SECRET_PATTERN, Design
 from protocols.kinds import KINDS
 from protocols.sessions import parameter_phases
 
-JOB_FORMAT = 2
+JOB_FORMAT = 3
 JOBS_DIR = contract.JOBS_DIR
 MANIFEST = contract.MANIFEST
 #: The sealed folder of a blinded crossover (relative to the study folder).
@@ -120,8 +121,57 @@ def write_atomic(path: Path, data: bytes) -> None:
 
 
 def canonical_json(data: Any) -> bytes:
-    """Plain data as canonical JSON bytes: sorted keys, no spaces, floats as ``repr``."""
-    return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=True).encode()
+    """Plain data as canonical, strict JSON bytes: sorted keys, no spaces, floats as ``repr``.
+
+    Raises:
+        ValueError: ``data`` holds a NaN or an infinity (see :func:`split_nonfinite`).
+    """
+    return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
+
+
+#: How a non-finite float is recorded in a job file's ``nonfinite`` list.
+_NONFINITE_NAMES = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
+
+
+def split_nonfinite(data: Any) -> tuple[Any, list[list[Any]]]:
+    """``data`` with every NaN and infinity replaced by ``None``, and where each was.
+
+    Returns:
+        The strict copy, and one ``[*path, kind]`` per replaced float: ``path`` the keys and
+        list indices that reach it, ``kind`` one of ``"nan"``, ``"inf"``, ``"-inf"``.
+    """
+    found: list[list[Any]] = []
+
+    def walk(value: Any, path: list[Any]) -> Any:
+        if isinstance(value, float) and not math.isfinite(value):
+            found.append([*path, "nan" if value != value else ("inf" if value > 0 else "-inf")])
+            return None
+        if isinstance(value, dict):
+            return {key: walk(item, [*path, key]) for key, item in value.items()}
+        if isinstance(value, list | tuple):
+            return [walk(item, [*path, i]) for i, item in enumerate(value)]
+        return value
+
+    return walk(data, []), found
+
+
+def restore_nonfinite(data: Any, nonfinite: Iterable[Sequence[Any]]) -> Any:
+    """Put back, in place, the floats :func:`split_nonfinite` replaced; return ``data``.
+
+    Raises:
+        ValueError: a path does not lead to a ``None`` or names an unknown kind.
+    """
+    for entry in nonfinite:
+        *path, kind = entry
+        if not path or kind not in _NONFINITE_NAMES:
+            raise ValueError(f"bad nonfinite entry {entry!r}")
+        parent = data
+        for key in path[:-1]:
+            parent = parent[key]
+        if parent[path[-1]] is not None:
+            raise ValueError(f"nonfinite entry {entry!r} does not lead to null")
+        parent[path[-1]] = _NONFINITE_NAMES[kind]
+    return data
 
 
 # --------------------------------------------------------------------------------- job files
@@ -159,12 +209,19 @@ def write_job(
         study: the study it belongs to, ``{"protocol_sha256": ..., "study_seed": ...}``
             (:func:`study_identity`); :func:`read_job` refuses a file of another study.
     """
-    payload = canonical_json(result)
-    digest = hashlib.sha256(payload).hexdigest()
+    strict, nonfinite = split_nonfinite(result)
+    payload = canonical_json(strict)
+    digest = _job_digest(payload, nonfinite)
     header = canonical_json(
-        {"format": JOB_FORMAT, "job_id": job_id, **(study or {}), "result_sha256": digest}
+        {
+            "format": JOB_FORMAT,
+            "job_id": job_id,
+            **(study or {}),
+            "nonfinite": nonfinite,
+            "result_sha256": digest,
+        }
     )
-    # {"format":2,"job_id":...,"protocol_sha256":...,"result_sha256":...,"result":<payload>}
+    # {"format":3,"job_id":...,"nonfinite":[...],...,"result_sha256":...,"result":<payload>}
     text = header[:-1] + b',"result":' + payload + b"}\n"
     write_atomic(job_path(out, job_id, sealed=sealed), text)
     return digest
@@ -207,17 +264,30 @@ def read_job(
     """A finished job's result, or ``None`` if its file is missing, unreadable, corrupt, of an
     older format, or (``study``) of another study's protocol or seed."""
     try:
-        document = json.loads(job_path(out, job_id, sealed=sealed).read_bytes())
+        document = json.loads(
+            job_path(out, job_id, sealed=sealed).read_bytes(), parse_constant=_refuse_constant
+        )
         result = document["result"]
         if document.get("format") != JOB_FORMAT or document.get("job_id") != job_id:
             return None
         if study is not None and any(document.get(k) != v for k, v in study.items()):
             return None
-        if hashlib.sha256(canonical_json(result)).hexdigest() != document["result_sha256"]:
+        nonfinite = document["nonfinite"]
+        if _job_digest(canonical_json(result), nonfinite) != document["result_sha256"]:
             return None
-    except (OSError, ValueError, KeyError, TypeError):
+        return restore_nonfinite(result, nonfinite)
+    except (OSError, ValueError, KeyError, TypeError, IndexError, RecursionError):
         return None
-    return result
+
+
+def _job_digest(payload: bytes, nonfinite: list[list[Any]]) -> str:
+    """SHA-256 of a job's strict result bytes and of where its non-finite numbers were."""
+    return hashlib.sha256(payload + b"\n" + canonical_json(nonfinite)).hexdigest()
+
+
+def _refuse_constant(name: str) -> Any:
+    """``json.loads``'s hook for ``NaN``/``Infinity`` tokens: a job file is strict JSON."""
+    raise ValueError(f"non-standard JSON constant {name}")
 
 
 def finished_jobs(

@@ -2,13 +2,14 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import pytest
 
 from infra import study_folder
 from protocols import docs
-from protocols.storage import csv_bytes, job_path, read_job, write_job
+from protocols.storage import canonical_json, csv_bytes, job_path, read_job, write_job
 
 
 def test_job_files_round_trip_exactly_and_detect_corruption(tmp_path):
@@ -30,6 +31,47 @@ def test_job_files_round_trip_exactly_and_detect_corruption(tmp_path):
     path.write_bytes(b'{"format": 1, "job_id": "S001-A", "res')  # a torn file
     assert read_job(tmp_path, "S001-A") is None
     assert read_job(tmp_path, "S009-B") is None
+
+
+def test_job_files_are_strict_json_and_restore_every_non_finite_number(tmp_path):
+    (tmp_path / "jobs").mkdir()
+    result = {
+        "sessions": [{"rmse": math.nan, "peak": math.inf, "low": -math.inf, "none": None}],
+        "curve": [1.0, math.nan, (2.0, math.inf)],
+    }
+    write_job(tmp_path, "S001-A", result)
+    text = job_path(tmp_path, "S001-A").read_text()
+    json.loads(text, parse_constant=lambda name: pytest.fail(f"{name} in a job file"))
+    back = read_job(tmp_path, "S001-A")
+    row = back["sessions"][0]
+    assert math.isnan(row["rmse"]) and row["peak"] == math.inf and row["low"] == -math.inf
+    assert row["none"] is None  # a null that was a null stays one
+    assert back["curve"][0] == 1.0 and math.isnan(back["curve"][1])
+    assert back["curve"][2] == [2.0, math.inf]
+
+
+@pytest.mark.parametrize(
+    "damage",
+    [
+        (b'"nonfinite":[', b'"nonfinite":[["sessions",0,"none","nan"],'),  # lands on a real null
+        (b'"nonfinite":[', b'"nonfinite":[["sessions",9,"x","nan"],'),  # no such place
+        (b'"nonfinite":[', b'"nonfinite":[["sessions",0,"rmse","zero"],'),  # unknown kind
+        (b'"result":{', b'"result":{"extra":NaN,'),  # a NaN token
+    ],
+)
+def test_a_job_file_with_a_bad_non_finite_record_is_not_used(tmp_path, damage):
+    (tmp_path / "jobs").mkdir()
+    write_job(tmp_path, "S001-A", {"sessions": [{"rmse": math.nan, "none": None}]})
+    path = job_path(tmp_path, "S001-A")
+    data = path.read_bytes()
+    assert damage[0] in data
+    path.write_bytes(data.replace(damage[0], damage[1], 1))
+    assert read_job(tmp_path, "S001-A") is None
+
+
+def test_canonical_json_refuses_a_non_finite_number():
+    with pytest.raises(ValueError):
+        canonical_json({"x": math.nan})
 
 
 def test_csv_cells_follow_the_contract():
