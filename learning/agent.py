@@ -77,6 +77,7 @@ alike unless ``load(..., random_state=...)`` reseeds them (same derivation as ab
 
 from __future__ import annotations
 
+import numbers
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -306,12 +307,24 @@ class HarmonicQAgent:
         return {name: getattr(self, name) for name in self._PARAM_NAMES}
 
     def set_params(self, **params: Any) -> HarmonicQAgent:
-        """Set constructor parameters by name (e.g. ``warm_start=True``); returns ``self``."""
+        """Set constructor parameters by name (e.g. ``warm_start=True``); returns ``self``.
+
+        Raises:
+            InputError: an unknown name (nothing set), or a value the agent refuses (checked as
+                ``fit`` checks it; the old values are kept).
+        """
         unknown = set(params) - set(self._PARAM_NAMES)
         if unknown:
             raise InputError(f"unknown parameter(s) {sorted(unknown)}")
+        before = {name: getattr(self, name) for name in params}
         for name, value in params.items():
             setattr(self, name, value)
+        try:
+            self._validate()
+        except InputError:
+            for name, value in before.items():
+                setattr(self, name, value)
+            raise
         return self
 
     def _validate(self) -> tuple[StrideRepresentation, FloatArray, FloatArray]:
@@ -335,6 +348,10 @@ class HarmonicQAgent:
         warmup = self.warmup_strides
         if isinstance(warmup, bool) or not isinstance(warmup, int | np.integer) or warmup < 0:
             raise InputError(f"must be an integer >= 0, got {warmup!r}", field="warmup_strides")
+        for name in ("gamma", "learning_rate", "momentum", "exploration_sd", "fall_cost"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, numbers.Real):
+                raise InputError(f"must be a number, got {value!r}", field=name)
         if not 0.0 <= self.gamma < 1.0:
             raise InputError(f"must lie in [0, 1), got {self.gamma!r}", field="gamma")
         if not self.learning_rate > 0.0:

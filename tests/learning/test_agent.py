@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import re
 
 import numpy as np
 import pytest
@@ -429,3 +430,22 @@ def test_a_format_2_time_file_is_re_priced_with_the_current_cost_weights(tmp_pat
     np.savez_compressed(old, **arrays)
     loaded = HarmonicQAgent.load(old)
     np.testing.assert_allclose(loaded._data["costs"], agent._data["costs"])
+
+
+@pytest.mark.parametrize(
+    ("name", "value", "message"),
+    [
+        ("batch_size", 0, "must be a positive integer"),
+        ("gamma", 1.0, "must lie in [0, 1)"),
+        ("gamma", "0.5", "must be a number"),
+        ("learning_rate", None, "must be a number"),
+        ("phases", ["stf", "knee"], "knee"),
+        ("representation", "wavelet", "must be one of"),
+    ],
+)
+def test_set_params_refuses_a_bad_value_and_keeps_the_old_one(name, value, message):
+    agent = HarmonicQAgent(phases=("stf", "ste", "swf", "swe"))
+    before = agent.get_params()
+    with pytest.raises(InputError, match=re.escape(message)):
+        agent.set_params(**{name: value})
+    assert agent.get_params() == before
