@@ -94,20 +94,28 @@ def box_qp(hessian: ArrayLike, linear: ArrayLike, low: ArrayLike, high: ArrayLik
     uu = np.clip(u[rows], lo, hi)
     diagonal = np.diag(g)
     eye = np.eye(m, dtype=bool)
-    previous = None
-    for _ in range(5 * m + 10):
-        trial = uu - (uu @ g + cc) / diagonal
+    # Rows iterate independently; a row whose active pattern repeats sits at a fixed point (the
+    # same pattern gives the same solve), so it leaves the batch and only the others go on.
+    moving = np.arange(rows.size)
+    previous = np.zeros((rows.size, 2 * m), dtype=bool)
+    for iteration in range(5 * m + 10):
+        u_moving, c_moving = uu[moving], cc[moving]
+        trial = u_moving - (u_moving @ g + c_moving) / diagonal
         at_low, at_high = trial <= lo, trial >= hi
-        free = ~(at_low | at_high)
         pattern = np.concatenate([at_low, at_high], axis=1)
-        if previous is not None and np.array_equal(pattern, previous):
-            break
-        previous = pattern
+        if iteration:
+            changed = np.any(pattern != previous[moving], axis=1)
+            moving, c_moving = moving[changed], c_moving[changed]
+            at_low, at_high, pattern = at_low[changed], at_high[changed], pattern[changed]
+            if not moving.size:
+                break
+        previous[moving] = pattern
+        free = ~(at_low | at_high)
         bound = np.where(at_low, lo, np.where(at_high, hi, 0.0))
         matrix = np.where(free[:, :, None] & free[:, None, :], g, 0.0)
         matrix = np.where(eye & ~free[:, :, None], 1.0, matrix)
-        rhs = np.where(free, -cc - bound @ g, bound)
-        uu = np.linalg.solve(matrix, rhs[..., None])[..., 0]
+        rhs = np.where(free, -c_moving - bound @ g, bound)
+        uu[moving] = np.linalg.solve(matrix, rhs[..., None])[..., 0]
     uu = np.clip(uu, lo, hi)
     failed = ~_kkt_holds(g, cc, uu, lo, hi)
     if np.any(failed):
