@@ -4,7 +4,8 @@ The Q-learner's bootstrap minimises its quadratic Q over the action box once per
 transition at every gradient step (12 dimensions with all four phases tuned). This script
 captures those problems from a four-phase ``HarmonicQAgent`` fit on the default subject (the
 Hessian, the linear terms and the box of every ``box_qp`` call), then times, in one process and
-interleaved round by round, ``box_qp`` on each call's rows against ``scipy.optimize.lsq_linear``
+interleaved round by round, ``box_qp`` on each call's rows (from the call's own starting guesses:
+the fit's previous gradient step's minimisers) against ``scipy.optimize.lsq_linear``
 (method ``"bvls"``, exact) row by row on the same problems, and checks that both give the same
 minimisers (the largest excess of ``box_qp``'s objective, relative to its scale). It prints the
 CPU seconds of each and their ratio.
@@ -29,14 +30,15 @@ from learning.agent import HarmonicQAgent
 PHASES = ("stf", "ste", "swf", "swe")
 
 
-def capture(representation: str, strides: int) -> list[tuple[np.ndarray, ...]]:
-    """Every ``box_qp`` call of a four-phase fit: ``(G, c, low, high)``."""
+def capture(representation: str, strides: int) -> list[tuple[np.ndarray | None, ...]]:
+    """Every ``box_qp`` call of a four-phase fit: ``(G, c, low, high, start)``."""
     calls: list[tuple[np.ndarray, ...]] = []
     original = qfunction.box_qp
 
-    def recording(hessian, linear, low, high):
-        calls.append(tuple(np.array(a, dtype=np.float64) for a in (hessian, linear, low, high)))
-        return original(hessian, linear, low, high)
+    def recording(hessian, linear, low, high, *, start=None):
+        arrays = tuple(np.array(a, dtype=np.float64) for a in (hessian, linear, low, high))
+        calls.append((*arrays, None if start is None else np.array(start, dtype=np.float64)))
+        return original(hessian, linear, low, high, start=start)
 
     qfunction.box_qp = recording
     try:
@@ -75,10 +77,10 @@ def main() -> None:
     for _ in range(args.rounds):
         for call in calls:
             start = time.process_time()
-            fast = qfunction.box_qp(*call)
+            fast = qfunction.box_qp(*call[:4], start=call[4])
             times["box_qp"] += time.process_time() - start
             start = time.process_time()
-            exact = bvls_rows(*call)
+            exact = bvls_rows(*call[:4])
             times["bvls per row"] += time.process_time() - start
             f_fast, f_exact = objective(call[0], call[1], fast), objective(call[0], call[1], exact)
             scale = 1.0 + np.abs(f_exact)

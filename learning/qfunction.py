@@ -59,7 +59,14 @@ def naive_q_matrix(
     return h
 
 
-def box_qp(hessian: ArrayLike, linear: ArrayLike, low: ArrayLike, high: ArrayLike) -> FloatArray:
+def box_qp(
+    hessian: ArrayLike,
+    linear: ArrayLike,
+    low: ArrayLike,
+    high: ArrayLike,
+    *,
+    start: ArrayLike | None = None,
+) -> FloatArray:
     """Exact minimisers of ``½ uᵀ G u + cₖᵀ u`` over the box ``low <= u <= high``, row by row.
 
     ``G`` is shared by all rows and must be symmetric positive definite. Rows whose unconstrained
@@ -74,6 +81,9 @@ def box_qp(hessian: ArrayLike, linear: ArrayLike, low: ArrayLike, high: ArrayLik
         linear: ``c``, shape ``(K, m)``.
         low: lower bounds, shape ``(m,)``.
         high: upper bounds, shape ``(m,)``, ``high > low``.
+        start: optional guesses, shape ``(K, m)`` (e.g. the minimisers of a nearby problem):
+            the active-set iteration starts from them instead of from the clipped
+            unconstrained minimisers. The answer is the same; a good guess needs fewer steps.
 
     Returns:
         The minimisers, shape ``(K, m)``.
@@ -91,7 +101,8 @@ def box_qp(hessian: ArrayLike, linear: ArrayLike, low: ArrayLike, high: ArrayLik
         return u
     rows = np.flatnonzero(outside)
     cc = c[rows]
-    uu = np.clip(u[rows], lo, hi)
+    guess = u if start is None else np.asarray(start, dtype=np.float64)
+    uu = np.clip(guess[rows], lo, hi)
     diagonal = np.diag(g)
     eye = np.eye(m, dtype=bool)
     # Rows iterate independently; a row whose active pattern repeats sits at a fixed point (the
@@ -418,6 +429,7 @@ class LinearQ:
         s: FloatArray,
         weights: FloatArray,
         within: tuple[FloatArray, FloatArray] | None = None,
+        start: FloatArray | None = None,
     ) -> tuple[FloatArray, FloatArray]:
         """Greedy actions and the floored Q's minimum over the box (or the sub-box ``within``),
         shapes ``(K, m)``, ``(K,)``."""
@@ -430,7 +442,7 @@ class LinearQ:
         floored = self._floored(h_uu)
         # Q in u: uᵀ H_uu u + 2 (H_us s + h_u)ᵀ u + const = ½ uᵀ G u + cᵀ u with G = 2 H_uu.
         linear = 2.0 * (s @ h[:n, n : n + m] + h[n + m, n : n + m])
-        u = box_qp(2.0 * floored, linear, low, high)
+        u = box_qp(2.0 * floored, linear, low, high, start=start)
         raised = np.einsum("ki,ij,kj->k", u, floored - h_uu, u)
         return u, self.features(s, u) @ weights + raised
 
@@ -474,12 +486,17 @@ class LinearQ:
         return float(values[0]) if np.ndim(states) == 1 else values
 
     def _bootstrap(
-        self, next_states: FloatArray, weights: FloatArray, live: FloatArray | None = None
-    ) -> FloatArray:
-        values = self._minimise(next_states, weights)[1]
+        self,
+        next_states: FloatArray,
+        weights: FloatArray,
+        live: FloatArray | None = None,
+        start: FloatArray | None = None,
+    ) -> tuple[FloatArray, FloatArray]:
+        """``min_u Q(s⁺, u)`` per transition (0 for a terminal one) and the minimisers."""
+        u, values = self._minimise(next_states, weights, start=start)
         values = np.maximum(values, 0.0) if self.clip_target else values
         # A terminal transition's cost already holds its whole cost-to-go: nothing to bootstrap.
-        return values if live is None else values * live
+        return (values if live is None else values * live), u
 
     def td_residuals(
         self,
@@ -498,7 +515,7 @@ class LinearQ:
         """
         psi, g, s_next, live = self._batch(states, actions, costs, next_states, terminal)
         r = self._weights()
-        return psi @ r - g - self.gamma * self._bootstrap(s_next, r, live)
+        return psi @ r - g - self.gamma * self._bootstrap(s_next, r, live)[0]
 
     def bellman_error(
         self,
@@ -609,6 +626,7 @@ class LinearQ:
         r = self.weights_.copy() if warm_start and hasattr(self, "weights_") else initial.copy()
         precondition = self._preconditioner(psi)
         velocity = np.zeros_like(r)
+        minimisers = None
         errors = np.empty(n_iter + 1)
         n_rows = psi.shape[0]
         n_restarts = 0
@@ -616,7 +634,9 @@ class LinearQ:
         with np.errstate(over="ignore", invalid="ignore"):
             for i in range(1, n_iter + 1):
                 try:
-                    residual = psi @ r - g - self.gamma * self._bootstrap(s_next, r, live)
+                    # The previous step's minimisers start this step's (the weights moved little).
+                    bootstrap, minimisers = self._bootstrap(s_next, r, live, minimisers)
+                    residual = psi @ r - g - self.gamma * bootstrap
                 except np.linalg.LinAlgError as error:
                     raise self._diverged(i, n_iter, learning_rate, momentum) from error
                 if not np.all(np.isfinite(residual)):
@@ -634,7 +654,7 @@ class LinearQ:
                 r = r + velocity
                 if not np.all(np.isfinite(r)):
                     raise self._diverged(i, n_iter, learning_rate, momentum)
-        final = psi @ r - g - self.gamma * self._bootstrap(s_next, r, live)
+        final = psi @ r - g - self.gamma * self._bootstrap(s_next, r, live, minimisers)[0]
         errors[n_iter] = np.mean(final**2)
         self.weights_ = r
         self.bellman_errors_ = errors

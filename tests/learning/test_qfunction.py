@@ -215,6 +215,28 @@ def test_box_qp_matches_brute_force_on_random_convex_quadratics(m):
             np.testing.assert_allclose(u[k], reference, atol=1e-9)
 
 
+@pytest.mark.parametrize("m", [2, 5, 12])
+def test_box_qp_gives_the_same_minimisers_from_any_start(m):
+    """A starting guess changes the path, not the answer: good (the answer), bad (random
+    points, corners, outside the box) or a nearby problem's minimisers."""
+    rng = np.random.default_rng(100 + m)
+    g = random_convex(rng, m, condition=200.0)
+    low, high = -rng.uniform(0.2, 1.0, m), rng.uniform(0.2, 1.0, m)
+    c = rng.normal(0.0, 3.0, (200, m))
+    reference = box_qp(g, c, low, high)
+    nearby = box_qp(g * 1.05, c + rng.normal(0.0, 0.1, c.shape), low, high)
+    starts = {
+        "answer": reference,
+        "random": rng.uniform(low, high, c.shape),
+        "corner": np.where(rng.random(c.shape) < 0.5, low, high),
+        "outside": rng.normal(0.0, 10.0, c.shape),
+        "nearby": nearby,
+    }
+    for name, start in starts.items():
+        u = box_qp(g, c, low, high, start=start)
+        np.testing.assert_allclose(u, reference, atol=1e-10, err_msg=name)
+
+
 def test_box_qp_matches_a_fine_grid_in_two_dimensions():
     rng = np.random.default_rng(11)
     g = random_convex(rng, 2, condition=20.0)
