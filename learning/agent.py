@@ -89,6 +89,7 @@ from gait.prosthesis import KneeImpedance
 from infra.errors import InputError
 from learning.actions import ActionScaling, check_phases
 from learning.bellman import Transitions, bellman_error, delta_be_pct, no_control_q
+from learning.parameters import set_checked_params
 from learning.persistence import DATA_KEYS, load_agent, save_agent
 from learning.qfunction import LinearQ, naive_q_matrix
 from learning.representation import REPRESENTATIONS, StrideRepresentation
@@ -313,18 +314,7 @@ class HarmonicQAgent:
             InputError: an unknown name (nothing set), or a value the agent refuses (checked as
                 ``fit`` checks it; the old values are kept).
         """
-        unknown = set(params) - set(self._PARAM_NAMES)
-        if unknown:
-            raise InputError(f"unknown parameter(s) {sorted(unknown)}")
-        before = {name: getattr(self, name) for name in params}
-        for name, value in params.items():
-            setattr(self, name, value)
-        try:
-            self._validate()
-        except InputError:
-            for name, value in before.items():
-                setattr(self, name, value)
-            raise
+        set_checked_params(self, params, self._validate)
         return self
 
     def _validate(self) -> tuple[StrideRepresentation, FloatArray, FloatArray]:

@@ -46,6 +46,7 @@ from gait.prosthesis import KneeImpedance
 from gait.targets import normative_knee_deg
 from infra.errors import InputError
 from learning.actions import ActionScaling, check_phases
+from learning.parameters import set_checked_params
 from learning.representation import StrideRepresentation, check_target
 from learning.strides import FALL_COST, walk_stride, warm_up
 from learning.threads import single_blas_thread
@@ -309,27 +310,6 @@ def check_common_params(tuner: Any) -> None:
     if tuner.target_deg is not None:
         check_target(tuner.target_deg)
     check_random_state(tuner.random_state)
-
-
-def set_checked_params(tuner: Any, params: dict[str, Any]) -> None:
-    """Set constructor parameters on ``tuner`` and check them with its ``_check_params``; on a
-    bad value put the old ones back.
-
-    Raises:
-        InputError: an unknown parameter (nothing set), or a bad value (the old ones kept).
-    """
-    unknown = sorted(set(params) - set(tuner.get_params()))
-    if unknown:
-        raise InputError(f"unknown parameter(s) {unknown}")
-    before = {name: getattr(tuner, name) for name in params}
-    for name, value in params.items():
-        setattr(tuner, name, value)
-    try:
-        tuner._check_params()
-    except InputError:
-        for name, value in before.items():
-            setattr(tuner, name, value)
-        raise
 
 
 def _plain(value: Any) -> Any:
@@ -758,7 +738,7 @@ class AskTellTuner(ABC):
             InputError: an unknown parameter, or a bad value (:meth:`_check_params`); the
                 tuner then keeps its parameters as they were.
         """
-        set_checked_params(self, params)
+        set_checked_params(self, params, self._check_params)
         if self._started:
             self._derive_params()
             if "target_deg" in params:

@@ -121,7 +121,7 @@ class SB3Tuner:
         Raises:
             InputError: an unknown parameter or a bad value.
         """
-        set_checked_params(self, params)
+        set_checked_params(self, params, self._check_params)
         return self
 
     def _check_params(self) -> None:
