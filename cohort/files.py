@@ -34,6 +34,7 @@ from typing import Any
 import yaml
 
 from cohort.subject import SUBJECT_FIELDS, Subject
+from infra import jsontext
 from infra.build import build
 from infra.errors import InputError
 from infra.yamlfile import load_yaml, read_text
@@ -107,7 +108,7 @@ def read_csv(path: str | Path) -> tuple[list[Subject], dict[str, Any], dict[str,
             )
         metadata_lines[key] = number
         try:
-            metadata[key] = json.loads(value)
+            metadata[key] = jsontext.loads(value)
         except json.JSONDecodeError as error:
             raise InputError(
                 f"is not valid JSON ({error.msg})", source=source, line=number, field=key

@@ -25,6 +25,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
+from infra import jsontext
 from infra.errors import InputError
 from infra.study_folder import OPEN_TABLES
 from infra.study_folder import OPTIONAL_SEALED_FILES as OPTIONAL_SEALED
@@ -80,7 +81,7 @@ def read_allocation_key(study: Study) -> dict[str, str]:
             source=str(path),
         )
     try:
-        key = json.loads(data.decode("utf-8"))
+        key = jsontext.loads(data)
     except (UnicodeDecodeError, json.JSONDecodeError):
         raise InputError("is not valid JSON", source=str(path)) from None
     if (

@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from infra import jsontext
 from infra import study_folder as contract
 from infra.errors import InputError
 
@@ -449,7 +450,7 @@ def _read_subjects(path: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
             if not separator or not key.strip().isidentifier():
                 continue  # a free-text comment such as the format line
             try:
-                metadata[key.strip()] = json.loads(value)
+                metadata[key.strip()] = jsontext.loads(value)
             except json.JSONDecodeError:
                 raise InputError(
                     f"header {key.strip()!r} is not valid JSON", source=str(path), line=number
@@ -469,7 +470,7 @@ def _read_subjects(path: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
 def _parse_manifest(data: bytes, *, source: str) -> dict[str, Any]:
     """Parse ``manifest.json`` and check the keys reports use."""
     try:
-        manifest = json.loads(data.decode("utf-8"))
+        manifest = jsontext.loads(data)
     except UnicodeDecodeError:
         raise InputError("is not UTF-8 text", source=source) from None
     except json.JSONDecodeError as error:

@@ -111,6 +111,25 @@ def test_csv_errors_name_the_line_and_field(tmp_path, small_cohort):
     )
 
 
+@pytest.mark.parametrize(
+    ("old", "new", "line", "message"),
+    [
+        ("# seed: ", "# seed: " + "9" * 5000 + "0", 2, "digits (at most 20)"),
+        ("# spec: {", "# spec: " + "[" * 100_000 + "]" * 100_000 + "{", 4, "nests deeper"),
+        ("# seed: ", "# seed: NaN, ", 2, "NaN (not a JSON number)"),
+    ],
+)
+def test_a_csv_header_json_that_would_crash_is_one_line(
+    tmp_path, small_cohort, old, new, line, message
+):
+    """json.loads raised ValueError past the digit limit and RecursionError on deep nesting."""
+    path = _corrupt(tmp_path, small_cohort, old, new)
+    with pytest.raises(InputError) as caught:
+        Cohort.from_csv(path)
+    text = str(caught.value)
+    assert text.startswith(f"{path}:{line}: ") and message in text and "\n" not in text
+
+
 def test_yaml_cohort_errors_name_the_line_and_field(tmp_path, small_cohort):
     path = tmp_path / "c.yaml"
     small_cohort.to_yaml(path)
