@@ -32,6 +32,7 @@ import io
 import json
 import math
 import os
+import re
 import subprocess
 import sys
 import tempfile
@@ -110,6 +111,10 @@ _STRIDE_DTYPES = {
 
 
 # ---------------------------------------------------------------------------- atomic writing
+#: The name :func:`write_atomic` gives its temporary file: ``.<name>.tmp-<pid>``.
+_TEMPORARY_NAME = re.compile(r"\..+\.tmp-[0-9]+")
+
+
 def write_atomic(path: Path, data: bytes) -> None:
     """Write ``data`` to ``path`` via a temporary file and a rename (never half a file)."""
     temporary = path.with_name(f".{path.name}.tmp-{os.getpid()}")
@@ -354,9 +359,13 @@ def prepare_folder(out: Path, design: Design, *, resume: bool) -> dict[str, Any]
             make_sealed_folder(out)
     except OSError as error:
         raise InputError(f"cannot be created: {error.strerror}", source=str(out)) from None
-    for folder in {out, jobs, out / SEALED_DIR}:
-        for leftover in folder.glob(".*.tmp-*"):
-            leftover.unlink(missing_ok=True)
+    if previous is not None:
+        # A killed run's half-written files (write_atomic's names); only in a study folder
+        # this project wrote, so a file it did not create is never deleted.
+        for folder in {out, jobs, out / SEALED_DIR}:
+            for leftover in folder.glob(".*.tmp-*"):
+                if _TEMPORARY_NAME.fullmatch(leftover.name):
+                    leftover.unlink(missing_ok=True)
     return previous
 
 

@@ -187,3 +187,22 @@ def test_an_empty_out_is_refused(tiny_protocol, capsys):
     assert main(["run", str(tiny_protocol), "--out", ""]) == 2
     err = capsys.readouterr().err
     assert "--out: must name a folder, got ''" in err and err.count("\n") == 1
+
+
+def test_a_run_deletes_no_file_it_did_not_create(tmp_path, tiny_protocol):
+    """A new --out keeps every file in it; a resumed study loses only its own half-written
+    temporary files (``.<name>.tmp-<pid>``)."""
+    from protocols.runner import run_study
+
+    out = tmp_path / "study"
+    out.mkdir()
+    theirs = [out / ".notes.tmp-draft", out / ".data.csv.tmp-1"]
+    for path in theirs:
+        path.write_text("a user's file\n")
+    run_study(tiny_protocol, out, executor="serial")
+    assert all(path.read_text() == "a user's file\n" for path in theirs)
+    leftover = out / ".sessions.csv.tmp-4242"
+    leftover.write_text("half a file")
+    run_study(tiny_protocol, out, executor="serial", resume=True)
+    assert not leftover.exists()
+    assert (out / ".notes.tmp-draft").exists()
