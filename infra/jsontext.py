@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 from typing import Any
 
-__all__ = ["MAX_INT_DIGITS", "MAX_NESTING", "loads"]
+__all__ = ["MAX_INT_DIGITS", "MAX_NESTING", "loads", "refuse_constant"]
 
 #: Longest integer accepted, decimal digits (beyond 64 bits no field takes one).
 MAX_INT_DIGITS = 20
@@ -35,7 +35,8 @@ def _float(text: str) -> float:
     return value
 
 
-def _constant(name: str) -> Any:
+def refuse_constant(name: str) -> Any:
+    """``json.loads``'s ``parse_constant`` hook that refuses ``NaN`` and ``Infinity`` tokens."""
     raise ValueError(f"{name} (not a JSON number)")
 
 
@@ -75,7 +76,9 @@ def loads(text: str | bytes) -> Any:
     if _depth(text) > MAX_NESTING:
         raise json.JSONDecodeError(f"nests deeper than {MAX_NESTING} levels", text, 0)
     try:
-        return json.loads(text, parse_int=_integer, parse_float=_float, parse_constant=_constant)
+        return json.loads(
+            text, parse_int=_integer, parse_float=_float, parse_constant=refuse_constant
+        )
     except json.JSONDecodeError:
         raise
     except ValueError as error:

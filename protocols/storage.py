@@ -45,6 +45,7 @@ from typing import Any
 import numpy as np
 
 from gait.cycle import CYCLE_POINTS
+from infra import jsontext
 from infra import study_folder as contract
 from infra.build import to_plain
 from infra.errors import InputError
@@ -270,7 +271,8 @@ def read_job(
     older format, or (``study``) of another study's protocol or seed."""
     try:
         document = json.loads(
-            job_path(out, job_id, sealed=sealed).read_bytes(), parse_constant=_refuse_constant
+            job_path(out, job_id, sealed=sealed).read_bytes(),
+            parse_constant=jsontext.refuse_constant,
         )
         result = document["result"]
         if document.get("format") != JOB_FORMAT or document.get("job_id") != job_id:
@@ -288,11 +290,6 @@ def read_job(
 def _job_digest(payload: bytes, nonfinite: list[list[Any]]) -> str:
     """SHA-256 of a job's strict result bytes and of where its non-finite numbers were."""
     return hashlib.sha256(payload + b"\n" + canonical_json(nonfinite)).hexdigest()
-
-
-def _refuse_constant(name: str) -> Any:
-    """``json.loads``'s hook for ``NaN``/``Infinity`` tokens: a job file is strict JSON."""
-    raise ValueError(f"non-standard JSON constant {name}")
 
 
 def finished_jobs(
