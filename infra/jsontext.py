@@ -11,9 +11,18 @@ malformed JSON handles these too.
 from __future__ import annotations
 
 import json
+import math
+from collections.abc import Iterable, Sequence
 from typing import Any
 
-__all__ = ["MAX_INT_DIGITS", "MAX_NESTING", "loads", "refuse_constant"]
+__all__ = [
+    "MAX_INT_DIGITS",
+    "MAX_NESTING",
+    "loads",
+    "refuse_constant",
+    "restore_nonfinite",
+    "split_nonfinite",
+]
 
 #: Longest integer accepted, decimal digits (beyond 64 bits no field takes one).
 MAX_INT_DIGITS = 20
@@ -83,3 +92,48 @@ def loads(text: str | bytes) -> Any:
         raise
     except ValueError as error:
         raise json.JSONDecodeError(f"holds {error}", text, 0) from None
+
+
+#: How a non-finite float is recorded in a ``nonfinite`` list (job files, agent files).
+_NONFINITE_NAMES = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
+
+
+def split_nonfinite(data: Any) -> tuple[Any, list[list[Any]]]:
+    """``data`` with every NaN and infinity replaced by ``None``, and where each was.
+
+    Returns:
+        The strict copy, and one ``[*path, kind]`` per replaced float: ``path`` the keys and
+        list indices that reach it, ``kind`` one of ``"nan"``, ``"inf"``, ``"-inf"``.
+    """
+    found: list[list[Any]] = []
+
+    def walk(value: Any, path: list[Any]) -> Any:
+        if isinstance(value, float) and not math.isfinite(value):
+            found.append([*path, "nan" if value != value else ("inf" if value > 0 else "-inf")])
+            return None
+        if isinstance(value, dict):
+            return {key: walk(item, [*path, key]) for key, item in value.items()}
+        if isinstance(value, list | tuple):
+            return [walk(item, [*path, i]) for i, item in enumerate(value)]
+        return value
+
+    return walk(data, []), found
+
+
+def restore_nonfinite(data: Any, nonfinite: Iterable[Sequence[Any]]) -> Any:
+    """Put back, in place, the floats :func:`split_nonfinite` replaced; return ``data``.
+
+    Raises:
+        ValueError: a path does not lead to a ``None`` or names an unknown kind.
+    """
+    for entry in nonfinite:
+        *path, kind = entry
+        if not path or kind not in _NONFINITE_NAMES:
+            raise ValueError(f"bad nonfinite entry {entry!r}")
+        parent = data
+        for key in path[:-1]:
+            parent = parent[key]
+        if parent[path[-1]] is not None:
+            raise ValueError(f"nonfinite entry {entry!r} does not lead to null")
+        parent[path[-1]] = _NONFINITE_NAMES[kind]
+    return data

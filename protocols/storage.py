@@ -130,54 +130,10 @@ def canonical_json(data: Any) -> bytes:
     """Plain data as canonical, strict JSON bytes: sorted keys, no spaces, floats as ``repr``.
 
     Raises:
-        ValueError: ``data`` holds a NaN or an infinity (see :func:`split_nonfinite`).
+        ValueError: ``data`` holds a NaN or an infinity (see
+            :func:`infra.jsontext.split_nonfinite`).
     """
     return json.dumps(data, sort_keys=True, separators=(",", ":"), allow_nan=False).encode()
-
-
-#: How a non-finite float is recorded in a job file's ``nonfinite`` list.
-_NONFINITE_NAMES = {"nan": math.nan, "inf": math.inf, "-inf": -math.inf}
-
-
-def split_nonfinite(data: Any) -> tuple[Any, list[list[Any]]]:
-    """``data`` with every NaN and infinity replaced by ``None``, and where each was.
-
-    Returns:
-        The strict copy, and one ``[*path, kind]`` per replaced float: ``path`` the keys and
-        list indices that reach it, ``kind`` one of ``"nan"``, ``"inf"``, ``"-inf"``.
-    """
-    found: list[list[Any]] = []
-
-    def walk(value: Any, path: list[Any]) -> Any:
-        if isinstance(value, float) and not math.isfinite(value):
-            found.append([*path, "nan" if value != value else ("inf" if value > 0 else "-inf")])
-            return None
-        if isinstance(value, dict):
-            return {key: walk(item, [*path, key]) for key, item in value.items()}
-        if isinstance(value, list | tuple):
-            return [walk(item, [*path, i]) for i, item in enumerate(value)]
-        return value
-
-    return walk(data, []), found
-
-
-def restore_nonfinite(data: Any, nonfinite: Iterable[Sequence[Any]]) -> Any:
-    """Put back, in place, the floats :func:`split_nonfinite` replaced; return ``data``.
-
-    Raises:
-        ValueError: a path does not lead to a ``None`` or names an unknown kind.
-    """
-    for entry in nonfinite:
-        *path, kind = entry
-        if not path or kind not in _NONFINITE_NAMES:
-            raise ValueError(f"bad nonfinite entry {entry!r}")
-        parent = data
-        for key in path[:-1]:
-            parent = parent[key]
-        if parent[path[-1]] is not None:
-            raise ValueError(f"nonfinite entry {entry!r} does not lead to null")
-        parent[path[-1]] = _NONFINITE_NAMES[kind]
-    return data
 
 
 # --------------------------------------------------------------------------------- job files
@@ -215,7 +171,7 @@ def write_job(
         study: the study it belongs to, ``{"protocol_sha256": ..., "study_seed": ...}``
             (:func:`study_identity`); :func:`read_job` refuses a file of another study.
     """
-    strict, nonfinite = split_nonfinite(result)
+    strict, nonfinite = jsontext.split_nonfinite(result)
     payload = canonical_json(strict)
     digest = _job_digest(payload, nonfinite)
     header = canonical_json(
@@ -282,7 +238,7 @@ def read_job(
         nonfinite = document["nonfinite"]
         if _job_digest(canonical_json(result), nonfinite) != document["result_sha256"]:
             return None
-        return restore_nonfinite(result, nonfinite)
+        return jsontext.restore_nonfinite(result, nonfinite)
     except (OSError, ValueError, KeyError, TypeError, IndexError, RecursionError):
         return None
 
