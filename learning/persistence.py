@@ -6,7 +6,9 @@ with ``warm_start``, continues learning where the saved one stopped. Files of fo
 exploration and the held-out metric) are still read: their agents learned without safety, and
 their ``delta_be_pct`` was eq. (18), now ``delta_be_paper_pct_``. Files of formats 1 and 2 of a
 time-representation agent hold transitions priced with the earlier extrema cost weights; they are
-re-priced on loading (their Q weights are kept until the next fit).
+re-priced on loading (their Q weights are kept until the next fit). The metadata is strict JSON
+from format 4 on: a NaN (a held-out ΔBE before the second batch, say) is written as ``null`` and
+listed under ``nonfinite``, as in job files, and a ``NaN`` token is refused.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import numpy as np
 
 from gait.cycle import CYCLE_POINTS
 from gait.prosthesis import PHASES, KneeImpedance
+from infra import jsontext
 from infra.errors import InputError
 from learning.actions import ActionScaling, check_phases
 from learning.qfunction import LinearQ
@@ -29,9 +32,9 @@ __all__ = ["DATA_KEYS", "FILE_FORMAT", "load_agent", "save_agent"]
 
 #: Version of the files :func:`save_agent` writes (1: before safe exploration and the held-out
 #: metric; 2: before the time-domain cost weights were calibrated on naive stride-to-stride
-#: variances; both still read).
-FILE_FORMAT = 3
-_READABLE_FORMATS = (1, 2, 3)
+#: variances; 3: before the metadata was strict JSON, with ``NaN`` tokens; all still read).
+FILE_FORMAT = 4
+_READABLE_FORMATS = (1, 2, 3, 4)
 #: The agent's dataset arrays, in transition order ``(s, u, g, s⁺, terminal)``.
 DATA_KEYS: tuple[str, ...] = ("states", "actions", "costs", "next_states", "terminal")
 
@@ -131,7 +134,10 @@ def save_agent(agent: Any, path: str | Path) -> Path:
         arrays.update(_log_to_arrays(agent.stride_log_, agent.q_))
     elif hasattr(agent, "scaling_"):
         metadata["mass_kg"] = float(agent.scaling_.mass_kg)
-    arrays["metadata"] = np.array(json.dumps(metadata))
+    # Strict JSON: a NaN (a held-out ΔBE before the second batch, say) is written as null and
+    # listed under "nonfinite", as in job files.
+    strict, nonfinite = jsontext.split_nonfinite(metadata)
+    arrays["metadata"] = np.array(json.dumps({**strict, "nonfinite": nonfinite}, allow_nan=False))
     with path.open("wb") as handle:
         np.savez_compressed(handle, **arrays)
     return path
@@ -187,13 +193,10 @@ def load_agent(
     try:
         with np.load(path, allow_pickle=False) as archive:
             arrays = {key: archive[key] for key in archive.files}
-        metadata = json.loads(str(arrays["metadata"]))
-    except (OSError, ValueError, KeyError) as error:
+        metadata = _read_metadata(str(arrays["metadata"]))
+    except (OSError, ValueError, KeyError, TypeError, IndexError) as error:
         raise InputError(f"is not a HarmonicQAgent file ({error})", source=str(path)) from None
     file_format = metadata.get("format")
-    if metadata.get("type") != "HarmonicQAgent" or file_format not in _READABLE_FORMATS:
-        readable = " or ".join(map(str, _READABLE_FORMATS))
-        raise InputError(f"is not a HarmonicQAgent file of format {readable}", source=str(path))
     agent = cls(**_params_from_json(metadata["params"]))
     if warm_start is not None:
         agent.warm_start = bool(warm_start)
@@ -252,6 +255,40 @@ def load_agent(
     if mass is not None:
         agent.scaling_ = ActionScaling(check_phases(agent.phases), mass)
     return agent
+
+
+def _read_metadata(text: str) -> dict[str, Any]:
+    """The metadata of an agent file, its non-finite floats restored.
+
+    Format 4 is strict JSON (``NaN``/``Infinity`` tokens refused); formats 1-3 held ``NaN``
+    tokens and are read as they were written. Integers are not bounded: the exploration
+    stream's state and a ``SeedSequence`` entropy are 128-bit.
+
+    Raises:
+        ValueError: not JSON of a readable format, or a bad ``nonfinite`` list.
+    """
+    try:
+        try:
+            metadata = json.loads(text, parse_constant=jsontext.refuse_constant)
+        except ValueError:
+            metadata = json.loads(text)
+            if not isinstance(metadata, dict) or metadata.get("format") not in (1, 2, 3):
+                raise
+    except RecursionError:
+        raise ValueError("nests too deep") from None
+    if (
+        not isinstance(metadata, dict)
+        or metadata.get("type") != "HarmonicQAgent"
+        or metadata.get("format") not in _READABLE_FORMATS
+    ):
+        readable = " or ".join(map(str, _READABLE_FORMATS))
+        raise ValueError(f"not of format {readable}")
+    if metadata["format"] >= 4:
+        nonfinite = metadata.pop("nonfinite", None)
+        if not isinstance(nonfinite, list):
+            raise ValueError("no nonfinite list")
+        jsontext.restore_nonfinite(metadata, nonfinite)
+    return metadata
 
 
 def _log_to_arrays(log: list[dict[str, Any]], model: LinearQ) -> dict[str, np.ndarray]:

@@ -384,6 +384,70 @@ def test_short_fit_on_the_walker(subject):
     assert agent.knee_for(u)["swe"] == agent.scaling_.to_knee(u)["swe"]
 
 
+def old_metadata(arrays):
+    """An agent file's metadata as formats 1-3 held it: NaN floats in place, no nonfinite list."""
+    import json
+
+    from infra import jsontext
+
+    metadata = json.loads(str(arrays["metadata"]))
+    return jsontext.restore_nonfinite(metadata, metadata.pop("nonfinite"))
+
+
+def test_agent_files_hold_strict_json_and_restore_their_nans(tmp_path):
+    """One batch: the held-out ΔBE is NaN; the file says null and lists it, loading restores it."""
+    import json
+
+    agent = HarmonicQAgent("fourier", batch_size=40, random_state=5)
+    agent.fit(FakeWalker(4), 40)
+    assert np.isnan(agent.delta_be_pct_)
+    path = agent.save(tmp_path / "agent.npz")
+    with np.load(path) as archive:
+        text = str(archive["metadata"])
+    assert "NaN" not in text and "Infinity" not in text
+    assert ["fitted", "delta_be_pct", "nan"] in json.loads(text)["nonfinite"]
+    loaded = HarmonicQAgent.load(path)
+    assert np.isnan(loaded.delta_be_pct_)
+    assert loaded.iteration_log_ == agent.iteration_log_ or all(
+        a.keys() == b.keys()
+        for a, b in zip(loaded.iteration_log_, agent.iteration_log_, strict=True)
+    )
+
+
+def test_a_strict_agent_file_with_a_nan_token_is_refused_in_one_line(tmp_path):
+    agent = HarmonicQAgent("fourier", batch_size=40, random_state=5)
+    agent.fit(FakeWalker(4), 40)
+    path = agent.save(tmp_path / "agent.npz")
+    with np.load(path) as archive:
+        arrays = {key: archive[key] for key in archive.files}
+    arrays["metadata"] = np.array(str(arrays["metadata"]).replace('"gamma":', '"gamma": NaN, "g":'))
+    bad = tmp_path / "bad.npz"
+    np.savez_compressed(bad, **arrays)
+    with pytest.raises(InputError, match=r"is not a HarmonicQAgent file .*NaN") as error:
+        HarmonicQAgent.load(bad)
+    assert "\n" not in str(error.value)
+
+
+def test_a_format_3_file_with_nan_tokens_still_loads(tmp_path):
+    import json
+
+    agent = HarmonicQAgent("fourier", batch_size=40, random_state=5)
+    agent.fit(FakeWalker(4), 40)
+    path = agent.save(tmp_path / "agent.npz")
+    with np.load(path) as archive:
+        arrays = {key: archive[key] for key in archive.files}
+    metadata = old_metadata(arrays)
+    metadata["format"] = 3
+    arrays["metadata"] = np.array(json.dumps(metadata))
+    assert "NaN" in str(arrays["metadata"])
+    old = tmp_path / "old.npz"
+    np.savez_compressed(old, **arrays)
+    loaded = HarmonicQAgent.load(old)
+    assert np.isnan(loaded.delta_be_pct_)
+    states = np.random.default_rng(2).normal(0.0, 1.0, (20, 13))
+    np.testing.assert_array_equal(loaded.act(states), agent.act(states))
+
+
 def test_a_format_1_file_still_loads_as_an_agent_without_safety(tmp_path):
     """Files written before safe exploration: their eq.-18 ΔBE moves to delta_be_paper_pct_."""
     import json
@@ -393,7 +457,7 @@ def test_a_format_1_file_still_loads_as_an_agent_without_safety(tmp_path):
     path = agent.save(tmp_path / "new.npz")
     with np.load(path) as archive:
         arrays = {key: archive[key] for key in archive.files}
-    metadata = json.loads(str(arrays["metadata"]))
+    metadata = old_metadata(arrays)
     metadata["format"] = 1
     del metadata["params"]["safety"]
     fitted = metadata["fitted"]
@@ -421,7 +485,7 @@ def test_a_format_2_time_file_is_re_priced_with_the_current_cost_weights(tmp_pat
     path = agent.save(tmp_path / "new.npz")
     with np.load(path) as archive:
         arrays = {key: archive[key] for key in archive.files}
-    metadata = json.loads(str(arrays["metadata"]))
+    metadata = old_metadata(arrays)
     metadata["format"] = 2
     arrays["metadata"] = np.array(json.dumps(metadata))
     terminal = arrays["data_terminal"].astype(bool)
