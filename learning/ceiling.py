@@ -479,6 +479,42 @@ def _final_strides_for(per_stride_rmse: Sequence[float], n_eval: int) -> int:
     return int(min(cap, max(n_eval, math.ceil((sd / TARGET_SE_DEG) ** 2))))
 
 
+def _search_box(
+    scaling: ActionScaling, within: tuple[ArrayLike, ArrayLike] | None
+) -> tuple[FloatArray, FloatArray]:
+    """``best_fixed``'s search box: ``within`` checked against the action box, or the box."""
+    if within is None:
+        return scaling.low, scaling.high
+    try:
+        low, high = (np.asarray(side, dtype=np.float64) for side in within)
+    except (TypeError, ValueError):
+        raise InputError(
+            f"must be a pair (low, high) of length-{scaling.dim} sequences of numbers",
+            field="within",
+        ) from None
+    if low.shape != (scaling.dim,) or high.shape != (scaling.dim,):
+        raise InputError(
+            f"must be a pair (low, high) of length-{scaling.dim} sequences, got shapes "
+            f"{low.shape} and {high.shape}",
+            field="within",
+        )
+    if not (
+        np.all(np.isfinite(low) & np.isfinite(high))
+        and np.all(low < high)
+        and np.all(low <= 0.0)
+        and np.all(high >= 0.0)
+        and np.all(low >= scaling.low - 1e-12)
+        and np.all(high <= scaling.high + 1e-12)
+    ):
+        raise InputError(
+            f"must satisfy {scaling.low.tolist()} <= low <= 0 <= high <= "
+            f"{scaling.high.tolist()} with low < high, got low={low.tolist()}, "
+            f"high={high.tolist()}",
+            field="within",
+        )
+    return np.maximum(low, scaling.low), np.minimum(high, scaling.high)
+
+
 def best_fixed(
     subject: Any,
     *,
@@ -490,6 +526,7 @@ def best_fixed(
     target_deg: ArrayLike | None = None,
     walker_factory: Callable[..., Any] | None = None,
     on_generation: Callable[[int, int, float], None] | None = None,
+    within: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> BestFixed:
     """The best fixed impedance of ``phases`` for ``subject``, by CMA-ES under CRN.
 
@@ -526,6 +563,11 @@ def best_fixed(
             ``gait.Walker``'s warm-up is counted.
         on_generation: called after each generation as ``on_generation(strides_spent,
             budget_strides, best_score_deg)`` (a progress display).
+        within: ``(low, high)``, a box of scaled actions inside the action box that holds the
+            naive setting 0, shape ``(m,)`` each (``gait.scaled_bounds`` units, phases in
+            ``gait.PHASES`` order): the search and its answer stay in it (e.g. a learner's
+            safe-exploration trust box at a budget, :meth:`learning.SafetyRule.radius`, for
+            the best that learner could reach there). Default: the whole action box.
 
     Returns:
         The best setting, its and the naive setting's RMSE, and the cost (:class:`BestFixed`).
@@ -570,11 +612,12 @@ def best_fixed(
             field="budget_strides",
         )
 
+    low, high = _search_box(scaling, within)
     scorer = _Scorer(walker, scaling, target)
     rng = np.random.default_rng(cma_seq)
     options = {
-        "bounds": [scaling.low.tolist(), scaling.high.tolist()],
-        "CMA_stds": (scaling.high - scaling.low).tolist(),
+        "bounds": [low.tolist(), high.tolist()],
+        "CMA_stds": (high - low).tolist(),
         "popsize": popsize,
         "randn": lambda *shape: rng.standard_normal(shape),
         "seed": math.nan,  # "do not seed": the draws come from ``randn`` above
@@ -606,7 +649,7 @@ def best_fixed(
         candidates = es.ask()
         scores = []
         for x in candidates:
-            action = scaling.clip(x)
+            action = np.clip(x, low, high)
             score, fell = scorer.search_score(action, n_eval)
             scores.append(score)
             falls += fell
@@ -628,7 +671,7 @@ def best_fixed(
 
     chosen, solution = best_action, "best candidate"
     if generations:
-        mean_action = scaling.clip(np.asarray(es.result.xfavorite, dtype=float))
+        mean_action = np.clip(np.asarray(es.result.xfavorite, dtype=float), low, high)
         select_seed = seed_word(select_seq, bits=32)
         ranks = []
         for action in (best_action, mean_action):

@@ -226,12 +226,44 @@ def test_summary_and_dict() -> None:
         # = 229 strides.
         ({"budget_strides": 228}, "expected at least 229"),
         ({"day": -1}, "day must be an integer >= 0, got -1"),
+        ({"within": ([0.0, 0.0], [0.1, 0.1])}, "within must be a pair (low, high) of length-3"),
+        ({"within": ([0.1, -0.1, -0.1], [0.2, 0.1, 0.1])}, "within must satisfy"),
+        ({"within": ([-2.0, -0.1, -0.1], [0.2, 0.1, 0.1])}, "within must satisfy"),
+        ({"within": ([-0.1, -0.1, -0.1], [0.1, np.nan, 0.1])}, "within must satisfy"),
+        ({"within": "box"}, "within must be a pair (low, high)"),
     ],
 )
 def test_bad_inputs(kwargs: dict[str, Any], message: str) -> None:
     with pytest.raises(InputError) as error:
         run(**kwargs)
     assert message in str(error.value)
+
+
+def test_within_a_box_the_answer_stays_inside_and_is_worse_than_the_open_optimum() -> None:
+    """A trust box of radius 0.2 leaves out the optimum (0.5, 0.3, -0.4): the search's answer
+    lies inside it, on its edge towards the optimum, better than naive and worse than the
+    open search's (the deviation is linear in the action, so the loss is the box's distance)."""
+    radius = 0.2
+    low, high = np.full(3, -radius), np.full(3, radius)
+    boxed, (walker,) = run(within=(low, high), budget_strides=1500)
+    open_search, _ = run(budget_strides=1500)
+    action = np.asarray(boxed.action)
+    assert np.all(action >= low - 1e-12) and np.all(action <= high + 1e-12)
+    assert action[0] > radius - 0.03 and action[2] < -radius + 0.03
+    assert open_search.rmse_deg + 0.3 < boxed.rmse_deg < boxed.rmse_naive_deg - 0.3
+    assert walker.n_strides == boxed.strides_spent
+
+
+def test_a_bad_box_is_refused_before_any_stride() -> None:
+    made: list[QuadraticWalker] = []
+
+    def factory(subject: Any, *, seed: int) -> QuadraticWalker:
+        made.append(QuadraticWalker(seed))
+        return made[-1]
+
+    with pytest.raises(InputError, match="within must satisfy"):
+        best_fixed(None, walker_factory=factory, seed=0, within=([0.1] * 3, [0.2] * 3))
+    assert all(walker.n_strides == 0 for walker in made)
 
 
 @pytest.mark.slow
