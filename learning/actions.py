@@ -21,6 +21,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -138,6 +139,52 @@ class ActionScaling:
     def names(self) -> tuple[str, ...]:
         """Component names, e.g. ``("swe.log2_stiffness", "swe.equilibrium_10deg", ...)``."""
         return tuple(f"{p}.{c}" for p in self.phases for c in ACTION_COMPONENTS)
+
+    def sub_box(
+        self, bounds: Any, *, field: str, holds_naive: bool = False
+    ) -> tuple[FloatArray, FloatArray]:
+        """``bounds = (low, high)`` checked as a box of scaled actions inside this one.
+
+        Args:
+            bounds: a pair of length-``dim`` sequences of numbers.
+            field: the parameter's name, for the error.
+            holds_naive: the box must also hold the naive setting 0.
+
+        Returns:
+            ``(low, high)`` as float arrays, shape ``(dim,)`` each.
+
+        Raises:
+            InputError: not such a pair, or not ``low < high`` inside this box (one line).
+        """
+        m = self.dim
+        try:
+            low, high = (np.asarray(side, dtype=np.float64) for side in bounds)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"must be a pair (low, high) of length-{m} sequences, got {bounds!r}", field=field
+            ) from None
+        if low.shape != (m,) or high.shape != (m,):
+            raise InputError(
+                f"must be a pair (low, high) of length-{m} sequences for phases "
+                f"{list(self.phases)}, got shapes {low.shape} and {high.shape}",
+                field=field,
+            )
+        naive = not holds_naive or (np.all(low <= 0.0) and np.all(high >= 0.0))
+        if not (
+            np.all(np.isfinite(low) & np.isfinite(high))
+            and np.all(high > low)
+            and np.all(low >= self.low - 1e-12)
+            and np.all(high <= self.high + 1e-12)
+            and naive
+        ):
+            middle = " <= low <= 0 <= high <= " if holds_naive else " <= low < high <= "
+            raise InputError(
+                f"must satisfy {self.low.tolist()}{middle}{self.high.tolist()} "
+                f"(gait.scaled_bounds in scaled units), got low={low.tolist()}, "
+                f"high={high.tolist()}",
+                field=field,
+            )
+        return np.maximum(low, self.low), np.minimum(high, self.high)
 
     def clip(self, action: ArrayLike) -> FloatArray:
         """``action`` clipped to the box, shape ``(m,)`` or ``(K, m)``."""

@@ -371,31 +371,7 @@ class HarmonicQAgent:
         box = ActionScaling(phases, 75.0)  # the scaled box does not depend on the mass
         if self.action_bounds is None:
             return representation, box.low, box.high
-        try:
-            low, high = (np.asarray(b, dtype=np.float64) for b in self.action_bounds)
-        except (TypeError, ValueError):
-            raise InputError(
-                f"must be a pair (low, high) of length-{m} sequences, got {self.action_bounds!r}",
-                field="action_bounds",
-            ) from None
-        if low.shape != (m,) or high.shape != (m,):
-            raise InputError(
-                f"must be a pair (low, high) of length-{m} sequences for phases {list(phases)}, "
-                f"got shapes {low.shape} and {high.shape}",
-                field="action_bounds",
-            )
-        if not (
-            np.all(np.isfinite(low) & np.isfinite(high))
-            and np.all(high > low)
-            and np.all(low >= box.low - 1e-12)
-            and np.all(high <= box.high + 1e-12)
-        ):
-            raise InputError(
-                f"must satisfy {box.low.tolist()} <= low < high <= {box.high.tolist()} "
-                f"(gait.scaled_bounds in scaled units), got low={low.tolist()}, "
-                f"high={high.tolist()}",
-                field="action_bounds",
-            )
+        low, high = box.sub_box(self.action_bounds, field="action_bounds")
         return representation, low, high
 
     def _new_q(self, representation: StrideRepresentation, low, high) -> LinearQ:

@@ -479,42 +479,6 @@ def _final_strides_for(per_stride_rmse: Sequence[float], n_eval: int) -> int:
     return int(min(cap, max(n_eval, math.ceil((sd / TARGET_SE_DEG) ** 2))))
 
 
-def _search_box(
-    scaling: ActionScaling, within: tuple[ArrayLike, ArrayLike] | None
-) -> tuple[FloatArray, FloatArray]:
-    """``best_fixed``'s search box: ``within`` checked against the action box, or the box."""
-    if within is None:
-        return scaling.low, scaling.high
-    try:
-        low, high = (np.asarray(side, dtype=np.float64) for side in within)
-    except (TypeError, ValueError):
-        raise InputError(
-            f"must be a pair (low, high) of length-{scaling.dim} sequences of numbers",
-            field="within",
-        ) from None
-    if low.shape != (scaling.dim,) or high.shape != (scaling.dim,):
-        raise InputError(
-            f"must be a pair (low, high) of length-{scaling.dim} sequences, got shapes "
-            f"{low.shape} and {high.shape}",
-            field="within",
-        )
-    if not (
-        np.all(np.isfinite(low) & np.isfinite(high))
-        and np.all(low < high)
-        and np.all(low <= 0.0)
-        and np.all(high >= 0.0)
-        and np.all(low >= scaling.low - 1e-12)
-        and np.all(high <= scaling.high + 1e-12)
-    ):
-        raise InputError(
-            f"must satisfy {scaling.low.tolist()} <= low <= 0 <= high <= "
-            f"{scaling.high.tolist()} with low < high, got low={low.tolist()}, "
-            f"high={high.tolist()}",
-            field="within",
-        )
-    return np.maximum(low, scaling.low), np.minimum(high, scaling.high)
-
-
 def best_fixed(
     subject: Any,
     *,
@@ -612,7 +576,11 @@ def best_fixed(
             field="budget_strides",
         )
 
-    low, high = _search_box(scaling, within)
+    low, high = (
+        (scaling.low, scaling.high)
+        if within is None
+        else scaling.sub_box(within, field="within", holds_naive=True)
+    )
     scorer = _Scorer(walker, scaling, target)
     rng = np.random.default_rng(cma_seq)
     options = {
