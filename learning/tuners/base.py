@@ -809,15 +809,19 @@ class AskTellTuner(ABC):
         target = Path(path)
         if target.suffix != ".json":
             target = target.with_name(target.name + ".json")
-        told = [
-            {
+        told = []
+        for action, result in self.history:
+            entry = {
                 "action": action.tolist(),
                 "rmse_deg": [None if not math.isfinite(x) else x for x in result.rmse_deg.tolist()],
                 "fell": result.fell.tolist(),
                 "curves_deg": result.curves_deg.tolist(),
             }
-            for action, result in self.history
-        ]
+            # A result scored before a set_params(target_deg=...) keeps its own target, so
+            # that load replays it as it was told.
+            if self._started and not np.array_equal(result.target_deg, self.target_deg_):
+                entry["target_deg"] = np.asarray(result.target_deg, dtype=np.float64).tolist()
+            told.append(entry)
         document = {
             "format": SAVE_FORMAT,
             "class": f"{type(self).__module__}:{type(self).__qualname__}",
@@ -866,7 +870,9 @@ class AskTellTuner(ABC):
                 rmse_deg=rmse,
                 fell=np.array(told["fell"], dtype=bool),
                 curves_deg=np.array(told["curves_deg"], dtype=np.float64),
-                target_deg=tuner.target_deg_,
+                target_deg=(
+                    check_target(told["target_deg"]) if "target_deg" in told else tuner.target_deg_
+                ),
                 settle_strides=tuner.settle_strides_,
             )
             tuner._tell(action, result)

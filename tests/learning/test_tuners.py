@@ -218,6 +218,22 @@ def test_a_saved_tuner_replays_to_the_same_next_setting(name, tmp_path):
     np.testing.assert_array_equal(loaded._ask_checked(), tuner._ask_checked())
 
 
+@pytest.mark.parametrize("name", ["cmaes", "expert_rules"])
+def test_a_tuner_saved_after_a_target_change_replays_each_result_on_its_own_target(name, tmp_path):
+    """Each told result is replayed against the target it was scored on, not the final one
+    (expert_rules' next setting follows the error against the target: it used to fail with
+    "replays differently")."""
+    tuner = _tuner(name)
+    tuner.fit(FakeWalker(3), 50)
+    tuner.set_params(target_deg=normative_knee_deg() + 3.0)
+    tuner.fit(FakeWalker(3), 50)
+    loaded = type(tuner).load(tuner.save(tmp_path / "tuner"))
+    assert len(loaded.history) == len(tuner.history) == 10
+    np.testing.assert_array_equal(loaded._ask_checked(), tuner._ask_checked())
+    for (_, mine), (_, theirs) in zip(loaded.history, tuner.history, strict=True):
+        np.testing.assert_array_equal(mine.target_deg, theirs.target_deg)
+
+
 def test_every_builtin_is_a_tuner():
     for name in BUILTIN_TUNERS:
         if name == "sb3":
