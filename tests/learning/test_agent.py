@@ -394,6 +394,19 @@ def old_metadata(arrays):
     return jsontext.restore_nonfinite(metadata, metadata.pop("nonfinite"))
 
 
+def saved_agent(tmp_path, strides=40, **params):
+    """A fitted agent on the fake walker and the arrays of the file it saved."""
+    agent = HarmonicQAgent(**{"batch_size": 40, "random_state": 5, **params})
+    agent.fit(FakeWalker(4), strides)
+    with np.load(agent.save(tmp_path / "agent.npz")) as archive:
+        return agent, {key: archive[key] for key in archive.files}
+
+
+def write_arrays(path, arrays):
+    np.savez_compressed(path, **arrays)
+    return path
+
+
 def test_agent_files_hold_strict_json_and_restore_their_nans(tmp_path):
     """One batch: the held-out ΔBE is NaN; the file says null and lists it, loading restores it."""
     import json
@@ -408,21 +421,14 @@ def test_agent_files_hold_strict_json_and_restore_their_nans(tmp_path):
     assert ["fitted", "delta_be_pct", "nan"] in json.loads(text)["nonfinite"]
     loaded = HarmonicQAgent.load(path)
     assert np.isnan(loaded.delta_be_pct_)
-    assert loaded.iteration_log_ == agent.iteration_log_ or all(
-        a.keys() == b.keys()
-        for a, b in zip(loaded.iteration_log_, agent.iteration_log_, strict=True)
-    )
+    for mine, theirs in zip(loaded.iteration_log_, agent.iteration_log_, strict=True):
+        np.testing.assert_equal(mine, theirs)  # NaN where NaN was
 
 
 def test_a_strict_agent_file_with_a_nan_token_is_refused_in_one_line(tmp_path):
-    agent = HarmonicQAgent("fourier", batch_size=40, random_state=5)
-    agent.fit(FakeWalker(4), 40)
-    path = agent.save(tmp_path / "agent.npz")
-    with np.load(path) as archive:
-        arrays = {key: archive[key] for key in archive.files}
+    _, arrays = saved_agent(tmp_path)
     arrays["metadata"] = np.array(str(arrays["metadata"]).replace('"gamma":', '"gamma": NaN, "g":'))
-    bad = tmp_path / "bad.npz"
-    np.savez_compressed(bad, **arrays)
+    bad = write_arrays(tmp_path / "bad.npz", arrays)
     with pytest.raises(InputError, match=r"is not a HarmonicQAgent file .*NaN") as error:
         HarmonicQAgent.load(bad)
     assert "\n" not in str(error.value)
@@ -431,18 +437,12 @@ def test_a_strict_agent_file_with_a_nan_token_is_refused_in_one_line(tmp_path):
 def test_a_format_3_file_with_nan_tokens_still_loads(tmp_path):
     import json
 
-    agent = HarmonicQAgent("fourier", batch_size=40, random_state=5)
-    agent.fit(FakeWalker(4), 40)
-    path = agent.save(tmp_path / "agent.npz")
-    with np.load(path) as archive:
-        arrays = {key: archive[key] for key in archive.files}
+    agent, arrays = saved_agent(tmp_path)
     metadata = old_metadata(arrays)
     metadata["format"] = 3
     arrays["metadata"] = np.array(json.dumps(metadata))
     assert "NaN" in str(arrays["metadata"])
-    old = tmp_path / "old.npz"
-    np.savez_compressed(old, **arrays)
-    loaded = HarmonicQAgent.load(old)
+    loaded = HarmonicQAgent.load(write_arrays(tmp_path / "old.npz", arrays))
     assert np.isnan(loaded.delta_be_pct_)
     states = np.random.default_rng(2).normal(0.0, 1.0, (20, 13))
     np.testing.assert_array_equal(loaded.act(states), agent.act(states))
@@ -452,11 +452,7 @@ def test_a_format_1_file_still_loads_as_an_agent_without_safety(tmp_path):
     """Files written before safe exploration: their eq.-18 ΔBE moves to delta_be_paper_pct_."""
     import json
 
-    agent = HarmonicQAgent("time", batch_size=40, random_state=5, safety=None)
-    agent.fit(FakeWalker(4), 80)
-    path = agent.save(tmp_path / "new.npz")
-    with np.load(path) as archive:
-        arrays = {key: archive[key] for key in archive.files}
+    agent, arrays = saved_agent(tmp_path, 80, representation="time", safety=None)
     metadata = old_metadata(arrays)
     metadata["format"] = 1
     del metadata["params"]["safety"]
@@ -480,11 +476,7 @@ def test_a_format_2_time_file_is_re_priced_with_the_current_cost_weights(tmp_pat
     """Its transitions were priced with the earlier R_s; loading re-prices the live ones."""
     import json
 
-    agent = HarmonicQAgent("time", batch_size=40, random_state=5)
-    agent.fit(FakeWalker(4), 80)
-    path = agent.save(tmp_path / "new.npz")
-    with np.load(path) as archive:
-        arrays = {key: archive[key] for key in archive.files}
+    agent, arrays = saved_agent(tmp_path, 80, representation="time")
     metadata = old_metadata(arrays)
     metadata["format"] = 2
     arrays["metadata"] = np.array(json.dumps(metadata))
