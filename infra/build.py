@@ -16,7 +16,7 @@ import typing
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
-from infra.errors import InputError
+from infra.errors import CombinedInputError, InputError
 from infra.messages import describe, unknown_field_message
 from infra.yamlfile import join_path, line_of
 
@@ -67,13 +67,16 @@ def build(
     if not isinstance(data, Mapping):
         where = "" if path else " at the top level"
         raise fail(f"must be a mapping of field names to values{where}, got {describe(data)}", path)
+    # Every unknown key and every bad field is reported; the dataclass's own range checks run
+    # (and report their first failure) once every field has a value of its type.
+    errors: list[InputError] = []
     init_fields = [f for f in dataclasses.fields(cls) if f.init]
     known = [f.name for f in init_fields]
     for key in data:
         if not isinstance(key, str):
-            raise fail(f"has a key {key!r}; expected field names (text)", path)
-        if key not in known:
-            raise fail(unknown_field_message(key, known), join_path(path, key))
+            errors.append(fail(f"has a key {key!r}; expected field names (text)", path))
+        elif key not in known:
+            errors.append(fail(unknown_field_message(key, known), join_path(path, key)))
 
     hints = typing.get_type_hints(cls)
     kwargs: dict[str, Any] = {}
@@ -81,25 +84,35 @@ def build(
         name = spec_field.name
         field_path = join_path(path, name)
         if name not in data:
-            kwargs[name] = getattr(base, name) if base is not None else _default(spec_field)
-            if kwargs[name] is dataclasses.MISSING:
-                raise fail(f"is missing; expected {_expected(hints[name])}", field_path)
+            value = getattr(base, name) if base is not None else _default(spec_field)
+            if value is dataclasses.MISSING:
+                errors.append(fail(f"is missing; expected {_expected(hints[name])}", field_path))
+            else:
+                kwargs[name] = value
             continue
         value = data[name]
         expected = hints[name]
-        if dataclasses.is_dataclass(expected):
-            nested_base = getattr(base, name) if base is not None else _default(spec_field)
-            if nested_base is dataclasses.MISSING:
-                nested_base = None
-            kwargs[name] = build(
-                expected, value, base=nested_base, path=field_path, source=source, lines=lines
-            )
-        else:
-            kwargs[name] = _coerce(value, expected, lambda msg, p=field_path: fail(msg, p))
-    try:
-        return cls(**kwargs)
-    except InputError as error:
-        raise fail(error.message, join_path(path, error.field) if error.field else path) from None
+        try:
+            if dataclasses.is_dataclass(expected):
+                nested_base = getattr(base, name) if base is not None else _default(spec_field)
+                if nested_base is dataclasses.MISSING:
+                    nested_base = None
+                kwargs[name] = build(
+                    expected, value, base=nested_base, path=field_path, source=source, lines=lines
+                )
+            else:
+                kwargs[name] = _coerce(value, expected, lambda msg, p=field_path: fail(msg, p))
+        except InputError as error:
+            errors.append(error)
+    if len(kwargs) == len(init_fields):  # every field sound: the range checks can run
+        try:
+            instance = cls(**kwargs)
+        except InputError as error:
+            where = join_path(path, error.field) if error.field else path
+            errors.append(fail(error.message, where))
+    if errors:
+        raise CombinedInputError.of(errors)
+    return instance
 
 
 def _default(spec_field: dataclasses.Field) -> Any:

@@ -6,6 +6,8 @@ can raise it and the CLI can turn any of them into one line and exit code 2.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
+
 
 class InputError(ValueError):
     """Bad user input: a spec, protocol, file or argument that cannot be used.
@@ -43,6 +45,45 @@ class InputError(ValueError):
         return printable(f"{location}{subject}{self.message}", limit=MESSAGE_LIMIT)
 
 
+class CombinedInputError(InputError):
+    """Several independent errors of one input (a protocol or spec file), one line each.
+
+    It is an :class:`InputError` whose location and message are the first error's, so code
+    that handles one error handles these; ``str()`` gives one line per error (at most
+    :data:`MAX_LISTED`, then a line that counts the rest). Build it with :meth:`of`.
+
+    Args:
+        errors: the errors (a ``CombinedInputError`` among them is expanded); listed in the
+            order of their lines.
+    """
+
+    def __init__(self, errors: Sequence[InputError]) -> None:
+        flat: list[InputError] = []
+        for error in errors:
+            flat.extend(error.errors if isinstance(error, CombinedInputError) else (error,))
+        if not flat:
+            raise ValueError("CombinedInputError needs at least one error")
+        # In the order of the input's lines (those without a line last, as found).
+        flat.sort(key=lambda error: (error.line is None, error.line or 0))
+        self.errors: tuple[InputError, ...] = tuple(flat)
+        first = flat[0]
+        super().__init__(first.message, source=first.source, line=first.line, field=first.field)
+
+    def __str__(self) -> str:
+        shown = [InputError.__str__(error) for error in self.errors[:MAX_LISTED]]
+        hidden = len(self.errors) - len(shown)
+        if hidden:
+            shown.append(f"... and {hidden} more error{'s' if hidden > 1 else ''}")
+        return "\n".join(shown)
+
+    @classmethod
+    def of(cls, errors: Sequence[InputError]) -> InputError:
+        """The one error itself, or a ``CombinedInputError`` of several (``errors`` not empty)."""
+        return errors[0] if len(errors) == 1 else cls(errors)
+
+
+#: Most errors of one input listed; the rest are counted.
+MAX_LISTED = 20
 #: Longest field path and whole message a terminal is shown, characters.
 FIELD_LIMIT = 80
 MESSAGE_LIMIT = 2000

@@ -69,7 +69,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(args.func(args))
     except InputError as error:
-        print(f"kneestudy {args.command}: error: {error}", file=sys.stderr)
+        for line in str(error).splitlines():  # several errors of one file: one line each
+            print(f"kneestudy {args.command}: error: {line}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
         print(f"kneestudy {args.command}: interrupted", file=sys.stderr)

@@ -24,7 +24,7 @@ from typing import Any
 
 from cohort import CohortSpec
 from infra.build import build
-from infra.errors import InputError
+from infra.errors import CombinedInputError, InputError
 from infra.messages import describe, unknown_field_message
 from infra.yamlfile import YamlDocument, join_path, line_of, parse_yaml, read_bytes
 from protocols.kinds import KINDS
@@ -41,6 +41,16 @@ from protocols.schema import (
 
 #: Blocks a protocol file must have; the others default.
 REQUIRED_BLOCKS: tuple[str, ...] = ("study", "cohort", "protocol")
+
+#: The blocks with a fixed dataclass (``protocol``'s depends on its ``kind``), in check order.
+PLAIN_BLOCKS: dict[str, type] = {
+    "study": StudyBlock,
+    "cohort": CohortBlock,
+    "learning": LearningBlock,
+    "tuner": TunerBlock,
+    "outcome": OutcomeBlock,
+    "safety": SafetyBlock,
+}
 
 #: Key under ``cohort.overrides`` that groups the cohort spec's top-level fields.
 POPULATION_GROUP = "population"
@@ -161,37 +171,34 @@ def parse_protocol(
             f"must be a mapping of blocks ({', '.join(BLOCKS)}), got {describe(data)}",
             "",
         )
+    # Every block is checked, and every error of every block listed; the checks across
+    # blocks need sound blocks, so they run only then.
+    errors: list[InputError] = []
     for key in data:
         if not isinstance(key, str):
-            raise _fail(document, f"has a key {key!r}; expected block names (text)", "")
-        if key not in BLOCKS:
-            raise _fail(document, unknown_field_message(key, list(BLOCKS)), key)
-    for block in REQUIRED_BLOCKS:
-        if block not in data:
-            raise _fail(document, "is missing; expected a mapping of fields", block)
-
-    study = _build(StudyBlock, data.get("study"), "study", document)
-    cohort = _build(CohortBlock, data.get("cohort"), "cohort", document)
-    learning = _build(LearningBlock, data.get("learning"), "learning", document)
-    tuner = _build(TunerBlock, data.get("tuner"), "tuner", document)
-    outcome = _build(OutcomeBlock, data.get("outcome"), "outcome", document)
-    safety = _build(SafetyBlock, data.get("safety"), "safety", document)
-    kind_class = _kind_class(data.get("protocol"), document)
-    protocol = _build(kind_class, data.get("protocol"), "protocol", document)
-    settings = StudyProtocol(
-        study=study,
-        cohort=cohort,
-        learning=learning,
-        tuner=tuner,
-        outcome=outcome,
-        safety=safety,
-        protocol=protocol,
-    )
+            errors.append(_fail(document, f"has a key {key!r}; expected block names (text)", ""))
+        elif key not in BLOCKS:
+            errors.append(_fail(document, unknown_field_message(key, list(BLOCKS)), key))
+    missing = [block for block in REQUIRED_BLOCKS if block not in data]
+    for block in missing:
+        errors.append(_fail(document, "is missing; expected a mapping of fields", block))
+    blocks: dict[str, Any] = {}
+    for name in (*PLAIN_BLOCKS, "protocol"):
+        if name in missing:
+            continue
+        try:
+            cls = PLAIN_BLOCKS.get(name) or _kind_class(data.get(name), document)
+            blocks[name] = _build(cls, data.get(name), name, document)
+        except InputError as error:
+            errors.append(error)
+    if errors:
+        raise CombinedInputError.of(errors)
+    settings = StudyProtocol(**blocks)
     _check_across_blocks(settings, document)
     base = Path(base_dir)
     for path, block in KINDS[settings.kind].tuner_blocks(settings):
         check_tuner_block(block, settings, base, functools.partial(_fail, document), path)
-    spec, csv = _cohort_source(cohort, document, base)
+    spec, csv = _cohort_source(settings.cohort, document, base)
     return LoadedProtocol(
         settings=settings,
         text=text,

@@ -226,8 +226,11 @@ def test_any_malformed_spec_gives_an_input_error_never_another_exception(path, v
     try:
         CohortSpec.from_dict(data)
     except InputError as error:
-        assert "\n" not in str(error)
-        assert error.field is not None
+        # One line per error: several bad keys of one mapping are all listed.
+        for each in getattr(error, "errors", (error,)):
+            assert "\n" not in InputError.__str__(each)
+            assert each.field is not None
+        assert len(str(error).splitlines()) == len(getattr(error, "errors", (error,)))
 
 
 def test_every_inclusion_criterion_has_its_words():

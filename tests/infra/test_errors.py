@@ -23,3 +23,20 @@ def test_plain_text_is_unchanged():
     assert printable("protocol.days must be an even integer >= 2, got 3") == (
         "protocol.days must be an even integer >= 2, got 3"
     )
+
+
+def test_several_errors_are_listed_one_line_each_in_line_order_and_capped():
+    from infra.errors import MAX_LISTED, CombinedInputError
+
+    one = InputError("is wrong", source="p.yaml", line=9, field="b")
+    assert CombinedInputError.of([one]) is one
+    many = [InputError(f"is wrong {k}", source="p.yaml", line=100 - k, field="f") for k in range(3)]
+    nested = CombinedInputError([one, CombinedInputError(many)])
+    assert [e.line for e in nested.errors] == [9, 98, 99, 100]
+    assert str(nested).splitlines()[0] == "p.yaml:9: b is wrong"
+    assert (nested.line, nested.field, nested.message) == (9, "b", "is wrong")
+    flood = CombinedInputError(
+        [InputError("is unknown", source="p.yaml", line=k + 1, field=f"k{k}") for k in range(50)]
+    )
+    lines = str(flood).splitlines()
+    assert len(lines) == MAX_LISTED + 1 and lines[-1] == f"... and {50 - MAX_LISTED} more errors"

@@ -1,5 +1,5 @@
-"""Fuzzing: malformed protocols and cohort specs get exit 2 and one line, never a traceback or a
-hang (``tests/protocols/fuzz.py`` makes the cases, seeded)."""
+"""Fuzzing: malformed protocols and cohort specs get exit 2 and one line per error, never a
+traceback or a hang (``tests/protocols/fuzz.py`` makes the cases, seeded)."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ import pytest
 import yaml
 
 from cohort import CohortSpec
+from infra.errors import MAX_LISTED
 from kneestudy.cli import main
 from protocols import shipped_protocols
 from tests.protocols.fuzz import cases
@@ -55,8 +56,14 @@ def _check(outcomes: list[tuple[tuple[str, ...], int | str, str]]) -> Counter:
     for mutations, code, err in outcomes:
         if code == 0:
             continue  # the mutation happened to leave a valid document
-        one_line = err.count("\n") == 1 and err.endswith("\n")
-        if code != 2 or not one_line or "Traceback" in err:
+        # One line per error (a file may have several, at most MAX_LISTED and a count).
+        lines = err.splitlines()
+        error_lines = (
+            err.endswith("\n")
+            and 1 <= len(lines) <= MAX_LISTED + 1
+            and all(line.startswith("kneestudy ") and ": error: " in line for line in lines)
+        )
+        if code != 2 or not error_lines or "Traceback" in err:
             problems.append((mutations, code, err[:300]))
     assert not problems, problems[:5]
     return Counter(str(code) for _, code, _ in outcomes)

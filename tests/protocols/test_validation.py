@@ -519,3 +519,25 @@ def test_text_and_numbers_no_field_takes_are_one_line_errors(tmp_path, capsys, o
     assert main(["validate", str(path)]) == 2
     err = capsys.readouterr().err
     assert message in err and err.count("\n") == 1 and "Traceback" not in err
+
+
+def test_validate_lists_every_error_of_a_file_one_line_each(tmp_path, capsys):
+    from kneestudy.cli import main
+
+    path = tmp_path / "bad.yaml"
+    path.write_text(
+        "study:\n  name: x\n  seed: -3\n  colour: red\ncohort:\n  spec: default\n"
+        "learning:\n  batch_size: ten\n  gama: 0.5\nprotocol:\n  kind: blinded_crossover\n"
+        "  subjects: 4\n  days: 3\nextra: 1\n",
+        encoding="utf-8",
+    )
+    assert main(["validate", str(path)]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    prefix = f"kneestudy validate: error: {path}:"
+    assert all(line.startswith(prefix) for line in lines)
+    found = [line[len(prefix) :] for line in lines]
+    assert [int(text.split(":")[0]) for text in found] == [3, 4, 8, 9, 12, 13, 14]
+    assert "study.seed must be an integer >= 0, got -3" in found[0]  # range checks still run
+    assert "learning.gama is not a known field; did you mean 'gamma'?" in found[3]
+    assert "protocol.days must be an even integer >= 2, got 3" in found[5]
+    assert "extra is not a known field" in found[6]
