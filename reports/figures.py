@@ -71,9 +71,25 @@ def new_axes(width_in: float = 7.0, height_in: float = 4.2) -> Axes:
     return Figure(figsize=(width_in, height_in), layout="constrained").subplots()
 
 
+#: Formats :func:`save` writes, by file suffix; SVG and PDF are vector formats for publication.
+FIGURE_FORMATS: tuple[str, ...] = ("png", "svg", "pdf")
+#: Metadata that would change the bytes from run to run (dates), left out.
+_STABLE_METADATA: dict[str, dict[str, None]] = {
+    "png": {},
+    "svg": {"Date": None},
+    "pdf": {"CreationDate": None, "ModDate": None},
+}
+
+
 def save(ax: Axes, path: Path, *, dpi: int = 110) -> Path:
-    """Save the figure holding ``ax`` as PNG and return ``path``."""
-    ax.figure.savefig(path, dpi=dpi, format="png")
+    """Save the figure holding ``ax`` in the format of ``path``'s suffix (``.png``, ``.svg``,
+    ``.pdf``; the same figure gives the same bytes) and return ``path``."""
+    kind = path.suffix.lstrip(".").lower()
+    if kind not in FIGURE_FORMATS:
+        raise ValueError(f"cannot save a figure as {path.suffix!r}: one of {FIGURE_FORMATS}")
+    # SVG element ids are random unless salted.
+    with matplotlib.rc_context({"svg.hashsalt": "kneestudy"}):
+        ax.figure.savefig(path, dpi=dpi, format=kind, metadata=_STABLE_METADATA[kind])
     return path
 
 

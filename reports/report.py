@@ -16,12 +16,14 @@ from __future__ import annotations
 import dataclasses
 import json
 import warnings
+from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 
 from infra import stopping
+from infra.errors import InputError
 from reports import figures, unsealed
 from reports.baseline import table_one
 from reports.blinding import (
@@ -51,7 +53,11 @@ REPORT_FOLDER = "report"
 
 
 def write_report(
-    study_dir: str | Path, *, unblind: bool = False, accept_modified: bool = False
+    study_dir: str | Path,
+    *,
+    unblind: bool = False,
+    accept_modified: bool = False,
+    vector_formats: Sequence[str] = (),
 ) -> Path:
     """Analyse the study folder ``study_dir`` and write its report to ``study_dir/report/``.
 
@@ -67,6 +73,8 @@ def write_report(
         accept_modified: report a folder whose open tables differ from (or lack) those the
             run wrote; the report's first line after its title names them, and
             ``results.json`` lists them under ``modified_tables``.
+        vector_formats: also write every figure as ``figures/<name>.svg`` and/or ``.pdf``
+            (``"svg"``, ``"pdf"``) beside the PNG the report shows.
 
     Returns:
         The path of ``report.html``.
@@ -78,6 +86,9 @@ def write_report(
             or a sealed file (the key included) whose SHA-256 differs from the manifest's;
             nothing is written then.
     """
+    unknown = sorted(set(vector_formats) - {"svg", "pdf"})
+    if unknown:
+        raise InputError(f"must be svg or pdf, got {unknown}", field="vector_formats")
     if unblind:  # verify_open, after the key and the sealed files, refuses a modified table
         study = load_study(study_dir)
         key, opened = unseal(study)
@@ -95,7 +106,7 @@ def write_report(
         if earlier_md.is_file()
         else None
     )
-    writer = ReportWriter(folder)
+    writer = ReportWriter(folder, vector_formats=vector_formats)
     seed = int(study.manifest["study"].get("seed") or 0)
 
     with warnings.catch_warnings():

@@ -8,7 +8,7 @@ function that adds its results section; :mod:`reports.kinds` registers them by n
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -58,14 +58,21 @@ class ReportWriter:
     Args:
         folder: the report folder; its ``figures/`` and ``tables/`` are emptied of earlier
             outputs.
+        vector_formats: also save every figure in these formats (``"svg"``, ``"pdf"``) beside
+            its PNG, which the report shows.
     """
 
-    def __init__(self, folder: Path) -> None:
+    def __init__(self, folder: Path, *, vector_formats: Sequence[str] = ()) -> None:
         self.folder = folder
+        self.vector_formats = tuple(vector_formats)
         for sub in ("figures", "tables"):
             (folder / sub).mkdir(parents=True, exist_ok=True)
         # Stale outputs of an earlier run (an unblinded one) must not survive a blinded run.
-        for stale in [*(folder / "figures").glob("*.png"), *(folder / "tables").glob("*.csv")]:
+        figure_folder = folder / "figures"
+        stale_figures = [
+            path for kind in figures.FIGURE_FORMATS for path in figure_folder.glob(f"*.{kind}")
+        ]
+        for stale in [*stale_figures, *(folder / "tables").glob("*.csv")]:
             stale.unlink()
         self.blocks: list[Block] = []
 
@@ -79,8 +86,10 @@ class ReportWriter:
         return blocks
 
     def figure(self, ax: Axes, name: str, caption: str) -> None:
-        """Save ``figures/<name>.png`` and show it."""
+        """Save ``figures/<name>.png`` (and each vector format) and show the PNG."""
         path = figures.save(ax, self.folder / "figures" / f"{name}.png")
+        for kind in self.vector_formats:
+            figures.save(ax, self.folder / "figures" / f"{name}.{kind}")
         self.add(Image(path, f"figures/{name}.png", caption))
 
     def table(

@@ -47,6 +47,17 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "with --unblind a modified folder is still refused"
         ),
     )
+    parser.add_argument(
+        "--vector-figures",
+        nargs="+",
+        choices=("svg", "pdf"),
+        default=(),
+        metavar="FORMAT",
+        help=(
+            "also write every figure as figures/NAME.svg and/or .pdf (vector, for "
+            "publication; the same figure gives the same bytes) beside the PNG the report shows"
+        ),
+    )
     parser.set_defaults(func=run)
 
 
@@ -63,6 +74,11 @@ def run(args: argparse.Namespace) -> int:
     """
     from reports import write_report  # deferred: statsmodels and matplotlib load slowly
 
-    html = write_report(args.study, unblind=args.unblind, accept_modified=args.accept_modified)
+    html = write_report(
+        args.study,
+        unblind=args.unblind,
+        accept_modified=args.accept_modified,
+        vector_formats=args.vector_figures,
+    )
     print(f"Wrote {html} (and report.md, results.json, figures/, tables/ beside it)")
     return 0

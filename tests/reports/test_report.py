@@ -249,6 +249,35 @@ def test_cli_writes_the_report(studies, capsys):
     )
 
 
+def test_vector_figures_are_written_beside_the_pngs_reproducibly(studies, tmp_path):
+    import shutil
+
+    path = tmp_path / "study"
+    shutil.copytree(studies["representation_comparison"].path, path)
+    assert main(["report", str(path), "--vector-figures", "svg", "pdf"]) == 0
+    folder = path / "report" / "figures"
+    pngs = sorted(p.stem for p in folder.glob("*.png"))
+    assert pngs and sorted(p.stem for p in folder.glob("*.svg")) == pngs
+    assert sorted(p.stem for p in folder.glob("*.pdf")) == pngs
+    svg = folder / f"{pngs[0]}.svg"
+    assert svg.read_bytes().lstrip().startswith(b"<?xml") and b"<svg" in svg.read_bytes()
+    assert (folder / f"{pngs[0]}.pdf").read_bytes().startswith(b"%PDF")
+    first = {p.name: p.read_bytes() for p in folder.iterdir()}
+    assert main(["report", str(path), "--vector-figures", "svg", "pdf"]) == 0
+    assert {p.name: p.read_bytes() for p in folder.iterdir()} == first  # same bytes again
+    assert main(["report", str(path)]) == 0  # a plain report leaves no stale vector figure
+    assert not list(folder.glob("*.svg")) and not list(folder.glob("*.pdf"))
+
+
+def test_an_unknown_vector_format_is_refused_before_any_work(studies, capsys):
+    path = studies["representation_comparison"].path
+    before = sorted((path / "report").rglob("*")) if (path / "report").exists() else []
+    assert main(["report", str(path), "--vector-figures", "eps"]) == 2
+    assert "invalid choice: 'eps'" in capsys.readouterr().err
+    after = sorted((path / "report").rglob("*")) if (path / "report").exists() else []
+    assert after == before
+
+
 @pytest.mark.skipif(not CHROMIUM.exists(), reason="headless Chromium is not installed")
 def test_html_renders_in_headless_chromium(reports_written, tmp_path):
     shot = tmp_path / "shot.png"
