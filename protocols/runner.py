@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from infra import stopping
-from protocols import storage
+from protocols import manifest, storage
 from protocols.design import Design, Job, expand
 from protocols.executors import Executor, NoWorkerError, TlsFiles, check_tls, make_executor
 from protocols.validation import LoadedProtocol, load_protocol
@@ -189,7 +189,7 @@ def _run_locked(
     results = storage.finished_jobs(
         folder, (job.job_id for job in design.jobs), sealed=sealed, study=identity
     )
-    started_at = storage.utc_now()
+    started_at = manifest.utc_now()
     start = time.perf_counter()
     pool = (
         executor_factory()
@@ -204,9 +204,9 @@ def _run_locked(
             "previous": previous,
         }
         storage.write_start_files(folder, design)
-        storage.write_manifest(
+        manifest.write_manifest(
             folder,
-            storage.build_manifest(
+            manifest.build_manifest(
                 design,
                 finished_at=None,
                 completed=len(results),
@@ -223,16 +223,16 @@ def _run_locked(
     sealed_files = storage.assemble(folder, design, tables)
     if sealed:
         storage.pad_sealed_jobs(folder)
-    storage.write_manifest(
+    manifest.write_manifest(
         folder,
-        storage.build_manifest(
+        manifest.build_manifest(
             design,
-            finished_at=storage.utc_now(),
+            finished_at=manifest.utc_now(),
             completed=len(results),
             discontinued=_discontinued(results),
             sealed_files=sealed_files,
             stopping=None if outcome is None else outcome.manifest_entry(),
-            open_sha256=storage.open_hashes(folder),
+            open_sha256=manifest.open_hashes(folder),
             **manifest_args,
         ),
     )

@@ -111,7 +111,7 @@ def test_the_reference_documents_every_field(path):
 
 
 def test_the_manifest_records_the_statistics_and_plotting_versions():
-    from protocols.storage import package_versions
+    from protocols.manifest import package_versions
 
     versions = package_versions()
     assert {"python", "kneestudy", "numpy", "statsmodels", "matplotlib", "cma"} <= set(versions)
