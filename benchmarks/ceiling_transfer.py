@@ -47,7 +47,9 @@ def main() -> None:
     }
     with single_blas_thread():
         for label, body in bodies.items():
-            scaling = ActionScaling(PHASES, body.mass_kg)
+            # The walker's body mass (the model's: the prosthesis weighs less than the limb it
+            # replaces), as the ceiling and every learner scale by.
+            scaling = ActionScaling(PHASES, Walker(body, seed=EVAL_SEED).body.mass_kg)
 
             def rmse(action: np.ndarray | None, body=body, scaling=scaling) -> float:
                 knee = None if action is None else scaling.to_knee(scaling.clip(action))
