@@ -58,7 +58,9 @@ def run_one(task: tuple[str, dict[str, Any], int, float]) -> dict[str, Any]:
 
     label, row, budget, radius = task
     subject = subjects()[label]
-    scaling = ActionScaling(PHASES, subject.mass_kg)
+    # The walker's body mass (the model's: the prosthesis weighs less than the limb it
+    # replaces), as the ceiling and every learner scale by.
+    scaling = ActionScaling(PHASES, Walker(subject, seed=EVAL_SEED).body.mass_kg)
     low, high = np.maximum(scaling.low, -radius), np.minimum(scaling.high, radius)
     ceiling = np.asarray(row["action"], dtype=np.float64)
 
