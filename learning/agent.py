@@ -427,6 +427,20 @@ class HarmonicQAgent:
         """``(low, high)`` of the actions the agent may walk now (trust box within the box)."""
         return self._safety_state().box(self.safety, *self._box())
 
+    def reset_trust(self) -> HarmonicQAgent:
+        """Start the safety rule's evidence over, for a new user; returns ``self``.
+
+        The weights, the dataset and the greedy anchor are kept: the next batch explores the
+        initial trust box (``safety.trust_radius``) around naive, the policy clipped into it.
+        Trust is earned per person. An agent pretrained on a pool of other bodies has earned a
+        wide box on them. Walked on 12 new subjects (``pretrained_vs_scratch``: pool of 8 ×
+        500 strides, batches of 50, trust radius 1.15 after the pool), that box fell 7 times
+        in 3600 strides, against 0 from scratch.
+        """
+        if hasattr(self, "safety_state_"):
+            self.safety_state_ = SafetyState(0.0, self.safety_state_.anchor)
+        return self
+
     def greedy_window(self) -> tuple[FloatArray, FloatArray]:
         """``(low, high)`` of the greedy action now: the trust box within the step limit."""
         return self._safety_state().greedy_window(self.safety, *self._box())

@@ -84,6 +84,17 @@ class PretrainBlock:
         ),
     )
 
+    trust: Literal["reset", "keep"] = field(
+        default="reset",
+        metadata=doc(
+            "what a test subject's pretrained run inherits of the pool's safe-exploration "
+            "evidence: `reset` starts the trust box over at its initial radius (trust is "
+            "earned per person; the weights and the data carry over), `keep` explores the box "
+            "the pool earned (harmonic_q; other tuners have no trust box)",
+            allowed="reset, keep",
+        ),
+    )
+
     def __post_init__(self) -> None:
         require_int(self, "pool_size", 1, MAX_SUBJECTS)
         require_int(self, "strides_per_subject", 1, MAX_STRIDES)
@@ -165,6 +176,7 @@ class PretrainedRunEntry:
     budget_strides: int
     convergence: ConvergenceBlock
     settings: RunSettings
+    trust: Literal["reset", "keep"] = "reset"
 
 
 # ------------------------------------------------------------------------------- the design
@@ -226,6 +238,7 @@ def expand(draft: Draft) -> list[Job]:
                 protocol.budget_strides,
                 protocol.convergence,
                 run,
+                pretraining.trust,
             )
             jobs.append(
                 Job(
@@ -369,6 +382,8 @@ def pretrained_run(
         # pretraining's exploration stream and draw the same noise. The scratch run of the
         # subject has the same seed (and walker seed), so the pair shares its random numbers.
         agent = load_agent(files, seed=seed, settings=settings)
+        if entry.trust == "reset" and hasattr(agent, "reset_trust"):
+            agent.reset_trust()
         if outcome.target != "normative":
             agent.set_params(target_deg=target)
     else:

@@ -505,3 +505,20 @@ def test_set_params_refuses_a_bad_value_and_keeps_the_old_one(name, value, messa
     with pytest.raises(InputError, match=re.escape(message)):
         agent.set_params(**{name: value})
     assert agent.get_params() == before
+
+
+def test_reset_trust_starts_the_evidence_over_and_keeps_what_was_learned():
+    agent = HarmonicQAgent("fourier", batch_size=40, random_state=5)
+    agent.reset_trust()  # before fitting: nothing to reset
+    agent.fit(FakeWalker(4), 120)
+    weights, anchor = agent.q_.to_dict(), agent.safety_state_.anchor.copy()
+    data = {key: value.copy() for key, value in agent._data.items()}
+    assert agent.safety_state_.evidence_strides > 0
+    wide = agent.trust_box()[1].max()
+    assert agent.reset_trust() is agent
+    assert agent.safety_state_.evidence_strides == 0.0
+    assert agent.trust_box()[1].max() == agent.safety.trust_radius < wide
+    np.testing.assert_array_equal(agent.safety_state_.anchor, anchor)
+    assert agent.q_.to_dict() == weights
+    for key, value in data.items():
+        np.testing.assert_array_equal(agent._data[key], value)

@@ -75,3 +75,30 @@ def test_each_pretrained_run_explores_with_its_own_job_seed(tmp_path, monkeypatc
     current = f"{one}-pretrained"
     again = run_job(by_id[current], {"pretrain": pretrained})
     assert json.dumps(again, sort_keys=True) == json.dumps(results[current], sort_keys=True)
+
+
+def test_a_pretrained_run_starts_the_trust_box_over_unless_told_to_keep_it(tmp_path, monkeypatch):
+    """Trust is earned per person: by default the pool's evidence is not carried to a new
+    subject (the weights and data are); ``pretrain.trust: keep`` carries it."""
+    evidence: dict[str, float] = {}
+    train = jobs.train
+
+    current = None
+
+    def recording_train(agent, walker, n_strides, log, settings):
+        if current is not None:  # a test subject's run, not the pretraining
+            evidence[current] = agent.safety_state_.evidence_strides
+        return train(agent, walker, n_strides, log, settings)
+
+    monkeypatch.setattr(jobs, "train", recording_train)
+    for trust in ("reset", "keep"):
+        text = PVS.replace("strides_per_subject: 10}", f"strides_per_subject: 20, trust: {trust}}}")
+        design = expand(load_protocol(write(tmp_path, text)))
+        by_id = {job.job_id: job for job in design.jobs}
+        current = None
+        pretrained = run_job(by_id["pretrain"])
+        run = next(job for job in design.jobs if job.job_id.endswith("-pretrained"))
+        current = trust
+        run_job(run, {"pretrain": pretrained})
+    assert evidence["reset"] == 0.0
+    assert evidence["keep"] > 0.0  # the pool's fall-free strides
