@@ -1,7 +1,7 @@
 """The error type every layer raises for bad user input.
 
 It lives in the infrastructure leaf so that cohort/, gait/, learning/, protocols/ and reports/
-can raise it and the CLI can turn any of them into one line and exit code 2.
+can raise it and the CLI can turn any of them into one line per error and exit code 2.
 """
 
 from __future__ import annotations
@@ -36,6 +36,12 @@ class InputError(ValueError):
         self.field = field
         super().__init__(self.__str__())
 
+    @property
+    def errors(self) -> tuple[InputError, ...]:
+        """The single errors this one stands for: itself (several in a
+        :class:`CombinedInputError`)."""
+        return (self,)
+
     def __str__(self) -> str:
         location = ""
         if self.source is not None:
@@ -58,16 +64,19 @@ class CombinedInputError(InputError):
     """
 
     def __init__(self, errors: Sequence[InputError]) -> None:
-        flat: list[InputError] = []
-        for error in errors:
-            flat.extend(error.errors if isinstance(error, CombinedInputError) else (error,))
+        flat = [single for error in errors for single in error.errors]
         if not flat:
             raise ValueError("CombinedInputError needs at least one error")
         # In the order of the input's lines (those without a line last, as found).
         flat.sort(key=lambda error: (error.line is None, error.line or 0))
-        self.errors: tuple[InputError, ...] = tuple(flat)
+        self._errors = tuple(flat)
         first = flat[0]
         super().__init__(first.message, source=first.source, line=first.line, field=first.field)
+
+    @property
+    def errors(self) -> tuple[InputError, ...]:
+        """The single errors, in the order of their lines."""
+        return self._errors
 
     def __str__(self) -> str:
         shown = [InputError.__str__(error) for error in self.errors[:MAX_LISTED]]

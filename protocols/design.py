@@ -30,7 +30,7 @@ import numpy as np
 
 from cohort import Cohort, generate
 from cohort.screening import Screening
-from infra.errors import InputError
+from infra.errors import CombinedInputError, InputError
 from protocols.kinds import KINDS, CohortSize, Draft
 from protocols.plan import (
     EVALUATION,
@@ -280,9 +280,15 @@ def _cohort(loaded: LoadedProtocol, size: CohortSize | None) -> Cohort:
         else:
             cohort = Cohort.from_csv(path)
     except InputError as error:
-        if error.source is None:
-            error = InputError(error.message, source=str(path), field=error.field)
-        raise loaded.error(f"points to {error}", "cohort.csv") from None
+        located = [
+            InputError(single.message, source=str(path), field=single.field)
+            if single.source is None
+            else single
+            for single in error.errors
+        ]
+        raise CombinedInputError.of(
+            [loaded.error(f"points to {single}", "cohort.csv") for single in located]
+        ) from None
     n = block.n if block.n is not None else len(cohort)
     if n > len(cohort):
         raise loaded.error(f"must be <= {len(cohort)}, the subjects in {path}, got {n}", "cohort.n")

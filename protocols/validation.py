@@ -230,7 +230,9 @@ def _referenced_file_error(
 
     ``p.yaml:6: cohort.spec points to spec.yaml:2: male_fraction must be a number, ...``
     """
-    return _fail(document, f"points to {error}", field_path)
+    return CombinedInputError.of(
+        [_fail(document, f"points to {single}", field_path) for single in error.errors]
+    )
 
 
 def _fail(document: YamlDocument, message: str, field_path: str) -> InputError:

@@ -541,3 +541,26 @@ def test_validate_lists_every_error_of_a_file_one_line_each(tmp_path, capsys):
     assert "learning.gama is not a known field; did you mean 'gamma'?" in found[3]
     assert "protocol.days must be an even integer >= 2, got 3" in found[5]
     assert "extra is not a known field" in found[6]
+
+
+def test_every_error_of_a_referenced_spec_is_listed_at_the_line_that_names_it(tmp_path, capsys):
+    from kneestudy.cli import main
+
+    spec = tmp_path / "spec.yaml"
+    spec.write_text("male_fractio: 0.5\nage_years: {mean: 3}\n", encoding="utf-8")
+    path = tmp_path / "p.yaml"
+    path.write_text(
+        f"study: {{name: x, seed: 1}}\ncohort: {{spec: {spec}, n: 2}}\n"
+        "protocol: {kind: blinded_crossover}\n",
+        encoding="utf-8",
+    )
+    assert main(["validate", str(path)]) == 2
+    lines = capsys.readouterr().err.splitlines()
+    assert lines == [
+        f"kneestudy validate: error: {path}:2: cohort.spec points to {spec}:1: male_fractio is "
+        "not a known field; did you mean 'male_fraction'? (expected one of: male_fraction, "
+        "right_side_fraction, body, age, segments, gait, ankle, inclusion)",
+        f"kneestudy validate: error: {path}:2: cohort.spec points to {spec}:2: age_years is not "
+        "a known field (expected one of: male_fraction, right_side_fraction, body, age, "
+        "segments, gait, ankle, inclusion)",
+    ]
