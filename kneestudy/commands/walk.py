@@ -106,7 +106,7 @@ def run(args: argparse.Namespace) -> int:
         print(f"kneestudy walk: {error}", file=sys.stderr)
         return 1
     started = time.perf_counter()
-    records = walker.walk(args.strides)
+    records = _walk_with_progress(walker, args.strides)
     summary = summarise(records, elapsed_s=time.perf_counter() - started)
     if args.plot:
         from gait.plotting import plot_walk, walk_title
@@ -118,6 +118,26 @@ def run(args: argparse.Namespace) -> int:
     else:
         _print_table(summary)
     return 0
+
+
+#: Strides walked between redraws of the progress line.
+PROGRESS_EVERY = 10
+
+
+def _walk_with_progress(walker: Any, n_strides: int) -> list[Any]:
+    """``walker.walk(n_strides)`` with a progress line on a terminal (the same strides: a walk
+    in pieces draws the same gait noise as one walk)."""
+    from kneestudy.progress import ProgressDisplay
+
+    display = ProgressDisplay()
+    records: list[Any] = []
+    try:
+        while len(records) < n_strides:
+            records += walker.walk(min(PROGRESS_EVERY, n_strides - len(records)))
+            display.count(len(records), n_strides, label="walk", unit="strides")
+    finally:
+        display.close()
+    return records
 
 
 def _print_table(summary: dict[str, Any]) -> None:

@@ -85,3 +85,19 @@ def test_unknown_subject_is_named(tmp_path, capsys):
     generate(CohortSpec(), 2, seed=4).to_csv(cohort_file)
     assert main(["walk", "--cohort", str(cohort_file), "--subject", "S009"]) == 2
     assert "no subject 'S009' in the cohort (ids: S001, S002)" in capsys.readouterr().err
+
+
+def test_walking_in_pieces_for_the_progress_line_walks_the_same_strides():
+    import numpy as np
+
+    from cohort import Subject
+    from gait import Walker
+    from kneestudy.commands.walk import PROGRESS_EVERY, _walk_with_progress
+
+    subject = Subject.from_anthropometry(1.75, 75.0, "male")
+    n = PROGRESS_EVERY + 3
+    whole = Walker(subject, seed=4).walk(n)
+    pieces = _walk_with_progress(Walker(subject, seed=4), n)
+    assert len(pieces) == n
+    for one, other in zip(whole, pieces, strict=True):
+        np.testing.assert_array_equal(one.prosthetic_knee_deg, other.prosthetic_knee_deg)
