@@ -4,10 +4,9 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
-from typing import Any, overload
+from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
-import pandas as pd
 
 from cohort import files
 from cohort.screening import Screening
@@ -16,6 +15,9 @@ from cohort.subject import SEXES, SUBJECT_FIELDS, Subject
 from infra.build import build
 from infra.criteria import criterion_label, exclusion_reason
 from infra.errors import InputError
+
+if TYPE_CHECKING:
+    import pandas as pd
 
 
 class Cohort(Sequence[Subject]):
@@ -116,6 +118,8 @@ class Cohort(Sequence[Subject]):
 
     def to_frame(self) -> pd.DataFrame:
         """Return one row per subject, the ``Subject`` fields as columns, ``subject_id`` index."""
+        import pandas as pd  # here: a worker that only walks a cohort's subjects never needs it
+
         frame = pd.DataFrame(
             [[getattr(s, name) for name in SUBJECT_FIELDS] for s in self._subjects],
             columns=list(SUBJECT_FIELDS),

@@ -30,7 +30,6 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 
 from infra.errors import InputError
@@ -144,8 +143,10 @@ def no_control_q(
     constant = float(-(slope @ at_zero) / (slope @ slope))
     best = float(np.mean(residuals(constant) ** 2))
     if constant < 0.0:  # the clip at 0 may bind: search the (unimodal) objective instead
+        from scipy.optimize import minimize_scalar  # here: rare, not worth a worker's import
+
         bound = 10.0 * (float(np.max(np.abs(at_zero))) + 1.0) / (1.0 - model.gamma)
-        result = scipy.optimize.minimize_scalar(
+        result = minimize_scalar(
             lambda c: float(np.mean(residuals(c) ** 2)),
             bounds=(-bound, bound),
             method="bounded",

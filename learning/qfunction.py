@@ -17,7 +17,6 @@ from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg
-import scipy.optimize
 from numpy.typing import ArrayLike, NDArray
 
 from infra.errors import InputError
@@ -130,10 +129,12 @@ def box_qp(
     uu = np.clip(uu, lo, hi)
     failed = ~_kkt_holds(g, cc, uu, lo, hi)
     if np.any(failed):
+        from scipy.optimize import lsq_linear  # here: a rare fallback, not worth a worker's import
+
         lower = scipy.linalg.cholesky(g, lower=True)
         for k in np.flatnonzero(failed):
             target = -scipy.linalg.solve_triangular(lower, cc[k], lower=True)
-            result = scipy.optimize.lsq_linear(lower.T, target, bounds=(lo, hi), method="bvls")
+            result = lsq_linear(lower.T, target, bounds=(lo, hi), method="bvls")
             uu[k] = result.x
     u[rows] = uu
     return u
