@@ -38,7 +38,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "power_curve.png (reports/power.py explains the method)."
         ),
         epilog=(
-            "Example: kneestudy power studies/quickstart --n 4,8,16 --reps 200. "
+            "Example: kneestudy power study --n 4,8,16 --reps 200 (the folder of kneestudy run "
+            "quickstart --out study). "
             "--mcid 0 gives the size (type I error) of the analysis at each n: nominal for the "
             "primary. The SD of a small pilot is uncertain: size a study on the power at the "
             "SD's upper confidence limit."

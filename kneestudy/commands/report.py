@@ -22,8 +22,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
         epilog=(
             "The folder is read as protocols/STUDY_FOLDER.md describes. "
-            "Example: kneestudy report studies/quickstart, then kneestudy report "
-            "studies/quickstart --unblind"
+            "Example: kneestudy report study (the folder of kneestudy run quickstart --out "
+            "study), then kneestudy report "
+            "study --unblind"
         ),
     )
     parser.add_argument("study", type=Path, metavar="DIR", help="the study folder")
