@@ -292,8 +292,7 @@ class DaskExecutor(Executor):
             alone_since = alone_since or now
             if now - alone_since >= self.worker_wait_s:
                 raise NoWorkerError(
-                    f"no dask worker has been alive for {self.worker_wait_s:g} s while "
-                    f"{len(futures)} job(s) wait on {self.address}"
+                    f"no dask worker has been alive for {self.worker_wait_s:g} s on {self.address}"
                 )
 
     def close(self, *, cancel: bool = False) -> None:

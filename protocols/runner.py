@@ -317,8 +317,10 @@ def _run_jobs(
         try:
             finished = pool.wait(list(in_flight))
         except NoWorkerError as error:
+            waiting = len(in_flight) + len(pending)
             raise StudyError(
-                f"{error}; the {len(results)} finished jobs are kept in "
+                f"{error} while {waiting} job{'s' if waiting != 1 else ''} wait "
+                f"({len(in_flight)} submitted); the {len(results)} finished jobs are kept in "
                 f"{storage.jobs_folder(folder, sealed=sealed)} (start a worker, then rerun "
                 "with --resume)",
                 "",
