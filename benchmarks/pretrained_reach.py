@@ -4,21 +4,21 @@ The paper's own remedy for its 4000 strides (Section V): start from an agent pre
 pool of other amputees. One Fourier harmonic_q agent tuning all four phases is pretrained on a
 pool of drawn subjects (the first ``--pool`` subjects of ``generate(CohortSpec(), 30,
 seed=2026)`` other than the test bodies' S001 and S007), round-robin one learning batch per
-subject, ``--pool-strides`` learning strides each; its safe-exploration evidence (trust box) and
-dataset carry over, as in ``pretrained_vs_scratch``. On each body of
-``benchmarks/learners_table.py`` this prints the fraction of the all-phase ceiling's gain (with
-the knee RMSE):
+subject, ``--pool-strides`` learning strides each; its weights and dataset carry over. On each
+body of ``benchmarks/learners_table.py`` this prints the fraction of the all-phase ceiling's
+gain (with the knee RMSE):
 
 * of the pretrained agent's greedy policy before any stride on the body;
 * after ``--budget`` strides continuing from it (warm start, one reseeded run per exploration
-  seed), and after the same budget from scratch;
+  seed), with the pool's trust box kept or started over (``HarmonicQAgent.reset_trust``, the
+  default of ``pretrained_vs_scratch``), and after the same budget from scratch;
 
 each walked on 100 strides of the evaluation walker against the naive controller and the
 ceiling's setting on the same strides (common random numbers, ``learning.ceiling.walk_setting``),
 with the falls while learning (the naive controller's over the same strides in brackets).
 
 Run: ``python benchmarks/pretrained_reach.py --ceiling-json FILE [--batch-sizes 100 50]
-[--workers 2]`` (``FILE`` from ``benchmarks/ceiling_table.py --json``; about 6 min on two cores).
+[--workers 2]`` (``FILE`` from ``benchmarks/ceiling_table.py --json``; about 8 min on two cores).
 """
 
 from __future__ import annotations
@@ -87,16 +87,18 @@ def run_batch_size(task: tuple[int, int, int, int, dict[str, Any]]) -> list[str]
             start = HarmonicQAgent.load(saved)
             before = _rmse(start.evaluate(Walker(body, seed=EVAL_SEED), EVAL_STRIDES))
             cells = [f"before any stride {fraction(before)}"]
-            for init in ("pretrained", "scratch"):
+            for init in ("pretrained, trust kept", "pretrained, trust reset", "scratch"):
                 runs = []
                 for seed in RUN_SEEDS:
-                    if init == "pretrained":
+                    if init.startswith("pretrained"):
                         learner = HarmonicQAgent.load(saved, warm_start=True, random_state=seed)
+                        if init.endswith("reset"):
+                            learner.reset_trust()
                     else:
                         learner = HarmonicQAgent(
                             "fourier", phases=PHASES, batch_size=batch, random_state=seed
                         )
-                    walked_before = len(learner.stride_log_) if init == "pretrained" else 0
+                    walked_before = len(getattr(learner, "stride_log_", ()))
                     learner.fit(Walker(body, seed=TRAIN_SEED), budget)
                     falls = sum(e["fell"] for e in learner.stride_log_[walked_before:])
                     rmse = _rmse(learner.evaluate(Walker(body, seed=EVAL_SEED), EVAL_STRIDES))

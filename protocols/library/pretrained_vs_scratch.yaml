@@ -1,30 +1,40 @@
 # Pretrained vs from scratch: can an agent pretrained on a pool of diverse amputees cut the
-# ~4000 strides (~70 min) the paper needed (harmonic-rl, Section IV-C)?
+# ~4000 strides (~70 min) the paper needed (harmonic-rl, Section V)?
 #
-# An agent trains on a pool of 12 subjects (1000 strides each, round-robin by batch); each of
-# 12 other subjects then trains for 1000 strides once from the pretrained weights and once
-# from scratch, on the same gait noise. The convergence stride is the first from which the
-# 50-stride rolling RMSE stays within 5% of its final plateau (censored at the budget).
+# An agent tuning all four phases trains on a pool of 8 subjects (500 strides each,
+# round-robin by batch); each of 12 other subjects then trains for 300 strides (about five
+# minutes of walking) once from the pretrained weights and once from scratch, on the same gait
+# noise. All four phases, because that is where the room is on this walker (the best fixed
+# setting of swing extension alone gains 0-6 % of the knee RMSE, all four 44-47 %,
+# benchmarks/ceiling_table.py). Batches of 50: with them pretraining helps within 300 strides
+# (benchmarks/pretrained_reach.py). Trust is earned per person (pretrain.trust: reset): every
+# test run starts the safe-exploration box over. Measured here (kneestudy run
+# pretrained_vs_scratch, report results.json): final RMSE pretrained - scratch -0.53 deg
+# (-0.78 to -0.28), no fall in 2 x 3600 strides; with the pool's box kept (trust: keep)
+# -2.20 deg (-2.77 to -1.63), but 7 falls in 3 of the 12 subjects against none from scratch. The
+# convergence stride is the first from which the 50-stride rolling RMSE stays within 5% of its
+# final plateau (censored at the budget).
 study:
   name: pretrained-vs-scratch
   seed: 20261214
-  description: pool of 12 x 1000 strides; 12 test subjects x 1000 strides, both inits
+  description: pool of 8 x 500 strides; 12 test subjects x 300 strides, both inits, all four phases
 cohort:
   spec: default
 learning:
   representation: fourier
-  batch_size: 100
+  batch_size: 50
   target_samples: 8000
+  phases: [stf, ste, swf, swe]
 outcome:
   window_strides: 50
   target: normative
 protocol:
   kind: pretrained_vs_scratch
   test_subjects: 12
-  budget_strides: 1000
+  budget_strides: 300
   pretrain:
-    pool_size: 12
-    strides_per_subject: 1000
+    pool_size: 8
+    strides_per_subject: 500
   convergence:
     metric: knee_rmse_deg
     window: 50
