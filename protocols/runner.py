@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from infra import stopping
-from protocols import manifest, storage
+from protocols import folder_lock, manifest, storage
 from protocols.design import Design, Job, expand
 from protocols.executors import Executor, NoWorkerError, TlsFiles, check_tls, make_executor
 from protocols.validation import LoadedProtocol, load_protocol
@@ -150,13 +150,13 @@ def run_study(
     """
     loaded = protocol if isinstance(protocol, LoadedProtocol) else load_protocol(protocol)
     folder = Path(out)
-    storage.check_study_folder(folder)
+    folder_lock.check_study_folder(folder)
     if allocation_secret is None and resume:
         allocation_secret = storage.sealed_allocation_secret(folder)
     design = expand(loaded, allocation_secret=allocation_secret)
     design.check_size(allow_large=allow_large)
     check_tls(scheduler, tls)
-    with storage.FolderLock(folder):
+    with folder_lock.FolderLock(folder):
         return _run_locked(
             design,
             folder,

@@ -121,7 +121,7 @@ def test_a_study_folder_is_locked_for_the_life_of_a_run(tmp_path, tiny_protocol,
     import os
 
     from kneestudy.cli import main
-    from protocols.storage import FolderLock
+    from protocols.folder_lock import FolderLock
 
     out = tmp_path / "study"
     with FolderLock(out) as lock:
@@ -145,7 +145,7 @@ def contract_lock() -> str:
 
 
 def test_a_lock_file_removed_under_a_waiting_run_is_taken_over(tmp_path):
-    from protocols.storage import FolderLock
+    from protocols.folder_lock import FolderLock
 
     out = tmp_path / "study"
     first = FolderLock(out)
