@@ -14,7 +14,7 @@ import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
-from infra.errors import InputError
+from infra.errors import MAX_LISTED, InputError
 from kneestudy.cli import main
 from protocols import expand, load_protocol, shipped_protocols
 from protocols.kinds.blinded_crossover import BlindedCrossover
@@ -412,7 +412,7 @@ def malformed(draw: Any) -> str:
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(text=malformed())
-def test_malformed_protocols_give_one_line_and_exit_code_2(text):
+def test_malformed_protocols_give_one_line_per_error_and_exit_code_2(text):
     with tempfile.TemporaryDirectory() as folder:
         path = Path(folder) / "bad.yaml"
         path.write_text(text, encoding="utf-8", errors="surrogateescape")
@@ -421,8 +421,10 @@ def test_malformed_protocols_give_one_line_and_exit_code_2(text):
             code = main(["validate", str(path)])
     message = stderr.getvalue()
     assert code == 2, (text, message, stdout.getvalue())
-    assert message.startswith(f"kneestudy validate: error: {path}")
-    assert message.count("\n") == 1
+    # One line per error (several blocks may be wrong at once), each naming the file.
+    lines = message.splitlines()
+    assert message.endswith("\n") and 1 <= len(lines) <= MAX_LISTED + 1, message
+    assert all(line.startswith(f"kneestudy validate: error: {path}") for line in lines), message
 
 
 @given(text=st.binary(max_size=100))
@@ -435,7 +437,9 @@ def test_non_utf8_or_random_bytes_never_crash(text):
         with contextlib.redirect_stderr(stderr), contextlib.redirect_stdout(io.StringIO()):
             code = main(["validate", str(path)])
     assert code == 2
-    assert stderr.getvalue().count("\n") == 1
+    lines = stderr.getvalue().splitlines()  # one line per error
+    assert 1 <= len(lines) <= MAX_LISTED + 1
+    assert all(line.startswith("kneestudy validate: error: ") for line in lines)
 
 
 def test_a_self_referencing_alias_is_an_input_error(tmp_path):
