@@ -26,7 +26,7 @@ from gait.cycle import CYCLE_POINTS
 from protocols.plan import SubjectPlan
 
 if TYPE_CHECKING:
-    from protocols.sessions import SessionLog
+    from protocols.session_log import SessionLog
 
 
 def job_result(

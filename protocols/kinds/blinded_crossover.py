@@ -39,8 +39,8 @@ from protocols.plan import (
 )
 from protocols.results import identified, job_result, learning_curve_rows, session_row, target_rows
 from protocols.schema import MAX_DAYS, MAX_STRIDES, StudyProtocol, doc, require_int
+from protocols.session_log import SessionLog
 from protocols.sessions import (
-    SessionLog,
     SubjectSessions,
     agent_target,
     make_tuner,

@@ -44,8 +44,8 @@ from protocols.plan import (
 )
 from protocols.results import job_result, session_row, target_rows, trained_session_result
 from protocols.schema import MAX_STRIDES, MAX_SUBJECTS, StudyProtocol, doc, require_int
+from protocols.session_log import SessionLog
 from protocols.sessions import (
-    SessionLog,
     SubjectSessions,
     agent_target,
     load_agent,

@@ -31,8 +31,8 @@ from protocols.schema import (
     require_int,
     require_items,
 )
+from protocols.session_log import SessionLog
 from protocols.sessions import (
-    SessionLog,
     SubjectSessions,
     agent_target,
     make_agent,

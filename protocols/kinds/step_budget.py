@@ -34,8 +34,8 @@ from protocols.results import (
     target_rows,
 )
 from protocols.schema import MAX_STRIDES, StudyProtocol, doc, require_int
+from protocols.session_log import SessionLog
 from protocols.sessions import (
-    SessionLog,
     SubjectSessions,
     agent_target,
     make_tuner,

@@ -42,8 +42,8 @@ from protocols.plan import (
 )
 from protocols.results import session_row, trained_session_result
 from protocols.schema import MAX_STRIDES, StudyProtocol, TunerBlock, doc, require_int
+from protocols.session_log import SessionLog
 from protocols.sessions import (
-    SessionLog,
     SubjectSessions,
     agent_target,
     make_tuner,

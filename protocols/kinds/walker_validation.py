@@ -57,7 +57,8 @@ from protocols.kinds.base import (
 from protocols.plan import AGENT, Job, RunSettings, SubjectPlan, child_seed
 from protocols.results import job_result, not_walked_result, session_row, target_rows
 from protocols.schema import MAX_STRIDES, StudyProtocol, doc, require_int
-from protocols.sessions import SessionLog, parameter_phases, target_curve
+from protocols.session_log import SessionLog
+from protocols.sessions import parameter_phases, target_curve
 
 NAME = "walker_validation"
 #: The job results' keys of the kind's own tables.

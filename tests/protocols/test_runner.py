@@ -396,7 +396,7 @@ def test_repeated_falls_stop_a_session():
     import numpy as np
 
     from gait import naive_knee
-    from protocols.sessions import SessionLog
+    from protocols.session_log import SessionLog
 
     log = SessionLog(np.zeros(101), ("swe",), 3)
     knee = naive_knee(__import__("cohort").Subject.from_anthropometry(1.75, 75.0, "male"))
@@ -436,7 +436,7 @@ def test_fallen_strides_have_no_speed_and_stalls_stay_out_of_outcomes():
 
     from gait import naive_knee
     from gait.metrics import STALL_SPEED_M_S
-    from protocols.sessions import SessionLog
+    from protocols.session_log import SessionLog
 
     log = SessionLog(np.zeros(101), ("swe",), 1)
     knee = naive_knee(__import__("cohort").Subject.from_anthropometry(1.75, 75.0, "male"))
