@@ -18,7 +18,8 @@ ceiling's setting on the same strides (common random numbers, ``learning.ceiling
 with the falls while learning (the naive controller's over the same strides in brackets).
 
 Run: ``python benchmarks/pretrained_reach.py --ceiling-json FILE [--batch-sizes 100 50]
-[--workers 2]`` (``FILE`` from ``benchmarks/ceiling_table.py --json``; about 8 min on two cores).
+[--trust-radius 0.25] [--workers 2]`` (``FILE`` from ``benchmarks/ceiling_table.py --json``;
+about 8 min on two cores).
 """
 
 from __future__ import annotations
@@ -46,18 +47,22 @@ def _rmse(log: list[dict[str, Any]]) -> float:
     return float(np.nanmean([math.nan if e["fell"] else e["knee_rmse_deg"] for e in log]))
 
 
-def run_batch_size(task: tuple[int, int, int, int, dict[str, Any]]) -> list[str]:
+def run_batch_size(task: tuple[int, int, int, int, float, dict[str, Any]]) -> list[str]:
     """Pretrain at one batch size, then every body; the printed lines."""
     from cohort import CohortSpec, generate
     from gait import Walker
     from learning.agent import HarmonicQAgent
     from learning.ceiling import walk_setting
+    from learning.safety import SafetyRule
     from learning.threads import single_blas_thread
 
-    batch, pool_size, pool_strides, budget, ceilings = task
+    batch, pool_size, pool_strides, budget, trust_radius, ceilings = task
+    rule = SafetyRule(trust_radius=trust_radius)
     cohort = generate(CohortSpec(), 30, seed=2026)
     pool = [s for s in cohort.subjects if s.subject_id not in ("S001", "S007")][:pool_size]
-    agent = HarmonicQAgent("fourier", phases=PHASES, batch_size=batch, random_state=POOL_SEED)
+    agent = HarmonicQAgent(
+        "fourier", phases=PHASES, batch_size=batch, random_state=POOL_SEED, safety=rule
+    )
     walkers = [Walker(s, seed=POOL_WALKER_SEED + i) for i, s in enumerate(pool)]
     lines = []
     with single_blas_thread(), tempfile.TemporaryDirectory() as folder:
@@ -66,7 +71,8 @@ def run_batch_size(task: tuple[int, int, int, int, dict[str, Any]]) -> list[str]
                 agent.fit(walker, batch)
                 agent.warm_start = True
         lines.append(
-            f"batch {batch}: pretrained on {', '.join(s.subject_id for s in pool)}, "
+            f"batch {batch}, initial trust radius {trust_radius:g}: pretrained on "
+            f"{', '.join(s.subject_id for s in pool)}, "
             f"{agent.n_strides_seen_} strides, {agent.n_falls_} falls, trust radius "
             f"{agent.trust_box()[1].max():.2f}"
         )
@@ -96,7 +102,11 @@ def run_batch_size(task: tuple[int, int, int, int, dict[str, Any]]) -> list[str]
                             learner.reset_trust()
                     else:
                         learner = HarmonicQAgent(
-                            "fourier", phases=PHASES, batch_size=batch, random_state=seed
+                            "fourier",
+                            phases=PHASES,
+                            batch_size=batch,
+                            random_state=seed,
+                            safety=rule,
                         )
                     walked_before = len(getattr(learner, "stride_log_", ()))
                     learner.fit(Walker(body, seed=TRAIN_SEED), budget)
@@ -122,6 +132,12 @@ def main() -> None:
     parser.add_argument("--pool", type=int, default=8)
     parser.add_argument("--pool-strides", type=int, default=500)
     parser.add_argument("--budget", type=int, default=300)
+    parser.add_argument(
+        "--trust-radius",
+        type=float,
+        default=0.25,
+        help="the safety rule's initial radius, for pretraining, continuing and scratch",
+    )
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     with open(args.ceiling_json, encoding="utf-8") as file:
@@ -132,7 +148,8 @@ def main() -> None:
         if tuple(row["phases"]) == PHASES and row["body"] in subjects()
     }
     tasks = [
-        (batch, args.pool, args.pool_strides, args.budget, ceilings) for batch in args.batch_sizes
+        (batch, args.pool, args.pool_strides, args.budget, args.trust_radius, ceilings)
+        for batch in args.batch_sizes
     ]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:
         for lines in pool.map(run_batch_size, tasks):
