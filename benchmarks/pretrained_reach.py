@@ -8,7 +8,8 @@ subject, ``--pool-strides`` learning strides each; its weights and dataset carry
 body of ``benchmarks/learners_table.py`` this prints the fraction of the all-phase ceiling's
 gain (with the knee RMSE):
 
-* of the pretrained agent's greedy policy before any stride on the body;
+* of the pretrained agent's greedy policy before any stride on the body, within the trust box
+  the pool earned (the saved agent as it is);
 * after ``--budget`` strides continuing from it (warm start, one reseeded run per exploration
   seed), with the pool's trust box kept or started over (``HarmonicQAgent.reset_trust``, the
   default of ``pretrained_vs_scratch``), and after the same budget from scratch;

@@ -435,7 +435,7 @@ class HarmonicQAgent:
         Trust is earned per person. An agent pretrained on a pool of other bodies has earned a
         wide box on them. Walked on 12 new subjects (``pretrained_vs_scratch``: pool of 8 ×
         500 strides, batches of 50, trust radius 1.15 after the pool), that box fell 7 times
-        in 3600 strides, against 0 from scratch.
+        in 3600 strides, against 0 from scratch; started over, it fell 0 times.
         """
         if hasattr(self, "safety_state_"):
             self.safety_state_ = SafetyState(0.0, self.safety_state_.anchor)

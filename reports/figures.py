@@ -73,6 +73,8 @@ def new_axes(width_in: float = 7.0, height_in: float = 4.2) -> Axes:
 
 #: Formats :func:`save` writes, by file suffix; SVG and PDF are vector formats for publication.
 FIGURE_FORMATS: tuple[str, ...] = ("png", "svg", "pdf")
+#: The vector formats a report may add beside its PNGs.
+VECTOR_FORMATS: tuple[str, ...] = ("svg", "pdf")
 #: Metadata that would change the bytes from run to run (dates), left out.
 _STABLE_METADATA: dict[str, dict[str, None]] = {
     "png": {},

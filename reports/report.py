@@ -86,9 +86,11 @@ def write_report(
             or a sealed file (the key included) whose SHA-256 differs from the manifest's;
             nothing is written then.
     """
-    unknown = sorted(set(vector_formats) - {"svg", "pdf"})
+    unknown = sorted(set(vector_formats) - set(figures.VECTOR_FORMATS))
     if unknown:
-        raise InputError(f"must be svg or pdf, got {unknown}", field="vector_formats")
+        raise InputError(
+            f"must be among {list(figures.VECTOR_FORMATS)}, got {unknown}", field="vector_formats"
+        )
     if unblind:  # verify_open, after the key and the sealed files, refuses a modified table
         study = load_study(study_dir)
         key, opened = unseal(study)
