@@ -6,7 +6,7 @@ from a cited sample: the source names its size ``n`` and population) or an ``ass
 ``basis`` starts with ``assumption:``: a band the project set around a textbook or single-trial
 value, or a target with no publication behind it), and is reported as such. How a study judges
 each row (its acceptance rule, one of :data:`ACCEPTANCE_RULES`) is set in advance in its
-protocol's credibility plan (``protocols/kinds/walker_validation.py``).
+protocol's credibility plan (``protocols/kinds/walker_validation_plan.py``).
 """
 
 from __future__ import annotations

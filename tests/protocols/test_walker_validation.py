@@ -16,7 +16,7 @@ from gait.references import reference_ranges
 from infra.errors import InputError
 from kneestudy.cli import main
 from protocols import load_protocol, run_study
-from protocols.kinds.walker_validation import MODEL_RISKS, acceptance_of, model_risk
+from protocols.kinds.walker_validation_plan import MODEL_RISKS, acceptance_of, model_risk
 from reports import write_report
 
 TINY = """\

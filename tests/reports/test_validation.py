@@ -145,7 +145,7 @@ def test_the_report_and_the_protocol_agree_on_rules_kinds_and_precedence():
     from gait.references import ACCEPTANCE_RULES as SHIPPED_RULES
     from gait.references import reference_ranges
     from protocols import load_protocol
-    from protocols.kinds.walker_validation import acceptance_of
+    from protocols.kinds.walker_validation_plan import acceptance_of
 
     assert ACCEPTANCE_RULES == SHIPPED_RULES
     protocol = load_protocol("walker_validation").settings.protocol
