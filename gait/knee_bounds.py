@@ -41,6 +41,8 @@ __all__ = [
 #: Body mass for which ``knee_parameter_bounds.csv`` states stiffness and damping, kg. The
 #: published settings come without their users' masses and are compared as if for this mass.
 BOUNDS_REFERENCE_MASS_KG = 75.0
+#: Body mass this project assumes for the OSL example's impedance, kg (the library gives none).
+OSL_REFERENCE_MASS_KG = 60.0
 #: The three impedance parameters of a phase, as ``gait.KneeImpedance`` names them.
 PARAMETERS: tuple[str, ...] = ("stiffness_nm_per_rad", "equilibrium_deg", "damping_nms_per_rad")
 #: What a bound's side may rest on.
@@ -176,8 +178,6 @@ def published_envelope(phase: str, parameter: str) -> tuple[float, float]:
     """The lowest and highest published value of ``parameter`` in ``phase`` (as published:
     stiffness and damping for the sources' users, compared as if for a
     :data:`BOUNDS_REFERENCE_MASS_KG` one; the device example scaled from its assumed 60 kg)."""
-    from gait.prosthesis import OSL_REFERENCE_MASS_KG
-
     values = []
     for setting in published_settings():
         if setting.phase != phase:

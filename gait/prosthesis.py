@@ -37,13 +37,15 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
-from gait.knee_bounds import BOUNDS_REFERENCE_MASS_KG, PARAMETERS, parameter_bounds
+from gait.knee_bounds import (
+    BOUNDS_REFERENCE_MASS_KG,
+    OSL_REFERENCE_MASS_KG,
+    PARAMETERS,
+    parameter_bounds,
+)
 
 PHASES: tuple[str, ...] = ("stf", "ste", "swf", "swe")
 PHASE_INDEX = {name: i for i, name in enumerate(PHASES)}
-
-#: Body mass this project assumes for the OSL example's impedance, kg (the library gives none).
-OSL_REFERENCE_MASS_KG = 60.0
 
 
 @dataclass(frozen=True, slots=True)

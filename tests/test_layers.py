@@ -7,6 +7,10 @@
   ``<package>`` and may test its internals.
 * ``infra/`` is the leaf: it imports only the standard library and PyYAML, nothing of the
   project.
+* Layers point one way (:data:`MAY_IMPORT`, the table of ``ARCHITECTURE``'s layers): ``gait``
+  never imports ``learning``, ``reports`` reads only the study-folder contract, and so on, lazy
+  and type-checking imports included.
+* No import cycle between project modules, hidden in a function or not.
 """
 
 from __future__ import annotations
@@ -29,6 +33,18 @@ KNOWN_PRIVATE_IMPORTS: dict[tuple[str, str], str] = {}
 #: What the infrastructure leaf may import besides the standard library.
 LEAF = "infra"
 LEAF_ALLOWED = {"yaml", LEAF}
+
+
+#: The project packages each package may import besides itself (the CLI imports every layer).
+MAY_IMPORT: dict[str, set[str]] = {
+    "infra": set(),
+    "cohort": {"infra"},
+    "gait": {"infra", "cohort"},
+    "learning": {"infra", "cohort", "gait"},
+    "protocols": {"infra", "cohort", "gait", "learning"},
+    "reports": {"infra"},
+    "kneestudy": {"infra", "cohort", "gait", "learning", "protocols", "reports"},
+}
 
 
 def project_packages(root: Path = ROOT) -> set[str]:
@@ -246,3 +262,100 @@ def test_owner_of_a_test_is_the_package_it_mirrors():
     assert owner_of(ROOT / "tests" / "cohort" / "test_spec.py", packages) == "cohort"
     assert owner_of(ROOT / "tests" / "test_layers.py", packages) == "tests"
     assert owner_of(ROOT / "protocols" / "kinds" / "x.py", packages) == "protocols"
+
+
+def module_name(path: Path, root: Path = ROOT) -> str:
+    """``gait/walker.py`` → ``gait.walker``; ``gait/__init__.py`` → ``gait``."""
+    parts = path.relative_to(root).with_suffix("").parts
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def imported_modules(source: str, modules: set[str]) -> dict[str, int]:
+    """The project modules ``source`` imports, each with the line of its first import.
+
+    Every import statement counts, at any depth (a lazy import inside a function, one under
+    ``if TYPE_CHECKING``). ``from pkg import sub`` imports the module ``pkg.sub`` when there is
+    one and the package ``pkg`` only for names that are not modules.
+
+    Args:
+        source: a module's Python text (absolute imports only: the project uses no other).
+        modules: the dotted names of the project's modules.
+    """
+    found: dict[str, int] = {}
+    for node in ast.walk(ast.parse(source)):
+        names: list[str] = []
+        if isinstance(node, ast.Import):
+            names = [alias.name for alias in node.names]
+        elif isinstance(node, ast.ImportFrom) and node.module:
+            subs = [f"{node.module}.{alias.name}" for alias in node.names]
+            names = [sub for sub in subs if sub in modules]
+            if len(names) < len(subs):
+                names.append(node.module)
+        for name in names:
+            if name in modules:
+                found.setdefault(name, node.lineno)
+    return found
+
+
+def import_graph(root: Path = ROOT) -> dict[str, dict[str, int]]:
+    """Each project module's imports of project modules (:func:`imported_modules`); the tests,
+    which may import every layer, are left out."""
+    packages = project_packages(root) - {"tests"}
+    paths = {
+        module_name(path, root): path
+        for path in project_files(root)
+        if path.relative_to(root).parts[0] in packages
+    }
+    return {
+        name: imported_modules(path.read_text(encoding="utf-8"), set(paths))
+        for name, path in paths.items()
+    }
+
+
+def import_cycles(graph: dict[str, dict[str, int]]) -> list[list[str]]:
+    """The import cycles of ``graph``: its strongly connected components of more than one module
+    (or a module importing itself), each sorted (scipy's strongly connected components)."""
+    from scipy.sparse import csr_array
+    from scipy.sparse.csgraph import connected_components
+
+    names = sorted(graph)
+    index = {name: i for i, name in enumerate(names)}
+    rows = [index[a] for a in names for b in graph[a] if b in index]
+    cols = [index[b] for a in names for b in graph[a] if b in index]
+    matrix = csr_array(([1] * len(rows), (rows, cols)), shape=(len(names), len(names)))
+    _, labels = connected_components(matrix, directed=True, connection="strong")
+    groups: dict[int, list[str]] = {}
+    for name, label in zip(names, labels, strict=True):
+        groups.setdefault(int(label), []).append(name)
+    return sorted(
+        group for group in groups.values() if len(group) > 1 or group[0] in graph[group[0]]
+    )
+
+
+def test_every_package_imports_only_the_layers_below_it():
+    assert set(MAY_IMPORT) == project_packages() - {"tests"}
+    offences = []
+    for module, imports in import_graph().items():
+        owner = module.split(".")[0]
+        for imported, line in imports.items():
+            top = imported.split(".")[0]
+            if top != owner and top not in MAY_IMPORT[owner]:
+                offences.append(f"{module} line {line}: imports {imported}")
+    assert offences == []
+
+
+def test_no_project_modules_import_each_other_in_a_cycle():
+    graph = import_graph()
+    assert "gait.walker" in graph and "gait.prosthesis" in graph["gait.walker"]
+    assert import_cycles(graph) == []
+
+
+def test_the_cycle_check_finds_a_cycle_hidden_in_a_function(tmp_path):
+    (tmp_path / "pkg").mkdir()
+    (tmp_path / "pkg" / "__init__.py").write_text("")
+    (tmp_path / "pkg" / "a.py").write_text("from pkg.b import x\n")
+    (tmp_path / "pkg" / "b.py").write_text("def f():\n    from pkg import a\n")
+    (tmp_path / "pkg" / "c.py").write_text("from pkg import b, a\n")
+    graph = import_graph(tmp_path)
+    assert graph["pkg.c"] == {"pkg.b": 1, "pkg.a": 1}  # submodules, not the package
+    assert import_cycles(graph) == [["pkg.a", "pkg.b"]]

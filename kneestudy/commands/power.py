@@ -146,7 +146,7 @@ def run(args: argparse.Namespace) -> int:
     # Deferred: statsmodels, pandas and matplotlib load slowly.
     from kneestudy import jsonout
     from kneestudy.progress import ProgressDisplay
-    from reports import figures
+    from reports import figures, power_figures
     from reports.blinding import ARMS, CODES, LOG_FILE, check_open, read_allocation_key
     from reports.crossover import DEFAULT_MCID_DEG
     from reports.populations import outcome_sessions
@@ -208,7 +208,7 @@ def run(args: argparse.Namespace) -> int:
     payload = {"study": str(study.path), "kind": study.kind, **curve.to_dict()}
     (out / "power.json").write_text(jsonout.dumps(payload) + "\n", encoding="utf-8")
     curve.table().to_csv(out / "power.csv", index=False)
-    figures.save(figures.plot_power_curve(curve), out / "power_curve.png")
+    figures.save(power_figures.plot_power_curve(curve), out / "power_curve.png")
     if args.json:
         print(jsonout.dumps(payload))
     else:
