@@ -11,16 +11,17 @@ gain (with the knee RMSE):
 * of the pretrained agent's greedy policy before any stride on the body, within the trust box
   the pool earned (the saved agent as it is);
 * after ``--budget`` strides continuing from it (warm start, one reseeded run per exploration
-  seed), with the pool's trust box kept or started over (``HarmonicQAgent.reset_trust``, the
-  default of ``pretrained_vs_scratch``), and after the same budget from scratch;
+  seed), with the pool's trust box kept, started over (``HarmonicQAgent.reset_trust``, the
+  default of ``pretrained_vs_scratch``) or started over with ``--credit-strides`` of the pool's
+  evidence (``pretrain.credit_strides``), and after the same budget from scratch;
 
 each walked on 100 strides of the evaluation walker against the naive controller and the
 ceiling's setting on the same strides (common random numbers, ``learning.ceiling.walk_setting``),
 with the falls while learning (the naive controller's over the same strides in brackets).
 
 Run: ``python benchmarks/pretrained_reach.py --ceiling-json FILE [--batch-sizes 100 50]
-[--trust-radius 0.25] [--workers 2]`` (``FILE`` from ``benchmarks/ceiling_table.py --json``;
-about 8 min on two cores).
+[--trust-radius 0.25] [--credit-strides 300] [--workers 2]`` (``FILE`` from
+``benchmarks/ceiling_table.py --json``; about 8 min a batch size on two cores).
 """
 
 from __future__ import annotations
@@ -48,7 +49,7 @@ def _rmse(log: list[dict[str, Any]]) -> float:
     return float(np.nanmean([math.nan if e["fell"] else e["knee_rmse_deg"] for e in log]))
 
 
-def run_batch_size(task: tuple[int, int, int, int, float, dict[str, Any]]) -> list[str]:
+def run_batch_size(task: tuple[int, int, int, int, float, int, dict[str, Any]]) -> list[str]:
     """Pretrain at one batch size, then every body; the printed lines."""
     from cohort import CohortSpec, generate
     from gait import Walker
@@ -57,7 +58,7 @@ def run_batch_size(task: tuple[int, int, int, int, float, dict[str, Any]]) -> li
     from learning.safety import SafetyRule
     from learning.threads import single_blas_thread
 
-    batch, pool_size, pool_strides, budget, trust_radius, ceilings = task
+    batch, pool_size, pool_strides, budget, trust_radius, credit, ceilings = task
     rule = SafetyRule(trust_radius=trust_radius)
     cohort = generate(CohortSpec(), 30, seed=2026)
     pool = [s for s in cohort.subjects if s.subject_id not in ("S001", "S007")][:pool_size]
@@ -94,13 +95,17 @@ def run_batch_size(task: tuple[int, int, int, int, float, dict[str, Any]]) -> li
             start = HarmonicQAgent.load(saved)
             before = _rmse(start.evaluate(Walker(body, seed=EVAL_SEED), EVAL_STRIDES))
             cells = [f"before any stride {fraction(before)}"]
-            for init in ("pretrained, trust kept", "pretrained, trust reset", "scratch"):
+            credited = f"pretrained, trust reset with {credit} strides' credit"
+            arms = ("pretrained, trust kept", "pretrained, trust reset", credited, "scratch")
+            for init in arms:
                 runs = []
                 for seed in RUN_SEEDS:
                     if init.startswith("pretrained"):
                         learner = HarmonicQAgent.load(saved, warm_start=True, random_state=seed)
                         if init.endswith("reset"):
                             learner.reset_trust()
+                        elif init == credited:
+                            learner.reset_trust(credit_strides=credit)
                     else:
                         learner = HarmonicQAgent(
                             "fourier",
@@ -139,6 +144,12 @@ def main() -> None:
         default=0.25,
         help="the safety rule's initial radius, for pretraining, continuing and scratch",
     )
+    parser.add_argument(
+        "--credit-strides",
+        type=int,
+        default=300,
+        help="the evidence a credited pretrained run starts with (pretrain.credit_strides)",
+    )
     parser.add_argument("--workers", type=int, default=2)
     args = parser.parse_args()
     with open(args.ceiling_json, encoding="utf-8") as file:
@@ -149,7 +160,15 @@ def main() -> None:
         if tuple(row["phases"]) == PHASES and row["body"] in subjects()
     }
     tasks = [
-        (batch, args.pool, args.pool_strides, args.budget, args.trust_radius, ceilings)
+        (
+            batch,
+            args.pool,
+            args.pool_strides,
+            args.budget,
+            args.trust_radius,
+            args.credit_strides,
+            ceilings,
+        )
         for batch in args.batch_sizes
     ]
     with ProcessPoolExecutor(max_workers=args.workers) as pool:

@@ -77,6 +77,7 @@ alike unless ``load(..., random_state=...)`` reseeds them (same derivation as ab
 
 from __future__ import annotations
 
+import math
 import numbers
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -427,18 +428,33 @@ class HarmonicQAgent:
         """``(low, high)`` of the actions the agent may walk now (trust box within the box)."""
         return self._safety_state().box(self.safety, *self._box())
 
-    def reset_trust(self) -> HarmonicQAgent:
+    def reset_trust(self, credit_strides: float = 0.0) -> HarmonicQAgent:
         """Start the safety rule's evidence over, for a new user; returns ``self``.
 
+        Args:
+            credit_strides: evidence, in fall-free strides, the new user starts with (>= 0;
+                at most what the agent has earned, so a credit never widens a box). With the
+                default rule (ρ = 0.25 + 0.05 per 100 strides) a credit of 300 strides starts
+                the box at ρ = 0.40, a radius at which fixed four-phase settings fell 0 times
+                in 180 strides (``benchmarks/trust_radius_falls.py``).
+
         The weights, the dataset and the greedy anchor are kept: the next batch explores the
-        initial trust box (``safety.trust_radius``) around naive, the policy clipped into it.
+        trust box of the credited evidence around naive, the policy clipped into it.
         Trust is earned per person. An agent pretrained on a pool of other bodies has earned a
         wide box on them. Walked on 12 new subjects (``pretrained_vs_scratch``: pool of 8 ×
         500 strides, batches of 50, trust radius 1.15 after the pool), that box fell 7 times
         in 3600 strides, against 0 from scratch; started over, it fell 0 times.
         """
+        if not math.isfinite(credit_strides) or credit_strides < 0:
+            raise InputError(
+                f"must be a finite number of strides >= 0, got {credit_strides!r}",
+                field="credit_strides",
+            )
         if hasattr(self, "safety_state_"):
-            self.safety_state_ = SafetyState(0.0, self.safety_state_.anchor)
+            earned = self.safety_state_.evidence_strides
+            self.safety_state_ = SafetyState(
+                float(min(credit_strides, earned)), self.safety_state_.anchor
+            )
         return self
 
     def greedy_window(self) -> tuple[FloatArray, FloatArray]:

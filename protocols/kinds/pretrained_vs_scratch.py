@@ -18,6 +18,7 @@ import numpy as np
 
 from gait import Walker, WalkerError
 from infra import study_folder as contract
+from infra.errors import InputError
 from infra.validators import require_positive
 from learning.representation import state_width
 from protocols.kinds.base import (
@@ -94,10 +95,27 @@ class PretrainBlock:
             allowed="reset, keep",
         ),
     )
+    credit_strides: int = field(
+        default=0,
+        metadata=doc(
+            "with `trust: reset`, the fall-free strides of evidence each pretrained test run "
+            "starts with, at most what the pool earned: the pool's record transferred at a "
+            "discount (with the default safety rule 300 strides start the box at radius 0.40 "
+            "instead of 0.25); scratch runs start with none",
+            allowed=f"0 to {MAX_STRIDES}; 0 with trust: keep",
+        ),
+    )
 
     def __post_init__(self) -> None:
         require_int(self, "pool_size", 1, MAX_SUBJECTS)
         require_int(self, "strides_per_subject", 1, MAX_STRIDES)
+        require_int(self, "credit_strides", 0, MAX_STRIDES)
+        if self.trust == "keep" and self.credit_strides:
+            raise InputError(
+                "must be 0 with trust: keep (the kept box is the pool's whole evidence), "
+                f"got {self.credit_strides}",
+                field="credit_strides",
+            )
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -177,6 +195,7 @@ class PretrainedRunEntry:
     convergence: ConvergenceBlock
     settings: RunSettings
     trust: Literal["reset", "keep"] = "reset"
+    credit_strides: int = 0
 
 
 # ------------------------------------------------------------------------------- the design
@@ -239,6 +258,7 @@ def expand(draft: Draft) -> list[Job]:
                 protocol.convergence,
                 run,
                 pretraining.trust,
+                pretraining.credit_strides,
             )
             jobs.append(
                 Job(
@@ -383,7 +403,7 @@ def pretrained_run(
         # subject has the same seed (and walker seed), so the pair shares its random numbers.
         agent = load_agent(files, seed=seed, settings=settings)
         if entry.trust == "reset" and hasattr(agent, "reset_trust"):
-            agent.reset_trust()
+            agent.reset_trust(entry.credit_strides)
         if outcome.target != "normative":
             agent.set_params(target_deg=target)
     else:

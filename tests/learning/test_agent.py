@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import itertools
+import math
 import re
 
 import numpy as np
@@ -522,3 +523,21 @@ def test_reset_trust_starts_the_evidence_over_and_keeps_what_was_learned():
     assert agent.q_.to_dict() == weights
     for key, value in data.items():
         np.testing.assert_array_equal(agent._data[key], value)
+
+
+def test_reset_trust_credits_evidence_up_to_what_was_earned():
+    agent = HarmonicQAgent("fourier", batch_size=40, random_state=5)
+    agent.fit(FakeWalker(4), 120)
+    earned = agent.safety_state_.evidence_strides
+    rule = agent.safety
+    agent.reset_trust(credit_strides=60)
+    assert agent.safety_state_.evidence_strides == 60.0
+    assert agent.trust_box()[1].max() == pytest.approx(rule.radius(60))
+    agent.reset_trust(credit_strides=10 * earned)  # a credit never widens the box
+    assert agent.safety_state_.evidence_strides == 60.0
+
+
+@pytest.mark.parametrize("credit", [-1, math.nan, math.inf])
+def test_reset_trust_refuses_a_bad_credit(credit):
+    with pytest.raises(InputError, match="credit_strides must be a finite number"):
+        HarmonicQAgent().reset_trust(credit_strides=credit)

@@ -7,7 +7,9 @@ import copy
 import json
 
 import numpy as np
+import pytest
 
+from infra.errors import InputError
 from protocols import load_protocol
 from protocols.design import expand
 from protocols.jobs import run_job
@@ -91,14 +93,30 @@ def test_a_pretrained_run_starts_the_trust_box_over_unless_told_to_keep_it(tmp_p
         return train(agent, walker, n_strides, log, settings)
 
     monkeypatch.setattr(jobs, "train", recording_train)
-    for trust in ("reset", "keep"):
-        text = PVS.replace("strides_per_subject: 10}", f"strides_per_subject: 20, trust: {trust}}}")
+    blocks = {
+        "reset": "trust: reset",
+        "keep": "trust: keep",
+        "credit": "trust: reset, credit_strides: 5",
+        "credit above the pool's": "credit_strides: 1000",
+    }
+    for name, block in blocks.items():
+        text = PVS.replace("strides_per_subject: 10}", f"strides_per_subject: 20, {block}}}")
         design = expand(load_protocol(write(tmp_path, text)))
         by_id = {job.job_id: job for job in design.jobs}
         current = None
         pretrained = run_job(by_id["pretrain"])
         run = next(job for job in design.jobs if job.job_id.endswith("-pretrained"))
-        current = trust
+        current = name
         run_job(run, {"pretrain": pretrained})
     assert evidence["reset"] == 0.0
     assert evidence["keep"] > 0.0  # the pool's fall-free strides
+    assert evidence["credit"] == 5.0
+    assert evidence["credit above the pool's"] == evidence["keep"]  # never more than earned
+
+
+def test_a_credit_with_the_pools_box_kept_is_refused_at_its_line(tmp_path):
+    text = PVS.replace(
+        "strides_per_subject: 10}", "strides_per_subject: 20, trust: keep, credit_strides: 5}"
+    )
+    with pytest.raises(InputError, match=r"p.yaml:9: protocol.pretrain.credit_strides must be 0"):
+        load_protocol(write(tmp_path, text))
