@@ -50,6 +50,32 @@ def restricted_mean(survival: SurvfuncRight, horizon: float) -> float:
     return float(np.sum(np.diff(steps) * levels))
 
 
+#: How :func:`km_median` estimates, in a report's method column.
+KM_MEDIAN_METHOD = "Kaplan–Meier (statsmodels SurvfuncRight); cloglog 95% CI of the median"
+
+
+def km_median(
+    strides: pd.Series, converged: pd.Series, *, horizon: float = math.inf
+) -> tuple[SurvfuncRight, float, float, float]:
+    """The Kaplan–Meier fit of strides to convergence and its median with the 95 % CI.
+
+    Args:
+        strides: each subject's strides to convergence, or to censoring (strides).
+        converged: whether each subject converged (``False``: censored at ``strides``).
+        horizon: the budget (strides); a median at or beyond it is not reached.
+
+    Returns:
+        ``(fit, median, ci_low, ci_high)``; ``median`` is NaN when the curve does not reach
+        one half before ``horizon`` (the CI bounds may then be infinite).
+    """
+    fit = SurvfuncRight(strides.to_numpy(float), converged.to_numpy(int))
+    median = float(fit.quantile(0.5))
+    low, high = (float(v) for v in fit.quantile_ci(0.5, alpha=ALPHA))
+    if not math.isfinite(median) or median >= horizon:
+        median = math.nan
+    return fit, median, low, high
+
+
 def km_table(fit: SurvfuncRight, n: int, **labels: str) -> pd.DataFrame:
     """A Kaplan–Meier fit as the step curve the reports tabulate and plot.
 
@@ -92,15 +118,12 @@ def convergence(sessions: pd.DataFrame, *, seed: int) -> AnalysisResult:
     fits: dict[str, SurvfuncRight] = {}
     for init in (TREATMENT, REFERENCE):
         group = rows[rows["init"] == init]
-        fit = SurvfuncRight(
-            group["converged_stride"].to_numpy(float), group["converged"].to_numpy(int)
+        fit, median, low, high = km_median(
+            group["converged_stride"], group["converged"], horizon=horizon
         )
         fits[init] = fit
-        median = float(fit.quantile(0.5))
-        low, high = (float(v) for v in fit.quantile_ci(0.5, alpha=ALPHA))
-        if not math.isfinite(median) or median >= horizon:
+        if math.isnan(median):
             notes.append(f"the {init} median is not reached within the budget; see RMST")
-            median = math.nan
         estimates.append(
             Estimate(
                 name=f"km_median_{init}",
@@ -110,7 +133,7 @@ def convergence(sessions: pd.DataFrame, *, seed: int) -> AnalysisResult:
                 estimate=median,
                 ci_low=low,
                 ci_high=high,
-                method="Kaplan–Meier (statsmodels SurvfuncRight); cloglog 95% CI of the median",
+                method=KM_MEDIAN_METHOD,
                 n=len(group),
             )
         )

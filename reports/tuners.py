@@ -39,7 +39,6 @@ import numpy as np
 import pandas as pd
 import scipy.stats
 import statsmodels.formula.api as smf
-from statsmodels.duration.survfunc import SurvfuncRight
 from statsmodels.stats.multitest import multipletests
 
 from reports import figures
@@ -55,7 +54,7 @@ from reports.results import (
 )
 from reports.safety import fall_rate_ratio
 from reports.study import Study
-from reports.survival import km_table
+from reports.survival import KM_MEDIAN_METHOD, km_median, km_table
 from reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
 
 PROTOCOL = "tuner_comparison"
@@ -419,12 +418,9 @@ def convergence(rows: pd.DataFrame, curves: pd.DataFrame, reference: str) -> Ana
         group = times[times["tuner"] == tuner]
         if group.empty:
             continue
-        fit = SurvfuncRight(group["strides"].to_numpy(float), group["converged"].to_numpy(int))
-        median = float(fit.quantile(0.5))
-        low, high = (float(v) for v in fit.quantile_ci(0.5, alpha=ALPHA))
-        if not math.isfinite(median) or not group["converged"].any():
+        fit, median, low, high = km_median(group["strides"], group["converged"])
+        if math.isnan(median):
             notes.append(f"{tuner}: the median is not reached within the budget")
-            median = math.nan
         estimates.append(
             Estimate(
                 name=f"km_median_{tuner}",
@@ -435,7 +431,7 @@ def convergence(rows: pd.DataFrame, curves: pd.DataFrame, reference: str) -> Ana
                 estimate=median,
                 ci_low=low,
                 ci_high=high,
-                method="Kaplan–Meier (statsmodels SurvfuncRight); cloglog 95% CI of the median",
+                method=KM_MEDIAN_METHOD,
                 n=len(group),
             )
         )
