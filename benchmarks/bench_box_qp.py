@@ -21,11 +21,10 @@ import time
 import numpy as np
 import scipy.linalg
 import scipy.optimize
-
-from cohort import Subject
-from gait import Walker
-from learning import qfunction
-from learning.agent import HarmonicQAgent
+from kneestudy.cohort import Subject
+from kneestudy.gait import Walker
+from kneestudy.learning import qfunction
+from kneestudy.learning.agent import HarmonicQAgent
 
 PHASES = ("stf", "ste", "swf", "swe")
 

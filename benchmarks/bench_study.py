@@ -30,10 +30,9 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
-
-from gait import Walker
-from protocols import expand, load_protocol, run_study
-from reports import write_report
+from kneestudy.gait import Walker
+from kneestudy.protocols import expand, load_protocol, run_study
+from kneestudy.reports import write_report
 
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 #: Raw steps per subject per raw measurement, and steps between state restores.
@@ -109,7 +108,7 @@ def raw_seconds_per_step(states: list[tuple[Walker, np.ndarray, np.ndarray]]) ->
 
 def import_seconds() -> float:
     """Wall time of importing what a study run imports, in a fresh interpreter."""
-    code = "import protocols.runner, reports.report, learning, gait"
+    code = "import kneestudy.protocols.runner, kneestudy.reports.report, kneestudy.learning"
     started = time.perf_counter()
     subprocess.run([sys.executable, "-c", code], check=True)
     return time.perf_counter() - started

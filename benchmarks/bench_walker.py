@@ -22,10 +22,9 @@ import time
 
 import mujoco
 import numpy as np
-
-from cohort import Subject
-from gait import Walker
-from gait.model import ROOT_PITCH_JOINT, ROOT_Z_JOINT, ModelIndex
+from kneestudy.cohort import Subject
+from kneestudy.gait import Walker
+from kneestudy.gait.model import ROOT_PITCH_JOINT, ROOT_Z_JOINT, ModelIndex
 
 STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 

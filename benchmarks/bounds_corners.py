@@ -42,8 +42,8 @@ def walk_corner(
     """
     from dataclasses import replace
 
-    from cohort import Subject
-    from gait import Walker, scaled_bounds
+    from kneestudy.cohort import Subject
+    from kneestudy.gait import Walker, scaled_bounds
 
     subject = Subject.from_anthropometry(body[0], body[1], "male")
     walker = Walker(subject, seed=0)

@@ -24,12 +24,11 @@ import argparse
 import time
 
 import numpy as np
-
-from cohort import Subject
-from gait import Walker
-from gait.metrics import knee_rmse_deg
-from gait.targets import normative_knee_deg
-from learning.actions import ActionScaling
+from kneestudy.cohort import Subject
+from kneestudy.gait import Walker
+from kneestudy.gait.metrics import knee_rmse_deg
+from kneestudy.gait.targets import normative_knee_deg
+from kneestudy.learning.actions import ActionScaling
 
 #: Strides walked after each restart and not scored (as ``learning.ceiling.SETTLE_STRIDES``).
 SETTLE_STRIDES = 1

@@ -38,7 +38,7 @@ WINDOW_SEED = 123
 
 def bodies() -> dict[str, Any]:
     """The four bodies, by label."""
-    from cohort import CohortSpec, Subject, generate
+    from kneestudy.cohort import CohortSpec, Subject, generate
 
     cohort = list(generate(CohortSpec(), 30, seed=2026))
     woman = next(s for s in cohort if s.sex == "female")
@@ -53,9 +53,9 @@ def bodies() -> dict[str, Any]:
 
 def window_errors(subject: Any, knee: dict[str, Any] | None) -> dict[str, Any]:
     """Squared error per phase window of ``knee`` (None: naive) over the window strides."""
-    from gait import Walker
-    from gait.targets import normative_knee_deg
-    from learning.strides import warm_up
+    from kneestudy.gait import Walker
+    from kneestudy.gait.targets import normative_knee_deg
+    from kneestudy.learning.strides import warm_up
 
     walker = Walker(subject, seed=WINDOW_SEED)
     warm_up(walker, None, 6)
@@ -87,8 +87,8 @@ def window_errors(subject: Any, knee: dict[str, Any] | None) -> dict[str, Any]:
 
 def search(task: tuple[str, tuple[str, ...]]) -> dict[str, Any]:
     """One body's best fixed setting for one phase set, with the windows of the all-phase one."""
-    from learning.ceiling import best_fixed
-    from learning.threads import single_blas_thread
+    from kneestudy.learning.ceiling import best_fixed
+    from kneestudy.learning.threads import single_blas_thread
 
     label, phases = task
     subject = bodies()[label]

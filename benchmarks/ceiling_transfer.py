@@ -29,10 +29,10 @@ from learners_table import EVAL_SEED, EVAL_STRIDES, PHASES, subjects
 
 def main() -> None:
     """Walk every setting on every body and print one line per body."""
-    from gait import Walker
-    from learning.actions import ActionScaling
-    from learning.ceiling import walk_setting
-    from learning.threads import single_blas_thread
+    from kneestudy.gait import Walker
+    from kneestudy.learning.actions import ActionScaling
+    from kneestudy.learning.ceiling import walk_setting
+    from kneestudy.learning.threads import single_blas_thread
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ceiling-json", metavar="FILE", required=True)

@@ -26,14 +26,13 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
-
-from cohort import Subject
-from gait import Walker
-from gait.cycle import CYCLE_POINTS
-from gait.metrics import knee_rmse_deg
-from gait.targets import normative_knee_deg
-from learning.features import EXTREMA_NAMES, fourier_coefficients
-from learning.representation import (
+from kneestudy.cohort import Subject
+from kneestudy.gait import Walker
+from kneestudy.gait.cycle import CYCLE_POINTS
+from kneestudy.gait.metrics import knee_rmse_deg
+from kneestudy.gait.targets import normative_knee_deg
+from kneestudy.learning.features import EXTREMA_NAMES, fourier_coefficients
+from kneestudy.learning.representation import (
     ANGLE_UNIT_DEG,
     EXTREMA_CALIBRATION_BODIES,
     EXTREMA_CALIBRATION_SEED,

@@ -52,8 +52,8 @@ def subjects() -> dict[str, Any]:
 
 
 def _ceiling_knee(label: str, subject: Any, table: list[dict[str, Any]] | None) -> dict[str, Any]:
-    from gait.prosthesis import KneeImpedance
-    from learning.ceiling import best_fixed
+    from kneestudy.gait.prosthesis import KneeImpedance
+    from kneestudy.learning.ceiling import best_fixed
 
     for row in table or ():
         if row["body"] == label and tuple(row["phases"]) == PHASES:
@@ -69,11 +69,11 @@ def run_one(
     task: tuple[str, str, list[dict[str, Any]] | None, tuple[int, ...]],
 ) -> list[dict[str, Any]]:
     """Every budget of one learner on one subject."""
-    from gait import Walker
-    from learning.ceiling import gain_fraction, walk_setting
-    from learning.session import train_at_checkpoints
-    from learning.threads import single_blas_thread
-    from learning.tuners import TunerContext, build_tuner, resolve_tuner
+    from kneestudy.gait import Walker
+    from kneestudy.learning.ceiling import gain_fraction, walk_setting
+    from kneestudy.learning.session import train_at_checkpoints
+    from kneestudy.learning.threads import single_blas_thread
+    from kneestudy.learning.tuners import TunerContext, build_tuner, resolve_tuner
 
     label, learner, table, budgets = task
     subject = subjects()[label]

@@ -51,12 +51,12 @@ def _rmse(log: list[dict[str, Any]]) -> float:
 
 def run_batch_size(task: tuple[int, int, int, int, float, int, dict[str, Any]]) -> list[str]:
     """Pretrain at one batch size, then every body; the printed lines."""
-    from cohort import CohortSpec, generate
-    from gait import Walker
-    from learning.agent import HarmonicQAgent
-    from learning.ceiling import walk_setting
-    from learning.safety import SafetyRule
-    from learning.threads import single_blas_thread
+    from kneestudy.cohort import CohortSpec, generate
+    from kneestudy.gait import Walker
+    from kneestudy.learning.agent import HarmonicQAgent
+    from kneestudy.learning.ceiling import walk_setting
+    from kneestudy.learning.safety import SafetyRule
+    from kneestudy.learning.threads import single_blas_thread
 
     batch, pool_size, pool_strides, budget, trust_radius, credit, ceilings = task
     rule = SafetyRule(trust_radius=trust_radius)
@@ -130,7 +130,7 @@ def run_batch_size(task: tuple[int, int, int, int, float, int, dict[str, Any]]) 
 
 def main() -> None:
     """Run each batch size on a worker and print its lines."""
-    from gait.prosthesis import KneeImpedance
+    from kneestudy.gait.prosthesis import KneeImpedance
 
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--ceiling-json", metavar="FILE", required=True)

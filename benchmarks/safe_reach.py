@@ -41,7 +41,7 @@ SEED = 11
 
 def radii(budget: int, batch_size: int = 100) -> list[float]:
     """The trust box's radius after ``budget`` fall-free strides, and the step-limited one."""
-    from learning.safety import SafetyRule
+    from kneestudy.learning.safety import SafetyRule
 
     rule = SafetyRule()
     trust = rule.radius(budget)
@@ -51,10 +51,10 @@ def radii(budget: int, batch_size: int = 100) -> list[float]:
 
 def run_one(task: tuple[str, dict[str, Any], int, float]) -> dict[str, Any]:
     """The box-limited ceiling of one body at one budget."""
-    from gait import Walker
-    from learning.actions import ActionScaling
-    from learning.ceiling import best_fixed, walk_setting
-    from learning.threads import single_blas_thread
+    from kneestudy.gait import Walker
+    from kneestudy.learning.actions import ActionScaling
+    from kneestudy.learning.ceiling import best_fixed, walk_setting
+    from kneestudy.learning.threads import single_blas_thread
 
     label, row, budget, radius = task
     subject = subjects()[label]

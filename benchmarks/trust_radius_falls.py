@@ -33,7 +33,7 @@ from learners_table import PHASES, subjects
 
 def bodies() -> dict[str, Any]:
     """The learners table's bodies and three more drawn subjects."""
-    from cohort import CohortSpec, generate
+    from kneestudy.cohort import CohortSpec, generate
 
     chosen = dict(subjects())
     for subject in generate(CohortSpec(), 30, seed=2026).subjects:
@@ -44,10 +44,10 @@ def bodies() -> dict[str, Any]:
 
 def run_one(task: tuple[str, float, int, int, np.random.SeedSequence]) -> dict[str, Any]:
     """Every setting of one body at one radius, and the naive controller."""
-    from gait import Walker
-    from learning.actions import ActionScaling
-    from learning.ceiling import walk_setting
-    from learning.threads import single_blas_thread
+    from kneestudy.gait import Walker
+    from kneestudy.learning.actions import ActionScaling
+    from kneestudy.learning.ceiling import walk_setting
+    from kneestudy.learning.threads import single_blas_thread
 
     label, radius, n_settings, n_strides, seed = task
     body = bodies()[label]

@@ -5,12 +5,17 @@ against its inclusion criteria and returns a ``Cohort`` of ``Subject`` s with th
 counts. See :mod:`cohort.spec` for the default population and its sources.
 """
 
-from cohort.cohort import Cohort
-from cohort.sampling import generate
-from cohort.screening import Screening
-from cohort.spec import CohortSpec
-from cohort.subject import SegmentParameters, Subject
-from infra.errors import InputError
+if __name__ != "kneestudy.cohort":  # one module, one name (pyproject.toml's package-dir)
+    raise ImportError(
+        f"import kneestudy.cohort, not {__name__}: cohort/ installs as kneestudy.cohort"
+    )
+
+from kneestudy.cohort.cohort import Cohort
+from kneestudy.cohort.sampling import generate
+from kneestudy.cohort.screening import Screening
+from kneestudy.cohort.spec import CohortSpec
+from kneestudy.cohort.subject import SegmentParameters, Subject
+from kneestudy.infra.errors import InputError
 
 __all__ = [
     "Cohort",

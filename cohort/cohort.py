@@ -7,14 +7,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
-
-from cohort import files
-from cohort.screening import Screening
-from cohort.spec import CRITERIA, CohortSpec
-from cohort.subject import SEXES, SUBJECT_FIELDS, Subject
-from infra.build import build
-from infra.criteria import criterion_label, exclusion_reason
-from infra.errors import InputError
+from kneestudy.cohort import files
+from kneestudy.cohort.screening import Screening
+from kneestudy.cohort.spec import CRITERIA, CohortSpec
+from kneestudy.cohort.subject import SEXES, SUBJECT_FIELDS, Subject
+from kneestudy.infra.build import build
+from kneestudy.infra.criteria import criterion_label, exclusion_reason
+from kneestudy.infra.errors import InputError
 
 if TYPE_CHECKING:
     import pandas as pd

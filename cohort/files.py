@@ -32,12 +32,11 @@ from pathlib import Path
 from typing import Any
 
 import yaml
-
-from cohort.subject import SUBJECT_FIELDS, Subject
-from infra import jsontext
-from infra.build import build
-from infra.errors import InputError
-from infra.yamlfile import load_yaml, read_text
+from kneestudy.cohort.subject import SUBJECT_FIELDS, Subject
+from kneestudy.infra import jsontext
+from kneestudy.infra.build import build
+from kneestudy.infra.errors import InputError
+from kneestudy.infra.yamlfile import load_yaml, read_text
 
 FORMAT = "kneestudy cohort, format 1"
 METADATA_KEYS: tuple[str, ...] = ("seed", "screening", "spec")

@@ -16,13 +16,12 @@ ankle damping).
 from __future__ import annotations
 
 import numpy as np
-
-from cohort.cohort import Cohort
-from cohort.distributions import bivariate_lognormal, lognormal
-from cohort.screening import Screening
-from cohort.spec import CRITERIA, SEGMENT_Z_CLIP, CohortSpec, Lognormal
-from cohort.subject import SEGMENTS, Subject, segment_values
-from infra.errors import InputError
+from kneestudy.cohort.cohort import Cohort
+from kneestudy.cohort.distributions import bivariate_lognormal, lognormal
+from kneestudy.cohort.screening import Screening
+from kneestudy.cohort.spec import CRITERIA, SEGMENT_Z_CLIP, CohortSpec, Lognormal
+from kneestudy.cohort.subject import SEGMENTS, Subject, segment_values
+from kneestudy.infra.errors import InputError
 
 #: Draw at most ``DRAWS_PER_SUBJECT * n + EXTRA_DRAWS`` candidates before giving up.
 DRAWS_PER_SUBJECT = 1000

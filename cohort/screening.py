@@ -9,8 +9,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from cohort.spec import CRITERIA
-from infra.errors import InputError
+from kneestudy.cohort.spec import CRITERIA
+from kneestudy.infra.errors import InputError
 
 
 @dataclass(frozen=True, slots=True)

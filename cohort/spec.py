@@ -30,17 +30,17 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from cohort.distributions import lognormal_log_correlation, lognormal_log_params
-from infra.build import build, to_plain
-from infra.errors import InputError
-from infra.validators import (
+from kneestudy.cohort.distributions import lognormal_log_correlation, lognormal_log_params
+from kneestudy.infra.build import build, to_plain
+from kneestudy.infra.errors import InputError
+from kneestudy.infra.validators import (
     require_between,
     require_fraction,
     require_non_negative,
     require_number,
     require_positive,
 )
-from infra.yamlfile import load_yaml
+from kneestudy.infra.yamlfile import load_yaml
 
 #: Bounds of a physically plausible adult body; inclusion criteria must lie inside them.
 PLAUSIBLE_HEIGHT_M = (1.0, 2.5)

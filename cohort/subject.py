@@ -7,15 +7,20 @@ import math
 from dataclasses import dataclass
 from typing import Literal
 
-from cohort.spec import (
+from kneestudy.cohort.spec import (
     PLAUSIBLE_AGE_Y,
     PLAUSIBLE_BMI,
     PLAUSIBLE_HEIGHT_M,
     PLAUSIBLE_MASS_KG,
     CohortSpec,
 )
-from infra.errors import InputError
-from infra.validators import require_between, require_non_negative, require_number, require_positive
+from kneestudy.infra.errors import InputError
+from kneestudy.infra.validators import (
+    require_between,
+    require_non_negative,
+    require_number,
+    require_positive,
+)
 
 Sex = Literal["female", "male"]
 Side = Literal["left", "right"]

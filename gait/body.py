@@ -40,7 +40,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any
 
-from cohort.subject import SegmentParameters
+from kneestudy.cohort.subject import SegmentParameters
 
 #: Prosthetic shank mass as a fraction of the intact shank mass.
 PROSTHETIC_SHANK_MASS_FRACTION = 0.75

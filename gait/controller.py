@@ -46,9 +46,8 @@ import math
 from dataclasses import dataclass, fields, replace
 
 import mujoco
-
-from gait.body import BodyParameters
-from gait.model import (
+from kneestudy.gait.body import BodyParameters
+from kneestudy.gait.model import (
     COM_SENSOR,
     COM_VELOCITY_SENSOR,
     ROOT_PITCH_JOINT,
@@ -59,7 +58,7 @@ from gait.model import (
     joint_name,
     touch_sensor_name,
 )
-from gait.prosthesis import PHASE_INDEX, PHASES, KneeImpedance
+from kneestudy.gait.prosthesis import PHASE_INDEX, PHASES, KneeImpedance
 
 REFERENCE_HEIGHT_M = 1.75
 REFERENCE_MASS_KG = 75.0

@@ -96,7 +96,7 @@ class ParameterBound:
 
 
 def _rows(name: str) -> list[dict[str, str]]:
-    text = resources.files("gait").joinpath(f"data/{name}").read_text("utf-8")
+    text = resources.files("kneestudy.gait").joinpath(f"data/{name}").read_text("utf-8")
     return list(csv.DictReader(io.StringIO(text)))
 
 

@@ -14,9 +14,8 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
-
-from gait.controller import CONTACT_THRESHOLD_BW
-from gait.targets import normative_knee_deg, rolled_to_heel_strike
+from kneestudy.gait.controller import CONTACT_THRESHOLD_BW
+from kneestudy.gait.targets import normative_knee_deg, rolled_to_heel_strike
 
 #: Windows of the gait cycle (percent) in which knee features are looked for. The stance
 #: window starts at heel strike: its first samples still carry the end of the previous swing.

@@ -22,10 +22,9 @@ from types import MappingProxyType
 from typing import Any
 
 import mujoco
-
-from gait.body import BodyParameters
-from gait.controller import GaitParameters
-from gait.model import FOOT_SPHERES, SIDES, foot_sphere_name
+from kneestudy.gait.body import BodyParameters
+from kneestudy.gait.controller import GaitParameters
+from kneestudy.gait.model import FOOT_SPHERES, SIDES, foot_sphere_name
 
 #: What each perturbable parameter group scales, by its name in protocols.
 PARAMETERS = MappingProxyType(

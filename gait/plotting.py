@@ -13,11 +13,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from gait.cycle import CYCLE_PCT
-from gait.metrics import SCUFF_THRESHOLD_BW, summarise
-from gait.targets import normative_knee_deg, rolled_to_heel_strike
-from gait.walker import SWING_MARGIN_PCT
+from kneestudy.gait.cycle import CYCLE_PCT
+from kneestudy.gait.metrics import SCUFF_THRESHOLD_BW, summarise
+from kneestudy.gait.targets import normative_knee_deg, rolled_to_heel_strike
+from kneestudy.gait.walker import SWING_MARGIN_PCT
 
 PROSTHETIC_COLOUR = "tab:green"
 HEALTHY_COLOUR = "tab:blue"

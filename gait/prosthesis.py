@@ -37,7 +37,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 
-from gait.knee_bounds import (
+from kneestudy.gait.knee_bounds import (
     BOUNDS_REFERENCE_MASS_KG,
     OSL_REFERENCE_MASS_KG,
     PARAMETERS,

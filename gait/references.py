@@ -18,8 +18,8 @@ from dataclasses import asdict, dataclass
 from importlib import resources
 from typing import Any
 
-from gait.stride_features import FEATURE_NAMES
-from infra.study_folder import REFERENCE_RANGES, names
+from kneestudy.gait.stride_features import FEATURE_NAMES
+from kneestudy.infra.study_folder import REFERENCE_RANGES, names
 
 #: The populations a reference describes.
 POPULATIONS: tuple[str, ...] = ("healthy", "prosthetic")
@@ -96,7 +96,9 @@ def reference_ranges() -> tuple[ReferenceRange, ...]:
     Raises:
         ValueError: a malformed row (a feature that is not measured, no source, low > high).
     """
-    text = resources.files("gait").joinpath("data/reference_ranges.csv").read_text("utf-8")
+    text = (
+        resources.files("kneestudy.gait").joinpath("data/reference_ranges.csv").read_text("utf-8")
+    )
     reader = csv.DictReader(io.StringIO(text))
     if tuple(reader.fieldnames or ()) != names(REFERENCE_RANGES.columns):
         raise ValueError(

@@ -19,9 +19,9 @@ import io
 from dataclasses import dataclass
 from importlib import resources
 
-from gait.prosthesis import PHASES
-from gait.stride_features import FEATURE_NAMES
-from infra.knee_responses import RESPONSE_COLUMNS, RESPONSE_DIRECTIONS_FILE
+from kneestudy.gait.prosthesis import PHASES
+from kneestudy.gait.stride_features import FEATURE_NAMES
+from kneestudy.infra.knee_responses import RESPONSE_COLUMNS, RESPONSE_DIRECTIONS_FILE
 
 #: The impedance components a row may name.
 PARAMETERS: tuple[str, ...] = ("stiffness", "equilibrium", "damping")
@@ -91,7 +91,11 @@ def knee_response_directions() -> tuple[ResponseDirection, ...]:
     Raises:
         ValueError: other columns, a malformed row, or a (phase, parameter, feature) twice.
     """
-    text = resources.files("gait").joinpath(f"data/{RESPONSE_DIRECTIONS_FILE}").read_text("utf-8")
+    text = (
+        resources.files("kneestudy.gait")
+        .joinpath(f"data/{RESPONSE_DIRECTIONS_FILE}")
+        .read_text("utf-8")
+    )
     reader = csv.DictReader(io.StringIO(text))
     if tuple(reader.fieldnames or ()) != RESPONSE_COLUMNS:
         raise ValueError(

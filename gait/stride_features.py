@@ -17,16 +17,15 @@ import math
 from typing import Any
 
 import numpy as np
-
-from gait.metrics import (
+from kneestudy.gait.metrics import (
     SCUFF_THRESHOLD_BW,
     contact_end_pct,
     double_support_pct,
     foot_summary,
     knee_summary,
 )
-from gait.targets import rolled_to_heel_strike
-from infra.study_folder import GAIT_FEATURE_COLUMNS, names
+from kneestudy.gait.targets import rolled_to_heel_strike
+from kneestudy.infra.study_folder import GAIT_FEATURE_COLUMNS, names
 
 #: The feature names, in column order: the columns of ``gait_features.csv`` after its keys.
 FEATURE_NAMES: tuple[str, ...] = names(GAIT_FEATURE_COLUMNS)

@@ -14,14 +14,13 @@ from importlib import resources
 from typing import Any
 
 import numpy as np
+from kneestudy.gait.cycle import CYCLE_PCT
 from scipy.interpolate import CubicSpline
-
-from gait.cycle import CYCLE_PCT
 
 
 @cache
 def _normative_table() -> np.ndarray:
-    with resources.files("gait").joinpath("data/winter_knee.csv").open("r") as handle:
+    with resources.files("kneestudy.gait").joinpath("data/winter_knee.csv").open("r") as handle:
         return np.loadtxt(handle, delimiter=",", skiprows=1)
 
 

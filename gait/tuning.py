@@ -1,4 +1,4 @@
-"""Search for healthy-gait parameters with CMA-ES (rerunnable: ``python -m gait.tuning``).
+"""Search for healthy-gait parameters with CMA-ES (rerunnable: ``python -m kneestudy.gait.tuning``).
 
 The objective walks bodies spanning the cohort (``TUNING_BODIES``: 1.50 m/45 kg,
 1.75 m/75 kg, 2.00 m/130 kg, 1.55 m/90 kg, 1.95 m/70 kg, each a nominal subject with
@@ -41,12 +41,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from cohort import Subject
-from gait.controller import REFERENCE_LEG_LENGTH_M, GaitParameters
-from gait.metrics import summarise
-from gait.prosthesis import PHASES, KneeImpedance, scaled_bounds
-from gait.walker import Walker, WalkerError
+from kneestudy.cohort import Subject
+from kneestudy.gait.controller import REFERENCE_LEG_LENGTH_M, GaitParameters
+from kneestudy.gait.metrics import summarise
+from kneestudy.gait.prosthesis import PHASES, KneeImpedance, scaled_bounds
+from kneestudy.gait.walker import Walker, WalkerError
 
 #: (height m, mass kg) of the bodies the search walks.
 TUNING_BODIES: tuple[tuple[float, float], ...] = (
@@ -70,7 +69,7 @@ ROBUSTNESS_SUBJECTS: tuple[tuple[int, int], ...] = ((21, 0), (23, 0), (20261218,
 
 def robustness_subjects() -> tuple[Subject, ...]:
     """The :data:`ROBUSTNESS_SUBJECTS` as drawn."""
-    from cohort import CohortSpec, generate
+    from kneestudy.cohort import CohortSpec, generate
 
     return tuple(
         list(generate(CohortSpec(), index + 1, seed=seed))[index]

@@ -34,18 +34,17 @@ from typing import Any
 
 import mujoco
 import numpy as np
-
-from gait.body import BodyParameters, body_parameters
-from gait.controller import (
+from kneestudy.gait.body import BodyParameters, body_parameters
+from kneestudy.gait.controller import (
     GRAVITY_M_S2,
     REFERENCE_LEG_LENGTH_M,
     GaitController,
     GaitParameters,
     ScaledGait,
 )
-from gait.cycle import CYCLE_POINTS
-from gait.days import day_speed_z
-from gait.model import (
+from kneestudy.gait.cycle import CYCLE_POINTS
+from kneestudy.gait.days import day_speed_z
+from kneestudy.gait.model import (
     FOOT_SPHERES,
     ROOT_X_JOINT,
     ROOT_Z_JOINT,
@@ -57,8 +56,8 @@ from gait.model import (
     joint_name,
     touch_sensor_name,
 )
-from gait.perturbation import Perturbation
-from gait.prosthesis import PHASES, KneeImpedance, naive_knee_for_mass
+from kneestudy.gait.perturbation import Perturbation
+from kneestudy.gait.prosthesis import PHASES, KneeImpedance, naive_knee_for_mass
 
 CONTROL_RATE_HZ = 200
 #: Controller period, s.

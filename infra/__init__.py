@@ -18,3 +18,6 @@ Modules, one job each:
 * :mod:`infra.criteria` — how the cohort's inclusion criteria read (label, unit, the words of an
   exclusion), shared by the cohort's summary and the report's CONSORT flow.
 """
+
+if __name__ != "kneestudy.infra":  # one module, one name (pyproject.toml's package-dir)
+    raise ImportError(f"import kneestudy.infra, not {__name__}: infra/ installs as kneestudy.infra")

@@ -16,9 +16,9 @@ import typing
 from collections.abc import Mapping
 from typing import Any, TypeVar
 
-from infra.errors import CombinedInputError, InputError
-from infra.messages import describe, unknown_field_message
-from infra.yamlfile import join_path, line_of
+from kneestudy.infra.errors import CombinedInputError, InputError
+from kneestudy.infra.messages import describe, unknown_field_message
+from kneestudy.infra.yamlfile import join_path, line_of
 
 T = TypeVar("T")
 

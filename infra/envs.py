@@ -33,7 +33,7 @@ def register_envs(gymnasium: Any) -> None:
         if env_id not in gymnasium.registry:
             gymnasium.register(
                 id=env_id,
-                entry_point="learning.env:KneeStrideEnv",
+                entry_point="kneestudy.learning.env:KneeStrideEnv",
                 max_episode_steps=MAX_EPISODE_STEPS,
                 kwargs=dict(kwargs),
             )

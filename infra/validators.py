@@ -11,8 +11,8 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from infra.errors import InputError
-from infra.messages import describe
+from kneestudy.infra.errors import InputError
+from kneestudy.infra.messages import describe
 
 
 def require_number(obj: Any, name: str) -> float:

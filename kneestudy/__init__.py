@@ -1,6 +1,6 @@
 """kneestudy: virtual clinical studies of RL control of an active knee prosthesis."""
 
-from infra.envs import register_envs
+from kneestudy.infra.envs import register_envs
 
 __version__ = "0.1.0"
 

@@ -10,7 +10,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from infra.errors import InputError
+from kneestudy.infra.errors import InputError
 
 #: Most strides one ``walk`` or ``train`` call walks (about half an hour of simulation).
 MAX_CLI_STRIDES = 100_000

@@ -8,8 +8,8 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
-from infra.errors import InputError
 from kneestudy import __version__
+from kneestudy.infra.errors import InputError
 
 #: Subcommand modules under ``kneestudy.commands``, in the order ``--help`` lists them.
 COMMANDS: tuple[str, ...] = (

@@ -25,7 +25,7 @@ import time
 from typing import TYPE_CHECKING, TextIO
 
 if TYPE_CHECKING:
-    from protocols.runner import Progress
+    from kneestudy.protocols.runner import Progress
 
 #: Characters of the bar.
 BAR_WIDTH = 24

@@ -19,13 +19,18 @@ Importing this package registers ``kneestudy/KneeStride-v0`` with Gymnasium when
 
 from __future__ import annotations
 
+if __name__ != "kneestudy.learning":  # one module, one name (pyproject.toml's package-dir)
+    raise ImportError(
+        f"import kneestudy.learning, not {__name__}: learning/ installs as kneestudy.learning"
+    )
+
 from typing import Any
 
-from learning.agent import HarmonicQAgent
-from learning.ceiling import BestFixed, best_fixed
-from learning.features import extrema_state, fourier_state
-from learning.qfunction import LinearQ
-from learning.safety import SafetyRule
+from kneestudy.learning.agent import HarmonicQAgent
+from kneestudy.learning.ceiling import BestFixed, best_fixed
+from kneestudy.learning.features import extrema_state, fourier_state
+from kneestudy.learning.qfunction import LinearQ
+from kneestudy.learning.safety import SafetyRule
 
 __all__ = [
     "BestFixed",
@@ -39,7 +44,7 @@ __all__ = [
 ]
 
 try:
-    from learning.env import KneeStrideEnv, register
+    from kneestudy.learning.env import KneeStrideEnv, register
 except ModuleNotFoundError as error:  # gymnasium missing: the rl extra is not installed
     if error.name != "gymnasium":
         raise
@@ -52,6 +57,6 @@ else:
 def __getattr__(name: str) -> Any:
     if name == "KneeStrideEnv" and _GYMNASIUM_ERROR is not None:
         raise ImportError(
-            "learning.KneeStrideEnv needs gymnasium: pip install 'kneestudy[rl]'"
+            "kneestudy.learning.KneeStrideEnv needs gymnasium: pip install 'kneestudy[rl]'"
         ) from _GYMNASIUM_ERROR
-    raise AttributeError(f"module 'learning' has no attribute {name!r}")
+    raise AttributeError(f"module 'kneestudy.learning' has no attribute {name!r}")

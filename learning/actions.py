@@ -24,16 +24,15 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-
-from gait.prosthesis import (
+from kneestudy.gait.prosthesis import (
     BOUNDS_REFERENCE_MASS_KG,
     PHASES,
     KneeImpedance,
     naive_knee_for_mass,
     scaled_bounds,
 )
-from infra.errors import InputError
+from kneestudy.infra.errors import InputError
+from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "ACTION_COMPONENTS",

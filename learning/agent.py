@@ -84,20 +84,19 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from kneestudy.gait.prosthesis import KneeImpedance
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.actions import ActionScaling, check_phases
+from kneestudy.learning.bellman import Transitions, bellman_error, delta_be_pct, no_control_q
+from kneestudy.learning.parameters import set_checked_params
+from kneestudy.learning.persistence import DATA_KEYS, load_agent, save_agent
+from kneestudy.learning.qfunction import LinearQ, naive_q_matrix
+from kneestudy.learning.representation import REPRESENTATIONS, StrideRepresentation
+from kneestudy.learning.safety import SafetyRule, SafetyState
+from kneestudy.learning.strides import FALL_COST, walk_stride, warm_up
+from kneestudy.learning.threads import single_blas_thread
+from kneestudy.learning.tuners.base import STRIDE_LOG_KEYS, TunerDiagnostics
 from numpy.typing import ArrayLike, NDArray
-
-from gait.prosthesis import KneeImpedance
-from infra.errors import InputError
-from learning.actions import ActionScaling, check_phases
-from learning.bellman import Transitions, bellman_error, delta_be_pct, no_control_q
-from learning.parameters import set_checked_params
-from learning.persistence import DATA_KEYS, load_agent, save_agent
-from learning.qfunction import LinearQ, naive_q_matrix
-from learning.representation import REPRESENTATIONS, StrideRepresentation
-from learning.safety import SafetyRule, SafetyState
-from learning.strides import FALL_COST, walk_stride, warm_up
-from learning.threads import single_blas_thread
-from learning.tuners.base import STRIDE_LOG_KEYS, TunerDiagnostics
 
 __all__ = [
     "CONVERGENCE_BAND",

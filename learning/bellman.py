@@ -30,10 +30,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.qfunction import LinearQ
 from numpy.typing import ArrayLike, NDArray
-
-from infra.errors import InputError
-from learning.qfunction import LinearQ
 
 __all__ = ["Transitions", "bellman_error", "delta_be_pct", "no_control_q"]
 

@@ -57,18 +57,17 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+from kneestudy.gait.knee_bounds import BOUNDS_REFERENCE_MASS_KG, PARAMETERS, bound_basis
+from kneestudy.gait.metrics import knee_rmse_deg
+from kneestudy.gait.prosthesis import KneeImpedance
+from kneestudy.gait.targets import normative_knee_deg
+from kneestudy.gait.walker import WARMUP_STRIDES, Walker
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.actions import ActionScaling, check_phases
+from kneestudy.learning.representation import check_target
+from kneestudy.learning.seeds import seed_word
+from kneestudy.learning.strides import stride_fell, warm_up
 from numpy.typing import ArrayLike, NDArray
-
-from gait.knee_bounds import BOUNDS_REFERENCE_MASS_KG, PARAMETERS, bound_basis
-from gait.metrics import knee_rmse_deg
-from gait.prosthesis import KneeImpedance
-from gait.targets import normative_knee_deg
-from gait.walker import WARMUP_STRIDES, Walker
-from infra.errors import InputError
-from learning.actions import ActionScaling, check_phases
-from learning.representation import check_target
-from learning.seeds import seed_word
-from learning.strides import stride_fell, warm_up
 
 __all__ = [
     "DEFAULT_EVAL_STRIDES",

@@ -16,16 +16,15 @@ from typing import Any, SupportsFloat
 import gymnasium
 import numpy as np
 from gymnasium import spaces
+from kneestudy.gait.cycle import CYCLE_PCT, CYCLE_POINTS
+from kneestudy.gait.metrics import knee_rmse_deg
+from kneestudy.infra.envs import MAX_EPISODE_STEPS, register_envs
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.actions import ActionScaling, check_phases
+from kneestudy.learning.representation import StrideRepresentation
+from kneestudy.learning.strides import FALL_COST, walk_stride, warm_up
+from kneestudy.learning.threads import single_blas_thread
 from numpy.typing import ArrayLike, NDArray
-
-from gait.cycle import CYCLE_PCT, CYCLE_POINTS
-from gait.metrics import knee_rmse_deg
-from infra.envs import MAX_EPISODE_STEPS, register_envs
-from infra.errors import InputError
-from learning.actions import ActionScaling, check_phases
-from learning.representation import StrideRepresentation
-from learning.strides import FALL_COST, walk_stride, warm_up
-from learning.threads import single_blas_thread
 
 __all__ = [
     "DEFAULT_MAX_EPISODE_STEPS",
@@ -53,7 +52,7 @@ WalkerFactory = Callable[[Any, int, int], Any]
 
 
 def _default_walker(subject: Any, seed: int, day: int) -> Any:
-    from gait import Walker
+    from kneestudy.gait import Walker
 
     return Walker(subject, seed=seed, day=day)
 
@@ -166,7 +165,7 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
     ## Arguments
     ```python
     import gymnasium as gym
-    import learning  # registers the id
+    import kneestudy  # registers the ids
     env = gym.make("kneestudy/KneeStride-v0", representation="time", max_episode_steps=100)
     env.reset(seed=0, options={"day": 1})  # another session day: a new walker
     ```
@@ -223,7 +222,7 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
         render_mode: str | None = None,
     ) -> None:
         if subject is None:
-            from cohort import Subject
+            from kneestudy.cohort import Subject
 
             subject = Subject.from_anthropometry(1.75, 75.0, "male")
         if observation not in OBSERVATIONS:

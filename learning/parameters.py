@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Callable, Mapping
 from typing import Any
 
-from infra.errors import InputError
+from kneestudy.infra.errors import InputError
 
 __all__ = ["set_checked_params"]
 

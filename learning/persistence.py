@@ -19,14 +19,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from gait.cycle import CYCLE_POINTS
-from gait.prosthesis import PHASES, KneeImpedance
-from infra import jsontext
-from infra.errors import InputError
-from learning.actions import ActionScaling, check_phases
-from learning.qfunction import LinearQ
-from learning.safety import SafetyRule, SafetyState
+from kneestudy.gait.cycle import CYCLE_POINTS
+from kneestudy.gait.prosthesis import PHASES, KneeImpedance
+from kneestudy.infra import jsontext
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.actions import ActionScaling, check_phases
+from kneestudy.learning.qfunction import LinearQ
+from kneestudy.learning.safety import SafetyRule, SafetyState
 
 __all__ = ["DATA_KEYS", "FILE_FORMAT", "load_agent", "save_agent"]
 

@@ -9,10 +9,9 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+from kneestudy.gait.cycle import CYCLE_PCT
 from matplotlib.ticker import MaxNLocator
 from numpy.typing import ArrayLike
-
-from gait.cycle import CYCLE_PCT
 
 
 def _axes(ax: Any) -> Any:

@@ -49,18 +49,17 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
-from numpy.typing import ArrayLike, NDArray
-
-from gait.cycle import CYCLE_POINTS
-from gait.targets import normative_knee_deg
-from infra.errors import InputError
-from learning.features import (
+from kneestudy.gait.cycle import CYCLE_POINTS
+from kneestudy.gait.targets import normative_knee_deg
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.features import (
     extrema_cost,
     extrema_state,
     fourier_cost,
     fourier_cost_matrix,
     fourier_state,
 )
+from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "ANGLE_UNIT_DEG",

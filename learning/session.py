@@ -21,8 +21,8 @@ from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any
 
-from gait.walker import Walker, WalkerError
-from learning.agent import HarmonicQAgent
+from kneestudy.gait.walker import Walker, WalkerError
+from kneestudy.learning.agent import HarmonicQAgent
 
 __all__ = [
     "Batch",

@@ -20,13 +20,12 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from kneestudy.gait.cycle import CYCLE_POINTS
+from kneestudy.gait.metrics import knee_rmse_deg
+from kneestudy.gait.prosthesis import PHASES, KneeImpedance
+from kneestudy.learning.actions import ActionScaling
+from kneestudy.learning.representation import StrideRepresentation
 from numpy.typing import NDArray
-
-from gait.cycle import CYCLE_POINTS
-from gait.metrics import knee_rmse_deg
-from gait.prosthesis import PHASES, KneeImpedance
-from learning.actions import ActionScaling
-from learning.representation import StrideRepresentation
 
 __all__ = ["FALL_COST", "StrideOutcome", "WarmUp", "stride_fell", "walk_stride", "warm_up"]
 

@@ -7,11 +7,21 @@
 ``protocols/README.md`` documents every field of a protocol file.
 """
 
-from protocols.design import Design, Job, expand
-from protocols.kinds import KINDS, ProtocolKind
-from protocols.runner import Progress, StudyError, StudyResult, run_study
-from protocols.schema import StudyProtocol
-from protocols.validation import LoadedProtocol, load_protocol, parse_protocol, shipped_protocols
+if __name__ != "kneestudy.protocols":  # one module, one name (pyproject.toml's package-dir)
+    raise ImportError(
+        f"import kneestudy.protocols, not {__name__}: protocols/ installs as kneestudy.protocols"
+    )
+
+from kneestudy.protocols.design import Design, Job, expand
+from kneestudy.protocols.kinds import KINDS, ProtocolKind
+from kneestudy.protocols.runner import Progress, StudyError, StudyResult, run_study
+from kneestudy.protocols.schema import StudyProtocol
+from kneestudy.protocols.validation import (
+    LoadedProtocol,
+    load_protocol,
+    parse_protocol,
+    shipped_protocols,
+)
 
 __all__ = [
     "KINDS",

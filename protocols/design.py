@@ -27,12 +27,11 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
-
-from cohort import Cohort, generate
-from cohort.screening import Screening
-from infra.errors import CombinedInputError, InputError
-from protocols.kinds import KINDS, CohortSize, Draft
-from protocols.plan import (
+from kneestudy.cohort import Cohort, generate
+from kneestudy.cohort.screening import Screening
+from kneestudy.infra.errors import CombinedInputError, InputError
+from kneestudy.protocols.kinds import KINDS, CohortSize, Draft
+from kneestudy.protocols.plan import (
     EVALUATION,
     TARGET,
     WALKER,
@@ -41,7 +40,7 @@ from protocols.plan import (
     SubjectPlan,
     child_seed,
 )
-from protocols.validation import LoadedProtocol
+from kneestudy.protocols.validation import LoadedProtocol
 
 
 @dataclass(frozen=True, slots=True)

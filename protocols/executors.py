@@ -36,10 +36,10 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from infra.errors import InputError
-from infra.yamlfile import read_bytes
-from protocols.design import Job
-from protocols.jobs import run_job
+from kneestudy.infra.errors import InputError
+from kneestudy.infra.yamlfile import read_bytes
+from kneestudy.protocols.design import Job
+from kneestudy.protocols.jobs import run_job
 
 EXECUTORS: tuple[str, ...] = ("serial", "process", "dask")
 

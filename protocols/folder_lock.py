@@ -7,8 +7,8 @@ import contextlib
 import os
 from pathlib import Path
 
-from infra import study_folder as contract
-from infra.errors import InputError
+from kneestudy.infra import study_folder as contract
+from kneestudy.infra.errors import InputError
 
 #: The lock file of a study folder, held (``flock``) for the life of a run.
 LOCK_FILE = contract.LOCK_FILE

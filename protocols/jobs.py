@@ -12,8 +12,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
-from protocols.kinds import job_function
-from protocols.plan import Job
+from kneestudy.protocols.kinds import job_function
+from kneestudy.protocols.plan import Job
 
 
 def run_job(job: Job, inputs: Mapping[str, Mapping[str, Any]] | None = None) -> dict[str, Any]:

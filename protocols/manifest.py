@@ -18,10 +18,10 @@ from importlib import metadata
 from pathlib import Path
 from typing import Any
 
-from infra import study_folder as contract
-from infra.build import to_plain
-from protocols.design import Design
-from protocols.storage import ALLOCATION_KEY, MANIFEST, is_sealed, write_atomic
+from kneestudy.infra import study_folder as contract
+from kneestudy.infra.build import to_plain
+from kneestudy.protocols.design import Design
+from kneestudy.protocols.storage import ALLOCATION_KEY, MANIFEST, is_sealed, write_atomic
 
 #: Packages whose versions the manifest records (those installed).
 VERSIONED_PACKAGES: tuple[str, ...] = (

@@ -31,10 +31,9 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-
-from cohort import Subject
-from learning.seeds import seed_word
-from protocols.schema import LearningBlock, OutcomeBlock, SafetyBlock, TunerBlock
+from kneestudy.cohort import Subject
+from kneestudy.learning.seeds import seed_word
+from kneestudy.protocols.schema import LearningBlock, OutcomeBlock, SafetyBlock, TunerBlock
 
 RANDOMISATION, WALKER, TARGET, EVALUATION, AGENT = 1, 2, 3, 4, 5
 

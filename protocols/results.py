@@ -21,12 +21,11 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
-
-from gait.cycle import CYCLE_POINTS
-from protocols.plan import SubjectPlan
+from kneestudy.gait.cycle import CYCLE_POINTS
+from kneestudy.protocols.plan import SubjectPlan
 
 if TYPE_CHECKING:
-    from protocols.session_log import SessionLog
+    from kneestudy.protocols.session_log import SessionLog
 
 
 def job_result(

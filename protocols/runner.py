@@ -18,11 +18,17 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from infra import stopping
-from protocols import folder_lock, manifest, storage
-from protocols.design import Design, Job, expand
-from protocols.executors import Executor, NoWorkerError, TlsFiles, check_tls, make_executor
-from protocols.validation import LoadedProtocol, load_protocol
+from kneestudy.infra import stopping
+from kneestudy.protocols import folder_lock, manifest, storage
+from kneestudy.protocols.design import Design, Job, expand
+from kneestudy.protocols.executors import (
+    Executor,
+    NoWorkerError,
+    TlsFiles,
+    check_tls,
+    make_executor,
+)
+from kneestudy.protocols.validation import LoadedProtocol, load_protocol
 
 
 class StudyError(RuntimeError):

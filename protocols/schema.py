@@ -22,9 +22,9 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, Literal, Protocol
 
-from gait.prosthesis import PHASES
-from infra.errors import InputError
-from infra.validators import require_between, require_non_negative, require_positive
+from kneestudy.gait.prosthesis import PHASES
+from kneestudy.infra.errors import InputError
+from kneestudy.infra.validators import require_between, require_non_negative, require_positive
 
 Representation = Literal["fourier", "time"]
 REPRESENTATIONS: tuple[str, ...] = ("fourier", "time")

@@ -12,11 +12,10 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-
-from gait.cycle import CYCLE_POINTS
-from gait.metrics import knee_rmse_deg, stride_stalled
-from learning.strides import stride_fell
-from protocols.outcomes import outcome_strides, window_mean
+from kneestudy.gait.cycle import CYCLE_POINTS
+from kneestudy.gait.metrics import knee_rmse_deg, stride_stalled
+from kneestudy.learning.strides import stride_fell
+from kneestudy.protocols.outcomes import outcome_strides, window_mean
 
 
 class SessionLog:

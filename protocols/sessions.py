@@ -25,14 +25,13 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from gait import PHASES, Walker, WalkerError
-from gait.targets import contralateral_knee_deg, normative_knee_deg
-from learning.session import Batch, train_in_batches
-from learning.strides import stride_fell
-from protocols.plan import RunSettings, SubjectPlan
-from protocols.results import not_walked_result
-from protocols.session_log import SessionLog
+from kneestudy.gait import PHASES, Walker, WalkerError
+from kneestudy.gait.targets import contralateral_knee_deg, normative_knee_deg
+from kneestudy.learning.session import Batch, train_in_batches
+from kneestudy.learning.strides import stride_fell
+from kneestudy.protocols.plan import RunSettings, SubjectPlan
+from kneestudy.protocols.results import not_walked_result
+from kneestudy.protocols.session_log import SessionLog
 
 #: A job function: ``(design entry, seed[, result of the job it needs]) -> plain data``.
 JobFunction = Callable[..., dict[str, Any]]
@@ -64,8 +63,8 @@ class NaiveFeatures:
     def __init__(
         self, representation: str, n_harmonics: int, phases: Sequence[str], target_deg: np.ndarray
     ) -> None:
-        from learning.representation import StrideRepresentation
-        from learning.strides import FALL_COST
+        from kneestudy.learning.representation import StrideRepresentation
+        from kneestudy.learning.strides import FALL_COST
 
         action_dim = 3 * len(phases)
         self._representation = StrideRepresentation(
@@ -98,7 +97,7 @@ def make_agent(
     representation: str | None = None,
 ) -> Any:
     """A fresh ``learning.HarmonicQAgent`` with the protocol's hyper-parameters."""
-    from learning import HarmonicQAgent
+    from kneestudy.learning import HarmonicQAgent
 
     learning = settings.learning
     return HarmonicQAgent(
@@ -120,7 +119,7 @@ def make_agent(
 
 def tuner_context(settings: Any, *, seed: int, target_deg: Any = None) -> Any:
     """The :class:`learning.tuners.TunerContext` of a protocol's ``learning`` block."""
-    from learning.tuners import TunerContext
+    from kneestudy.learning.tuners import TunerContext
 
     learning = settings.learning
     return TunerContext(
@@ -149,7 +148,7 @@ def harmonic_q_keywords(learning: Any) -> dict[str, Any]:
 
 def exploration_safety(block: Any) -> Any:
     """The ``learning.safety.SafetyRule`` of a ``learning.safety`` block (None if disabled)."""
-    from learning.safety import SafetyRule
+    from kneestudy.learning.safety import SafetyRule
 
     if not block.enabled:
         return None
@@ -176,7 +175,7 @@ def make_tuner(
     ``learning`` block's phases, batch size, representation and harmonics, the target and
     ``seed``.
     """
-    from learning.tuners import build_tuner, resolve_tuner
+    from kneestudy.learning.tuners import build_tuner, resolve_tuner
 
     block = settings.tuner if block is None else block
     if block.is_harmonic_q and not block.params:
@@ -210,7 +209,7 @@ def load_agent(
             random_state=seed)``, an ask/tell tuner's ``reseed``); None keeps the saved stream.
         settings: the run's blocks (needed for a tuner other than the agent).
     """
-    from learning import HarmonicQAgent
+    from kneestudy.learning import HarmonicQAgent
 
     with tempfile.TemporaryDirectory(prefix="kneestudy-agent-") as folder:
         for name, text in files.items():
@@ -219,7 +218,7 @@ def load_agent(
             return HarmonicQAgent.load(
                 Path(folder) / "agent.npz", warm_start=True, random_state=seed
             )
-        from learning.tuners import resolve_tuner
+        from kneestudy.learning.tuners import resolve_tuner
 
         if settings is None:
             raise ValueError("loading a tuner other than the agent needs the run's settings")

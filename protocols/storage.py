@@ -37,15 +37,14 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-
-from gait.cycle import CYCLE_POINTS
-from infra import jsontext
-from infra import study_folder as contract
-from infra.errors import InputError
-from learning.representation import state_width
-from protocols.design import SECRET_PATTERN, Design
-from protocols.kinds import KINDS
-from protocols.sessions import parameter_phases
+from kneestudy.gait.cycle import CYCLE_POINTS
+from kneestudy.infra import jsontext
+from kneestudy.infra import study_folder as contract
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.representation import state_width
+from kneestudy.protocols.design import SECRET_PATTERN, Design
+from kneestudy.protocols.kinds import KINDS
+from kneestudy.protocols.sessions import parameter_phases
 
 JOB_FORMAT = 3
 JOBS_DIR = contract.JOBS_DIR

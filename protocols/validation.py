@@ -22,13 +22,13 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from cohort import CohortSpec
-from infra.build import build
-from infra.errors import CombinedInputError, InputError
-from infra.messages import describe, unknown_field_message
-from infra.yamlfile import YamlDocument, join_path, line_of, parse_yaml, read_bytes
-from protocols.kinds import KINDS
-from protocols.schema import (
+from kneestudy.cohort import CohortSpec
+from kneestudy.infra.build import build
+from kneestudy.infra.errors import CombinedInputError, InputError
+from kneestudy.infra.messages import describe, unknown_field_message
+from kneestudy.infra.yamlfile import YamlDocument, join_path, line_of, parse_yaml, read_bytes
+from kneestudy.protocols.kinds import KINDS
+from kneestudy.protocols.schema import (
     BLOCKS,
     CohortBlock,
     LearningBlock,
@@ -90,7 +90,7 @@ class LoadedProtocol:
 
 def shipped_protocols() -> tuple[str, ...]:
     """Names of the protocols in ``protocols/library/`` (``quickstart``, ...), sorted."""
-    library = resources.files("protocols").joinpath("library")
+    library = resources.files("kneestudy.protocols").joinpath("library")
     return tuple(
         sorted(p.name[: -len(".yaml")] for p in library.iterdir() if p.name.endswith(".yaml"))
     )
@@ -114,7 +114,7 @@ def resolve_protocol(name_or_path: str | Path) -> Path:
     name = str(name_or_path)
     stem = name[: -len(".yaml")] if name.endswith(".yaml") else name
     if "/" not in name and stem in shipped_protocols():
-        return Path(str(resources.files("protocols").joinpath("library", f"{stem}.yaml")))
+        return Path(str(resources.files("kneestudy.protocols").joinpath("library", f"{stem}.yaml")))
     raise InputError(
         f"no such file, and not a shipped protocol (shipped: {', '.join(shipped_protocols())})",
         source=name,
@@ -214,7 +214,7 @@ def parse_protocol(
 # ------------------------------------------------------------------------------------ helpers
 def _display_path(path: Path) -> str:
     """A shipped protocol is named ``protocols/library/NAME.yaml``; others as given."""
-    library = Path(str(resources.files("protocols").joinpath("library")))
+    library = Path(str(resources.files("kneestudy.protocols").joinpath("library")))
     try:
         if path.resolve().parent == library.resolve():
             return f"protocols/library/{path.name}"
@@ -350,8 +350,8 @@ def check_tuner_block(
         InputError: an unknown tuner, a missing module or class, a class that is not a tuner,
             or a bad parameter, located at its field.
     """
-    from learning.tuners import check_params, resolve_tuner
-    from protocols.sessions import tuner_context
+    from kneestudy.learning.tuners import check_params, resolve_tuner
+    from kneestudy.protocols.sessions import tuner_context
 
     try:
         cls = resolve_tuner(block.name, block.entry_point, search_path=base_dir)

@@ -19,8 +19,13 @@ writer and the interface of a kind's section), :mod:`~reports.consort`,
 :mod:`~reports.report` (the whole report). This layer imports no simulation code.
 """
 
-from reports.report import write_report
-from reports.results import AnalysisResult, Estimate
-from reports.study import Study, load_study
+if __name__ != "kneestudy.reports":  # one module, one name (pyproject.toml's package-dir)
+    raise ImportError(
+        f"import kneestudy.reports, not {__name__}: reports/ installs as kneestudy.reports"
+    )
+
+from kneestudy.reports.report import write_report
+from kneestudy.reports.results import AnalysisResult, Estimate
+from kneestudy.reports.study import Study, load_study
 
 __all__ = ["AnalysisResult", "Estimate", "Study", "load_study", "write_report"]

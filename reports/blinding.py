@@ -25,12 +25,12 @@ from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
 
-from infra import jsontext
-from infra.errors import InputError
-from infra.study_folder import OPEN_TABLES
-from infra.study_folder import OPTIONAL_SEALED_FILES as OPTIONAL_SEALED
-from reports.results import Estimate
-from reports.study import FILES, SEALED_FILES, Study, load_sealed
+from kneestudy.infra import jsontext
+from kneestudy.infra.errors import InputError
+from kneestudy.infra.study_folder import OPEN_TABLES
+from kneestudy.infra.study_folder import OPTIONAL_SEALED_FILES as OPTIONAL_SEALED
+from kneestudy.reports.results import Estimate
+from kneestudy.reports.study import FILES, SEALED_FILES, Study, load_sealed
 
 #: The file holding the sealed key in a study folder.
 KEY_FILE = SEALED_FILES["key"]

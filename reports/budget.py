@@ -21,19 +21,18 @@ import numpy as np
 import pandas as pd
 import scipy.optimize
 import scipy.stats
-from statsmodels.stats.multitest import multipletests
-
-from reports import figures
-from reports.mixed import fit_subject_mixedlm, problem_note
-from reports.populations import OUTCOME, subject_means
-from reports.render import Heading, Paragraph
-from reports.results import (
+from kneestudy.reports import figures
+from kneestudy.reports.mixed import fit_subject_mixedlm, problem_note
+from kneestudy.reports.populations import OUTCOME, subject_means
+from kneestudy.reports.render import Heading, Paragraph
+from kneestudy.reports.results import (
     AnalysisResult,
     Estimate,
     not_estimable,
 )
-from reports.study import Study
-from reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
+from kneestudy.reports.study import Study
+from kneestudy.reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
+from statsmodels.stats.multitest import multipletests
 
 PROTOCOL = "step_budget"
 ALPHA = 0.05

@@ -15,10 +15,9 @@ from dataclasses import dataclass
 from typing import Any
 
 import pandas as pd
-
-from infra.criteria import criterion_label, exclusion_reason
-from reports.populations import allocation_groups, complete_subjects, outcome_sessions
-from reports.study import Study
+from kneestudy.infra.criteria import criterion_label, exclusion_reason
+from kneestudy.reports.populations import allocation_groups, complete_subjects, outcome_sessions
+from kneestudy.reports.study import Study
 
 
 @dataclass(frozen=True)

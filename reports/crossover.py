@@ -31,24 +31,23 @@ import warnings
 import numpy as np
 import pandas as pd
 import scipy.stats
-from statsmodels.stats.power import TTestPower
-from statsmodels.tools.sm_exceptions import ConvergenceWarning
-
-from infra.crossover import BALANCED_GROUP
-from infra.crossover import primary_groups as crossover_groups
-from reports import figures
-from reports.blinding import ARMS, CODES, interpretations
-from reports.mixed import fit_subject_mixedlm, problem_note
-from reports.populations import OUTCOME, subject_means
-from reports.render import Bullets, Heading, Paragraph
-from reports.results import (
+from kneestudy.infra.crossover import BALANCED_GROUP
+from kneestudy.infra.crossover import primary_groups as crossover_groups
+from kneestudy.reports import figures
+from kneestudy.reports.blinding import ARMS, CODES, interpretations
+from kneestudy.reports.mixed import fit_subject_mixedlm, problem_note
+from kneestudy.reports.populations import OUTCOME, subject_means
+from kneestudy.reports.render import Bullets, Heading, Paragraph
+from kneestudy.reports.results import (
     AnalysisResult,
     Estimate,
     not_estimable,
     p_text,
 )
-from reports.study import Study
-from reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter, with_arm
+from kneestudy.reports.study import Study
+from kneestudy.reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter, with_arm
+from statsmodels.stats.power import TTestPower
+from statsmodels.tools.sm_exceptions import ConvergenceWarning
 
 PROTOCOL = "blinded_crossover"
 #: Bootstrap resamples for the CI of d_z.

@@ -11,9 +11,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from types import MappingProxyType
 
-from infra import study_folder as contract
-from reports import budget, crossover, representation, survival, tuners, validation
-from reports.writer import ReportKind
+from kneestudy.infra import study_folder as contract
+from kneestudy.reports import budget, crossover, representation, survival, tuners, validation
+from kneestudy.reports.writer import ReportKind
 
 __all__ = ["REPORT_KINDS", "ReportKind"]
 

@@ -44,17 +44,16 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 import scipy.stats
-from statsmodels.stats.proportion import proportion_confint
-
-from reports import crossover
-from reports.crossover import (
+from kneestudy.reports import crossover
+from kneestudy.reports.crossover import (
     balanced_counts,
     paired_t_power,
     sequence_adjusted_t,
     sequence_t_power,
     within_sequence_sd,
 )
-from reports.populations import complete_subjects
+from kneestudy.reports.populations import complete_subjects
+from statsmodels.stats.proportion import proportion_confint
 
 __all__ = [
     "ANALYSES",

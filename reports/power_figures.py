@@ -5,11 +5,10 @@ curve. Its own module because it reads :mod:`reports.crossover`'s target power, 
 from __future__ import annotations
 
 import numpy as np
+from kneestudy.reports.crossover import TARGET_POWER
+from kneestudy.reports.figures import ARM_COLOURS, new_axes
+from kneestudy.reports.power import PowerCurve
 from matplotlib.axes import Axes
-
-from reports.crossover import TARGET_POWER
-from reports.figures import ARM_COLOURS, new_axes
-from reports.power import PowerCurve
 
 
 def plot_power_curve(curve: PowerCurve, *, ax: Axes | None = None) -> Axes:

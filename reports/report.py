@@ -21,12 +21,11 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-
-from infra import stopping
-from infra.errors import InputError
-from reports import figures, unsealed
-from reports.baseline import table_one
-from reports.blinding import (
+from kneestudy.infra import stopping
+from kneestudy.infra.errors import InputError
+from kneestudy.reports import figures, unsealed
+from kneestudy.reports.baseline import table_one
+from kneestudy.reports.blinding import (
     KEY_FILE,
     LOG_FILE,
     ModifiedTable,
@@ -38,15 +37,15 @@ from reports.blinding import (
     seal,
     unseal,
 )
-from reports.consort import consort_flow
-from reports.kinds import REPORT_KINDS
-from reports.populations import OUTCOME, allocation_groups, outcome_sessions
-from reports.render import Bullets, Code, Heading, Paragraph, to_html, to_markdown
-from reports.results import AnalysisResult, Estimate, json_safe
-from reports.safety import fall_rate_ratio, fall_rates, falls_by_arm, falls_by_subject
-from reports.study import Study, load_study, read_manifest
-from reports.trajectories import arm_trajectories, target_curve
-from reports.writer import ReportWriter, with_arm
+from kneestudy.reports.consort import consort_flow
+from kneestudy.reports.kinds import REPORT_KINDS
+from kneestudy.reports.populations import OUTCOME, allocation_groups, outcome_sessions
+from kneestudy.reports.render import Bullets, Code, Heading, Paragraph, to_html, to_markdown
+from kneestudy.reports.results import AnalysisResult, Estimate, json_safe
+from kneestudy.reports.safety import fall_rate_ratio, fall_rates, falls_by_arm, falls_by_subject
+from kneestudy.reports.study import Study, load_study, read_manifest
+from kneestudy.reports.trajectories import arm_trajectories, target_curve
+from kneestudy.reports.writer import ReportWriter, with_arm
 
 #: The report's folder inside a study folder.
 REPORT_FOLDER = "report"

@@ -14,13 +14,12 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import scipy.stats
-
-from reports import figures
-from reports.populations import OUTCOME, mean_t_interval, subject_means
-from reports.render import Heading
-from reports.results import AnalysisResult, Estimate
-from reports.study import Study
-from reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
+from kneestudy.reports import figures
+from kneestudy.reports.populations import OUTCOME, mean_t_interval, subject_means
+from kneestudy.reports.render import Heading
+from kneestudy.reports.results import AnalysisResult, Estimate
+from kneestudy.reports.study import Study
+from kneestudy.reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
 
 PROTOCOL = "representation_comparison"
 REFERENCE, TREATMENT = "time", "fourier"

@@ -18,13 +18,21 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
+from kneestudy.infra.errors import InputError
+from kneestudy.reports import figures
+from kneestudy.reports.render import (
+    Block,
+    Bullets,
+    Heading,
+    Image,
+    Paragraph,
+    Table,
+    cell,
+    to_markdown,
+)
+from kneestudy.reports.representation import PROTOCOL as REPRESENTATION_KIND
+from kneestudy.reports.tuners import PROTOCOL as TUNER_KIND
 from matplotlib.figure import Figure
-
-from infra.errors import InputError
-from reports import figures
-from reports.render import Block, Bullets, Heading, Image, Paragraph, Table, cell, to_markdown
-from reports.representation import PROTOCOL as REPRESENTATION_KIND
-from reports.tuners import PROTOCOL as TUNER_KIND
 
 #: The paper's Table II (swing extension, one simulated subject): representation →
 #: (ΔBE % by its eq. 18, iterations to convergence).

@@ -20,10 +20,9 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-
-from infra import jsontext
-from infra import study_folder as contract
-from infra.errors import InputError
+from kneestudy.infra import jsontext
+from kneestudy.infra import study_folder as contract
+from kneestudy.infra.errors import InputError
 
 #: The protocol kinds a report knows.
 KINDS: tuple[str, ...] = contract.KINDS

@@ -15,14 +15,13 @@ from collections.abc import Callable
 import numpy as np
 import pandas as pd
 import scipy.stats
+from kneestudy.reports import figures
+from kneestudy.reports.populations import OUTCOME, complete_subjects, subject_means
+from kneestudy.reports.render import Heading
+from kneestudy.reports.results import AnalysisResult, Estimate
+from kneestudy.reports.study import Study
+from kneestudy.reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
 from statsmodels.duration.survfunc import SurvfuncRight, survdiff
-
-from reports import figures
-from reports.populations import OUTCOME, complete_subjects, subject_means
-from reports.render import Heading
-from reports.results import AnalysisResult, Estimate
-from reports.study import Study
-from reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
 
 PROTOCOL = "pretrained_vs_scratch"
 #: The compared inits: ``TREATMENT - REFERENCE``.

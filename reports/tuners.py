@@ -39,23 +39,22 @@ import numpy as np
 import pandas as pd
 import scipy.stats
 import statsmodels.formula.api as smf
-from statsmodels.stats.multitest import multipletests
-
-from reports import figures
-from reports.mixed import fit_problems, problem_note
-from reports.populations import OUTCOME, mean_t_interval
-from reports.render import Heading, Paragraph
-from reports.results import (
+from kneestudy.reports import figures
+from kneestudy.reports.mixed import fit_problems, problem_note
+from kneestudy.reports.populations import OUTCOME, mean_t_interval
+from kneestudy.reports.render import Heading, Paragraph
+from kneestudy.reports.results import (
     NOT_ESTIMABLE_ERRORS,
     AnalysisResult,
     Estimate,
     fit_warnings,
     not_estimable,
 )
-from reports.safety import fall_rate_ratio
-from reports.study import Study
-from reports.survival import KM_MEDIAN_METHOD, km_median, km_table
-from reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
+from kneestudy.reports.safety import fall_rate_ratio
+from kneestudy.reports.study import Study
+from kneestudy.reports.survival import KM_MEDIAN_METHOD, km_median, km_table
+from kneestudy.reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
+from statsmodels.stats.multitest import multipletests
 
 PROTOCOL = "tuner_comparison"
 ALPHA = 0.05

@@ -33,15 +33,14 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
-
-from infra import study_folder as contract
-from infra.knee_responses import RESPONSE_COLUMNS, RESPONSE_DIRECTIONS_FILE
-from reports import validation_figures
-from reports.populations import mean_t_interval
-from reports.render import Bullets, Heading, Paragraph
-from reports.results import AnalysisResult, Estimate
-from reports.study import Study, read_table
-from reports.writer import ReportKind, ReportWriter
+from kneestudy.infra import study_folder as contract
+from kneestudy.infra.knee_responses import RESPONSE_COLUMNS, RESPONSE_DIRECTIONS_FILE
+from kneestudy.reports import validation_figures
+from kneestudy.reports.populations import mean_t_interval
+from kneestudy.reports.render import Bullets, Heading, Paragraph
+from kneestudy.reports.results import AnalysisResult, Estimate
+from kneestudy.reports.study import Study, read_table
+from kneestudy.reports.writer import ReportKind, ReportWriter
 
 PROTOCOL = "walker_validation"
 NOMINAL = "nominal"

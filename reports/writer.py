@@ -14,14 +14,13 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import pandas as pd
+from kneestudy.reports import figures
+from kneestudy.reports.render import Block, Bullets, Image, Table, cell
+from kneestudy.reports.results import AnalysisResult, estimates_frame, format_p
 from matplotlib.axes import Axes
 
-from reports import figures
-from reports.render import Block, Bullets, Image, Table, cell
-from reports.results import AnalysisResult, estimates_frame, format_p
-
 if TYPE_CHECKING:
-    from reports.study import Study
+    from kneestudy.reports.study import Study
 
 #: ``section(study, writer, rows, *, seed, key=None)``: add a kind's results section and
 #: return its analyses; ``rows`` are the outcome sessions of the test subjects, ``key`` the

@@ -30,6 +30,8 @@ SKIPPED = {"build", "dist", "node_modules"}
 #: fails on any other offence and on an entry that no longer occurs, so the list stays true.
 KNOWN_PRIVATE_IMPORTS: dict[tuple[str, str], str] = {}
 
+#: The packages that install under ``kneestudy.`` (``gait/`` is ``kneestudy.gait``).
+LAYERS = ("infra", "cohort", "gait", "learning", "protocols", "reports")
 #: What the infrastructure leaf may import besides the standard library.
 LEAF = "infra"
 LEAF_ALLOWED = {"yaml", LEAF}
@@ -70,6 +72,15 @@ def owner_of(path: Path, packages: set[str], root: Path = ROOT) -> str:
     return parts[0]
 
 
+def layer_parts(dotted: str) -> list[str]:
+    """A module's dotted name from its layer down: ``kneestudy.gait.walker`` → ``["gait",
+    "walker"]``, ``kneestudy.cli`` → ``["kneestudy", "cli"]``; other names split as they are."""
+    parts = dotted.split(".")
+    if parts[0] == "kneestudy" and len(parts) > 1 and parts[1] in LAYERS:
+        return parts[1:]
+    return parts
+
+
 def _is_private(name: str) -> bool:
     return name.startswith("_") and not (name.startswith("__") and name.endswith("__"))
 
@@ -103,14 +114,16 @@ def private_imports(source: str, *, owner: str, packages: set[str]) -> list[str]
     for node in ast.walk(tree):
         if isinstance(node, ast.Import):
             for alias in node.names:
-                parts = alias.name.split(".")
+                parts = layer_parts(alias.name)
                 if parts[0] not in packages or parts[0] == owner:
                     continue
                 if any(_is_private(part) for part in parts):
                     offences.append((node.lineno, f"import {alias.name}"))
                 foreign.add(alias.asname or parts[0])
         elif isinstance(node, ast.ImportFrom) and node.level == 0 and node.module:
-            parts = node.module.split(".")
+            parts = layer_parts(node.module)
+            if node.module == "kneestudy" and any(alias.name in LAYERS for alias in node.names):
+                parts = [node.names[0].name]  # ``from kneestudy import gait``: the layer itself
             if parts[0] not in packages or parts[0] == owner:
                 continue
             for alias in node.names:
@@ -150,7 +163,7 @@ def leaf_imports(source: str, *, packages: set[str]) -> list[str]:
         else:
             continue
         for name in names:
-            top = name.split(".")[0]
+            top = layer_parts(name)[0]
             project = top in packages and top != LEAF
             if project or not (top in LEAF_ALLOWED or top in sys.stdlib_module_names):
                 offences.append(f"line {node.lineno}: {name}")
@@ -193,11 +206,14 @@ def test_the_leaf_imports_nothing_of_the_project():
 
 
 def test_importing_the_leaf_loads_no_other_package():
-    modules = sorted(f"{LEAF}.{path.stem}" for path in (ROOT / LEAF).glob("[!_]*.py"))
+    """The namespace package ``kneestudy`` itself is imported with any of its layers (its
+    ``__init__`` registers the Gymnasium ids from the leaf); no other module of it is."""
+    modules = sorted(f"kneestudy.{LEAF}.{path.stem}" for path in (ROOT / LEAF).glob("[!_]*.py"))
     others = sorted(project_packages() - {LEAF})
     code = (
         f"import sys; import {', '.join(modules)}; "
-        f"print(sorted({{m.split('.')[0] for m in sys.modules}} & set({others!r})))"
+        "print(sorted({(m.split('.') + [''])[1] if m.startswith('kneestudy.') else m "
+        f"for m in sys.modules if m != 'kneestudy'}} & set({others!r})))"
     )
     out = subprocess.run(
         [sys.executable, "-c", code], capture_output=True, text=True, check=True, cwd=ROOT
@@ -265,9 +281,11 @@ def test_owner_of_a_test_is_the_package_it_mirrors():
 
 
 def module_name(path: Path, root: Path = ROOT) -> str:
-    """``gait/walker.py`` → ``gait.walker``; ``gait/__init__.py`` → ``gait``."""
+    """The name a file imports as: ``gait/walker.py`` → ``kneestudy.gait.walker``,
+    ``gait/__init__.py`` → ``kneestudy.gait``, ``kneestudy/cli.py`` → ``kneestudy.cli``."""
     parts = path.relative_to(root).with_suffix("").parts
-    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+    parts = parts[:-1] if parts[-1] == "__init__" else parts
+    return ".".join(("kneestudy", *parts) if parts[0] in LAYERS else parts)
 
 
 def imported_modules(source: str, modules: set[str]) -> dict[str, int]:
@@ -336,9 +354,9 @@ def test_every_package_imports_only_the_layers_below_it():
     assert set(MAY_IMPORT) == project_packages() - {"tests"}
     offences = []
     for module, imports in import_graph().items():
-        owner = module.split(".")[0]
+        owner = layer_parts(module)[0]
         for imported, line in imports.items():
-            top = imported.split(".")[0]
+            top = layer_parts(imported)[0]
             if top != owner and top not in MAY_IMPORT[owner]:
                 offences.append(f"{module} line {line}: imports {imported}")
     assert offences == []
@@ -346,7 +364,7 @@ def test_every_package_imports_only_the_layers_below_it():
 
 def test_no_project_modules_import_each_other_in_a_cycle():
     graph = import_graph()
-    assert "gait.walker" in graph and "gait.prosthesis" in graph["gait.walker"]
+    assert "kneestudy.gait.prosthesis" in graph["kneestudy.gait.walker"]
     assert import_cycles(graph) == []
 
 

@@ -6,8 +6,8 @@ import argparse
 from collections.abc import Callable
 from pathlib import Path
 
-from cohort import CohortSpec, generate
-from infra.errors import InputError
+from kneestudy.cohort import CohortSpec, generate
+from kneestudy.infra.errors import InputError
 
 #: Output formats by file suffix.
 _WRITERS = {".csv": "to_csv", ".yaml": "to_yaml", ".yml": "to_yaml"}

@@ -7,8 +7,8 @@ import math
 import os
 from pathlib import Path
 
-from infra.errors import InputError
 from kneestudy import checks
+from kneestudy.infra.errors import InputError
 
 #: Numbers of subjects simulated when ``--n`` is not given.
 DEFAULT_N = "4,8,12,16,24"
@@ -146,14 +146,14 @@ def run(args: argparse.Namespace) -> int:
     # Deferred: statsmodels, pandas and matplotlib load slowly.
     from kneestudy import jsonout
     from kneestudy.progress import ProgressDisplay
-    from reports import figures, power_figures
-    from reports.blinding import ARMS, CODES, LOG_FILE, check_open, read_allocation_key
-    from reports.crossover import DEFAULT_MCID_DEG
-    from reports.populations import outcome_sessions
-    from reports.power import simulate_power
-    from reports.report import REPORT_FOLDER
-    from reports.study import load_study, read_manifest
-    from reports.writer import with_arm
+    from kneestudy.reports import figures, power_figures
+    from kneestudy.reports.blinding import ARMS, CODES, LOG_FILE, check_open, read_allocation_key
+    from kneestudy.reports.crossover import DEFAULT_MCID_DEG
+    from kneestudy.reports.populations import outcome_sessions
+    from kneestudy.reports.power import simulate_power
+    from kneestudy.reports.report import REPORT_FOLDER
+    from kneestudy.reports.study import load_study, read_manifest
+    from kneestudy.reports.writer import with_arm
 
     # A pilot is only what its run wrote: its open tables are checked as a report checks them.
     check_open(Path(args.study), read_manifest(args.study))

@@ -73,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
             ``open_sha256`` (unless ``--accept-modified``, and always with ``--unblind``) or,
             with ``--unblind``, a missing or altered key or sealed file.
     """
-    from reports import write_report  # deferred: statsmodels and matplotlib load slowly
+    from kneestudy.reports import write_report  # deferred: statsmodels and matplotlib load slowly
 
     html = write_report(
         args.study,

@@ -5,8 +5,8 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from infra.errors import InputError
 from kneestudy.commands.run import positive_int, run_with_progress, write_study_report
+from kneestudy.infra.errors import InputError
 
 #: The page's file name in ``--out`` unless ``--page`` says otherwise.
 PAGE = "reproduction.md"
@@ -14,7 +14,7 @@ PAGE = "reproduction.md"
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add the ``reproduce`` subcommand."""
-    from protocols.reproduction import REPRODUCTION_SET
+    from kneestudy.protocols.reproduction import REPRODUCTION_SET
 
     studies = ", ".join(f"{s.folder}/ ({s.protocol})" for s in REPRODUCTION_SET)
     parser = subparsers.add_parser(
@@ -58,9 +58,9 @@ def run(args: argparse.Namespace) -> int:
     Raises:
         InputError: a bad ``--out`` or ``--page``, before any walking.
     """
-    from protocols.reproduction import REPRODUCTION_SET
-    from protocols.validation import load_protocol
-    from reports.reproduction import Setting, write_page
+    from kneestudy.protocols.reproduction import REPRODUCTION_SET
+    from kneestudy.protocols.validation import load_protocol
+    from kneestudy.reports.reproduction import Setting, write_page
 
     out: Path = args.out
     page: Path = args.page or out / PAGE

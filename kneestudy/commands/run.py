@@ -7,13 +7,13 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from infra.errors import InputError
+from kneestudy.infra.errors import InputError
 from kneestudy.progress import ProgressDisplay, format_duration
 
 if TYPE_CHECKING:
-    from protocols.executors import TlsFiles
-    from protocols.runner import StudyResult
-    from protocols.validation import LoadedProtocol
+    from kneestudy.protocols.executors import TlsFiles
+    from kneestudy.protocols.runner import StudyResult
+    from kneestudy.protocols.validation import LoadedProtocol
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -94,7 +94,7 @@ def run(args: argparse.Namespace) -> int:
     Raises:
         InputError: an invalid protocol, study folder or executor option.
     """
-    from protocols.validation import load_protocol
+    from kneestudy.protocols.validation import load_protocol
 
     executor = args.executor or ("dask" if args.scheduler else "process")
     if args.scheduler and executor != "dask":
@@ -102,7 +102,7 @@ def run(args: argparse.Namespace) -> int:
     tls = _tls_files(args)
     secret = args.allocation_secret
     if secret is not None:
-        from protocols.design import check_allocation_secret
+        from kneestudy.protocols.design import check_allocation_secret
 
         secret = check_allocation_secret(secret)
     loaded = load_protocol(args.protocol)
@@ -147,7 +147,7 @@ def run_with_progress(
         What the run did, or ``None`` after one error line on stderr when a job failed (the
         finished jobs are kept for a resume).
     """
-    from protocols.runner import StudyError, run_study
+    from kneestudy.protocols.runner import StudyError, run_study
 
     display = ProgressDisplay()
     try:
@@ -172,7 +172,7 @@ def _tls_files(args: argparse.Namespace) -> TlsFiles | None:
         raise InputError("is needed with --tls-cert and --tls-key", field="--tls-ca-file")
     if args.tls_cert is None:
         raise InputError("is needed with --tls-ca-file", field="--tls-cert")
-    from protocols.executors import TlsFiles
+    from kneestudy.protocols.executors import TlsFiles
 
     return TlsFiles(args.tls_ca_file, args.tls_cert, args.tls_key)
 
@@ -198,7 +198,7 @@ def write_study_report(out: Path) -> int:
     one line (exit 1) and can be redone with ``kneestudy report DIR``.
     """
     try:
-        from reports import write_report  # type: ignore[attr-defined]
+        from kneestudy.reports import write_report  # type: ignore[attr-defined]
     except ImportError:
         print(f"(no report: the reports package has no write_report yet; the data are in {out})")
         return 0

@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from infra.errors import InputError
 from kneestudy import checks, jsonout
 from kneestudy.commands.walk import add_subject_options, resolve_subject
+from kneestudy.infra.errors import InputError
 from kneestudy.progress import ProgressDisplay
 
 #: Evaluation strides per controller (naive and learned) by default.
@@ -107,7 +107,7 @@ def parse_phases(text: str) -> tuple[str, ...]:
     Raises:
         InputError: an empty, unknown or repeated phase (field ``--phases``).
     """
-    from learning.actions import check_phases
+    from kneestudy.learning.actions import check_phases
 
     try:
         return check_phases([name.strip() for name in text.split(",")])
@@ -125,7 +125,7 @@ def _check_arguments(args: argparse.Namespace) -> None:
     checks.stride_count(args.eval_strides, "--eval-strides")
     checks.non_negative(args.day, "--day")
     if args.ceiling_strides not in (None, 0):
-        from learning.ceiling import minimum_budget_strides
+        from kneestudy.learning.ceiling import minimum_budget_strides
 
         least = minimum_budget_strides(parse_phases(args.phases))
         if args.ceiling_strides < least:
@@ -150,7 +150,7 @@ def _summary(log: Sequence[Mapping[str, Any]]) -> tuple[float, int, float, np.nd
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``kneestudy train``."""
-    from learning.threads import single_blas_thread
+    from kneestudy.learning.threads import single_blas_thread
 
     _check_arguments(args)
     with single_blas_thread():
@@ -168,10 +168,10 @@ def _policy_spread(log: Sequence[Mapping[str, Any]]) -> tuple[list[float], float
 def _run(args: argparse.Namespace) -> int:
     from functools import partial
 
-    from gait import Walker, WalkerError
-    from learning.agent import DEFAULT_SAFETY, HarmonicQAgent
-    from learning.seeds import seed_word
-    from learning.session import Batch, train_and_evaluate
+    from kneestudy.gait import Walker, WalkerError
+    from kneestudy.learning.agent import DEFAULT_SAFETY, HarmonicQAgent
+    from kneestudy.learning.seeds import seed_word
+    from kneestudy.learning.session import Batch, train_and_evaluate
 
     phases = parse_phases(args.phases)
     subject = resolve_subject(args)
@@ -294,8 +294,8 @@ def _ceiling(
     better than naive; its 95 % CI resamples the strides jointly (``learning.gain_fraction``).
     NaN when the best fixed setting is no better than naive.
     """
-    from gait import Walker
-    from learning.ceiling import best_fixed, gain_fraction, walk_setting
+    from kneestudy.gait import Walker
+    from kneestudy.learning.ceiling import best_fixed, gain_fraction, walk_setting
 
     if args.ceiling_strides == 0:
         return {
@@ -304,7 +304,7 @@ def _ceiling(
             "gain_fraction_ci": None,
             "best_fixed": None,
         }
-    from learning.seeds import seed_word
+    from kneestudy.learning.seeds import seed_word
 
     display = ProgressDisplay()
 
@@ -370,7 +370,7 @@ def _plot(
 ) -> None:
     from matplotlib.figure import Figure
 
-    from learning.plotting import plot_bellman_error, plot_knee_curves
+    from kneestudy.learning.plotting import plot_bellman_error, plot_knee_curves
 
     figure = Figure(figsize=(11.0, 4.2), layout="constrained")
     be_ax, knee_ax = figure.subplots(1, 2)

@@ -30,8 +30,8 @@ def run(args: argparse.Namespace) -> int:
     Raises:
         InputError: the protocol is invalid.
     """
-    from protocols.design import expand
-    from protocols.validation import load_protocol
+    from kneestudy.protocols.design import expand
+    from kneestudy.protocols.validation import load_protocol
 
     print(expand(load_protocol(args.protocol)).describe())
     return 0

@@ -8,8 +8,8 @@ import time
 from pathlib import Path
 from typing import Any
 
-from infra.errors import InputError
 from kneestudy import checks, jsonout
+from kneestudy.infra.errors import InputError
 
 
 def add_subject_options(parser: argparse.ArgumentParser) -> None:
@@ -28,7 +28,7 @@ def add_subject_options(parser: argparse.ArgumentParser) -> None:
 
 def resolve_subject(args: argparse.Namespace) -> Any:
     """The ``cohort.Subject`` the options name (``InputError`` if they conflict or miss)."""
-    from cohort import Cohort, Subject
+    from kneestudy.cohort import Cohort, Subject
 
     nominal = any(v is not None for v in (args.height, args.mass, args.sex))
     if args.cohort or args.subject:
@@ -84,8 +84,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Handler of ``kneestudy walk``."""
-    from gait import Walker, WalkerError, build_spec
-    from gait.metrics import summarise
+    from kneestudy.gait import Walker, WalkerError, build_spec
+    from kneestudy.gait.metrics import summarise
 
     checks.stride_count(args.strides, "--strides")
     checks.non_negative(args.seed, "--seed")
@@ -109,7 +109,7 @@ def run(args: argparse.Namespace) -> int:
     records = _walk_with_progress(walker, args.strides)
     summary = summarise(records, elapsed_s=time.perf_counter() - started)
     if args.plot:
-        from gait.plotting import plot_walk, walk_title
+        from kneestudy.gait.plotting import plot_walk, walk_title
 
         plot_walk(records, args.plot, title=walk_title(subject, args.strides), summary=summary)
     summary = {"subject_id": subject.subject_id, **summary}

@@ -10,7 +10,7 @@ stable-baselines3 algorithm on the stride env; the ``sb3`` extra).
 
 from __future__ import annotations
 
-from learning.tuners.base import (
+from kneestudy.learning.tuners.base import (
     FALL_SCORE_DEG,
     ITERATION_LOG_KEYS,
     STRIDE_LOG_KEYS,
@@ -21,7 +21,7 @@ from learning.tuners.base import (
     TunerDiagnostics,
     is_tuner_class,
 )
-from learning.tuners.registry import (
+from kneestudy.learning.tuners.registry import (
     BUILTIN_TUNERS,
     CONTEXT_PARAMETERS,
     TunerContext,

@@ -40,16 +40,15 @@ from pathlib import Path
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
+from kneestudy.gait.prosthesis import KneeImpedance
+from kneestudy.gait.targets import normative_knee_deg
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.actions import ActionScaling, check_phases
+from kneestudy.learning.parameters import set_checked_params
+from kneestudy.learning.representation import StrideRepresentation, check_target
+from kneestudy.learning.strides import FALL_COST, walk_stride, warm_up
+from kneestudy.learning.threads import single_blas_thread
 from numpy.typing import ArrayLike, NDArray
-
-from gait.prosthesis import KneeImpedance
-from gait.targets import normative_knee_deg
-from infra.errors import InputError
-from learning.actions import ActionScaling, check_phases
-from learning.parameters import set_checked_params
-from learning.representation import StrideRepresentation, check_target
-from learning.strides import FALL_COST, walk_stride, warm_up
-from learning.threads import single_blas_thread
 
 __all__ = [
     "FALL_SCORE_DEG",

@@ -25,9 +25,8 @@ import warnings
 from typing import Any
 
 import numpy as np
-
-from infra.errors import InputError
-from learning.tuners.base import AskTellTuner, FloatArray, SettingResult
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.tuners.base import AskTellTuner, FloatArray, SettingResult
 
 __all__ = ["BayesOptTuner"]
 

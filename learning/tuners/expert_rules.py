@@ -32,9 +32,8 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
-
-from infra.errors import InputError
-from learning.tuners.base import AskTellTuner, FloatArray, SettingResult
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.tuners.base import AskTellTuner, FloatArray, SettingResult
 
 __all__ = ["RULES", "ExpertRulesTuner"]
 

@@ -12,10 +12,10 @@ from __future__ import annotations
 from collections.abc import Callable
 from typing import Any
 
-from infra.errors import InputError
-from learning.actions import check_phases
-from learning.ceiling import BestFixed, best_fixed, minimum_budget_strides
-from learning.tuners.base import AskTellTuner, FloatArray, SettingResult, StrideWalker
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.actions import check_phases
+from kneestudy.learning.ceiling import BestFixed, best_fixed, minimum_budget_strides
+from kneestudy.learning.tuners.base import AskTellTuner, FloatArray, SettingResult, StrideWalker
 
 __all__ = ["BestFixedTuner"]
 

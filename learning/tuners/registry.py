@@ -24,10 +24,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.tuners.base import TUNER_METHODS, is_tuner_class
 from numpy.typing import ArrayLike
-
-from infra.errors import InputError
-from learning.tuners.base import TUNER_METHODS, is_tuner_class
 
 __all__ = [
     "BUILTIN_TUNERS",
@@ -41,14 +40,14 @@ __all__ = [
 
 #: Registered tuners: name -> entry point (imported on first use).
 BUILTIN_TUNERS: Mapping[str, str] = {
-    "harmonic_q": "learning.agent:HarmonicQAgent",
-    "naive": "learning.tuners.simple:NaiveTuner",
-    "fixed": "learning.tuners.simple:FixedTuner",
-    "best_fixed": "learning.tuners.oracle:BestFixedTuner",
-    "cmaes": "learning.tuners.cmaes:CMAESTuner",
-    "bayesopt": "learning.tuners.bayesopt:BayesOptTuner",
-    "expert_rules": "learning.tuners.expert_rules:ExpertRulesTuner",
-    "sb3": "learning.tuners.sb3:SB3Tuner",
+    "harmonic_q": "kneestudy.learning.agent:HarmonicQAgent",
+    "naive": "kneestudy.learning.tuners.simple:NaiveTuner",
+    "fixed": "kneestudy.learning.tuners.simple:FixedTuner",
+    "best_fixed": "kneestudy.learning.tuners.oracle:BestFixedTuner",
+    "cmaes": "kneestudy.learning.tuners.cmaes:CMAESTuner",
+    "bayesopt": "kneestudy.learning.tuners.bayesopt:BayesOptTuner",
+    "expert_rules": "kneestudy.learning.tuners.expert_rules:ExpertRulesTuner",
+    "sb3": "kneestudy.learning.tuners.sb3:SB3Tuner",
 }
 
 #: Keyword arguments the job sets from the protocol (a tuner's ``params`` may not).
@@ -194,7 +193,7 @@ def resolve_tuner(
 
 
 def _is_harmonic_q(cls: type) -> bool:
-    from learning.agent import HarmonicQAgent
+    from kneestudy.learning.agent import HarmonicQAgent
 
     return issubclass(cls, HarmonicQAgent)
 

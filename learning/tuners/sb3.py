@@ -26,18 +26,17 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
-
-from gait.targets import normative_knee_deg
-from infra.errors import InputError
-from learning.actions import check_phases
-from learning.representation import check_target
-from learning.tuners.base import (
+from kneestudy.gait.targets import normative_knee_deg
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.actions import check_phases
+from kneestudy.learning.representation import check_target
+from kneestudy.learning.tuners.base import (
     StrideWalker,
     TunerDiagnostics,
     check_common_params,
     set_checked_params,
 )
+from numpy.typing import ArrayLike
 
 __all__ = ["ALGORITHMS", "SB3Tuner"]
 
@@ -189,7 +188,7 @@ class SB3Tuner:
         return int(child.generate_state(1, dtype=np.uint32)[0] >> 1)
 
     def _make_env(self, walker: StrideWalker) -> Any:
-        from learning.env import KneeStrideEnv
+        from kneestudy.learning.env import KneeStrideEnv
 
         return KneeStrideEnv(
             getattr(walker, "subject", None),
@@ -297,8 +296,8 @@ class SB3Tuner:
         Walked like every tuner's evaluation: the walker as given (its own noise stream), a
         naive warm-up of :data:`EVAL_WARMUP_STRIDES` first and after a fall.
         """
-        from learning.actions import ActionScaling
-        from learning.strides import FALL_COST, walk_stride, warm_up
+        from kneestudy.learning.actions import ActionScaling
+        from kneestudy.learning.strides import FALL_COST, walk_stride, warm_up
 
         self._fit_params()
         env = self._make_env(walker)  # its action mapping and representation only

@@ -6,11 +6,10 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.actions import check_phases
+from kneestudy.learning.tuners.base import AskTellTuner, FloatArray, SettingResult
 from numpy.typing import ArrayLike
-
-from infra.errors import InputError
-from learning.actions import check_phases
-from learning.tuners.base import AskTellTuner, FloatArray, SettingResult
 
 __all__ = ["FixedTuner", "NaiveTuner"]
 

@@ -11,8 +11,8 @@ from __future__ import annotations
 from collections.abc import Mapping
 from types import MappingProxyType
 
-from infra import study_folder as contract
-from protocols.kinds import (
+from kneestudy.infra import study_folder as contract
+from kneestudy.protocols.kinds import (
     blinded_crossover,
     pretrained_vs_scratch,
     representation_comparison,
@@ -20,7 +20,7 @@ from protocols.kinds import (
     tuner_comparison,
     walker_validation,
 )
-from protocols.kinds.base import (
+from kneestudy.protocols.kinds.base import (
     Allocation,
     CohortSize,
     Draft,
@@ -32,7 +32,7 @@ from protocols.kinds.base import (
     require_whole_batches,
     require_window,
 )
-from protocols.sessions import JobFunction
+from kneestudy.protocols.sessions import JobFunction
 
 __all__ = [
     "KINDS",

@@ -14,12 +14,11 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
-from infra import study_folder as contract
-from infra.errors import InputError
-from protocols.plan import Job, Role, RunSettings, SubjectPlan
-from protocols.schema import StudyProtocol
-from protocols.sessions import JobFunction
+from kneestudy.infra import study_folder as contract
+from kneestudy.infra.errors import InputError
+from kneestudy.protocols.plan import Job, Role, RunSettings, SubjectPlan
+from kneestudy.protocols.schema import StudyProtocol
+from kneestudy.protocols.sessions import JobFunction
 
 #: ``fail(message, field_path)``: the ``InputError`` about a field path, located at its line in
 #: the protocol file, for the caller to raise (``raise fail("must be ...", "protocol.days")``).

@@ -15,12 +15,11 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-
-from gait import WalkerError
-from infra.crossover import primary_groups
-from infra.errors import InputError
-from learning.representation import state_width
-from protocols.kinds.base import (
+from kneestudy.gait import WalkerError
+from kneestudy.infra.crossover import primary_groups
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.representation import state_width
+from kneestudy.protocols.kinds.base import (
     Allocation,
     Draft,
     Fail,
@@ -28,7 +27,7 @@ from protocols.kinds.base import (
     require_whole_batches,
     require_window,
 )
-from protocols.plan import (
+from kneestudy.protocols.plan import (
     AGENT,
     RANDOMISATION,
     Job,
@@ -37,10 +36,16 @@ from protocols.plan import (
     child_rng,
     child_seed,
 )
-from protocols.results import identified, job_result, learning_curve_rows, session_row, target_rows
-from protocols.schema import MAX_DAYS, MAX_STRIDES, StudyProtocol, doc, require_int
-from protocols.session_log import SessionLog
-from protocols.sessions import (
+from kneestudy.protocols.results import (
+    identified,
+    job_result,
+    learning_curve_rows,
+    session_row,
+    target_rows,
+)
+from kneestudy.protocols.schema import MAX_DAYS, MAX_STRIDES, StudyProtocol, doc, require_int
+from kneestudy.protocols.session_log import SessionLog
+from kneestudy.protocols.sessions import (
     SubjectSessions,
     agent_target,
     make_tuner,

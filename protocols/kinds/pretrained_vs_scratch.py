@@ -15,13 +15,12 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-
-from gait import Walker, WalkerError
-from infra import study_folder as contract
-from infra.errors import InputError
-from infra.validators import require_positive
-from learning.representation import state_width
-from protocols.kinds.base import (
+from kneestudy.gait import Walker, WalkerError
+from kneestudy.infra import study_folder as contract
+from kneestudy.infra.errors import InputError
+from kneestudy.infra.validators import require_positive
+from kneestudy.learning.representation import state_width
+from kneestudy.protocols.kinds.base import (
     Allocation,
     CohortSize,
     Draft,
@@ -32,8 +31,8 @@ from protocols.kinds.base import (
     require_whole_batches,
     require_window,
 )
-from protocols.outcomes import convergence
-from protocols.plan import (
+from kneestudy.protocols.outcomes import convergence
+from kneestudy.protocols.plan import (
     AGENT,
     RANDOMISATION,
     Job,
@@ -43,10 +42,10 @@ from protocols.plan import (
     child_rng,
     child_seed,
 )
-from protocols.results import job_result, session_row, target_rows, trained_session_result
-from protocols.schema import MAX_STRIDES, MAX_SUBJECTS, StudyProtocol, doc, require_int
-from protocols.session_log import SessionLog
-from protocols.sessions import (
+from kneestudy.protocols.results import job_result, session_row, target_rows, trained_session_result
+from kneestudy.protocols.schema import MAX_STRIDES, MAX_SUBJECTS, StudyProtocol, doc, require_int
+from kneestudy.protocols.session_log import SessionLog
+from kneestudy.protocols.sessions import (
     SubjectSessions,
     agent_target,
     load_agent,

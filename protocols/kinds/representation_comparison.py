@@ -12,8 +12,8 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from learning.representation import state_width
-from protocols.kinds.base import (
+from kneestudy.learning.representation import state_width
+from kneestudy.protocols.kinds.base import (
     Draft,
     Fail,
     ProtocolKind,
@@ -21,9 +21,9 @@ from protocols.kinds.base import (
     require_whole_batches,
     require_window,
 )
-from protocols.plan import AGENT, Job, RunSettings, SubjectPlan, child_seed
-from protocols.results import session_row, trained_session_result
-from protocols.schema import (
+from kneestudy.protocols.plan import AGENT, Job, RunSettings, SubjectPlan, child_seed
+from kneestudy.protocols.results import session_row, trained_session_result
+from kneestudy.protocols.schema import (
     MAX_STRIDES,
     REPRESENTATIONS,
     StudyProtocol,
@@ -31,8 +31,8 @@ from protocols.schema import (
     require_int,
     require_items,
 )
-from protocols.session_log import SessionLog
-from protocols.sessions import (
+from kneestudy.protocols.session_log import SessionLog
+from kneestudy.protocols.sessions import (
     SubjectSessions,
     agent_target,
     make_agent,

@@ -19,13 +19,13 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from gait import WalkerError
-from infra.errors import InputError
-from learning.representation import state_width
-from learning.session import Checkpoint, train_at_checkpoints
-from protocols.kinds.base import Draft, Fail, ProtocolKind, require_whole_batches
-from protocols.plan import AGENT, Job, RunSettings, SubjectPlan, child_seed
-from protocols.results import (
+from kneestudy.gait import WalkerError
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.representation import state_width
+from kneestudy.learning.session import Checkpoint, train_at_checkpoints
+from kneestudy.protocols.kinds.base import Draft, Fail, ProtocolKind, require_whole_batches
+from kneestudy.protocols.plan import AGENT, Job, RunSettings, SubjectPlan, child_seed
+from kneestudy.protocols.results import (
     identified,
     job_result,
     learning_curve_rows,
@@ -33,9 +33,9 @@ from protocols.results import (
     session_row,
     target_rows,
 )
-from protocols.schema import MAX_STRIDES, StudyProtocol, doc, require_int
-from protocols.session_log import SessionLog
-from protocols.sessions import (
+from kneestudy.protocols.schema import MAX_STRIDES, StudyProtocol, doc, require_int
+from kneestudy.protocols.session_log import SessionLog
+from kneestudy.protocols.sessions import (
     SubjectSessions,
     agent_target,
     make_tuner,

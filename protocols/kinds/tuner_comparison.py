@@ -20,18 +20,18 @@ import string
 from dataclasses import dataclass, field
 from typing import Any, Literal
 
-from gait import Walker, WalkerError
-from infra.errors import InputError
-from learning.representation import state_width
-from learning.session import agent_call
-from protocols.kinds.base import (
+from kneestudy.gait import Walker, WalkerError
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.representation import state_width
+from kneestudy.learning.session import agent_call
+from kneestudy.protocols.kinds.base import (
     Allocation,
     Draft,
     Fail,
     ProtocolKind,
     require_whole_batches,
 )
-from protocols.plan import (
+from kneestudy.protocols.plan import (
     AGENT,
     RANDOMISATION,
     Job,
@@ -40,10 +40,10 @@ from protocols.plan import (
     child_rng,
     child_seed,
 )
-from protocols.results import session_row, trained_session_result
-from protocols.schema import MAX_STRIDES, StudyProtocol, TunerBlock, doc, require_int
-from protocols.session_log import SessionLog
-from protocols.sessions import (
+from kneestudy.protocols.results import session_row, trained_session_result
+from kneestudy.protocols.schema import MAX_STRIDES, StudyProtocol, TunerBlock, doc, require_int
+from kneestudy.protocols.session_log import SessionLog
+from kneestudy.protocols.sessions import (
     SubjectSessions,
     agent_target,
     make_tuner,

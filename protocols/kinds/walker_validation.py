@@ -26,29 +26,28 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
-
-from gait.cycle import CYCLE_POINTS
-from gait.model import TIMESTEP_S
-from gait.perturbation import FACTOR_RANGE, PARAMETERS, Perturbation
-from gait.references import (
+from kneestudy.gait.cycle import CYCLE_POINTS
+from kneestudy.gait.model import TIMESTEP_S
+from kneestudy.gait.perturbation import FACTOR_RANGE, PARAMETERS, Perturbation
+from kneestudy.gait.references import (
     ReferenceRange,
     reference_ranges,
     reference_rows,
 )
-from gait.stride_features import FEATURE_NAMES, stride_features
-from gait.targets import rolled_to_heel_strike
-from gait.walker import Walker, WalkerError, steps_per_tick
-from infra import study_folder as contract
-from infra.errors import InputError
-from learning.representation import state_width
-from protocols.kinds.base import (
+from kneestudy.gait.stride_features import FEATURE_NAMES, stride_features
+from kneestudy.gait.targets import rolled_to_heel_strike
+from kneestudy.gait.walker import Walker, WalkerError, steps_per_tick
+from kneestudy.infra import study_folder as contract
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.representation import state_width
+from kneestudy.protocols.kinds.base import (
     Draft,
     ExtraTable,
     Fail,
     ProtocolKind,
     require_window,
 )
-from protocols.kinds.walker_validation_plan import (
+from kneestudy.protocols.kinds.walker_validation_plan import (
     MAX_CONDITIONS,
     AcceptanceEntry,
     CredibilityPlan,
@@ -57,11 +56,11 @@ from protocols.kinds.walker_validation_plan import (
     acceptance_of,
     model_risk,
 )
-from protocols.plan import AGENT, Job, RunSettings, SubjectPlan, child_seed
-from protocols.results import job_result, not_walked_result, session_row, target_rows
-from protocols.schema import MAX_STRIDES, StudyProtocol, doc, require_int
-from protocols.session_log import SessionLog
-from protocols.sessions import parameter_phases, target_curve
+from kneestudy.protocols.plan import AGENT, Job, RunSettings, SubjectPlan, child_seed
+from kneestudy.protocols.results import job_result, not_walked_result, session_row, target_rows
+from kneestudy.protocols.schema import MAX_STRIDES, StudyProtocol, doc, require_int
+from kneestudy.protocols.session_log import SessionLog
+from kneestudy.protocols.sessions import parameter_phases, target_curve
 
 NAME = "walker_validation"
 #: The job results' keys of the kind's own tables.

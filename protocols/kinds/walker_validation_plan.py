@@ -14,18 +14,18 @@ import re
 from dataclasses import dataclass, field
 from typing import Literal
 
-from gait.knee_bounds import BOUNDS_REFERENCE_MASS_KG
-from gait.perturbation import FACTOR_RANGE, PARAMETERS
-from gait.prosthesis import KNEE_PARAMETER_BOUNDS, KneeImpedance, naive_knee_for_mass
-from gait.references import (
+from kneestudy.gait.knee_bounds import BOUNDS_REFERENCE_MASS_KG
+from kneestudy.gait.perturbation import FACTOR_RANGE, PARAMETERS
+from kneestudy.gait.prosthesis import KNEE_PARAMETER_BOUNDS, KneeImpedance, naive_knee_for_mass
+from kneestudy.gait.references import (
     ACCEPTANCE_RULES,
     POPULATIONS,
     REFERENCE_KINDS,
     ReferenceRange,
 )
-from gait.stride_features import FEATURE_NAMES
-from infra.errors import InputError
-from protocols.schema import doc
+from kneestudy.gait.stride_features import FEATURE_NAMES
+from kneestudy.infra.errors import InputError
+from kneestudy.protocols.schema import doc
 
 #: Most conditions (nominal, timesteps, perturbations, knee settings) one subject walks.
 MAX_CONDITIONS = 100

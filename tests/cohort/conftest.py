@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import pytest
-
-from cohort import Cohort, CohortSpec, generate
+from kneestudy.cohort import Cohort, CohortSpec, generate
 
 
 @pytest.fixture(scope="session")

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from cohort import CohortSpec
+from kneestudy.cohort import CohortSpec
 
 #: Inclusion criteria as wide as the plausible-body bounds: they exclude (almost) nobody, so
 #: the enrolled bodies follow the spec's distributions untruncated. Age criteria stay default.

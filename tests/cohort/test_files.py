@@ -6,9 +6,8 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-
-from cohort import Cohort, CohortSpec, InputError, Subject, generate
-from cohort.subject import SUBJECT_FIELDS
+from kneestudy.cohort import Cohort, CohortSpec, InputError, Subject, generate
+from kneestudy.cohort.subject import SUBJECT_FIELDS
 
 RESULTS = Path(__file__).parent / "results"
 

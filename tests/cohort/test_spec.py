@@ -8,14 +8,13 @@ import math
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from scipy import stats
-
-from cohort import CohortSpec, InputError
-from cohort.distributions import (
+from kneestudy.cohort import CohortSpec, InputError
+from kneestudy.cohort.distributions import (
     lognormal_correlation,
     lognormal_log_correlation,
     lognormal_log_params,
 )
+from scipy import stats
 
 
 def write(tmp_path, text: str, name: str = "spec.yaml"):
@@ -234,8 +233,8 @@ def test_any_malformed_spec_gives_an_input_error_never_another_exception(path, v
 
 
 def test_every_inclusion_criterion_has_its_words():
-    from cohort.spec import CRITERIA
-    from infra.criteria import CRITERION_LABELS
+    from kneestudy.cohort.spec import CRITERIA
+    from kneestudy.infra.criteria import CRITERION_LABELS
 
     assert tuple(CRITERION_LABELS) == CRITERIA
 

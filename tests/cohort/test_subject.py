@@ -5,9 +5,8 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
-
-from cohort import CohortSpec, InputError, SegmentParameters, Subject
-from cohort.subject import SEGMENTS
+from kneestudy.cohort import CohortSpec, InputError, SegmentParameters, Subject
+from kneestudy.cohort.subject import SEGMENTS
 
 
 def test_from_anthropometry_uses_winter_fractions_and_spec_means():

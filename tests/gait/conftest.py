@@ -7,9 +7,8 @@ from typing import Any
 
 import mujoco
 import pytest
-
-from cohort import Subject
-from gait import build_spec
+from kneestudy.cohort import Subject
+from kneestudy.gait import build_spec
 
 #: The class itself, for the stand-in that ``build_model_with_extras_ahead`` puts in its place.
 _MJSPEC = mujoco.MjSpec

@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from cohort import CohortSpec, Subject, generate
-from gait import Walker
-from gait.days import day_speed_offset_m_s, day_speed_z, subject_entropy
-from gait.perturbation import Perturbation
+from kneestudy.cohort import CohortSpec, Subject, generate
+from kneestudy.gait import Walker
+from kneestudy.gait.days import day_speed_offset_m_s, day_speed_z, subject_entropy
+from kneestudy.gait.perturbation import Perturbation
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,8 @@ from __future__ import annotations
 import math
 
 import pytest
-
-from gait import KNEE_PARAMETER_BOUNDS, PHASES
-from gait.knee_bounds import (
+from kneestudy.gait import KNEE_PARAMETER_BOUNDS, PHASES
+from kneestudy.gait.knee_bounds import (
     BASES,
     BOUNDS_REFERENCE_MASS_KG,
     PARAMETERS,
@@ -18,7 +17,7 @@ from gait.knee_bounds import (
     published_settings,
     sources,
 )
-from gait.prosthesis import naive_knee_for_mass, scaled_bounds
+from kneestudy.gait.prosthesis import naive_knee_for_mass, scaled_bounds
 
 
 def test_every_bound_has_a_basis_and_a_note() -> None:

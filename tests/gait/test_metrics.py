@@ -6,16 +6,15 @@ import math
 
 import numpy as np
 import pytest
-
-from gait import StrideRecord, Walker
-from gait.metrics import (
+from kneestudy.gait import StrideRecord, Walker
+from kneestudy.gait.metrics import (
     SCUFF_THRESHOLD_BW,
     contact_end_pct,
     double_support_pct,
     stance_peak,
     summarise,
 )
-from gait.targets import normative_knee_deg
+from kneestudy.gait.targets import normative_knee_deg
 
 CYCLE = np.arange(101)
 #: Knots (% of the cycle, body weights) of a synthetic double-hump GRF over a 60% stance:

@@ -5,10 +5,9 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
-
-from gait import build_model, build_spec
-from gait.body import body_parameters
-from gait.model import (
+from kneestudy.gait import build_model, build_spec
+from kneestudy.gait.body import body_parameters
+from kneestudy.gait.model import (
     COM_SENSOR,
     HAT_BODY,
     SIDES,

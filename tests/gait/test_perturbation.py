@@ -6,10 +6,9 @@ import math
 
 import numpy as np
 import pytest
-
-from gait import Walker
-from gait.model import FOOT_SOLREF, FOOT_SPHERES, SIDES, foot_sphere_name
-from gait.perturbation import PARAMETERS, Perturbation
+from kneestudy.gait import Walker
+from kneestudy.gait.model import FOOT_SOLREF, FOOT_SPHERES, SIDES, foot_sphere_name
+from kneestudy.gait.perturbation import PARAMETERS, Perturbation
 
 
 def _knees(walker: Walker, n: int) -> np.ndarray:

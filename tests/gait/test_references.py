@@ -7,15 +7,14 @@ import math
 import re
 
 import pytest
-
-from gait.references import (
+from kneestudy.gait.references import (
     ASSUMPTION_PREFIX,
     ReferenceRange,
     reference_kind,
     reference_ranges,
     reference_rows,
 )
-from gait.stride_features import FEATURE_NAMES
+from kneestudy.gait.stride_features import FEATURE_NAMES
 
 #: Words that name a population of able-bodied people or of prosthesis users in a source.
 ABLE_BODIED = re.compile(r"able-bodied", re.IGNORECASE)

@@ -6,17 +6,16 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
-
-from gait.prosthesis import PHASES
-from gait.responses import (
+from kneestudy.gait.prosthesis import PHASES
+from kneestudy.gait.responses import (
     BASES,
     PARAMETERS,
     RESPONSE_COLUMNS,
     ResponseDirection,
     knee_response_directions,
 )
-from gait.stride_features import FEATURE_NAMES
-from reports import validation
+from kneestudy.gait.stride_features import FEATURE_NAMES
+from kneestudy.reports import validation
 
 
 def test_every_shipped_direction_names_a_phase_parameter_feature_and_basis():

@@ -7,11 +7,10 @@ import math
 
 import numpy as np
 import pytest
-
-from gait import Walker
-from gait.metrics import knee_summary
-from gait.stride_features import FEATURE_NAMES, stride_features
-from infra.study_folder import GAIT_FEATURE_COLUMNS, names
+from kneestudy.gait import Walker
+from kneestudy.gait.metrics import knee_summary
+from kneestudy.gait.stride_features import FEATURE_NAMES, stride_features
+from kneestudy.infra.study_folder import GAIT_FEATURE_COLUMNS, names
 
 
 @pytest.fixture(scope="module")

@@ -6,9 +6,8 @@ from importlib import resources
 
 import numpy as np
 import pytest
-
-from gait import Walker
-from gait.targets import contralateral_knee_deg, normative_knee_deg, rolled_to_heel_strike
+from kneestudy.gait import Walker
+from kneestudy.gait.targets import contralateral_knee_deg, normative_knee_deg, rolled_to_heel_strike
 
 
 def test_normative_curve_has_winters_features():
@@ -21,7 +20,9 @@ def test_normative_curve_has_winters_features():
     assert knee.max() == pytest.approx(59.8, abs=0.3)
     # The spline reproduces the shipped 2% samples exactly.
     table = np.loadtxt(
-        resources.files("gait").joinpath("data/winter_knee.csv"), delimiter=",", skiprows=1
+        resources.files("kneestudy.gait").joinpath("data/winter_knee.csv"),
+        delimiter=",",
+        skiprows=1,
     )
     np.testing.assert_allclose(knee[2:100:2], table[1:-1, 1], atol=1e-9)
 

@@ -6,11 +6,10 @@ import math
 
 import numpy as np
 import pytest
-
-from gait import Walker
-from gait.metrics import knee_rmse_deg
-from gait.targets import rolled_to_heel_strike
-from gait.walker import steps_per_tick
+from kneestudy.gait import Walker
+from kneestudy.gait.metrics import knee_rmse_deg
+from kneestudy.gait.targets import rolled_to_heel_strike
+from kneestudy.gait.walker import steps_per_tick
 
 STRIDES = 60
 #: Convergence bounds when the 1 ms timestep is halved (same 200 Hz controller).

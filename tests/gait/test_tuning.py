@@ -6,11 +6,10 @@ import copy
 import math
 
 import pytest
-
-from gait import Walker
-from gait.controller import GaitParameters
-from gait.metrics import summarise
-from gait.tuning import (
+from kneestudy.gait import Walker
+from kneestudy.gait.controller import GaitParameters
+from kneestudy.gait.metrics import summarise
+from kneestudy.gait.tuning import (
     emphasis_cost,
     format_parameters,
     from_vector,

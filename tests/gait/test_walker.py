@@ -5,16 +5,15 @@ from __future__ import annotations
 import dataclasses
 import math
 
+import kneestudy.gait.walker as walker_module
 import numpy as np
 import pytest
-
-import gait.walker
-from cohort import CohortSpec, Subject, generate
-from gait import KneeImpedance, Walker, naive_knee, scaled_bounds
-from gait.controller import GaitParameters
-from gait.metrics import knee_summary, summarise
-from gait.prosthesis import PHASES
-from gait.targets import normative_knee_deg
+from kneestudy.cohort import CohortSpec, Subject, generate
+from kneestudy.gait import KneeImpedance, Walker, naive_knee, scaled_bounds
+from kneestudy.gait.controller import GaitParameters
+from kneestudy.gait.metrics import knee_summary, summarise
+from kneestudy.gait.prosthesis import PHASES
+from kneestudy.gait.targets import normative_knee_deg
 
 #: Latest stance-flexion peak that is still loading response, % of the cycle (Winter: the
 #: peak at 14%, the opposite toe-off at about 12%; we allow 25%).
@@ -388,7 +387,7 @@ def test_walker_follows_elements_added_ahead(
 ):
     """Elements added ahead of the walker's move every address; the walk stays the same."""
     plain = Walker(default_subject, seed=3).walk(3)
-    monkeypatch.setattr(gait.walker, "build_model", build_model_with_extras_ahead)
+    monkeypatch.setattr(walker_module, "build_model", build_model_with_extras_ahead)
     walker = Walker(default_subject, seed=3)
     assert walker.index.qpos["root_x"] > 0 and walker.index.sensor["com"] > 0
     extended = walker.walk(3)

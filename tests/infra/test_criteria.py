@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from infra.criteria import criterion_label, exclusion_reason
+from kneestudy.infra.criteria import criterion_label, exclusion_reason
 
 
 def test_exclusions_read_with_their_range_and_unit():

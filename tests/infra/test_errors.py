@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from infra.errors import FIELD_LIMIT, InputError, printable
+from kneestudy.infra.errors import FIELD_LIMIT, InputError, printable
 
 
 def test_control_characters_and_bidi_overrides_are_escaped():
@@ -26,7 +26,7 @@ def test_plain_text_is_unchanged():
 
 
 def test_several_errors_are_listed_one_line_each_in_line_order_and_capped():
-    from infra.errors import MAX_LISTED, CombinedInputError
+    from kneestudy.infra.errors import MAX_LISTED, CombinedInputError
 
     one = InputError("is wrong", source="p.yaml", line=9, field="b")
     assert CombinedInputError.of([one]) is one

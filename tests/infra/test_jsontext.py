@@ -6,8 +6,7 @@ import json
 import re
 
 import pytest
-
-from infra.jsontext import MAX_INT_DIGITS, MAX_NESTING, loads
+from kneestudy.infra.jsontext import MAX_INT_DIGITS, MAX_NESTING, loads
 
 
 def test_plain_json_reads_as_json_does():

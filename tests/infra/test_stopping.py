@@ -5,8 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
-
-from infra.stopping import apply_stop, check_days, stop_reason
+from kneestudy.infra.stopping import apply_stop, check_days, stop_reason
 
 KEY = {"A": "rl", "B": "naive"}
 

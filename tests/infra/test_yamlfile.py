@@ -5,9 +5,9 @@ from __future__ import annotations
 import re
 
 import pytest
+from kneestudy.infra.errors import InputError
+from kneestudy.infra.yamlfile import parse_yaml
 
-from infra.errors import InputError
-from infra.yamlfile import parse_yaml
 from kneestudy.cli import main
 from tests.budget import call_budget
 
@@ -76,7 +76,7 @@ def test_cohort_spec_with_a_nul_byte_exits_2_with_one_line(tmp_path, capsys):
 def test_only_regular_files_of_bounded_size_are_read(tmp_path):
     import os
 
-    from infra.yamlfile import MAX_FILE_BYTES, read_text
+    from kneestudy.infra.yamlfile import MAX_FILE_BYTES, read_text
 
     fifo = tmp_path / "fifo"
     os.mkfifo(fifo)

@@ -6,8 +6,8 @@ import subprocess
 import sys
 
 import pytest
+from kneestudy.cohort import Cohort, CohortSpec, generate
 
-from cohort import Cohort, CohortSpec, generate
 from kneestudy.cli import main
 
 

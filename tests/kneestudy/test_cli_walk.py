@@ -6,8 +6,8 @@ import json
 
 import mujoco
 import pytest
+from kneestudy.cohort import CohortSpec, generate
 
-from cohort import CohortSpec, generate
 from kneestudy.cli import main
 
 JSON_KEYS = {
@@ -89,9 +89,9 @@ def test_unknown_subject_is_named(tmp_path, capsys):
 
 def test_walking_in_pieces_for_the_progress_line_walks_the_same_strides():
     import numpy as np
+    from kneestudy.cohort import Subject
+    from kneestudy.gait import Walker
 
-    from cohort import Subject
-    from gait import Walker
     from kneestudy.commands.walk import PROGRESS_EVERY, _walk_with_progress
 
     subject = Subject.from_anthropometry(1.75, 75.0, "male")

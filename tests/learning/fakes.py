@@ -19,9 +19,8 @@ from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
-
-from gait.targets import normative_knee_deg
-from learning.actions import ActionScaling
+from kneestudy.gait.targets import normative_knee_deg
+from kneestudy.learning.actions import ActionScaling
 
 BUMP_CENTRES = (0.74, 0.84, 0.94)
 BUMP_SD = 0.05

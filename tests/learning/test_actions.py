@@ -4,11 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from gait import PHASES, KneeImpedance, scaled_bounds
-from gait.prosthesis import naive_knee_for_mass
-from infra.errors import InputError
-from learning.actions import ActionScaling, check_phases
+from kneestudy.gait import PHASES, KneeImpedance, scaled_bounds
+from kneestudy.gait.prosthesis import naive_knee_for_mass
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.actions import ActionScaling, check_phases
 
 
 @pytest.mark.parametrize("mass_kg", [48.0, 75.0, 112.5])

@@ -8,18 +8,17 @@ import re
 
 import numpy as np
 import pytest
-
-from cohort import Subject
-from gait import PHASES, KneeImpedance, Walker
-from infra.errors import InputError
-from learning.agent import (
+from kneestudy.cohort import Subject
+from kneestudy.gait import PHASES, KneeImpedance, Walker
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.agent import (
     ITERATION_LOG_KEYS,
     STRIDE_LOG_KEYS,
     HarmonicQAgent,
     iterations_to_convergence,
 )
-from learning.qfunction import naive_q_matrix
-from learning.representation import StrideRepresentation
+from kneestudy.learning.qfunction import naive_q_matrix
+from kneestudy.learning.representation import StrideRepresentation
 
 from .fakes import FakeWalker, bumps
 
@@ -389,7 +388,7 @@ def old_metadata(arrays):
     """An agent file's metadata as formats 1-3 held it: NaN floats in place, no nonfinite list."""
     import json
 
-    from infra import jsontext
+    from kneestudy.infra import jsontext
 
     metadata = json.loads(str(arrays["metadata"]))
     return jsontext.restore_nonfinite(metadata, metadata.pop("nonfinite"))

@@ -8,14 +8,13 @@ from typing import Any
 
 import numpy as np
 import pytest
-
-from cohort import Subject
-from gait.prosthesis import PHASES, KneeImpedance
-from gait.targets import normative_knee_deg
-from infra.errors import InputError
-from learning import BestFixed, best_fixed
-from learning.actions import ActionScaling
-from learning.ceiling import (
+from kneestudy.cohort import Subject
+from kneestudy.gait.prosthesis import PHASES, KneeImpedance
+from kneestudy.gait.targets import normative_knee_deg
+from kneestudy.infra.errors import InputError
+from kneestudy.learning import BestFixed, best_fixed
+from kneestudy.learning.actions import ActionScaling
+from kneestudy.learning.ceiling import (
     EVAL_WARMUP_STRIDES,
     FINAL_WALKS,
     MAX_FINAL_STRIDES,
@@ -26,6 +25,7 @@ from learning.ceiling import (
     gain_fraction,
     minimum_budget_strides,
 )
+
 from tests.learning.fakes import bumps
 
 #: The quadratic walker's optimum, scaled SWE action (inside the box [-1, 1] x [-0.5, 1.5] x

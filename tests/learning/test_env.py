@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 import threadpoolctl
 from gymnasium.utils.env_checker import check_env
+from kneestudy.cohort import Subject
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.actions import ActionScaling
+from kneestudy.learning.agent import HarmonicQAgent
+from kneestudy.learning.env import ENV_ID, RENDER_HEIGHT_PX, RENDER_WIDTH_PX, KneeStrideEnv
 
-import learning
-from cohort import Subject
-from infra.errors import InputError
-from learning.actions import ActionScaling
-from learning.agent import HarmonicQAgent
-from learning.env import ENV_ID, RENDER_HEIGHT_PX, RENDER_WIDTH_PX, KneeStrideEnv
+from kneestudy import learning
 
 from .fakes import FakeWalker
 
@@ -192,7 +192,7 @@ def test_registered_with_a_time_limit():
 def test_learning_imports_without_gymnasium():
     code = (
         "import sys; sys.modules['gymnasium'] = None\n"
-        "import learning\n"
+        "from kneestudy import learning\n"
         "assert learning.HarmonicQAgent and learning.LinearQ\n"
         "try:\n"
         "    learning.KneeStrideEnv\n"
@@ -403,7 +403,7 @@ def test_v1_resolves_in_a_fresh_interpreter_after_import_kneestudy():
 
     code = (
         "import gymnasium, sys, kneestudy\n"
-        "assert 'mujoco' not in sys.modules and 'learning' not in sys.modules\n"
+        "assert 'mujoco' not in sys.modules and 'kneestudy.learning' not in sys.modules\n"
         "env = gymnasium.make('kneestudy/KneeStride-v1')\n"
         "space = env.action_space\n"
         "assert (space.low == -1).all() and (space.high == 1).all(), space\n"

@@ -10,9 +10,8 @@ import scipy.signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
-
-from infra.errors import InputError
-from learning.features import (
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.features import (
     EXTREMA_NAMES,
     extrema_cost,
     extrema_state,
@@ -50,7 +49,7 @@ def band_limited(rng: np.random.Generator, n_curves: int, n_samples: int, n_harm
 
 
 def test_embedded_curve_matches_the_shipped_csv():
-    shipped = resources.files("gait").joinpath("data/winter_knee.csv")
+    shipped = resources.files("kneestudy.gait").joinpath("data/winter_knee.csv")
     with resources.as_file(shipped) as path:
         table = np.loadtxt(path, delimiter=",", skiprows=1)
     np.testing.assert_array_equal(table[:, 0], np.arange(0, 101, 2))

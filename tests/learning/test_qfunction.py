@@ -10,9 +10,8 @@ import numpy as np
 import pytest
 import scipy.linalg
 import scipy.optimize
-
-from infra.errors import InputError
-from learning.qfunction import LinearQ, box_qp, naive_q_matrix
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.qfunction import LinearQ, box_qp, naive_q_matrix
 
 GAMMA = 0.7  # the paper's discount factor (Table I)
 

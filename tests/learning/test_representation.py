@@ -4,12 +4,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from gait.metrics import knee_rmse_deg
-from gait.targets import normative_knee_deg
-from infra.errors import InputError
-from learning.features import extrema_state, fourier_reconstruct, trajectory_cost
-from learning.representation import (
+from kneestudy.gait.metrics import knee_rmse_deg
+from kneestudy.gait.targets import normative_knee_deg
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.features import extrema_state, fourier_reconstruct, trajectory_cost
+from kneestudy.learning.representation import (
     EXTREMA_CALIBRATION_BODIES,
     EXTREMA_CALIBRATION_SEED,
     EXTREMA_CALIBRATION_STRIDES,
@@ -122,8 +121,8 @@ def test_calibration_refuses_too_few_strides():
 
 
 def walk_naive(height_m, mass_kg, sex, seed, n_strides):
-    from cohort import Subject
-    from gait import Walker
+    from kneestudy.cohort import Subject
+    from kneestudy.gait import Walker
 
     walker = Walker(Subject.from_anthropometry(height_m, mass_kg, sex), seed=seed)
     records = [walker.step_stride() for _ in range(n_strides)]
@@ -203,7 +202,7 @@ def test_curve_of_wrong_length_is_refused():
 
 
 def test_state_sizes_are_the_representations_and_the_width_the_longest():
-    from learning.representation import state_size, state_width
+    from kneestudy.learning.representation import state_size, state_width
 
     for kind, n_harmonics in (("fourier", 6), ("fourier", 2), ("time", 6)):
         rep = StrideRepresentation(kind, action_dim=3, n_harmonics=n_harmonics)

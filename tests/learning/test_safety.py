@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from infra.errors import InputError
-from learning.agent import DEFAULT_SAFETY, HarmonicQAgent
-from learning.safety import SafetyRule, SafetyState
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.agent import DEFAULT_SAFETY, HarmonicQAgent
+from kneestudy.learning.safety import SafetyRule, SafetyState
 
 from .fakes import FakeWalker
 

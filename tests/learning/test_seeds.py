@@ -4,8 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from learning.seeds import seed_word
+from kneestudy.learning.seeds import seed_word
 
 
 def test_the_word_is_the_first_of_the_childs_state_and_draws_nothing():

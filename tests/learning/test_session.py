@@ -4,10 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-
-from gait import WalkerError
-from learning.agent import HarmonicQAgent
-from learning.session import agent_call, train_and_evaluate, train_in_batches
+from kneestudy.gait import WalkerError
+from kneestudy.learning.agent import HarmonicQAgent
+from kneestudy.learning.session import agent_call, train_and_evaluate, train_in_batches
 
 from .fakes import FakeWalker
 

@@ -6,10 +6,9 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
-
-from gait.cycle import CYCLE_POINTS
-from gait.targets import normative_knee_deg
-from learning.strides import stride_fell
+from kneestudy.gait.cycle import CYCLE_POINTS
+from kneestudy.gait.targets import normative_knee_deg
+from kneestudy.learning.strides import stride_fell
 
 
 def record(curve, fell=False):

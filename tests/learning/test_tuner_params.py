@@ -8,10 +8,9 @@ from typing import Any
 
 import numpy as np
 import pytest
-
-from gait.targets import normative_knee_deg
-from infra.errors import InputError
-from learning.tuners import (
+from kneestudy.gait.targets import normative_knee_deg
+from kneestudy.infra.errors import InputError
+from kneestudy.learning.tuners import (
     BUILTIN_TUNERS,
     AskTellTuner,
     StrideWalker,
@@ -19,7 +18,8 @@ from learning.tuners import (
     build_tuner,
     resolve_tuner,
 )
-from learning.tuners.cmaes import CMAESTuner
+from kneestudy.learning.tuners.cmaes import CMAESTuner
+
 from tests.learning.fakes import FakeWalker
 
 #: Non-default parameters of every built-in tuner (values of types a protocol does not give,

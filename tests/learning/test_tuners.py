@@ -9,12 +9,11 @@ from typing import Any
 
 import numpy as np
 import pytest
-
-from gait.targets import normative_knee_deg
-from infra.errors import InputError
-from learning import HarmonicQAgent
-from learning.actions import ActionScaling
-from learning.tuners import (
+from kneestudy.gait.targets import normative_knee_deg
+from kneestudy.infra.errors import InputError
+from kneestudy.learning import HarmonicQAgent
+from kneestudy.learning.actions import ActionScaling
+from kneestudy.learning.tuners import (
     BUILTIN_TUNERS,
     AskTellTuner,
     Tuner,
@@ -25,8 +24,9 @@ from learning.tuners import (
     resolve_tuner,
     tuner_parameters,
 )
-from learning.tuners.base import STRIDE_LOG_KEYS
-from learning.tuners.expert_rules import RULES, phase_error_deg
+from kneestudy.learning.tuners.base import STRIDE_LOG_KEYS
+from kneestudy.learning.tuners.expert_rules import RULES, phase_error_deg
+
 from tests.learning.fakes import FakeWalker
 
 #: Per-sample gait noise of the synthetic walkers, deg (the per-stride RMSE floor).

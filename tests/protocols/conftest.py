@@ -51,7 +51,7 @@ def tiny_protocol(tmp_path_factory) -> Path:
 @pytest.fixture(scope="session")
 def serial_study(tmp_path_factory, tiny_protocol) -> Path:
     """The tiny crossover run with the serial executor."""
-    from protocols import run_study
+    from kneestudy.protocols import run_study
 
     out = tmp_path_factory.mktemp("serial") / "study"
     run_study(tiny_protocol, out, executor="serial", allocation_secret=TINY_SECRET)

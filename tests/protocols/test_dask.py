@@ -7,12 +7,11 @@ import subprocess
 import time
 
 import pytest
-
-from infra.errors import InputError
+from kneestudy.infra.errors import InputError
 
 distributed = pytest.importorskip("distributed")
 
-from protocols import executors  # noqa: E402
+from kneestudy.protocols import executors  # noqa: E402
 
 
 @pytest.fixture
@@ -107,7 +106,7 @@ def tls_scheduler(certificates):
 def test_a_study_runs_on_a_tls_scheduler_with_the_client_s_certificates(
     tls_scheduler, certificates, tiny_protocol, serial_study, tmp_path
 ):
-    from protocols.runner import run_study
+    from kneestudy.protocols.runner import run_study
 
     from .conftest import TINY_SECRET
     from .test_runner import same_files

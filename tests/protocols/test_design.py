@@ -6,10 +6,10 @@ from collections import Counter
 
 import numpy as np
 import pytest
+from kneestudy.protocols import expand, load_protocol
+from kneestudy.protocols.kinds.blinded_crossover import allocation_key, crossover_sequences
+from kneestudy.protocols.plan import child_seed
 
-from protocols import expand, load_protocol
-from protocols.kinds.blinded_crossover import allocation_key, crossover_sequences
-from protocols.plan import child_seed
 from tests.budget import call_budget
 
 from .conftest import TINY_CROSSOVER, TINY_SECRET, write
@@ -107,7 +107,7 @@ def test_the_key_cannot_be_recomputed_from_the_open_protocol_and_seed(tmp_path):
 
 @pytest.mark.parametrize("secret", ["", "xyz", "0" * 31, "0" * 33, "g" * 32])
 def test_a_malformed_allocation_secret_is_refused(tmp_path, secret):
-    from infra.errors import InputError
+    from kneestudy.infra.errors import InputError
 
     with pytest.raises(InputError, match="--allocation-secret must be 32 hex digits"):
         _crossover(tmp_path, n=2, days=2, secret=secret)
@@ -126,7 +126,7 @@ def test_jobs_are_blind_and_seeded_by_position(tmp_path):
         assert list(job.entry.sessions) == sessions
         assert job.entry.arm == design.allocation_key[job.entry.arm_code]
     # the cohort is drawn with the study seed itself
-    from cohort import CohortSpec, generate
+    from kneestudy.cohort import CohortSpec, generate
 
     assert list(design.cohort) == list(generate(CohortSpec(), 3, seed=7))
 

@@ -8,12 +8,11 @@ import json
 
 import numpy as np
 import pytest
-
-from infra.errors import InputError
-from protocols import load_protocol
-from protocols.design import expand
-from protocols.jobs import run_job
-from protocols.kinds import pretrained_vs_scratch as jobs
+from kneestudy.infra.errors import InputError
+from kneestudy.protocols import load_protocol
+from kneestudy.protocols.design import expand
+from kneestudy.protocols.jobs import run_job
+from kneestudy.protocols.kinds import pretrained_vs_scratch as jobs
 
 from .conftest import write
 

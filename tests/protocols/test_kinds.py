@@ -8,11 +8,11 @@ import typing
 from pathlib import Path
 
 import pytest
+from kneestudy.infra import study_folder as contract
+from kneestudy.protocols import expand, load_protocol, shipped_protocols
+from kneestudy.protocols.kinds import KINDS, job_function
 
-import protocols
-from infra import study_folder as contract
-from protocols import expand, load_protocol, shipped_protocols
-from protocols.kinds import KINDS, job_function
+from kneestudy import protocols
 from tests.sources import code_strings
 
 PROTOCOLS = Path(protocols.__file__).parent
@@ -26,7 +26,7 @@ def test_the_registry_holds_every_kind_of_the_contract_in_its_order():
 @pytest.mark.parametrize("name", contract.KINDS)
 def test_each_kind_is_its_own_module_and_takes_its_columns_from_the_contract(name):
     kind = KINDS[name]
-    module = importlib.import_module(f"protocols.kinds.{name}")
+    module = importlib.import_module(f"kneestudy.protocols.kinds.{name}")
     assert module.KIND is kind and kind.name == name
     hints = typing.get_type_hints(kind.schema)
     assert typing.get_args(hints["kind"]) == (name,)
@@ -45,7 +45,10 @@ def test_every_job_of_a_design_is_a_job_function_of_its_kind(shipped):
     kind = KINDS[design.kind]
     assert design.jobs
     assert {job.function for job in design.jobs} <= set(kind.jobs)
-    assert all(type(job.entry).__module__ == f"protocols.kinds.{kind.name}" for job in design.jobs)
+    assert all(
+        type(job.entry).__module__ == f"kneestudy.protocols.kinds.{kind.name}"
+        for job in design.jobs
+    )
 
 
 def test_no_module_outside_the_kinds_names_a_kind_or_its_job_functions():

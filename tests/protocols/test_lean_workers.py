@@ -16,9 +16,9 @@ HEAVY = ("pandas", "pyarrow", "statsmodels", "matplotlib", "sklearn")
 
 SCRIPT = """
 import json, sys
-from protocols import parse_protocol
-from protocols.design import expand
-from protocols.jobs import run_job
+from kneestudy.protocols import parse_protocol
+from kneestudy.protocols.design import expand
+from kneestudy.protocols.jobs import run_job
 design = expand(parse_protocol(sys.argv[1], source="tiny.yaml"))
 result = run_job(design.jobs[0])
 heavy = json.loads(sys.argv[2])

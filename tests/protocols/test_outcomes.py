@@ -3,8 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
-
-from protocols.outcomes import convergence, outcome_strides, window_mean
+from kneestudy.protocols.outcomes import convergence, outcome_strides, window_mean
 
 
 def test_window_mean_skips_fallen_strides():

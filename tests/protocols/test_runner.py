@@ -16,15 +16,15 @@ from pathlib import Path
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+from kneestudy.gait import WalkerError
+from kneestudy.infra import study_folder as contract
+from kneestudy.infra.errors import InputError
+from kneestudy.protocols import load_protocol, run_study
+from kneestudy.protocols.storage import OPEN_STRIDE_COLUMNS, job_path, read_job, session_columns
+from kneestudy.reports.blinding import unseal
+from kneestudy.reports.study import load_study
 
-from gait import WalkerError
-from infra import study_folder as contract
-from infra.errors import InputError
 from kneestudy.cli import main
-from protocols import load_protocol, run_study
-from protocols.storage import OPEN_STRIDE_COLUMNS, job_path, read_job, session_columns
-from reports.blinding import unseal
-from reports.study import load_study
 
 from .conftest import REPO, TINY_CROSSOVER, TINY_SECRET, write
 
@@ -238,8 +238,9 @@ def test_unblinding_refuses_an_altered_open_table(serial_study, tmp_path):
 
 
 def test_the_console_shows_no_sealed_reason(monkeypatch, tmp_path, capsys):
+    from kneestudy.protocols.runner import Progress
+
     from kneestudy.progress import ProgressDisplay
-    from protocols.runner import Progress
 
     display = ProgressDisplay(tty=False)
     display(Progress(1, 2, 10, 20, 10, 10, 1.0, job_id="S001-A", discontinued=True, reason=""))
@@ -362,16 +363,16 @@ def test_bad_run_options_are_one_line_and_exit_2(
 
 # -------------------------------------------------------------------------- discontinuation
 def test_a_subject_who_cannot_walk_is_a_discontinuation(tiny_protocol, tmp_path, monkeypatch):
-    import protocols.sessions
+    from kneestudy.protocols import sessions as protocol_sessions
 
-    real_walker = protocols.sessions.Walker
+    real_walker = protocol_sessions.Walker
 
     def walker(subject, **kwargs):
         if subject.subject_id == "S002":
             raise WalkerError("subject S002 could not start walking (test)", 0.0)
         return real_walker(subject, **kwargs)
 
-    monkeypatch.setattr(protocols.sessions, "Walker", walker)
+    monkeypatch.setattr(protocol_sessions, "Walker", walker)
     out = tmp_path / "study"
     result = run_study(tiny_protocol, out, executor="serial")
     assert result.discontinued == 2
@@ -394,12 +395,12 @@ def test_a_subject_who_cannot_walk_is_a_discontinuation(tiny_protocol, tmp_path,
 
 def test_repeated_falls_stop_a_session():
     import numpy as np
-
-    from gait import naive_knee
-    from protocols.session_log import SessionLog
+    from kneestudy.cohort import Subject
+    from kneestudy.gait import naive_knee
+    from kneestudy.protocols.session_log import SessionLog
 
     log = SessionLog(np.zeros(101), ("swe",), 3)
-    knee = naive_knee(__import__("cohort").Subject.from_anthropometry(1.75, 75.0, "male"))
+    knee = naive_knee(Subject.from_anthropometry(1.75, 75.0, "male"))
     for fell in [False, True, True, True, False]:
         log.add(
             curve_deg=np.zeros(101),
@@ -433,13 +434,13 @@ def test_repeated_falls_stop_a_session():
 def test_fallen_strides_have_no_speed_and_stalls_stay_out_of_outcomes():
     """A fall has no speed or duration; a stall (0.03 m/s) is no fall but no outcome either."""
     import numpy as np
-
-    from gait import naive_knee
-    from gait.metrics import STALL_SPEED_M_S
-    from protocols.session_log import SessionLog
+    from kneestudy.cohort import Subject
+    from kneestudy.gait import naive_knee
+    from kneestudy.gait.metrics import STALL_SPEED_M_S
+    from kneestudy.protocols.session_log import SessionLog
 
     log = SessionLog(np.zeros(101), ("swe",), 1)
-    knee = naive_knee(__import__("cohort").Subject.from_anthropometry(1.75, 75.0, "male"))
+    knee = naive_knee(Subject.from_anthropometry(1.75, 75.0, "male"))
     strides = [(1.0, 1.2, False), (2.0, 1.65, True), (3.0, 1.1, False), (9.0, 0.03, False)]
     for offset_deg, speed_m_s, fell in strides:
         log.add(
@@ -572,18 +573,18 @@ def test_a_protocol_file_that_vanished_is_an_input_error(tmp_path):
 
 
 def test_after_a_discontinuation_the_arm_s_later_sessions_are_not_walked(tmp_path, monkeypatch):
-    import protocols.sessions
-    from protocols import expand
-    from protocols.jobs import run_job
+    from kneestudy.protocols import expand
+    from kneestudy.protocols import sessions as protocol_sessions
+    from kneestudy.protocols.jobs import run_job
 
-    real_walker = protocols.sessions.Walker
+    real_walker = protocol_sessions.Walker
 
     def walker(subject, **kwargs):
         if kwargs.get("day", 0) >= 2:
             raise WalkerError("fell during warm-up (test)", 0.0)
         return real_walker(subject, **kwargs)
 
-    monkeypatch.setattr(protocols.sessions, "Walker", walker)
+    monkeypatch.setattr(protocol_sessions, "Walker", walker)
     text = TINY_CROSSOVER.replace("  days: 2\n", "  days: 4\n").replace("  n: 3\n", "  n: 1\n")
     design = expand(load_protocol(write(tmp_path, text)))
     for job in design.jobs:
@@ -654,7 +655,7 @@ def test_job_files_walked_under_another_key_are_not_reused(serial_study, tiny_pr
 
 
 def test_a_run_seals_a_fresh_secret_that_alone_gives_the_key_back(tiny_protocol, tmp_path):
-    from protocols import expand, load_protocol
+    from kneestudy.protocols import expand, load_protocol
 
     out = tmp_path / "study"
     run_study(tiny_protocol, out, executor="serial")
@@ -704,13 +705,13 @@ def test_a_stopping_rule_that_does_not_fire_changes_no_table(tmp_path, serial_st
 
 
 def test_a_fired_stopping_rule_keeps_only_the_days_before_it(tmp_path, monkeypatch, capsys):
-    from infra import stopping
+    from kneestudy.infra import stopping
 
     def fires_after_day_one(sessions, key, *, days, threshold, min_falls):
         check = stopping.DayCheck(1, 5, 60, 0, 60, math.inf, True)
         return stopping.StoppingOutcome(threshold, min_falls, (check,), 1)
 
-    monkeypatch.setattr("protocols.runner.stopping.check_days", fires_after_day_one)
+    monkeypatch.setattr("kneestudy.protocols.runner.stopping.check_days", fires_after_day_one)
     path = write(tmp_path, TINY_CROSSOVER + STOPPING)
     out = tmp_path / "study"
     run_study(path, out, executor="serial")
@@ -725,8 +726,9 @@ def test_a_fired_stopping_rule_keeps_only_the_days_before_it(tmp_path, monkeypat
     assert set(pd.read_csv(out / "knee_curves.csv")["session"]) == {1}
     reasons = pd.read_csv(out / "sealed" / "discontinuations.csv")
     assert reasons["discontinuation_reason"].str.contains("study stopped after day 1").all()
+    from kneestudy.reports import write_report
+
     from kneestudy.commands.run import say_if_stopped
-    from reports import write_report
 
     write_report(out)
     assert "It fired at the end of day 1 of 2" in (out / "report" / "report.md").read_text()

@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import pytest
-
-from learning.representation import state_width
-from learning.session import train_and_evaluate
-from protocols import expand, load_protocol
-from protocols.jobs import run_job
-from protocols.sessions import (
+from kneestudy.learning.representation import state_width
+from kneestudy.learning.session import train_and_evaluate
+from kneestudy.protocols import expand, load_protocol
+from kneestudy.protocols.jobs import run_job
+from kneestudy.protocols.sessions import (
     SessionLog,
     SubjectSessions,
     agent_target,

@@ -6,10 +6,9 @@ import json
 import math
 
 import pytest
-
-from infra import study_folder
-from protocols import docs
-from protocols.storage import canonical_json, csv_bytes, job_path, read_job, write_job
+from kneestudy.infra import study_folder
+from kneestudy.protocols import docs
+from kneestudy.protocols.storage import canonical_json, csv_bytes, job_path, read_job, write_job
 
 
 def test_job_files_round_trip_exactly_and_detect_corruption(tmp_path):
@@ -83,12 +82,12 @@ def test_csv_cells_follow_the_contract():
 
 def test_the_readme_field_reference_matches_the_schema():
     text = docs.README.read_text(encoding="utf-8")
-    assert docs.with_reference(text) == text, "run: python -m protocols.docs"
+    assert docs.with_reference(text) == text, "run: python -m kneestudy.protocols.docs"
 
 
 def test_study_folder_md_is_generated_from_the_contract():
     text = docs.STUDY_FOLDER.read_text(encoding="utf-8")
-    assert text == study_folder.markdown(), "run: python -m protocols.docs"
+    assert text == study_folder.markdown(), "run: python -m kneestudy.protocols.docs"
 
 
 @pytest.mark.parametrize(
@@ -111,7 +110,7 @@ def test_the_reference_documents_every_field(path):
 
 
 def test_the_manifest_records_the_statistics_and_plotting_versions():
-    from protocols.manifest import package_versions
+    from kneestudy.protocols.manifest import package_versions
 
     versions = package_versions()
     assert {"python", "kneestudy", "numpy", "statsmodels", "matplotlib", "cma"} <= set(versions)
@@ -120,8 +119,9 @@ def test_the_manifest_records_the_statistics_and_plotting_versions():
 def test_a_study_folder_is_locked_for_the_life_of_a_run(tmp_path, tiny_protocol, capsys):
     import os
 
+    from kneestudy.protocols.folder_lock import FolderLock
+
     from kneestudy.cli import main
-    from protocols.folder_lock import FolderLock
 
     out = tmp_path / "study"
     with FolderLock(out) as lock:
@@ -139,13 +139,13 @@ def test_a_study_folder_is_locked_for_the_life_of_a_run(tmp_path, tiny_protocol,
 
 
 def contract_lock() -> str:
-    from infra.study_folder import LOCK_FILE
+    from kneestudy.infra.study_folder import LOCK_FILE
 
     return LOCK_FILE
 
 
 def test_a_lock_file_removed_under_a_waiting_run_is_taken_over(tmp_path):
-    from protocols.folder_lock import FolderLock
+    from kneestudy.protocols.folder_lock import FolderLock
 
     out = tmp_path / "study"
     first = FolderLock(out)
@@ -192,7 +192,7 @@ def test_an_empty_out_is_refused(tiny_protocol, capsys):
 def test_a_run_deletes_no_file_it_did_not_create(tmp_path, tiny_protocol):
     """A new --out keeps every file in it; a resumed study loses only its own half-written
     temporary files (``.<name>.tmp-<pid>``)."""
-    from protocols.runner import run_study
+    from kneestudy.protocols.runner import run_study
 
     out = tmp_path / "study"
     out.mkdir()

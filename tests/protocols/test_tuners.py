@@ -13,11 +13,11 @@ from pathlib import Path
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+from kneestudy.infra import study_folder as contract
+from kneestudy.protocols import load_protocol, run_study
+from kneestudy.reports.study import load_study
 
-from infra import study_folder as contract
 from kneestudy.cli import main
-from protocols import load_protocol, run_study
-from reports.study import load_study
 from tests.protocols.conftest import write
 from tests.protocols.test_runner import same_files
 
@@ -25,7 +25,7 @@ from tests.protocols.test_runner import same_files
 USER_TUNER = textwrap.dedent(
     '''\
     """Random search around the best setting so far."""
-    from learning.tuners import AskTellTuner
+    from kneestudy.learning.tuners import AskTellTuner
 
 
     class RandomSearch(AskTellTuner):

@@ -13,14 +13,14 @@ import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from kneestudy.infra.errors import MAX_LISTED, InputError
+from kneestudy.protocols import expand, load_protocol, shipped_protocols
+from kneestudy.protocols.kinds.blinded_crossover import BlindedCrossover
+from kneestudy.protocols.kinds.step_budget import StepBudget
+from kneestudy.protocols.schema import LearningBlock
+from kneestudy.protocols.validation import resolve_protocol
 
-from infra.errors import MAX_LISTED, InputError
 from kneestudy.cli import main
-from protocols import expand, load_protocol, shipped_protocols
-from protocols.kinds.blinded_crossover import BlindedCrossover
-from protocols.kinds.step_budget import StepBudget
-from protocols.schema import LearningBlock
-from protocols.validation import resolve_protocol
 
 from .conftest import write
 
@@ -500,7 +500,7 @@ def test_a_huge_design_validates_with_its_size_and_is_refused_by_run(tmp_path, c
 
 
 def test_a_shipped_protocol_is_under_the_size_cap():
-    from protocols.design import MAX_PLANNED_STRIDES
+    from kneestudy.protocols.design import MAX_PLANNED_STRIDES
 
     for name in shipped_protocols():
         assert expand(load_protocol(name)).planned_strides <= MAX_PLANNED_STRIDES, name

@@ -11,13 +11,13 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+from kneestudy.gait.references import reference_ranges
+from kneestudy.infra.errors import InputError
+from kneestudy.protocols import load_protocol, run_study
+from kneestudy.protocols.kinds.walker_validation_plan import MODEL_RISKS, acceptance_of, model_risk
+from kneestudy.reports import write_report
 
-from gait.references import reference_ranges
-from infra.errors import InputError
 from kneestudy.cli import main
-from protocols import load_protocol, run_study
-from protocols.kinds.walker_validation_plan import MODEL_RISKS, acceptance_of, model_risk
-from reports import write_report
 
 TINY = """\
 study:
@@ -212,7 +212,9 @@ def test_a_knee_setting_walks_its_impedance_and_only_there(tiny_study):
 
 
 def test_the_folder_keeps_the_reference_ranges_it_was_judged_by(tiny_study):
-    shipped = resources.files("gait").joinpath("data/reference_ranges.csv").read_text("utf-8")
+    shipped = (
+        resources.files("kneestudy.gait").joinpath("data/reference_ranges.csv").read_text("utf-8")
+    )
     expected = list(csv.DictReader(shipped.splitlines()))
     written = list(
         csv.DictReader((tiny_study / "reference_ranges.csv").read_text("utf-8").splitlines())

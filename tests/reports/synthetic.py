@@ -40,9 +40,8 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
-
-from cohort import CohortSpec, generate
-from infra import study_folder as contract
+from kneestudy.cohort import CohortSpec, generate
+from kneestudy.infra import study_folder as contract
 
 CYCLE_PCT = np.arange(101, dtype=float)
 

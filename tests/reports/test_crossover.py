@@ -12,12 +12,12 @@ import pandas as pd
 import pytest
 import scipy.stats
 import statsmodels.api as sm
+from kneestudy.infra.crossover import period_balanced
+from kneestudy.reports import crossover
+from kneestudy.reports.populations import outcome_sessions
+from kneestudy.reports.study import load_study
 from statsmodels.stats.power import TTestPower
 
-from infra.crossover import period_balanced
-from reports import crossover
-from reports.populations import outcome_sessions
-from reports.study import load_study
 from tests.reports.conftest import read_sessions
 
 

@@ -7,7 +7,7 @@ import subprocess
 import sys
 from pathlib import Path
 
-import reports
+from kneestudy import reports
 
 ALLOWED = {"numpy", "pandas", "scipy", "statsmodels", "matplotlib", "infra", "reports"}
 FORBIDDEN = {"gait", "learning", "protocols", "mujoco"}
@@ -24,14 +24,17 @@ def test_reports_modules_import_only_the_analysis_stack():
             else:
                 continue
             for name in names:
-                top = name.split(".")[0]
+                parts = name.split(".")
+                top = parts[1] if parts[0] == "kneestudy" and len(parts) > 1 else parts[0]
                 assert top in ALLOWED or top in sys.stdlib_module_names, f"{path.name}: {name}"
 
 
 def test_importing_reports_loads_no_simulation_layer():
     code = (
-        "import sys, reports, reports.report; "
-        f"print(sorted({{m.split('.')[0] for m in sys.modules}} & {FORBIDDEN!r}))"
+        "import sys, kneestudy.reports, kneestudy.reports.report; "
+        "layers = {m.split('.')[1] if m.startswith('kneestudy.') else m.split('.')[0] "
+        "for m in sys.modules}; "
+        f"print(sorted(layers & {FORBIDDEN!r}))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]"

@@ -9,12 +9,12 @@ import shutil
 import numpy as np
 import pandas as pd
 import pytest
+from kneestudy.reports import crossover
+from kneestudy.reports.crossover import paired_t_power, sequence_t_power
+from kneestudy.reports.power import simulate_power
 from statsmodels.stats.power import TTestPower
 
 from kneestudy.cli import main
-from reports import crossover
-from reports.crossover import paired_t_power, sequence_t_power
-from reports.power import simulate_power
 from tests.reports.synthetic import write_study
 
 
@@ -77,7 +77,7 @@ def test_simulated_power_recovers_the_analytic_power_of_the_primary():
 
 
 def test_a_replicate_is_the_primary_analysis_of_its_new_subjects():
-    from reports import crossover, power
+    from kneestudy.reports import crossover, power
 
     z = np.random.default_rng(8).standard_normal((3, 7))
     offsets = np.array([0.4, -0.4])
@@ -104,9 +104,9 @@ def test_the_size_at_mcid_0_is_nominal_on_a_tiny_pilot(tmp_path):
     """A 4-subject ABBA/BAAB pilot (the quickstart's design): the old resampling of its
     subjects rejected a true null 14-16% of the time; new subjects drawn with its spread reject
     5% of the time at every n."""
-    from reports.populations import outcome_sessions
-    from reports.study import load_study
-    from reports.writer import with_arm
+    from kneestudy.reports.populations import outcome_sessions
+    from kneestudy.reports.study import load_study
+    from kneestudy.reports.writer import with_arm
 
     study = write_study(
         tmp_path / "tiny", "blinded_crossover", seed=31, n_subjects=4, sequences=("ABBA", "BAAB")

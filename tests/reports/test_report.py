@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from kneestudy.infra.errors import InputError
+from kneestudy.reports import write_report
+from kneestudy.reports.results import ESTIMATE_KEYS
 from matplotlib.image import imread
 
-from infra.errors import InputError
 from kneestudy.cli import main
-from reports import write_report
-from reports.results import ESTIMATE_KEYS
 from tests.reports.conftest import swap_key
 
 KINDS = ("blinded_crossover", "pretrained_vs_scratch", "step_budget", "representation_comparison")
@@ -292,7 +292,7 @@ def test_html_renders_in_headless_chromium(reports_written, tmp_path):
 
 
 def test_cells_use_two_decimals_one_minus_sign_and_inf():
-    from reports.render import cell
+    from kneestudy.reports.render import cell
 
     assert [cell(-0.27512), cell(12.0), cell(float("inf")), cell(-float("inf"))] == [
         "-0.28",
@@ -306,8 +306,7 @@ def test_cells_use_two_decimals_one_minus_sign_and_inf():
 
 def test_an_empty_table_reads_none():
     import pandas as pd
-
-    from reports.render import Table, to_markdown
+    from kneestudy.reports.render import Table, to_markdown
 
     text = to_markdown([Table(pd.DataFrame(columns=["subject_id", "reason"]), "stopped")])
     assert "| none |  |" in text
@@ -316,7 +315,7 @@ def test_an_empty_table_reads_none():
 def test_a_blinded_report_written_after_unblinding_says_so(unblinded, tmp_path):
     import shutil
 
-    from reports import write_report
+    from kneestudy.reports import write_report
 
     folder = tmp_path / "study"
     shutil.copytree(unblinded.parent, folder)  # holds report/unblinding_log.txt

@@ -7,9 +7,8 @@ import shutil
 
 import pandas as pd
 import pytest
-
-from infra.errors import InputError
-from reports.reproduction import FIGURE_4, PAPER_TABLE_II, Setting, write_page
+from kneestudy.infra.errors import InputError
+from kneestudy.reports.reproduction import FIGURE_4, PAPER_TABLE_II, Setting, write_page
 
 
 @pytest.fixture(scope="module")

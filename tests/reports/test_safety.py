@@ -8,8 +8,7 @@ import pytest
 import scipy.stats
 import statsmodels.api as sm
 import statsmodels.formula.api as smf
-
-from reports.safety import fall_rate_ratio, fall_rates, falls_by_subject
+from kneestudy.reports.safety import fall_rate_ratio, fall_rates, falls_by_subject
 
 RATIO = 2.0
 
@@ -97,7 +96,7 @@ def test_falls_by_subject_is_one_row_per_subject():
 
 
 def test_the_falls_figure_draws_each_arm_and_each_subject():
-    from reports.figures import plot_fall_rates
+    from kneestudy.reports.figures import plot_fall_rates
 
     sessions = sessions_with_ratio(5, n_subjects=6)
     ax = plot_fall_rates(fall_rates(sessions, "arm"), falls_by_subject(sessions, "arm"))

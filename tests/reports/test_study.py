@@ -8,11 +8,11 @@ import shutil
 
 import pandas as pd
 import pytest
+from kneestudy.infra.errors import InputError
+from kneestudy.reports.blinding import unseal
+from kneestudy.reports.study import FILES, load_study
 
-from infra.errors import InputError
 from kneestudy.cli import main
-from reports.blinding import unseal
-from reports.study import FILES, load_study
 from tests.reports.synthetic import write_study
 
 

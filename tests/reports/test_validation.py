@@ -9,9 +9,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-
-from reports.study import load_study
-from reports.validation import (
+from kneestudy.reports.study import load_study
+from kneestudy.reports.validation import (
     ACCEPTANCE_RULES,
     FALL_RATE,
     KNEE_RMSE,
@@ -34,6 +33,7 @@ from reports.validation import (
     validation_table,
     verification_table,
 )
+
 from tests.reports.synthetic import (
     VALIDATION_ACCEPTANCE,
     VALIDATION_BASE,
@@ -142,10 +142,10 @@ def test_the_most_specific_acceptance_entry_judges_a_row():
 
 
 def test_the_report_and_the_protocol_agree_on_rules_kinds_and_precedence():
-    from gait.references import ACCEPTANCE_RULES as SHIPPED_RULES
-    from gait.references import reference_ranges
-    from protocols import load_protocol
-    from protocols.kinds.walker_validation_plan import acceptance_of
+    from kneestudy.gait.references import ACCEPTANCE_RULES as SHIPPED_RULES
+    from kneestudy.gait.references import reference_ranges
+    from kneestudy.protocols import load_protocol
+    from kneestudy.protocols.kinds.walker_validation_plan import acceptance_of
 
     assert ACCEPTANCE_RULES == SHIPPED_RULES
     protocol = load_protocol("walker_validation").settings.protocol
@@ -345,7 +345,7 @@ def _cohort_at(references: pd.DataFrame, value_of) -> pd.DataFrame:
 
 def _shipped_acceptance() -> list[dict]:
     """The shipped walker_validation protocol's acceptance entries, as the manifest has them."""
-    from protocols import load_protocol
+    from kneestudy.protocols import load_protocol
 
     protocol = load_protocol("walker_validation").settings.protocol
     return [{"rows": e.rows, "rule": e.rule, "threshold": e.threshold} for e in protocol.acceptance]
@@ -531,7 +531,7 @@ def _with_knee_corners(source: Path, target: Path) -> Path:
 @pytest.fixture(scope="module")
 def cornered(studies, tmp_path_factory) -> Path:
     """The synthetic walker-validation folder with knee corners, and its written report."""
-    from reports import write_report
+    from kneestudy.reports import write_report
 
     folder = _with_knee_corners(
         studies["walker_validation"].path, tmp_path_factory.mktemp("corners") / "study"
@@ -692,9 +692,9 @@ def test_the_shipped_directions_are_found_without_importing_the_simulation_layer
     import sys
 
     code = (
-        "import sys; from reports.validation import shipped_response_directions_path as f, "
-        "read_response_directions as r; t = r(f()); "
-        "print(len(t), sorted({m.split('.')[0] for m in sys.modules} & {'gait', 'mujoco'}))"
+        "import sys; from kneestudy.reports.validation import "
+        "shipped_response_directions_path as f, read_response_directions as r; t = r(f()); "
+        "print(len(t), sorted({m for m in sys.modules} & {'kneestudy.gait', 'mujoco'}))"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     count, loaded = out.stdout.strip().split(" ", 1)
