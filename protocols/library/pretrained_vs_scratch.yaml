@@ -13,7 +13,9 @@
 # (-0.78 to -0.28), no fall in 2 x 3600 strides; with the pool's box kept (trust: keep)
 # -2.20 deg (-2.77 to -1.63), but 7 falls in 3 of the 12 subjects against none from scratch;
 # with every arm starting in a wider box (learning.safety.trust_radius: 0.4) -1.39 deg (-1.86
-# to -0.92), but 1 fall (pretrained) and 4 (scratch) in 3600 strides each. The
+# to -0.92), but 1 fall (pretrained) and 4 (scratch) in 3600 strides each; with each pretrained
+# test run starting from 300 strides of the pool's evidence (pretrain.credit_strides: 300, the
+# box at radius 0.40) -1.36 deg (-1.84 to -0.89), but 1 fall (S006) in 3600 strides. The
 # convergence stride is the first from which the 50-stride rolling RMSE stays within 5% of its
 # final plateau (censored at the budget).
 study:
