@@ -21,6 +21,7 @@ import time
 import numpy as np
 import scipy.linalg
 import scipy.optimize
+
 from kneestudy.cohort import Subject
 from kneestudy.gait import Walker
 from kneestudy.learning import qfunction

@@ -30,6 +30,7 @@ from pathlib import Path
 
 import mujoco
 import numpy as np
+
 from kneestudy.gait import Walker
 from kneestudy.protocols import expand, load_protocol, run_study
 from kneestudy.reports import write_report

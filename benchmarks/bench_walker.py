@@ -22,6 +22,7 @@ import time
 
 import mujoco
 import numpy as np
+
 from kneestudy.cohort import Subject
 from kneestudy.gait import Walker
 from kneestudy.gait.model import ROOT_PITCH_JOINT, ROOT_Z_JOINT, ModelIndex

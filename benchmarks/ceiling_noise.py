@@ -24,6 +24,7 @@ import argparse
 import time
 
 import numpy as np
+
 from kneestudy.cohort import Subject
 from kneestudy.gait import Walker
 from kneestudy.gait.metrics import knee_rmse_deg

@@ -26,6 +26,7 @@ from __future__ import annotations
 import argparse
 
 import numpy as np
+
 from kneestudy.cohort import Subject
 from kneestudy.gait import Walker
 from kneestudy.gait.cycle import CYCLE_POINTS

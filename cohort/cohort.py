@@ -7,6 +7,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, overload
 
 import numpy as np
+
 from kneestudy.cohort import files
 from kneestudy.cohort.screening import Screening
 from kneestudy.cohort.spec import CRITERIA, CohortSpec

@@ -32,6 +32,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+
 from kneestudy.cohort.subject import SUBJECT_FIELDS, Subject
 from kneestudy.infra import jsontext
 from kneestudy.infra.build import build

@@ -16,6 +16,7 @@ ankle damping).
 from __future__ import annotations
 
 import numpy as np
+
 from kneestudy.cohort.cohort import Cohort
 from kneestudy.cohort.distributions import bivariate_lognormal, lognormal
 from kneestudy.cohort.screening import Screening

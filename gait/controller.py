@@ -46,6 +46,7 @@ import math
 from dataclasses import dataclass, fields, replace
 
 import mujoco
+
 from kneestudy.gait.body import BodyParameters
 from kneestudy.gait.model import (
     COM_SENSOR,

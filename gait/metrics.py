@@ -14,6 +14,7 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+
 from kneestudy.gait.controller import CONTACT_THRESHOLD_BW
 from kneestudy.gait.targets import normative_knee_deg, rolled_to_heel_strike
 

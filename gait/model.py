@@ -38,6 +38,7 @@ from typing import Any
 
 import mujoco
 import numpy as np
+
 from kneestudy.gait.body import (
     HEEL_BEHIND_ANKLE_FRACTION,
     TOE_AHEAD_OF_ANKLE_FRACTION,

@@ -22,6 +22,7 @@ from types import MappingProxyType
 from typing import Any
 
 import mujoco
+
 from kneestudy.gait.body import BodyParameters
 from kneestudy.gait.controller import GaitParameters
 from kneestudy.gait.model import FOOT_SPHERES, SIDES, foot_sphere_name

@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from kneestudy.gait.cycle import CYCLE_PCT
 from kneestudy.gait.metrics import SCUFF_THRESHOLD_BW, summarise
 from kneestudy.gait.targets import normative_knee_deg, rolled_to_heel_strike

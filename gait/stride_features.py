@@ -17,6 +17,7 @@ import math
 from typing import Any
 
 import numpy as np
+
 from kneestudy.gait.metrics import (
     SCUFF_THRESHOLD_BW,
     contact_end_pct,

@@ -14,8 +14,9 @@ from importlib import resources
 from typing import Any
 
 import numpy as np
-from kneestudy.gait.cycle import CYCLE_PCT
 from scipy.interpolate import CubicSpline
+
+from kneestudy.gait.cycle import CYCLE_PCT
 
 
 @cache

@@ -41,6 +41,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from kneestudy.cohort import Subject
 from kneestudy.gait.controller import REFERENCE_LEG_LENGTH_M, GaitParameters
 from kneestudy.gait.metrics import summarise

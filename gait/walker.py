@@ -34,6 +34,7 @@ from typing import Any
 
 import mujoco
 import numpy as np
+
 from kneestudy.gait.body import BodyParameters, body_parameters
 from kneestudy.gait.controller import (
     GRAVITY_M_S2,

@@ -20,6 +20,7 @@ from pathlib import Path
 from typing import Any
 
 import yaml
+
 from kneestudy.infra.errors import InputError
 
 #: Largest protocol, spec or cohort YAML file read, bytes (the shipped ones are under 3 KB).

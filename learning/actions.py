@@ -24,6 +24,8 @@ from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 from kneestudy.gait.prosthesis import (
     BOUNDS_REFERENCE_MASS_KG,
     PHASES,
@@ -32,7 +34,6 @@ from kneestudy.gait.prosthesis import (
     scaled_bounds,
 )
 from kneestudy.infra.errors import InputError
-from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "ACTION_COMPONENTS",

@@ -84,6 +84,8 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 from kneestudy.gait.prosthesis import KneeImpedance
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.actions import ActionScaling, check_phases
@@ -96,7 +98,6 @@ from kneestudy.learning.safety import SafetyRule, SafetyState
 from kneestudy.learning.strides import FALL_COST, walk_stride, warm_up
 from kneestudy.learning.threads import single_blas_thread
 from kneestudy.learning.tuners.base import STRIDE_LOG_KEYS, TunerDiagnostics
-from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "CONVERGENCE_BAND",

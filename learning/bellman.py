@@ -30,9 +30,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.qfunction import LinearQ
-from numpy.typing import ArrayLike, NDArray
 
 __all__ = ["Transitions", "bellman_error", "delta_be_pct", "no_control_q"]
 

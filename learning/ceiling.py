@@ -57,6 +57,8 @@ from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 from kneestudy.gait.knee_bounds import BOUNDS_REFERENCE_MASS_KG, PARAMETERS, bound_basis
 from kneestudy.gait.metrics import knee_rmse_deg
 from kneestudy.gait.prosthesis import KneeImpedance
@@ -67,7 +69,6 @@ from kneestudy.learning.actions import ActionScaling, check_phases
 from kneestudy.learning.representation import check_target
 from kneestudy.learning.seeds import seed_word
 from kneestudy.learning.strides import stride_fell, warm_up
-from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "DEFAULT_EVAL_STRIDES",

@@ -16,6 +16,8 @@ from typing import Any, SupportsFloat
 import gymnasium
 import numpy as np
 from gymnasium import spaces
+from numpy.typing import ArrayLike, NDArray
+
 from kneestudy.gait.cycle import CYCLE_PCT, CYCLE_POINTS
 from kneestudy.gait.metrics import knee_rmse_deg
 from kneestudy.infra.envs import MAX_EPISODE_STEPS, register_envs
@@ -24,7 +26,6 @@ from kneestudy.learning.actions import ActionScaling, check_phases
 from kneestudy.learning.representation import StrideRepresentation
 from kneestudy.learning.strides import FALL_COST, walk_stride, warm_up
 from kneestudy.learning.threads import single_blas_thread
-from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "DEFAULT_MAX_EPISODE_STEPS",

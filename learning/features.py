@@ -35,8 +35,9 @@ from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
-from kneestudy.infra.errors import InputError
 from numpy.typing import ArrayLike, NDArray
+
+from kneestudy.infra.errors import InputError
 
 __all__ = [
     "EXTREMA_NAMES",

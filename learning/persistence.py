@@ -19,6 +19,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from kneestudy.gait.cycle import CYCLE_POINTS
 from kneestudy.gait.prosthesis import PHASES, KneeImpedance
 from kneestudy.infra import jsontext

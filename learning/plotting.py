@@ -9,9 +9,10 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
-from kneestudy.gait.cycle import CYCLE_PCT
 from matplotlib.ticker import MaxNLocator
 from numpy.typing import ArrayLike
+
+from kneestudy.gait.cycle import CYCLE_PCT
 
 
 def _axes(ax: Any) -> Any:

@@ -17,8 +17,9 @@ from typing import Any, Literal
 
 import numpy as np
 import scipy.linalg
-from kneestudy.infra.errors import InputError
 from numpy.typing import ArrayLike, NDArray
+
+from kneestudy.infra.errors import InputError
 
 __all__ = ["LinearQ", "box_qp", "naive_q_matrix"]
 

@@ -49,6 +49,8 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 from kneestudy.gait.cycle import CYCLE_POINTS
 from kneestudy.gait.targets import normative_knee_deg
 from kneestudy.infra.errors import InputError
@@ -59,7 +61,6 @@ from kneestudy.learning.features import (
     fourier_cost_matrix,
     fourier_state,
 )
-from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "ANGLE_UNIT_DEG",

@@ -33,8 +33,9 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from kneestudy.infra.errors import InputError
 from numpy.typing import ArrayLike, NDArray
+
+from kneestudy.infra.errors import InputError
 
 __all__ = ["SafetyRule", "SafetyState"]
 

@@ -20,12 +20,13 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import NDArray
+
 from kneestudy.gait.cycle import CYCLE_POINTS
 from kneestudy.gait.metrics import knee_rmse_deg
 from kneestudy.gait.prosthesis import PHASES, KneeImpedance
 from kneestudy.learning.actions import ActionScaling
 from kneestudy.learning.representation import StrideRepresentation
-from numpy.typing import NDArray
 
 __all__ = ["FALL_COST", "StrideOutcome", "WarmUp", "stride_fell", "walk_stride", "warm_up"]
 

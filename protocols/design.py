@@ -27,6 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
+
 from kneestudy.cohort import Cohort, generate
 from kneestudy.cohort.screening import Screening
 from kneestudy.infra.errors import CombinedInputError, InputError

@@ -31,6 +31,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
+
 from kneestudy.cohort import Subject
 from kneestudy.learning.seeds import seed_word
 from kneestudy.protocols.schema import LearningBlock, OutcomeBlock, SafetyBlock, TunerBlock

@@ -21,6 +21,7 @@ from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
+
 from kneestudy.gait.cycle import CYCLE_POINTS
 from kneestudy.protocols.plan import SubjectPlan
 

@@ -12,6 +12,7 @@ from collections.abc import Mapping, Sequence
 from typing import Any
 
 import numpy as np
+
 from kneestudy.gait.cycle import CYCLE_POINTS
 from kneestudy.gait.metrics import knee_rmse_deg, stride_stalled
 from kneestudy.learning.strides import stride_fell

@@ -25,6 +25,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from kneestudy.gait import PHASES, Walker, WalkerError
 from kneestudy.gait.targets import contralateral_knee_deg, normative_knee_deg
 from kneestudy.learning.session import Batch, train_in_batches

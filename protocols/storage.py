@@ -37,6 +37,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+
 from kneestudy.gait.cycle import CYCLE_POINTS
 from kneestudy.infra import jsontext
 from kneestudy.infra import study_folder as contract

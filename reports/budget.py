@@ -21,6 +21,8 @@ import numpy as np
 import pandas as pd
 import scipy.optimize
 import scipy.stats
+from statsmodels.stats.multitest import multipletests
+
 from kneestudy.reports import figures
 from kneestudy.reports.mixed import fit_subject_mixedlm, problem_note
 from kneestudy.reports.populations import OUTCOME, subject_means
@@ -32,7 +34,6 @@ from kneestudy.reports.results import (
 )
 from kneestudy.reports.study import Study
 from kneestudy.reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
-from statsmodels.stats.multitest import multipletests
 
 PROTOCOL = "step_budget"
 ALPHA = 0.05

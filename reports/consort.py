@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import pandas as pd
+
 from kneestudy.infra.criteria import criterion_label, exclusion_reason
 from kneestudy.reports.populations import allocation_groups, complete_subjects, outcome_sessions
 from kneestudy.reports.study import Study

@@ -31,6 +31,9 @@ import warnings
 import numpy as np
 import pandas as pd
 import scipy.stats
+from statsmodels.stats.power import TTestPower
+from statsmodels.tools.sm_exceptions import ConvergenceWarning
+
 from kneestudy.infra.crossover import BALANCED_GROUP
 from kneestudy.infra.crossover import primary_groups as crossover_groups
 from kneestudy.reports import figures
@@ -46,8 +49,6 @@ from kneestudy.reports.results import (
 )
 from kneestudy.reports.study import Study
 from kneestudy.reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter, with_arm
-from statsmodels.stats.power import TTestPower
-from statsmodels.tools.sm_exceptions import ConvergenceWarning
 
 PROTOCOL = "blinded_crossover"
 #: Bootstrap resamples for the CI of d_z.

@@ -13,11 +13,12 @@ from pathlib import Path
 import matplotlib
 import numpy as np
 import pandas as pd
-from kneestudy.reports.consort import ConsortFlow
-from kneestudy.reports.results import Estimate
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
+
+from kneestudy.reports.consort import ConsortFlow
+from kneestudy.reports.results import Estimate
 
 #: One colour per arm or condition label, the same in every figure.
 ARM_COLOURS: dict[str, str] = {

@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 import statsmodels.formula.api as smf
+
 from kneestudy.reports.results import NOT_ESTIMABLE_ERRORS, fit_warnings
 
 __all__ = ["SubjectFit", "fit_problems", "fit_subject_mixedlm", "problem_note"]

@@ -44,6 +44,8 @@ from dataclasses import asdict, dataclass
 import numpy as np
 import pandas as pd
 import scipy.stats
+from statsmodels.stats.proportion import proportion_confint
+
 from kneestudy.reports import crossover
 from kneestudy.reports.crossover import (
     balanced_counts,
@@ -53,7 +55,6 @@ from kneestudy.reports.crossover import (
     within_sequence_sd,
 )
 from kneestudy.reports.populations import complete_subjects
-from statsmodels.stats.proportion import proportion_confint
 
 __all__ = [
     "ANALYSES",

@@ -5,10 +5,11 @@ curve. Its own module because it reads :mod:`reports.crossover`'s target power, 
 from __future__ import annotations
 
 import numpy as np
+from matplotlib.axes import Axes
+
 from kneestudy.reports.crossover import TARGET_POWER
 from kneestudy.reports.figures import ARM_COLOURS, new_axes
 from kneestudy.reports.power import PowerCurve
-from matplotlib.axes import Axes
 
 
 def plot_power_curve(curve: PowerCurve, *, ax: Axes | None = None) -> Axes:

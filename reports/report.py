@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pandas as pd
+
 from kneestudy.infra import stopping
 from kneestudy.infra.errors import InputError
 from kneestudy.reports import figures, unsealed

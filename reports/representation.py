@@ -14,6 +14,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import scipy.stats
+
 from kneestudy.reports import figures
 from kneestudy.reports.populations import OUTCOME, mean_t_interval, subject_means
 from kneestudy.reports.render import Heading

@@ -18,6 +18,8 @@ from pathlib import Path
 from typing import Any
 
 import pandas as pd
+from matplotlib.figure import Figure
+
 from kneestudy.infra.errors import InputError
 from kneestudy.reports import figures
 from kneestudy.reports.render import (
@@ -32,7 +34,6 @@ from kneestudy.reports.render import (
 )
 from kneestudy.reports.representation import PROTOCOL as REPRESENTATION_KIND
 from kneestudy.reports.tuners import PROTOCOL as TUNER_KIND
-from matplotlib.figure import Figure
 
 #: The paper's Table II (swing extension, one simulated subject): representation →
 #: (ΔBE % by its eq. 18, iterations to convergence).

@@ -20,6 +20,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+
 from kneestudy.infra import jsontext
 from kneestudy.infra import study_folder as contract
 from kneestudy.infra.errors import InputError

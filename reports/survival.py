@@ -15,13 +15,14 @@ from collections.abc import Callable
 import numpy as np
 import pandas as pd
 import scipy.stats
+from statsmodels.duration.survfunc import SurvfuncRight, survdiff
+
 from kneestudy.reports import figures
 from kneestudy.reports.populations import OUTCOME, complete_subjects, subject_means
 from kneestudy.reports.render import Heading
 from kneestudy.reports.results import AnalysisResult, Estimate
 from kneestudy.reports.study import Study
 from kneestudy.reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
-from statsmodels.duration.survfunc import SurvfuncRight, survdiff
 
 PROTOCOL = "pretrained_vs_scratch"
 #: The compared inits: ``TREATMENT - REFERENCE``.

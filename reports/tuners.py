@@ -39,6 +39,8 @@ import numpy as np
 import pandas as pd
 import scipy.stats
 import statsmodels.formula.api as smf
+from statsmodels.stats.multitest import multipletests
+
 from kneestudy.reports import figures
 from kneestudy.reports.mixed import fit_problems, problem_note
 from kneestudy.reports.populations import OUTCOME, mean_t_interval
@@ -54,7 +56,6 @@ from kneestudy.reports.safety import fall_rate_ratio
 from kneestudy.reports.study import Study
 from kneestudy.reports.survival import KM_MEDIAN_METHOD, km_median, km_table
 from kneestudy.reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
-from statsmodels.stats.multitest import multipletests
 
 PROTOCOL = "tuner_comparison"
 ALPHA = 0.05

@@ -14,10 +14,11 @@ from pathlib import Path
 from typing import TYPE_CHECKING
 
 import pandas as pd
+from matplotlib.axes import Axes
+
 from kneestudy.reports import figures
 from kneestudy.reports.render import Block, Bullets, Image, Table, cell
 from kneestudy.reports.results import AnalysisResult, estimates_frame, format_p
-from matplotlib.axes import Axes
 
 if TYPE_CHECKING:
     from kneestudy.reports.study import Study

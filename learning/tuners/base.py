@@ -40,6 +40,8 @@ from pathlib import Path
 from typing import Any, ClassVar, Protocol, runtime_checkable
 
 import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
 from kneestudy.gait.prosthesis import KneeImpedance
 from kneestudy.gait.targets import normative_knee_deg
 from kneestudy.infra.errors import InputError
@@ -48,7 +50,6 @@ from kneestudy.learning.parameters import set_checked_params
 from kneestudy.learning.representation import StrideRepresentation, check_target
 from kneestudy.learning.strides import FALL_COST, walk_stride, warm_up
 from kneestudy.learning.threads import single_blas_thread
-from numpy.typing import ArrayLike, NDArray
 
 __all__ = [
     "FALL_SCORE_DEG",

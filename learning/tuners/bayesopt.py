@@ -25,6 +25,7 @@ import warnings
 from typing import Any
 
 import numpy as np
+
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.tuners.base import AskTellTuner, FloatArray, SettingResult
 

@@ -17,6 +17,7 @@ import math
 from typing import Any
 
 import numpy as np
+
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.tuners.base import AskTellTuner, FloatArray, SettingResult
 

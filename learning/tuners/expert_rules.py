@@ -32,6 +32,7 @@ from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
+
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.tuners.base import AskTellTuner, FloatArray, SettingResult
 

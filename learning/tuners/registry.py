@@ -24,9 +24,10 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
+
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.tuners.base import TUNER_METHODS, is_tuner_class
-from numpy.typing import ArrayLike
 
 __all__ = [
     "BUILTIN_TUNERS",

@@ -26,6 +26,8 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
+
 from kneestudy.gait.targets import normative_knee_deg
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.actions import check_phases
@@ -36,7 +38,6 @@ from kneestudy.learning.tuners.base import (
     check_common_params,
     set_checked_params,
 )
-from numpy.typing import ArrayLike
 
 __all__ = ["ALGORITHMS", "SB3Tuner"]
 

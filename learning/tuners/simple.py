@@ -6,10 +6,11 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
+
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.actions import check_phases
 from kneestudy.learning.tuners.base import AskTellTuner, FloatArray, SettingResult
-from numpy.typing import ArrayLike
 
 __all__ = ["FixedTuner", "NaiveTuner"]
 

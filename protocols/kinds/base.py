@@ -14,6 +14,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+
 from kneestudy.infra import study_folder as contract
 from kneestudy.infra.errors import InputError
 from kneestudy.protocols.plan import Job, Role, RunSettings, SubjectPlan

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
+
 from kneestudy.gait import WalkerError
 from kneestudy.infra.crossover import primary_groups
 from kneestudy.infra.errors import InputError

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
+
 from kneestudy.gait import Walker, WalkerError
 from kneestudy.infra import study_folder as contract
 from kneestudy.infra.errors import InputError

@@ -26,6 +26,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 import numpy as np
+
 from kneestudy.gait.cycle import CYCLE_POINTS
 from kneestudy.gait.model import TIMESTEP_S
 from kneestudy.gait.perturbation import FACTOR_RANGE, PARAMETERS, Perturbation

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from kneestudy.cohort import Cohort, CohortSpec, generate
 
 

@@ -6,6 +6,7 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+
 from kneestudy.cohort import Cohort, CohortSpec, InputError, Subject, generate
 from kneestudy.cohort.subject import SUBJECT_FIELDS
 

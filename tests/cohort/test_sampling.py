@@ -8,10 +8,10 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, assume, given, settings
 from hypothesis import strategies as st
-from kneestudy.cohort import Cohort, CohortSpec, InputError, generate
-from kneestudy.cohort.spec import CRITERIA
 from scipy import stats
 
+from kneestudy.cohort import Cohort, CohortSpec, InputError, generate
+from kneestudy.cohort.spec import CRITERIA
 from tests.cohort.specs import open_spec
 
 N = 5000

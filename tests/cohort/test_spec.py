@@ -8,13 +8,14 @@ import math
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from scipy import stats
+
 from kneestudy.cohort import CohortSpec, InputError
 from kneestudy.cohort.distributions import (
     lognormal_correlation,
     lognormal_log_correlation,
     lognormal_log_params,
 )
-from scipy import stats
 
 
 def write(tmp_path, text: str, name: str = "spec.yaml"):

@@ -5,6 +5,7 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
+
 from kneestudy.cohort import CohortSpec, InputError, SegmentParameters, Subject
 from kneestudy.cohort.subject import SEGMENTS
 

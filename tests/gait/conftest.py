@@ -7,6 +7,7 @@ from typing import Any
 
 import mujoco
 import pytest
+
 from kneestudy.cohort import Subject
 from kneestudy.gait import build_spec
 

@@ -24,10 +24,11 @@ import math
 import mujoco
 import numpy as np
 import pytest
+from scipy.special import ellipk
+
 from kneestudy.cohort import Subject
 from kneestudy.gait import build_spec
 from kneestudy.gait.model import TIMESTEP_S
-from scipy.special import ellipk
 
 #: Timesteps of the convergence checks: the walker's and two coarser ones, halving.
 TIMESTEPS_S = (4 * TIMESTEP_S, 2 * TIMESTEP_S, TIMESTEP_S)

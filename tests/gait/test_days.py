@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from kneestudy.cohort import CohortSpec, Subject, generate
 from kneestudy.gait import Walker
 from kneestudy.gait.days import day_speed_offset_m_s, day_speed_z, subject_entropy

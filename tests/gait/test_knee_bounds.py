@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import pytest
+
 from kneestudy.gait import KNEE_PARAMETER_BOUNDS, PHASES
 from kneestudy.gait.knee_bounds import (
     BASES,

@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from kneestudy.gait import StrideRecord, Walker
 from kneestudy.gait.metrics import (
     SCUFF_THRESHOLD_BW,

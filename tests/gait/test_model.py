@@ -5,6 +5,7 @@ from __future__ import annotations
 import mujoco
 import numpy as np
 import pytest
+
 from kneestudy.gait import build_model, build_spec
 from kneestudy.gait.body import body_parameters
 from kneestudy.gait.model import (

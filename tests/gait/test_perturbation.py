@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from kneestudy.gait import Walker
 from kneestudy.gait.model import FOOT_SOLREF, FOOT_SPHERES, SIDES, foot_sphere_name
 from kneestudy.gait.perturbation import PARAMETERS, Perturbation

@@ -7,6 +7,7 @@ import math
 import re
 
 import pytest
+
 from kneestudy.gait.references import (
     ASSUMPTION_PREFIX,
     ReferenceRange,

@@ -6,6 +6,7 @@ from __future__ import annotations
 import dataclasses
 
 import pytest
+
 from kneestudy.gait.prosthesis import PHASES
 from kneestudy.gait.responses import (
     BASES,

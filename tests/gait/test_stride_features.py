@@ -7,6 +7,7 @@ import math
 
 import numpy as np
 import pytest
+
 from kneestudy.gait import Walker
 from kneestudy.gait.metrics import knee_summary
 from kneestudy.gait.stride_features import FEATURE_NAMES, stride_features

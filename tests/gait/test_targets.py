@@ -6,6 +6,7 @@ from importlib import resources
 
 import numpy as np
 import pytest
+
 from kneestudy.gait import Walker
 from kneestudy.gait.targets import contralateral_knee_deg, normative_knee_deg, rolled_to_heel_strike
 

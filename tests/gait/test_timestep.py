@@ -6,6 +6,7 @@ import math
 
 import numpy as np
 import pytest
+
 from kneestudy.gait import Walker
 from kneestudy.gait.metrics import knee_rmse_deg
 from kneestudy.gait.targets import rolled_to_heel_strike

@@ -6,6 +6,7 @@ import copy
 import math
 
 import pytest
+
 from kneestudy.gait import Walker
 from kneestudy.gait.controller import GaitParameters
 from kneestudy.gait.metrics import summarise

@@ -5,9 +5,10 @@ from __future__ import annotations
 import dataclasses
 import math
 
-import kneestudy.gait.walker as walker_module
 import numpy as np
 import pytest
+
+import kneestudy.gait.walker as walker_module
 from kneestudy.cohort import CohortSpec, Subject, generate
 from kneestudy.gait import KneeImpedance, Walker, naive_knee, scaled_bounds
 from kneestudy.gait.controller import GaitParameters

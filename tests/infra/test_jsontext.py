@@ -6,6 +6,7 @@ import json
 import re
 
 import pytest
+
 from kneestudy.infra.jsontext import MAX_INT_DIGITS, MAX_NESTING, loads
 
 

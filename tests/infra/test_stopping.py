@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 
 import pytest
+
 from kneestudy.infra.stopping import apply_stop, check_days, stop_reason
 
 KEY = {"A": "rl", "B": "naive"}

@@ -5,10 +5,10 @@ from __future__ import annotations
 import re
 
 import pytest
-from kneestudy.infra.errors import InputError
-from kneestudy.infra.yamlfile import parse_yaml
 
 from kneestudy.cli import main
+from kneestudy.infra.errors import InputError
+from kneestudy.infra.yamlfile import parse_yaml
 from tests.budget import call_budget
 
 #: Function calls that refusing one hostile document may take (see ``tests/budget.py``).

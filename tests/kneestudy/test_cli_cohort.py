@@ -6,9 +6,9 @@ import subprocess
 import sys
 
 import pytest
-from kneestudy.cohort import Cohort, CohortSpec, generate
 
 from kneestudy.cli import main
+from kneestudy.cohort import Cohort, CohortSpec, generate
 
 
 def test_writes_the_cohort_and_prints_the_summary(tmp_path, capsys):

@@ -2,9 +2,9 @@
 
 from __future__ import annotations
 
-import kneestudy.protocols.reproduction as reproduction
 import pytest
 
+import kneestudy.protocols.reproduction as reproduction
 from kneestudy.cli import main
 
 TINY = """\

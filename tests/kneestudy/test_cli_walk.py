@@ -6,9 +6,9 @@ import json
 
 import mujoco
 import pytest
-from kneestudy.cohort import CohortSpec, generate
 
 from kneestudy.cli import main
+from kneestudy.cohort import CohortSpec, generate
 
 JSON_KEYS = {
     "strides", "falls", "stride_time_s", "speed_m_s", "cadence_steps_min", "grf_peak_bw",
@@ -89,10 +89,10 @@ def test_unknown_subject_is_named(tmp_path, capsys):
 
 def test_walking_in_pieces_for_the_progress_line_walks_the_same_strides():
     import numpy as np
-    from kneestudy.cohort import Subject
-    from kneestudy.gait import Walker
 
+    from kneestudy.cohort import Subject
     from kneestudy.commands.walk import PROGRESS_EVERY, _walk_with_progress
+    from kneestudy.gait import Walker
 
     subject = Subject.from_anthropometry(1.75, 75.0, "male")
     n = PROGRESS_EVERY + 3

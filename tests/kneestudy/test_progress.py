@@ -5,9 +5,8 @@ from __future__ import annotations
 import io
 import sys
 
-from kneestudy.protocols.runner import Progress
-
 from kneestudy.progress import ProgressDisplay, bar, format_duration
+from kneestudy.protocols.runner import Progress
 
 
 class Terminal(io.StringIO):

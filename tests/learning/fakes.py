@@ -19,6 +19,7 @@ from types import SimpleNamespace
 from typing import Any
 
 import numpy as np
+
 from kneestudy.gait.targets import normative_knee_deg
 from kneestudy.learning.actions import ActionScaling
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from kneestudy.gait import PHASES, KneeImpedance, scaled_bounds
 from kneestudy.gait.prosthesis import naive_knee_for_mass
 from kneestudy.infra.errors import InputError

@@ -8,6 +8,7 @@ import re
 
 import numpy as np
 import pytest
+
 from kneestudy.cohort import Subject
 from kneestudy.gait import PHASES, KneeImpedance, Walker
 from kneestudy.infra.errors import InputError

@@ -4,10 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.bellman import Transitions, bellman_error, delta_be_pct, no_control_q
 from kneestudy.learning.qfunction import LinearQ, naive_q_matrix
-
 from tests.learning.test_qfunction import ACTION_BOX, GAMMA, LQ_PROBLEMS
 
 

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+
 from kneestudy.cohort import Subject
 from kneestudy.gait.prosthesis import PHASES, KneeImpedance
 from kneestudy.gait.targets import normative_knee_deg
@@ -25,7 +26,6 @@ from kneestudy.learning.ceiling import (
     gain_fraction,
     minimum_budget_strides,
 )
-
 from tests.learning.fakes import bumps
 
 #: The quadratic walker's optimum, scaled SWE action (inside the box [-1, 1] x [-0.5, 1.5] x

@@ -6,11 +6,11 @@ import json
 
 import numpy as np
 import pytest
-from kneestudy.gait import PHASES
-from kneestudy.learning.agent import HarmonicQAgent
 
 from kneestudy.cli import main
 from kneestudy.commands.train import PHASE_NAMES
+from kneestudy.gait import PHASES
+from kneestudy.learning.agent import HarmonicQAgent
 
 JSON_KEYS = {
     "delta_be_pct", "be_heldout", "be_no_control_heldout", "delta_be_paper_pct", "be_initial",

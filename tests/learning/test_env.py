@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 import threadpoolctl
 from gymnasium.utils.env_checker import check_env
+
+from kneestudy import learning
 from kneestudy.cohort import Subject
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.actions import ActionScaling
 from kneestudy.learning.agent import HarmonicQAgent
 from kneestudy.learning.env import ENV_ID, RENDER_HEIGHT_PX, RENDER_WIDTH_PX, KneeStrideEnv
-
-from kneestudy import learning
 
 from .fakes import FakeWalker
 

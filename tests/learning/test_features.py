@@ -10,6 +10,7 @@ import scipy.signal
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
+
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.features import (
     EXTREMA_NAMES,

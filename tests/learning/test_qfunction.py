@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 import scipy.linalg
 import scipy.optimize
+
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.qfunction import LinearQ, box_qp, naive_q_matrix
 

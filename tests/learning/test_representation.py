@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from kneestudy.gait.metrics import knee_rmse_deg
 from kneestudy.gait.targets import normative_knee_deg
 from kneestudy.infra.errors import InputError

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.agent import DEFAULT_SAFETY, HarmonicQAgent
 from kneestudy.learning.safety import SafetyRule, SafetyState

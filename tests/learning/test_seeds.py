@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from kneestudy.learning.seeds import seed_word
 
 

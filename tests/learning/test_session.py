@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+
 from kneestudy.gait import WalkerError
 from kneestudy.learning.agent import HarmonicQAgent
 from kneestudy.learning.session import agent_call, train_and_evaluate, train_in_batches

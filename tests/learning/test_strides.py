@@ -6,6 +6,7 @@ from types import SimpleNamespace
 
 import numpy as np
 import pytest
+
 from kneestudy.gait.cycle import CYCLE_POINTS
 from kneestudy.gait.targets import normative_knee_deg
 from kneestudy.learning.strides import stride_fell

@@ -8,6 +8,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+
 from kneestudy.gait.targets import normative_knee_deg
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.tuners import (
@@ -19,7 +20,6 @@ from kneestudy.learning.tuners import (
     resolve_tuner,
 )
 from kneestudy.learning.tuners.cmaes import CMAESTuner
-
 from tests.learning.fakes import FakeWalker
 
 #: Non-default parameters of every built-in tuner (values of types a protocol does not give,

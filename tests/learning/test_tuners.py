@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 import pytest
+
 from kneestudy.gait.targets import normative_knee_deg
 from kneestudy.infra.errors import InputError
 from kneestudy.learning import HarmonicQAgent
@@ -26,7 +27,6 @@ from kneestudy.learning.tuners import (
 )
 from kneestudy.learning.tuners.base import STRIDE_LOG_KEYS
 from kneestudy.learning.tuners.expert_rules import RULES, phase_error_deg
-
 from tests.learning.fakes import FakeWalker
 
 #: Per-sample gait noise of the synthetic walkers, deg (the per-stride RMSE floor).

@@ -7,6 +7,7 @@ import subprocess
 import time
 
 import pytest
+
 from kneestudy.infra.errors import InputError
 
 distributed = pytest.importorskip("distributed")

@@ -6,10 +6,10 @@ from collections import Counter
 
 import numpy as np
 import pytest
+
 from kneestudy.protocols import expand, load_protocol
 from kneestudy.protocols.kinds.blinded_crossover import allocation_key, crossover_sequences
 from kneestudy.protocols.plan import child_seed
-
 from tests.budget import call_budget
 
 from .conftest import TINY_CROSSOVER, TINY_SECRET, write

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import pytest
 import yaml
+
+from kneestudy.cli import main
 from kneestudy.cohort import CohortSpec
 from kneestudy.infra.errors import MAX_LISTED
 from kneestudy.protocols import shipped_protocols
-
-from kneestudy.cli import main
 from tests.protocols.fuzz import cases
 
 #: Cases per document kind in the fast suite, and the CPU seconds one case may take (CPU time,

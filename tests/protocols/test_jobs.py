@@ -8,6 +8,7 @@ import json
 
 import numpy as np
 import pytest
+
 from kneestudy.infra.errors import InputError
 from kneestudy.protocols import load_protocol
 from kneestudy.protocols.design import expand

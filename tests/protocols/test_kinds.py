@@ -8,11 +8,11 @@ import typing
 from pathlib import Path
 
 import pytest
+
+from kneestudy import protocols
 from kneestudy.infra import study_folder as contract
 from kneestudy.protocols import expand, load_protocol, shipped_protocols
 from kneestudy.protocols.kinds import KINDS, job_function
-
-from kneestudy import protocols
 from tests.sources import code_strings
 
 PROTOCOLS = Path(protocols.__file__).parent

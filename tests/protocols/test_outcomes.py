@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import numpy as np
+
 from kneestudy.protocols.outcomes import convergence, outcome_strides, window_mean
 
 

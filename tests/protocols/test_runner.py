@@ -16,6 +16,8 @@ from pathlib import Path
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+
+from kneestudy.cli import main
 from kneestudy.gait import WalkerError
 from kneestudy.infra import study_folder as contract
 from kneestudy.infra.errors import InputError
@@ -23,8 +25,6 @@ from kneestudy.protocols import load_protocol, run_study
 from kneestudy.protocols.storage import OPEN_STRIDE_COLUMNS, job_path, read_job, session_columns
 from kneestudy.reports.blinding import unseal
 from kneestudy.reports.study import load_study
-
-from kneestudy.cli import main
 
 from .conftest import REPO, TINY_CROSSOVER, TINY_SECRET, write
 
@@ -238,9 +238,8 @@ def test_unblinding_refuses_an_altered_open_table(serial_study, tmp_path):
 
 
 def test_the_console_shows_no_sealed_reason(monkeypatch, tmp_path, capsys):
-    from kneestudy.protocols.runner import Progress
-
     from kneestudy.progress import ProgressDisplay
+    from kneestudy.protocols.runner import Progress
 
     display = ProgressDisplay(tty=False)
     display(Progress(1, 2, 10, 20, 10, 10, 1.0, job_id="S001-A", discontinued=True, reason=""))
@@ -395,6 +394,7 @@ def test_a_subject_who_cannot_walk_is_a_discontinuation(tiny_protocol, tmp_path,
 
 def test_repeated_falls_stop_a_session():
     import numpy as np
+
     from kneestudy.cohort import Subject
     from kneestudy.gait import naive_knee
     from kneestudy.protocols.session_log import SessionLog
@@ -434,6 +434,7 @@ def test_repeated_falls_stop_a_session():
 def test_fallen_strides_have_no_speed_and_stalls_stay_out_of_outcomes():
     """A fall has no speed or duration; a stall (0.03 m/s) is no fall but no outcome either."""
     import numpy as np
+
     from kneestudy.cohort import Subject
     from kneestudy.gait import naive_knee
     from kneestudy.gait.metrics import STALL_SPEED_M_S
@@ -726,9 +727,8 @@ def test_a_fired_stopping_rule_keeps_only_the_days_before_it(tmp_path, monkeypat
     assert set(pd.read_csv(out / "knee_curves.csv")["session"]) == {1}
     reasons = pd.read_csv(out / "sealed" / "discontinuations.csv")
     assert reasons["discontinuation_reason"].str.contains("study stopped after day 1").all()
-    from kneestudy.reports import write_report
-
     from kneestudy.commands.run import say_if_stopped
+    from kneestudy.reports import write_report
 
     write_report(out)
     assert "It fired at the end of day 1 of 2" in (out / "report" / "report.md").read_text()

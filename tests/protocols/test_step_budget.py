@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import pytest
+
 from kneestudy.learning.representation import state_width
 from kneestudy.learning.session import train_and_evaluate
 from kneestudy.protocols import expand, load_protocol

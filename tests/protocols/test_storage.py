@@ -6,6 +6,7 @@ import json
 import math
 
 import pytest
+
 from kneestudy.infra import study_folder
 from kneestudy.protocols import docs
 from kneestudy.protocols.storage import canonical_json, csv_bytes, job_path, read_job, write_job
@@ -119,9 +120,8 @@ def test_the_manifest_records_the_statistics_and_plotting_versions():
 def test_a_study_folder_is_locked_for_the_life_of_a_run(tmp_path, tiny_protocol, capsys):
     import os
 
-    from kneestudy.protocols.folder_lock import FolderLock
-
     from kneestudy.cli import main
+    from kneestudy.protocols.folder_lock import FolderLock
 
     out = tmp_path / "study"
     with FolderLock(out) as lock:

@@ -13,11 +13,11 @@ from pathlib import Path
 import pandas as pd
 import pyarrow.parquet as pq
 import pytest
+
+from kneestudy.cli import main
 from kneestudy.infra import study_folder as contract
 from kneestudy.protocols import load_protocol, run_study
 from kneestudy.reports.study import load_study
-
-from kneestudy.cli import main
 from tests.protocols.conftest import write
 from tests.protocols.test_runner import same_files
 

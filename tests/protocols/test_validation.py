@@ -13,14 +13,14 @@ import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+
+from kneestudy.cli import main
 from kneestudy.infra.errors import MAX_LISTED, InputError
 from kneestudy.protocols import expand, load_protocol, shipped_protocols
 from kneestudy.protocols.kinds.blinded_crossover import BlindedCrossover
 from kneestudy.protocols.kinds.step_budget import StepBudget
 from kneestudy.protocols.schema import LearningBlock
 from kneestudy.protocols.validation import resolve_protocol
-
-from kneestudy.cli import main
 
 from .conftest import write
 

@@ -11,13 +11,13 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+
+from kneestudy.cli import main
 from kneestudy.gait.references import reference_ranges
 from kneestudy.infra.errors import InputError
 from kneestudy.protocols import load_protocol, run_study
 from kneestudy.protocols.kinds.walker_validation_plan import MODEL_RISKS, acceptance_of, model_risk
 from kneestudy.reports import write_report
-
-from kneestudy.cli import main
 
 TINY = """\
 study:

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
-from kneestudy.reports import write_report
 
+from kneestudy.reports import write_report
 from tests.reports.synthetic import SEALED, SyntheticStudy, write_study
 
 #: Seeds of the synthetic studies (fixed: each analysis's 95% CI covers the truth at these).

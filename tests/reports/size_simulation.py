@@ -21,9 +21,10 @@ import warnings
 import numpy as np
 import pandas as pd
 import scipy.stats
+from statsmodels.stats.proportion import proportion_confint
+
 from kneestudy.reports import budget, crossover, tuners
 from kneestudy.reports.populations import OUTCOME
-from statsmodels.stats.proportion import proportion_confint
 
 ALPHA = 0.05
 #: The quickstart's design: 4 days, two sequences.

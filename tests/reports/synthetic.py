@@ -40,6 +40,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+
 from kneestudy.cohort import CohortSpec, generate
 from kneestudy.infra import study_folder as contract
 

@@ -8,11 +8,11 @@ import pytest
 import scipy.optimize
 import scipy.stats
 import statsmodels.api as sm
+from statsmodels.stats.multitest import multipletests
+
 from kneestudy.reports import budget
 from kneestudy.reports.populations import outcome_sessions
 from kneestudy.reports.study import load_study
-from statsmodels.stats.multitest import multipletests
-
 from tests.reports.conftest import read_sessions
 from tests.reports.synthetic import BUDGETS
 

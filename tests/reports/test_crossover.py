@@ -12,12 +12,12 @@ import pandas as pd
 import pytest
 import scipy.stats
 import statsmodels.api as sm
+from statsmodels.stats.power import TTestPower
+
 from kneestudy.infra.crossover import period_balanced
 from kneestudy.reports import crossover
 from kneestudy.reports.populations import outcome_sessions
 from kneestudy.reports.study import load_study
-from statsmodels.stats.power import TTestPower
-
 from tests.reports.conftest import read_sessions
 
 

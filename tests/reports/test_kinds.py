@@ -6,10 +6,9 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
+from kneestudy import reports
 from kneestudy.infra import study_folder as contract
 from kneestudy.reports.kinds import REPORT_KINDS
-
-from kneestudy import reports
 from tests.sources import code_strings
 
 REPORTS = Path(reports.__file__).parent

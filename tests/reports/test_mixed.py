@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import pytest
+
 from kneestudy.reports.mixed import fit_subject_mixedlm
 
 FORMULA = "y ~ C(arm) + C(period) + C(sequence)"

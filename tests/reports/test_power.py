@@ -9,12 +9,12 @@ import shutil
 import numpy as np
 import pandas as pd
 import pytest
-from kneestudy.reports import crossover
-from kneestudy.reports.crossover import paired_t_power, sequence_t_power
-from kneestudy.reports.power import simulate_power
 from statsmodels.stats.power import TTestPower
 
 from kneestudy.cli import main
+from kneestudy.reports import crossover
+from kneestudy.reports.crossover import paired_t_power, sequence_t_power
+from kneestudy.reports.power import simulate_power
 from tests.reports.synthetic import write_study
 
 

@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from kneestudy.infra.errors import InputError
-from kneestudy.reports import write_report
-from kneestudy.reports.results import ESTIMATE_KEYS
 from matplotlib.image import imread
 
 from kneestudy.cli import main
+from kneestudy.infra.errors import InputError
+from kneestudy.reports import write_report
+from kneestudy.reports.results import ESTIMATE_KEYS
 from tests.reports.conftest import swap_key
 
 KINDS = ("blinded_crossover", "pretrained_vs_scratch", "step_budget", "representation_comparison")
@@ -306,6 +306,7 @@ def test_cells_use_two_decimals_one_minus_sign_and_inf():
 
 def test_an_empty_table_reads_none():
     import pandas as pd
+
     from kneestudy.reports.render import Table, to_markdown
 
     text = to_markdown([Table(pd.DataFrame(columns=["subject_id", "reason"]), "stopped")])

@@ -11,11 +11,11 @@ from pathlib import Path
 
 import pandas as pd
 import pytest
+
+from kneestudy.cli import main
 from kneestudy.infra import study_folder as contract
 from kneestudy.infra.errors import InputError
 from kneestudy.reports import write_report
-
-from kneestudy.cli import main
 from tests.reports.synthetic import SyntheticStudy, write_study
 
 _HEX = "[0-9a-f]{16}…"

@@ -7,6 +7,7 @@ import shutil
 
 import pandas as pd
 import pytest
+
 from kneestudy.infra.errors import InputError
 from kneestudy.reports.reproduction import FIGURE_4, PAPER_TABLE_II, Setting, write_page
 

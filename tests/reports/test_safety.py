@@ -8,6 +8,7 @@ import pytest
 import scipy.stats
 import statsmodels.api as sm
 import statsmodels.formula.api as smf
+
 from kneestudy.reports.safety import fall_rate_ratio, fall_rates, falls_by_subject
 
 RATIO = 2.0

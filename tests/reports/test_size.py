@@ -15,9 +15,9 @@ import math
 import numpy as np
 import pandas as pd
 import pytest
-from kneestudy.reports import budget, crossover, tuners
 from statsmodels.stats.multitest import multipletests
 
+from kneestudy.reports import budget, crossover, tuners
 from tests.reports import size_simulation as sim
 
 #: Studies per number of subjects: Monte-Carlo SE 0.004 at a rate of 0.05.

@@ -34,14 +34,14 @@ import time
 import numpy as np
 import pandas as pd
 import pytest
+from statsmodels.stats.multitest import multipletests
+
+from kneestudy import cohort, gait
 from kneestudy.gait import metrics, targets
 from kneestudy.protocols.kinds.blinded_crossover import crossover_sequences
 from kneestudy.protocols.outcomes import window_mean
 from kneestudy.reports import crossover, tuners
 from kneestudy.reports.populations import OUTCOME
-from statsmodels.stats.multitest import multipletests
-
-from kneestudy import cohort, gait
 
 pytestmark = pytest.mark.slow
 

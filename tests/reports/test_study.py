@@ -8,11 +8,11 @@ import shutil
 
 import pandas as pd
 import pytest
+
+from kneestudy.cli import main
 from kneestudy.infra.errors import InputError
 from kneestudy.reports.blinding import unseal
 from kneestudy.reports.study import FILES, load_study
-
-from kneestudy.cli import main
 from tests.reports.synthetic import write_study
 
 

@@ -5,11 +5,11 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import scipy.stats
+from statsmodels.duration.survfunc import SurvfuncRight, survdiff
+
 from kneestudy.reports import survival
 from kneestudy.reports.populations import outcome_sessions
 from kneestudy.reports.study import load_study
-from statsmodels.duration.survfunc import SurvfuncRight, survdiff
-
 from tests.reports.conftest import read_sessions
 from tests.reports.synthetic import BUDGET_STRIDES
 

@@ -12,11 +12,11 @@ import pandas as pd
 import pytest
 import scipy.stats
 import statsmodels.formula.api as smf
+from statsmodels.stats.multitest import multipletests
+
 from kneestudy.reports import tuners
 from kneestudy.reports.populations import outcome_sessions
 from kneestudy.reports.study import load_study
-from statsmodels.stats.multitest import multipletests
-
 from tests.reports.synthetic import TUNER_EFFECTS_DEG
 
 

@@ -9,6 +9,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+
 from kneestudy.reports.study import load_study
 from kneestudy.reports.validation import (
     ACCEPTANCE_RULES,
@@ -33,7 +34,6 @@ from kneestudy.reports.validation import (
     validation_table,
     verification_table,
 )
-
 from tests.reports.synthetic import (
     VALIDATION_ACCEPTANCE,
     VALIDATION_BASE,
