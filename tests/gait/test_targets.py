@@ -8,7 +8,13 @@ import numpy as np
 import pytest
 
 from kneestudy.gait import Walker
-from kneestudy.gait.targets import contralateral_knee_deg, normative_knee_deg, rolled_to_heel_strike
+from kneestudy.gait.targets import (
+    contralateral_knee_deg,
+    normative_knee_deg,
+    resample_normative_knee_deg,
+    rolled_to_heel_strike,
+    write_resampled_table,
+)
 
 
 def test_normative_curve_has_winters_features():
@@ -26,6 +32,19 @@ def test_normative_curve_has_winters_features():
         skiprows=1,
     )
     np.testing.assert_allclose(knee[2:100:2], table[1:-1, 1], atol=1e-9)
+
+
+def test_the_shipped_resampling_is_the_spline_of_winters_samples(tmp_path):
+    """The shipped 1 % curve is the periodic spline of the 2 % source (to rounding: another
+    SciPy may differ in the last bits; the shipped curve does not), and remaking it reads back
+    to the same floats."""
+    shipped = normative_knee_deg()
+    np.testing.assert_allclose(shipped, resample_normative_knee_deg(), rtol=0, atol=1e-12)
+    remade = np.loadtxt(write_resampled_table(tmp_path / "k.csv"), delimiter=",", skiprows=1)
+    np.testing.assert_array_equal(remade[:, 1], resample_normative_knee_deg())
+    np.testing.assert_array_equal(remade[:, 0], np.arange(101.0))
+    shipped[0] = 99.0  # a caller's copy: the next call is untouched
+    assert normative_knee_deg()[0] != 99.0
 
 
 def test_rolling_moves_the_heel_strike_to_zero():

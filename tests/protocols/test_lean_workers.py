@@ -10,9 +10,17 @@ import sys
 
 from .conftest import REPO, TINY_CROSSOVER
 
-#: Modules a job must not import. ``scipy.optimize`` is not among them: ``scipy.interpolate``
-#: (the periodic spline of Winter's knee curve, ``gait.targets``) imports it.
-HEAVY = ("pandas", "pyarrow", "statsmodels", "matplotlib", "sklearn")
+#: Modules a job must not import. ``scipy.interpolate`` imports ``scipy.optimize``; the target
+#: curve's spline is shipped resampled (``gait/data/winter_knee_1pct.csv``), so neither is needed.
+HEAVY = (
+    "pandas",
+    "pyarrow",
+    "statsmodels",
+    "matplotlib",
+    "sklearn",
+    "scipy.optimize",
+    "scipy.interpolate",
+)
 
 SCRIPT = """
 import json, sys
