@@ -1,6 +1,6 @@
 """A worker that walks and learns imports none of the table, statistics and plotting stacks
-(issue 29's lean workers): they cost about 1 s of CPU per worker process and only the parent,
-which writes the tables and the report, needs them."""
+(lean workers): they cost about 1 s of CPU per worker process and only the parent, which writes
+the tables and the report, needs them."""
 
 from __future__ import annotations
 
