@@ -86,6 +86,14 @@ WARMUP_ATTEMPTS = 3
 SWING_MARGIN_PCT = 5.0
 #: Values recorded each controller tick (see ``Walker._make_record``).
 SAMPLE_COLUMNS = 8
+#: MuJoCo's warnings of a numerically unstable state (bad qpos, qvel or qacc). Each one resets
+#: the data (its time back to 0) and counts itself in ``data.warning``, which a stride clears at
+#: its start, so a nonzero count at its end means the simulation diverged during the stride.
+INSTABILITY_WARNINGS: tuple[int, ...] = (
+    int(mujoco.mjtWarning.mjWARN_BADQPOS),
+    int(mujoco.mjtWarning.mjWARN_BADQVEL),
+    int(mujoco.mjtWarning.mjWARN_BADQACC),
+)
 
 
 def steps_per_tick(timestep_s: float) -> int:
@@ -447,7 +455,10 @@ class Walker:
         )
         ctl.set_knee(knee)
         start_time = d.time
-        root_x, root_z = self._root_x_q, self._root_z_q
+        warnings = d.warning
+        for warning in INSTABILITY_WARNINGS:
+            warnings[warning].number = 0
+        root_x = self._root_x_q
         start_x = float(d.qpos[root_x])
         pk, hk, ph, hh = (
             self._prosthetic_knee,
@@ -490,9 +501,10 @@ class Walker:
             event = update(time_s, qpos, qvel, sensor)
             if event == 1:
                 break
+            # MuJoCo's reset of an unstable state sends time back: the cheap test per tick.
             if event == -1 or time_s > deadline or time_s < start_time:
                 fell = True
-                diverged = time_s < start_time or qpos[root_z] != qpos[root_z]
+                diverged = any(warnings[warning].number for warning in INSTABILITY_WARNINGS)
                 break
             if ctl.stance != previous_stance:
                 healthy_hs_knee = qpos[hk]

@@ -410,7 +410,11 @@ def test_a_forced_divergence_is_recorded_not_raised(default_subject):
     record = walker.step_stride()
     assert record.fell and record.diverged
     after = walker.walk(5)
-    assert not any(r.fell for r in after)
+    assert not any(r.fell or r.diverged for r in after)
+    # MuJoCo's reset clears its warning counts: a second divergence is recorded all the same.
+    walker.data.qvel[:] = np.nan
+    again = walker.step_stride()
+    assert again.fell and again.diverged
 
 
 def test_unknown_phase_is_rejected(default_subject):
