@@ -82,6 +82,12 @@ PEAK_FLEXION_MIN_RAD = math.radians(20.0)
 #: velocity reversal of an underdamped swing, or on the plateau of an overdamped one
 #: (which never reverses by itself and would otherwise stay in swing flexion).
 SWE_ONSET_RATE_RAD_S = 0.5
+#: A fall: the pelvis this far below its standing height, in leg lengths ...
+FALL_DROP_LEG_LENGTHS = 0.35
+#: ... or the trunk pitched beyond these, rad (positive pitch leans the trunk forward, towards
+#: the direction of walking).
+FALL_PITCH_FORWARD_RAD = 1.0
+FALL_PITCH_BACKWARD_RAD = 0.8
 
 
 @dataclass(frozen=True, slots=True)
@@ -239,7 +245,7 @@ class GaitController:
         self._prosthetic_ankle_q = qpos[joint_name(self.prosthetic, "ankle")]
         self._prosthetic_touch = self._touch[self.prosthetic]
         g = self.gait
-        self._fall_z = -0.35 * body.leg_length_m
+        self._fall_z = -FALL_DROP_LEG_LENGTHS * body.leg_length_m
         self._swing_ab_s = g.swing_flex_s + g.swing_extend_s
         self._swing_wait_s = self._swing_ab_s + g.extension_wait_s
         self._swing_hip_kd_over_kp = g.hip_swing_kd / g.hip_swing_kp
@@ -341,7 +347,12 @@ class GaitController:
         g = self.gait
         pitch = qpos[self._root_pitch_q]
         pitch_rate = qvel[self._root_pitch_v]
-        if qpos[self._root_z_q] < self._fall_z or pitch > 1.0 or pitch < -0.8 or pitch != pitch:
+        if (
+            qpos[self._root_z_q] < self._fall_z
+            or pitch > FALL_PITCH_FORWARD_RAD
+            or pitch < -FALL_PITCH_BACKWARD_RAD
+            or pitch != pitch
+        ):
             return -1  # (pitch != pitch: NaN)
         t = (time_s - self.step_start_s) / self.duration_factor
         event = 0
