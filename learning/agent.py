@@ -359,7 +359,7 @@ class HarmonicQAgent:
             )
         if self.safety is not None and not isinstance(self.safety, SafetyRule):
             raise InputError(
-                f"must be a learning.safety.SafetyRule or None, got {self.safety!r}",
+                f"must be a kneestudy.learning.safety.SafetyRule or None, got {self.safety!r}",
                 field="safety",
             )
         representation = StrideRepresentation(
