@@ -187,7 +187,8 @@ def resolve_tuner(
         missing = [m for m in TUNER_METHODS if not callable(getattr(cls, m, None))]
         what = "is not a class" if not inspect.isclass(cls) else f"lacks {', '.join(missing)}"
         raise InputError(
-            f"{entry_point!r} is not a tuner: it {what} (subclass kneestudy.learning.tuners.AskTellTuner)",
+            f"{entry_point!r} is not a tuner: it {what} "
+            "(subclass kneestudy.learning.tuners.AskTellTuner)",
             field="entry_point",
         )
     return cls
