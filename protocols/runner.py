@@ -123,6 +123,7 @@ def run_study(
     allow_large: bool = False,
     tls: TlsFiles | None = None,
     allocation_secret: str | None = None,
+    then: Callable[[StudyResult], None] | None = None,
 ) -> StudyResult:
     """Run (or resume) a study and write its folder.
 
@@ -140,6 +141,9 @@ def run_study(
         allocation_secret: the 32 hex digits a blinded crossover draws its key from, to
             reproduce a study (``None``: a resumed study's sealed one, else a fresh one; see
             :mod:`protocols.design`).
+        then: called with the result before the folder's lock is released (the CLI writes
+            the report there, so that no ``--resume`` runs while it does); not called when a
+            job failed.
 
     Returns:
         What the run did.
@@ -163,7 +167,7 @@ def run_study(
     design.check_size(allow_large=allow_large)
     check_tls(scheduler, tls)
     with folder_lock.FolderLock(folder):
-        return _run_locked(
+        result = _run_locked(
             design,
             folder,
             executor=executor,
@@ -174,6 +178,9 @@ def run_study(
             executor_factory=executor_factory,
             tls=tls,
         )
+        if then is not None:
+            then(result)
+        return result
 
 
 def _run_locked(

@@ -71,6 +71,7 @@ def run(args: argparse.Namespace) -> int:
     for study, protocol in loaded:
         folder = out / study.folder
         print(f"{study.folder}: {study.protocol} ({study.label})", flush=True)
+        codes: list[int] = []
         ran = run_with_progress(
             protocol,
             folder,
@@ -78,10 +79,9 @@ def run(args: argparse.Namespace) -> int:
             context=f"{study.folder}: ",
             workers=args.workers,
             resume=(folder / "manifest.json").is_file(),
+            then=lambda result, codes=codes: codes.append(write_study_report(result.out)),
         )
-        if ran is None:
-            return 1
-        if write_study_report(folder) != 0:
+        if ran is None or codes != [0]:
             return 1
     text = write_page(
         [Setting(s.label, out / s.folder) for s in REPRODUCTION_SET if s.role == "table2"],

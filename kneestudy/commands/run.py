@@ -106,6 +106,19 @@ def run(args: argparse.Namespace) -> int:
 
         secret = check_allocation_secret(secret)
     loaded = load_protocol(args.protocol)
+    codes: list[int] = []
+
+    def summarise_and_report(result: StudyResult) -> None:
+        settings = loaded.settings
+        print(
+            f"Study '{settings.study.name}' ({settings.kind}): {len(result.design.jobs)} jobs "
+            f"({result.jobs_run} run now, {result.discontinued} discontinued), {result.walked} "
+            f"strides in {format_duration(result.elapsed_s)} on {result.executor} "
+            f"x{result.workers}; wrote {result.out}"
+        )
+        say_if_stopped(result.out)
+        codes.append(write_study_report(result.out))
+
     result = run_with_progress(
         loaded,
         args.out,
@@ -117,18 +130,9 @@ def run(args: argparse.Namespace) -> int:
         allow_large=args.allow_large,
         tls=tls,
         allocation_secret=secret,
+        then=summarise_and_report,
     )
-    if result is None:
-        return 1
-    settings = loaded.settings
-    print(
-        f"Study '{settings.study.name}' ({settings.kind}): {len(result.design.jobs)} jobs "
-        f"({result.jobs_run} run now, {result.discontinued} discontinued), {result.walked} "
-        f"strides in {format_duration(result.elapsed_s)} on {result.executor} "
-        f"x{result.workers}; wrote {result.out}"
-    )
-    say_if_stopped(result.out)
-    return write_study_report(result.out)
+    return 1 if result is None else codes[0]
 
 
 def run_with_progress(
@@ -150,8 +154,15 @@ def run_with_progress(
     from kneestudy.protocols.runner import StudyError, run_study
 
     display = ProgressDisplay()
+    then = options.pop("then", None)
+
+    def close_then(result: StudyResult) -> None:  # the display ends before what follows it
+        display.close()
+        if then is not None:
+            then(result)
+
     try:
-        return run_study(protocol, out, progress=display, **options)
+        return run_study(protocol, out, progress=display, then=close_then, **options)
     except StudyError as error:
         display.close()
         print(f"kneestudy {command}: error: {context}{error}", file=sys.stderr)

@@ -138,6 +138,31 @@ def test_a_study_folder_is_locked_for_the_life_of_a_run(tmp_path, tiny_protocol,
     assert not (out / contract_lock()).exists()  # a finished run leaves no lock file
 
 
+def test_the_report_is_written_while_the_run_still_holds_the_folder(
+    tmp_path, tiny_protocol, monkeypatch
+):
+    """A ``--resume`` started while the report is being written is refused, not run beside it."""
+    from kneestudy.cli import main
+    from kneestudy.commands import run as run_command
+    from kneestudy.infra.errors import InputError
+    from kneestudy.protocols.folder_lock import FolderLock
+
+    out = tmp_path / "study"
+    seen: list[str] = []
+    write_report = run_command.write_study_report
+
+    def report_while_checking_the_lock(folder):
+        with pytest.raises(InputError, match="is in use by another kneestudy run"):
+            FolderLock(folder)
+        seen.append("locked")
+        return write_report(folder)
+
+    monkeypatch.setattr(run_command, "write_study_report", report_while_checking_the_lock)
+    assert main(["run", str(tiny_protocol), "--out", str(out)]) == 0
+    assert seen == ["locked"]
+    assert (out / "report").is_dir() and not (out / contract_lock()).exists()
+
+
 def contract_lock() -> str:
     from kneestudy.infra.study_folder import LOCK_FILE
 
