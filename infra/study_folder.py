@@ -771,6 +771,9 @@ sees how long each job takes, and the operator who passes `--allocation-secret` 
     "settings": {"<the validated protocol as plain data, every default filled in>": "..."}
   },
   "outcome": {"primary": "knee_rmse_deg", "window_strides": 50, "target": "normative"},
+  "inputs": {"subjects_sha256": "<hex of subjects.csv as the design writes it>",
+             "tuner_modules_sha256": {"<entry point of a user tuner>": "<hex of its module>"},
+             "kneestudy_version": "0.1.0"},
   "allocation_key_sha256": "<hex of sealed/allocation_key.json, blinded_crossover only, else null>",
   "sealed": {"sealed/allocation_key.json": "<hex>", "sealed/discontinuations.csv": "<hex>",
              "sealed/learning_curves.csv": "<hex>", "sealed/strides_detail.parquet": "<hex>"},
@@ -794,7 +797,9 @@ its exact bytes; while the run is unfinished it lists the key only. The job file
 listed (each carries its own result hash). The runner also writes `study.description`,
 `protocol.cohort_spec` (the cohort spec with `cohort.overrides` applied, or null for a cohort CSV),
 `git_dirty` (the checkout had uncommitted changes; null without git) and `resumed_at` (the start
-time of every `--resume`; `started_at` stays the first start). `stopping` (null without a rule)
+time of every `--resume`; `started_at` stays the first start). `inputs` is what the jobs depend
+on besides the protocol text (`protocols/inputs.py`): `--resume` refuses a folder whose cohort,
+user tuner module or kneestudy version changed since, naming which. `stopping` (null without a rule)
 is the study-level stopping rule for harm, `safety.stop_fall_rate_ratio` of a blinded crossover
 (`infra/stopping.py`): the rule, the day ends checked, whether it fired and the day after
 which the study stopped (`fired` null while running); it holds no arm's data. The sessions of

@@ -21,6 +21,7 @@ from typing import Any
 from kneestudy.infra import study_folder as contract
 from kneestudy.infra.build import to_plain
 from kneestudy.protocols.design import Design
+from kneestudy.protocols.inputs import INPUTS, study_inputs
 from kneestudy.protocols.storage import ALLOCATION_KEY, MANIFEST, is_sealed, write_atomic
 
 #: Packages whose versions the manifest records (those installed).
@@ -131,6 +132,7 @@ def build_manifest(
             "cohort_spec": None if loaded.cohort_spec is None else loaded.cohort_spec.to_dict(),
         },
         "outcome": to_plain(settings.outcome),
+        INPUTS: study_inputs(design),
         "allocation_key_sha256": None if key is None else hashlib.sha256(key).hexdigest(),
         "sealed": sealed,
         "seeds": design.seeds(),

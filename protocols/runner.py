@@ -19,7 +19,7 @@ from pathlib import Path
 from typing import Any
 
 from kneestudy.infra import stopping
-from kneestudy.protocols import folder_lock, manifest, storage
+from kneestudy.protocols import folder_lock, inputs, manifest, storage
 from kneestudy.protocols.design import Design, Job, expand
 from kneestudy.protocols.executors import (
     Executor,
@@ -197,6 +197,8 @@ def _run_locked(
 ) -> StudyResult:
     """:func:`run_study` once the folder's lock is held."""
     previous = storage.prepare_folder(folder, design, resume=resume)
+    if previous is not None:
+        inputs.check_unchanged(previous, design, str(folder))
     sealed = storage.is_sealed(design.kind)
     identity = storage.study_identity(design)
     results = storage.finished_jobs(
