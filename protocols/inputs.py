@@ -90,26 +90,28 @@ def check_unchanged(previous: Mapping[str, Any], design: Design, source: str) ->
     if not isinstance(recorded, Mapping):
         return
     now = study_inputs(design)
-    advice = "refusing to resume. Restore it or choose another --out"
+    changes = []
     old, new = recorded.get("subjects_sha256"), now["subjects_sha256"]
     if old != new:
-        raise InputError(
+        changes.append(
             f"was run with another cohort (subjects.csv SHA-256 {str(old)[:12]}…, now "
-            f"{new[:12]}…): the cohort spec or cohort file the protocol names changed; {advice}",
-            source=source,
+            f"{new[:12]}…): the cohort spec or cohort file the protocol names changed"
         )
     modules = recorded.get("tuner_modules_sha256") or {}
     for entry_point, digest in now["tuner_modules_sha256"].items():
         if modules.get(entry_point, digest) != digest:
-            raise InputError(
+            changes.append(
                 f"was run with another version of the module of tuner {entry_point!r} "
-                f"(SHA-256 {str(modules[entry_point])[:12]}…, now {digest[:12]}…); {advice}",
-                source=source,
+                f"(SHA-256 {str(modules[entry_point])[:12]}…, now {digest[:12]}…)"
             )
     old, new = recorded.get("kneestudy_version"), now["kneestudy_version"]
     if old != new:
-        raise InputError(
+        changes.append(
             f"was run with kneestudy {old}, now {new}: its finished jobs may differ from what "
-            f"this version walks; {advice}",
+            "this version walks"
+        )
+    if changes:
+        raise InputError(
+            f"{changes[0]}; refusing to resume. Restore it or choose another --out",
             source=source,
         )
