@@ -10,6 +10,10 @@ learners (100 strides of the evaluation walker after the same warm-up, common ra
 ``learning.ceiling.walk_setting``). A fraction near 1 for another body's setting means that the
 gain is not personal: a population setting would give it.
 
+Last it prints the population setting of every all-phase row of ``FILE`` (the mean of their
+scaled actions, rounded to 3 decimals) as the ``fixed`` tuner block that
+``protocols/library/population_vs_personal.yaml`` walks.
+
 Run: ``python benchmarks/ceiling_transfer.py --ceiling-json FILE`` (about 20 s).
 """
 
@@ -64,6 +68,12 @@ def main() -> None:
                 value = rmse(action)
                 cells.append(f"{source} {value:.2f} ({(naive - value) / (naive - own):.2f})")
             print(f"{label:24s} " + ", ".join(cells), flush=True)
+    rows = [row for row in table if tuple(row["phases"]) == PHASES]
+    population = np.mean([row["action"] for row in rows], axis=0).round(3).tolist()
+    print(
+        f"population setting, mean of {', '.join(row['body'] for row in rows)}: "
+        f"- {{name: fixed, label: population, params: {{action: {population}}}}}"
+    )
 
 
 if __name__ == "__main__":

@@ -302,7 +302,7 @@ def test_each_shipped_protocol_validates(name, capsys):
     assert "Jobs: " in printed
 
 
-def test_the_library_ships_the_ten_protocols():
+def test_the_library_ships_the_eleven_protocols():
     assert set(shipped_protocols()) == {
         "quickstart",
         "reproduce_table2_swe",
@@ -313,6 +313,7 @@ def test_the_library_ships_the_ten_protocols():
         "representation_comparison",
         "tuner_comparison",
         "tuner_comparison_small",
+        "population_vs_personal",
         "walker_validation",
     }
 
