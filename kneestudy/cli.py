@@ -6,10 +6,12 @@ import argparse
 import importlib
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 from typing import NoReturn
 
 from kneestudy import __version__
 from kneestudy.infra.errors import InputError
+from kneestudy.infra.paths import check_path
 
 #: Subcommand modules under ``kneestudy.commands``, in the order ``--help`` lists them.
 COMMANDS: tuple[str, ...] = (
@@ -22,6 +24,11 @@ COMMANDS: tuple[str, ...] = (
     "power",
     "reproduce",
 )
+
+#: Arguments that name a file or folder but stay text (a protocol may be a shipped name).
+TEXT_PATHS: tuple[str, ...] = ("protocol", "cohort", "plot", "save_agent", "save_xml")
+#: Positional arguments, named as such in messages (options by their flag).
+POSITIONAL: tuple[str, ...] = ("protocol", "study")
 
 EXIT_OK = 0
 EXIT_FAILURE = 1
@@ -67,6 +74,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             return EXIT_OK
         return code if isinstance(code, int) else EXIT_USAGE
     try:
+        check_path_arguments(args)
         return int(args.func(args))
     except InputError as error:
         for line in str(error).splitlines():  # several errors of one file: one line each
@@ -75,6 +83,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"kneestudy {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def check_path_arguments(args: argparse.Namespace) -> None:
+    """Every path argument is text the file system can hold (:func:`infra.paths.check_path`),
+    before any command starts."""
+    for dest, value in vars(args).items():
+        if isinstance(value, Path) or (dest in TEXT_PATHS and isinstance(value, str)):
+            check_path(value, dest if dest in POSITIONAL else "--" + dest.replace("_", "-"))
 
 
 if __name__ == "__main__":

@@ -26,6 +26,7 @@ from kneestudy.cohort import CohortSpec
 from kneestudy.infra.build import build
 from kneestudy.infra.errors import CombinedInputError, InputError
 from kneestudy.infra.messages import describe, unknown_field_message
+from kneestudy.infra.paths import check_path
 from kneestudy.infra.yamlfile import YamlDocument, join_path, line_of, parse_yaml, read_bytes
 from kneestudy.protocols.kinds import KINDS
 from kneestudy.protocols.schema import (
@@ -108,7 +109,7 @@ def resolve_protocol(name_or_path: str | Path) -> Path:
     Raises:
         InputError: neither an existing file nor a shipped protocol's name.
     """
-    path = Path(name_or_path)
+    path = check_path(name_or_path, "protocol")
     if path.exists():
         return path
     name = str(name_or_path)
