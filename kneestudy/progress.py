@@ -78,8 +78,10 @@ class ProgressDisplay:
             note = ""
             if event.discontinued:  # a sealed study's reason is not shown (it is sealed)
                 note = f" (discontinued: {event.reason})" if event.reason else " (discontinued)"
+            # Which job finished when would tell a blinded study's arms apart.
+            which = "a job" if event.blinded else event.job_id
             self._write(
-                f"[{event.jobs_done}/{event.jobs_total}] {event.job_id} done{note}; "
+                f"[{event.jobs_done}/{event.jobs_total}] {which} done{note}; "
                 f"{event.strides_per_s:.1f} strides/s, ETA {format_duration(event.eta_s)}\n"
             )
 

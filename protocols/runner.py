@@ -58,6 +58,8 @@ class Progress:
         job_id: the job that just finished.
         discontinued: whether it was discontinued, and ``reason`` why.
         reason: the discontinuation reason.
+        blinded: the study is blinded; a display must not show ``job_id``, since the order in
+            which a crossover's jobs finish tells the agent's slower ones from the naive.
     """
 
     jobs_done: int
@@ -70,6 +72,7 @@ class Progress:
     job_id: str = ""
     discontinued: bool = False
     reason: str = ""
+    blinded: bool = False
 
     @property
     def strides_per_s(self) -> float:
@@ -314,9 +317,11 @@ def _run_jobs(
                 elapsed_s=time.perf_counter() - start,
                 job_id="" if job is None else job.job_id,
                 discontinued=bool(result and result.get("discontinued")),
-                # A sealed study's reasons differ by arm (only an agent diverges), as do its
-                # job ids' durations: the display learns neither.
+                # A sealed study's reasons differ by arm (only an agent diverges): the display
+                # gets none. Its jobs' finishing order differs by arm too (the agent's are
+                # slower): ``blinded`` tells the display to name no job.
                 reason="" if result is None or sealed else str(result.get("reason", "")),
+                blinded=sealed,
             )
         )
 

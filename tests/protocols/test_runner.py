@@ -246,6 +246,21 @@ def test_the_console_shows_no_sealed_reason(monkeypatch, tmp_path, capsys):
     assert "S001-A done (discontinued);" in capsys.readouterr().err
 
 
+def test_the_console_names_no_job_of_a_blinded_study(tiny_protocol, tmp_path, capsys):
+    """The order in which a crossover's jobs finish tells the agent's (slower) from the naive
+    ones: a blinded run's console says only how many are done."""
+    from kneestudy.progress import ProgressDisplay
+    from kneestudy.protocols import run_study
+
+    run_study(tiny_protocol, tmp_path / "s", executor="serial", progress=ProgressDisplay(tty=False))
+    lines = capsys.readouterr().err.splitlines()
+    assert lines[0] == "6 jobs, 120 strides"
+    assert [line.split(";")[0] for line in lines[1:]] == [
+        f"[{k}/6] a job done" for k in range(1, 7)
+    ]
+    assert not any("S00" in line for line in lines)
+
+
 # --------------------------------------------------------------------------- kill, resume
 def test_a_killed_run_resumes_to_the_same_files(tiny_protocol, serial_study, tmp_path):
     out = tmp_path / "killed"
