@@ -790,7 +790,10 @@ sees how long each job takes, and the operator who passes `--allocation-secret` 
 }
 ```
 
-`seeds` (optional) is every seed of the design; reports restate it (`tables/seeds.csv`). Job ids
+`seeds` (optional) is every seed of the design; reports restate it (`tables/seeds.csv`). A
+blinded crossover's subject seeds (walker, target, evaluation) are drawn from its allocation
+secret, so that no session can be re-simulated from open files; its `seeds.subjects` reads
+`"sealed"` (the secret in `sealed/allocation_key.json` gives them back). Job ids
 must not reveal the arm (`S001-A`, not `S001-rl`). `sealed` (blinded crossovers; `null`
 otherwise) maps each sealed file, by its path relative to the study folder, to the SHA-256 of
 its exact bytes; while the run is unfinished it lists the key only. The job files are not

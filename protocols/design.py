@@ -74,19 +74,24 @@ class Design:
         return self.loaded.settings.kind
 
     def seeds(self) -> dict[str, object]:
-        """Every seed of the design as plain data (for the manifest)."""
+        """Every seed of the design as plain data (for the open manifest).
+
+        A blinded design's subject seeds are drawn from its allocation secret and are not
+        listed (``"subjects": "sealed"``): the sealed key file's secret gives them back.
+        """
         study_seed = self.loaded.settings.study.seed
+        subjects: dict[str, object] | str = {
+            plan.subject_id: {
+                "walker": plan.walker_seed,
+                "target": plan.target_seed,
+                "evaluation": plan.eval_seed,
+            }
+            for plan in self.subjects
+        }
         return {
             "study": study_seed,
             "cohort": study_seed,
-            "subjects": {
-                plan.subject_id: {
-                    "walker": plan.walker_seed,
-                    "target": plan.target_seed,
-                    "evaluation": plan.eval_seed,
-                }
-                for plan in self.subjects
-            },
+            "subjects": "sealed" if self.key_nonce else subjects,
             "jobs": {job.job_id: job.seed for job in self.jobs},
         }
 
@@ -250,14 +255,18 @@ def expand(loaded: LoadedProtocol, *, allocation_secret: str | None = None) -> D
         )
         key_rng = np.random.default_rng(np.random.SeedSequence(int(secret, 16)))
         allocation = dataclasses.replace(allocation, key=kind.draw_key(key_rng), nonce=secret)
+    # A blinded kind's subjects walk on seeds drawn from the allocation secret too: from the open
+    # study seed, anyone could re-simulate a subject's naive sessions and find them, bit for
+    # bit, in sessions.csv, which would name the naive code.
+    subject_root = int(allocation.nonce, 16) if allocation.nonce else seed
     plans = tuple(
         SubjectPlan(
             subject=subject,
             index=index,
             role=allocation.roles[index],
-            walker_seed=child_seed(seed, WALKER, index),
-            target_seed=child_seed(seed, TARGET, index),
-            eval_seed=child_seed(seed, EVALUATION, index),
+            walker_seed=child_seed(subject_root, WALKER, index),
+            target_seed=child_seed(subject_root, TARGET, index),
+            eval_seed=child_seed(subject_root, EVALUATION, index),
             sequence=allocation.sequences[index],
         )
         for index, subject in enumerate(cohort)

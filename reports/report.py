@@ -356,8 +356,12 @@ def _seed_table(seeds: object) -> pd.DataFrame | None:
         ("study", "", "study", seeds.get("study")),
         ("cohort", "", "cohort", seeds.get("cohort")),
     ]
-    for subject, named in (seeds.get("subjects") or {}).items():
-        rows += [("subject", subject, name, value) for name, value in dict(named).items()]
+    subjects = seeds.get("subjects") or {}
+    if isinstance(subjects, dict):
+        for subject, named in subjects.items():
+            rows += [("subject", subject, name, value) for name, value in dict(named).items()]
+    else:  # a blinded study's subject seeds come from its sealed allocation secret
+        rows.append(("subject", "", "every subject's", str(subjects)))
     rows += [("job", job, "job", value) for job, value in (seeds.get("jobs") or {}).items()]
     return pd.DataFrame(rows, columns=["scope", "id", "name", "seed"])
 

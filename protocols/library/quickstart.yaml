@@ -6,7 +6,7 @@
 # All four phases, not the paper's swing extension alone: on this walker the best fixed
 # swing-extension setting gains 0-6 % of the knee RMSE, all four phases 44-47 %
 # (benchmarks/ceiling_table.py); tuning swing extension alone here measured rl - naive
-# +0.14 deg (0.02 to 0.25), all four -0.49 deg (-1.27 to 0.29), allocation secret 0*32.
+# +0.08 deg (0.03 to 0.13), all four -0.47 deg (-0.81 to -0.13), allocation secret 0*32.
 # Sessions are stored under the codes A and B only; the key is sealed in
 # sealed/allocation_key.json. Run: kneestudy run quickstart --out study
 study:

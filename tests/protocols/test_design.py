@@ -105,6 +105,27 @@ def test_the_key_cannot_be_recomputed_from_the_open_protocol_and_seed(tmp_path):
         assert again.allocation_key == design.allocation_key
 
 
+def test_no_session_of_a_blinded_design_can_be_re_simulated_from_open_files(tmp_path):
+    """With subject seeds from the open study seed, re-expanding the manifest's protocol with any
+    secret and walking a subject's naive sessions matched sessions.csv bit for bit, naming the
+    naive code. The subject seeds now come from the secret, and the open manifest omits them."""
+    real = _crossover(tmp_path, n=3, days=2)
+    guessed = _crossover(tmp_path, n=3, days=2, secret="f" * 32)
+    for mine, theirs in zip(real.subjects, guessed.subjects, strict=True):
+        assert mine.subject == theirs.subject and mine.sequence == theirs.sequence
+        assert mine.walker_seed != theirs.walker_seed
+        assert mine.target_seed != theirs.target_seed and mine.eval_seed != theirs.eval_seed
+    assert real.seeds() == guessed.seeds() and real.seeds()["subjects"] == "sealed"
+    again = _crossover(tmp_path, n=3, days=2)  # the sealed secret gives the same walks
+    assert [p.walker_seed for p in again.subjects] == [p.walker_seed for p in real.subjects]
+    # an open-label kind keeps its seeds from the study seed, listed
+    open_label = expand(load_protocol("step_budget"))
+    assert open_label.subjects[0].walker_seed == child_seed(
+        open_label.loaded.settings.study.seed, 2, 0
+    )
+    assert isinstance(open_label.seeds()["subjects"], dict)
+
+
 @pytest.mark.parametrize("secret", ["", "xyz", "0" * 31, "0" * 33, "g" * 32])
 def test_a_malformed_allocation_secret_is_refused(tmp_path, secret):
     from kneestudy.infra.errors import InputError
@@ -121,7 +142,8 @@ def test_jobs_are_blind_and_seeded_by_position(tmp_path):
     for job in design.jobs:
         plan = job.entry.subject
         assert job.seed == child_seed(7, 5, plan.index, 0)
-        assert plan.walker_seed == child_seed(7, 2, plan.index)
+        # the subject seeds of a blinded design come from its secret (see below)
+        assert plan.walker_seed == child_seed(int(design.key_nonce, 16), 2, plan.index)
         sessions = [d + 1 for d, c in enumerate(plan.sequence) if c == job.entry.arm_code]
         assert list(job.entry.sessions) == sessions
         assert job.entry.arm == design.allocation_key[job.entry.arm_code]
