@@ -323,3 +323,17 @@ def test_a_blinded_report_written_after_unblinding_says_so(unblinded, tmp_path):
     write_report(folder)
     text = (folder / "report" / "report.md").read_text(encoding="utf-8")
     assert "this study was unblinded before this report was written" in text
+
+
+def test_a_blinded_manifests_sealed_subject_seeds_are_one_row():
+    """A blinded crossover's subject seeds come from its sealed secret: the open manifest says
+    ``"sealed"`` and the seeds table restates that."""
+    from kneestudy.reports.report import _seed_table
+
+    table = _seed_table({"study": 1, "cohort": 1, "subjects": "sealed", "jobs": {"S001-A": 5}})
+    assert table.values.tolist() == [
+        ["study", "", "study", 1],
+        ["cohort", "", "cohort", 1],
+        ["subject", "", "every subject's", "sealed"],
+        ["job", "S001-A", "job", 5],
+    ]
