@@ -44,6 +44,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
+from enum import Enum
 
 import mujoco
 
@@ -157,6 +158,67 @@ class GaitParameters:
         return [f.name for f in fields(cls)]
 
 
+class GaitScale(Enum):
+    """How a healthy-gait parameter scales from the reference body to another.
+
+    With ``l`` the leg-length ratio, stiffness scales with mass × height (a torque for the same
+    angle), times with ``√l`` and speeds with ``√l`` (both Froude), damping with stiffness ×
+    time; the balance gains feed back a position and a velocity, so they scale as their
+    inverse.
+    """
+
+    NONE = "none"  # angles, ratios, per-kg values
+    STIFFNESS = "stiffness"  # × (m h) / (m0 h0)
+    DAMPING = "damping"  # × stiffness ratio × √l
+    TIME = "time"  # × √l
+    SPEED = "speed"  # × √l
+    PER_LENGTH = "per length"  # ÷ l
+    PER_SPEED = "per speed"  # ÷ √l
+
+
+#: The scaling of every :class:`GaitParameters` field, stated one by one (a test checks that
+#: it covers every field and agrees with each name's unit).
+GAIT_SCALING: dict[str, GaitScale] = {
+    "swing_flex_s": GaitScale.TIME,
+    "swing_extend_s": GaitScale.TIME,
+    "thigh_flex_rad": GaitScale.NONE,
+    "thigh_extend_rad": GaitScale.NONE,
+    "thigh_retract_rad": GaitScale.NONE,
+    "knee_swing_flex_rad": GaitScale.NONE,
+    "knee_swing_extend_rad": GaitScale.NONE,
+    "knee_swing_retract_rad": GaitScale.NONE,
+    "ankle_swing_rad": GaitScale.NONE,
+    "knee_extended_rad": GaitScale.NONE,
+    "extension_wait_s": GaitScale.TIME,
+    "knee_load_rad": GaitScale.NONE,
+    "load_s": GaitScale.TIME,
+    "knee_stance_rad": GaitScale.NONE,
+    "ankle_stance_rad": GaitScale.NONE,
+    "ankle_pushoff_rad": GaitScale.NONE,
+    "pushoff_start_s": GaitScale.TIME,
+    "torso_lean_rad": GaitScale.NONE,
+    "balance_cd": GaitScale.PER_LENGTH,
+    "balance_cv": GaitScale.PER_SPEED,
+    "speed_ref_m_s": GaitScale.SPEED,
+    "hip_swing_kp": GaitScale.STIFFNESS,
+    "hip_swing_kd": GaitScale.DAMPING,
+    "torso_kp": GaitScale.STIFFNESS,
+    "torso_kd": GaitScale.DAMPING,
+    "knee_swing_kp": GaitScale.STIFFNESS,
+    "knee_swing_kd": GaitScale.DAMPING,
+    "knee_load_kp": GaitScale.STIFFNESS,
+    "knee_stance_kp": GaitScale.STIFFNESS,
+    "knee_stance_kd": GaitScale.DAMPING,
+    "ankle_kp": GaitScale.STIFFNESS,
+    "ankle_kd": GaitScale.DAMPING,
+    "prosthetic_thigh_flex_rad": GaitScale.NONE,
+    "prosthetic_thigh_retract_rad": GaitScale.NONE,
+    "pushoff_hold_s": GaitScale.TIME,
+    "healthy_swing_time_scale": GaitScale.NONE,
+    "healthy_preswing_hip_nm_per_kg": GaitScale.NONE,
+}
+
+
 @dataclass(frozen=True, slots=True)
 class ScaledGait:
     """``GaitParameters`` scaled to one body (same fields, body units)."""
@@ -165,26 +227,24 @@ class ScaledGait:
 
     @classmethod
     def for_body(cls, params: GaitParameters, body: BodyParameters) -> ScaledGait:
-        """Scale the reference-body parameters to ``body``."""
+        """Scale the reference-body parameters to ``body`` (:data:`GAIT_SCALING`)."""
         stiffness = body.mass_kg * body.height_m / (REFERENCE_MASS_KG * REFERENCE_HEIGHT_M)
         length_ratio = body.leg_length_m / REFERENCE_LEG_LENGTH_M
         time = math.sqrt(length_ratio)
-        damping = stiffness * time
+        factors = {
+            GaitScale.STIFFNESS: stiffness,
+            GaitScale.DAMPING: stiffness * time,
+            GaitScale.TIME: time,
+            GaitScale.SPEED: time,
+        }
+        divisors = {GaitScale.PER_LENGTH: length_ratio, GaitScale.PER_SPEED: time}
         changes: dict[str, float] = {}
         for name in GaitParameters.names():
-            value = getattr(params, name)
-            if name.endswith("_kp"):
-                value *= stiffness
-            elif name.endswith("_kd"):
-                value *= damping
-            elif name.endswith("_s"):
-                value *= time
-            elif name == "balance_cd":
-                value /= length_ratio
-            elif name == "balance_cv":
-                value /= time
-            elif name == "speed_ref_m_s":
-                value *= time
+            value, rule = getattr(params, name), GAIT_SCALING[name]
+            if rule in factors:
+                value *= factors[rule]
+            elif rule in divisors:
+                value /= divisors[rule]
             changes[name] = value
         return cls(replace(params, **changes))
 
