@@ -12,7 +12,7 @@ The manifest's ``inputs`` records, when a run starts:
 * ``kneestudy_version``: the version of this package.
 
 ``--resume`` refuses a folder whose recorded inputs differ from the design's now, with one line
-naming the first that changed; a study could otherwise mix jobs walked on two cohorts or by two
+naming every input that changed; a study could otherwise mix jobs walked on two cohorts or by two
 versions of a tuner. A manifest from before this check (no ``inputs``) is resumed unchecked.
 """
 
@@ -84,7 +84,7 @@ def check_unchanged(previous: Mapping[str, Any], design: Design, source: str) ->
 
     Raises:
         InputError: the cohort, a user tuner's module or the package version changed (one
-            line naming which, with both hashes or versions).
+            line naming each that changed, with both hashes or versions).
     """
     recorded = previous.get(INPUTS)
     if not isinstance(recorded, Mapping):
@@ -112,6 +112,6 @@ def check_unchanged(previous: Mapping[str, Any], design: Design, source: str) ->
         )
     if changes:
         raise InputError(
-            f"{changes[0]}; refusing to resume. Restore it or choose another --out",
+            f"{'; '.join(changes)}; refusing to resume. Restore it or choose another --out",
             source=source,
         )

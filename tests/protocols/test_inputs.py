@@ -107,3 +107,17 @@ def test_a_manifest_from_before_the_check_resumes(finished, tmp_path, capsys):
     finally:
         (out / "manifest.json").write_text(json.dumps(manifest))
     assert code == 0 and "2 already done" in err
+
+
+def test_a_resume_after_two_changes_names_both(finished, capsys, monkeypatch):
+    protocol, out = finished
+    spec = protocol.parent / "spec.yaml"
+    before = spec.read_bytes()
+    monkeypatch.setattr(inputs, "kneestudy_version", lambda: "99.0")
+    try:
+        spec.write_text("male_fraction: 0.0\n")
+        code, err = _resume(protocol, out, capsys)
+    finally:
+        spec.write_bytes(before)
+    assert code == 2 and err.count("\n") == 1
+    assert "was run with another cohort" in err and "was run with kneestudy 0.1.0, now 99.0" in err
