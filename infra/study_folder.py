@@ -36,6 +36,7 @@ __all__ = [
     "OPEN_STRIDE_COLUMNS",
     "OPEN_TABLES",
     "OPTIONAL_SEALED_FILES",
+    "POOLED_KNEE_CURVES",
     "PRETRAINING",
     "REFERENCE_RANGES",
     "SEALED_DIR",
@@ -441,9 +442,9 @@ KNEE_CURVES = Table(
     title="`knee_curves.csv` — mean prosthetic knee trajectory per session",
     doc=(
         "Over the outcome window, 101 rows per session, plus the identifying condition "
-        "columns. Sessions with no outcome strides have no rows. In a blinded crossover the "
-        "open file's `knee_sd_deg` is empty (the SD across strides tells an exploring agent "
-        "from a fixed controller); the whole table is in `sealed/knee_curves.csv`."
+        "columns. Sessions with no outcome strides have no rows. A blinded crossover writes "
+        "this table to `sealed/knee_curves.csv`; its open `knee_curves.csv` is "
+        "`knee_curves.csv` (blinded crossovers) below."
     ),
     columns=(
         _SUBJECT_ID,
@@ -453,6 +454,28 @@ KNEE_CURVES = Table(
         Column("knee_mean_deg", "float", "mean prosthetic knee flexion, deg"),
         Column("knee_sd_deg", "float", "its SD across strides, deg"),
         Column("n_strides", "int", "strides averaged"),
+    ),
+)
+
+#: A blinded crossover's open knee curves: one per subject, pooled over both arm codes. A
+#: per-session (or per-code) mean curve beside each session's knee RMSE gives away the stride
+#: spread (RMSE² = bias² + spread), which names an exploring agent's code.
+POOLED_KNEE_CURVES = Table(
+    file="knee_curves.csv",
+    title="`knee_curves.csv` (blinded crossovers) — mean knee trajectory per subject, both arms",
+    doc=(
+        "Over the outcome window of every session of the subject, both arm codes together, "
+        "101 rows per subject with outcome strides. Mean and SD are those of all these strides "
+        "(the SD with ddof 1), so nothing in the file depends on which code is which; the "
+        "per-session curves are sealed."
+    ),
+    columns=(
+        _SUBJECT_ID,
+        _CYCLE_PCT,
+        Column("knee_mean_deg", "float", "mean prosthetic knee flexion over the strides, deg"),
+        Column("knee_sd_deg", "float", "its SD across the strides, deg"),
+        Column("n_strides", "int", "strides averaged"),
+        Column("n_sessions", "int", "sessions pooled"),
     ),
 )
 
@@ -695,6 +718,7 @@ TABLES: tuple[Table, ...] = (
     SESSIONS,
     STRIDES,
     KNEE_CURVES,
+    POOLED_KNEE_CURVES,
     TARGET,
     LEARNING_CURVES,
     PRETRAINING,
@@ -720,10 +744,11 @@ Angles are degrees, times seconds, speeds m/s. Types: `str` (text, empty allowed
 
 A `blinded_crossover` keeps everything that could tell its arms apart in the sealed folder
 [`sealed/`](#sealed-blinded-crossovers-only): the key, the learning curves, the per-stride
-detail (every per-stride measurement), the knee curves' SDs, the discontinuation reasons and
-the job files. Its open files hold only what the blinded primary analysis needs: each session's
-outcomes (`sessions.csv`) and mean knee curve (`knee_curves.csv`), with the same columns, the
-same kinds of rows and as many of them for both arm codes. `manifest.json` records the SHA-256
+detail (every per-stride measurement), the per-session knee curves, the discontinuation
+reasons and the job files. Its open files hold only what the blinded primary analysis needs:
+each session's outcomes (`sessions.csv`), with the same columns, the same kinds of rows and as
+many of them for both arm codes, and each subject's mean knee curve pooled over both codes
+(`knee_curves.csv` (blinded crossovers)). `manifest.json` records the SHA-256
 of every sealed file and, once the run ends, of every open table (`open_sha256`). Every report
 checks each open table `open_sha256` lists before it reads any and refuses one that differs or
 is missing, unless `kneestudy report --accept-modified` (the report's first line then names
@@ -738,7 +763,9 @@ What an informed analyst can still infer from the open files is the outcomes the
 learning arm's session outcomes may trend across days and differ from the other arm's, which is
 the effect the study measures. The stride-to-stride SD of the per-stride knee RMSE, speed and
 knee curves would name the RL code (it did in 8 of 8 studies while they were open), so they are
-sealed. The key is not drawn from the study seed, which the open manifest holds (one call to
+sealed; so is a session's mean knee curve, since with its RMSE it gives the stride spread back
+(a session's mean squared error is the squared error of its mean curve plus the spread).
+The key is not drawn from the study seed, which the open manifest holds (one call to
 `protocols.expand` on the manifest's protocol text would then name the agent's code), but from
 an allocation secret sealed beside it (the nonce of `sealed/allocation_key.json`), so whoever
 runs a study must keep `sealed/` (or the secret) from the analyst, as a trial's unblinded
@@ -749,7 +776,7 @@ sees how long each job takes, and the operator who passes `--allocation-secret` 
 | file | `blinded_crossover` | other kinds |
 |---|---|---|
 | `manifest.json`, `subjects.csv`, `target_knee.csv` | open | open |
-| `knee_curves.csv` | open, `knee_sd_deg` empty (`sealed/knee_curves.csv` whole) | open |
+| `knee_curves.csv` | per subject, both codes pooled (per session in `sealed/`) | per session |
 | `sessions.csv` | open, reasons sealed | open |
 | `strides.parquet` | the keys only | every column |
 | `learning_curves.csv` | `sealed/learning_curves.csv` | open |
@@ -827,15 +854,15 @@ anything but the values of the outcomes.
 - `strides_detail.parquet`: `subject_id, session, arm_code, stride` and every other
   `strides.parquet` column (`knee_rmse_deg`, `fell`, `cost`, speed, duration, the impedances,
   `exploring`, `state_*`).
-- `knee_curves.csv`: as `knee_curves.csv` above, with `knee_sd_deg`.
+- `knee_curves.csv`: as `knee_curves.csv` above (per session).
 - `discontinuations.csv`: as above.
 - `jobs/`: the runner's job files (each holds all of its arm's rows, padded to one size); not
   read by reports.
 
-What blinding cannot hide: the session outcomes (knee RMSE, falls, speed, the mean knee curves)
-are open, as in any blinded trial, and differ between the arms as much as the arms differ. So
-does how many strides a discontinued session walked: the naive controller is checked for safety
-after each batch, while an agent that fails inside a batch (its weights diverge) stops at that
+What blinding cannot hide: the session outcomes (knee RMSE, falls, speed) are open, as in any
+blinded trial, and differ between the arms as much as the arms differ. So does how many
+strides a discontinued session walked: the naive controller is checked for safety after each
+batch, while an agent that fails inside a batch (its weights diverge) stops at that
 stride. The key is not in the open files: re-expanding the protocol in `manifest.json` with
 the toolkit (`protocols.expand(...)`) draws a fresh allocation secret and so a key that tells
 nothing of the study's. Only the secret (the nonce in `sealed/allocation_key.json`) gives the

@@ -64,6 +64,7 @@ SEALED_MODE = 0o700
 SESSION_COLUMNS = contract.names(contract.SESSIONS.columns)
 LEARNING_CURVE_COLUMNS = contract.names(contract.LEARNING_CURVES.columns)
 KNEE_CURVE_COLUMNS = contract.names(contract.KNEE_CURVES.columns)
+POOLED_KNEE_CURVE_COLUMNS = contract.names(contract.POOLED_KNEE_CURVES.columns)
 TARGET_COLUMNS = contract.names(contract.TARGET.columns)
 DISCONTINUATION_COLUMNS = contract.names(contract.DISCONTINUATIONS.columns)
 #: The columns of a sealed study's open ``strides.parquet`` (both arms have them alike); every
@@ -381,8 +382,10 @@ def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]
     knee_columns = (*KNEE_CURVE_COLUMNS, *identifying)
     if sealed:
         write(SEALED_KNEE_CURVES, csv_bytes(knees, knee_columns))
-        knees = [{**row, "knee_sd_deg": math.nan} for row in knees]
-    write(contract.KNEE_CURVES.file, csv_bytes(knees, knee_columns))
+        pooled = [r for p in design.subjects for r in pool_knee_curves(knees, p.subject_id)]
+        write(contract.POOLED_KNEE_CURVES.file, csv_bytes(pooled, POOLED_KNEE_CURVE_COLUMNS))
+    else:
+        write(contract.KNEE_CURVES.file, csv_bytes(knees, knee_columns))
 
     targets: dict[str, list[dict[str, Any]]] = {}
     for r in ordered:
@@ -409,6 +412,48 @@ def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]
     else:
         write(contract.STRIDES.file, parquet_bytes(strides))
     return hashes
+
+
+def pool_knee_curves(rows: Sequence[Mapping[str, Any]], subject_id: str) -> list[dict[str, Any]]:
+    """One subject's knee curve over the strides of all its sessions, both arm codes together.
+
+    The mean and SD (ddof 1) are those of all the pooled strides, from each session's mean, SD
+    and stride count: ``Σ (n_s - 1) sd_s² + Σ n_s (m_s - m)²`` over ``N - 1``. The result is a
+    symmetric function of the sessions, so it says nothing of which code is which.
+
+    Args:
+        rows: ``knee_curves.csv`` rows (per session, 101 per session with outcome strides).
+        subject_id: the subject.
+
+    Returns:
+        101 rows with the columns of :data:`POOLED_KNEE_CURVE_COLUMNS`, or none when no session
+        of the subject has outcome strides.
+    """
+    own = [row for row in rows if row["subject_id"] == subject_id and row["n_strides"] > 0]
+    sessions = sorted({row["session"] for row in own})
+    if not sessions:
+        return []
+    at = {(row["session"], row["cycle_pct"]): row for row in own}
+    counts = np.array([at[(s, 0)]["n_strides"] for s in sessions], dtype=float)
+    means = np.array([[at[(s, c)]["knee_mean_deg"] for c in range(CYCLE_POINTS)] for s in sessions])
+    sds = np.array([[at[(s, c)]["knee_sd_deg"] for c in range(CYCLE_POINTS)] for s in sessions])
+    total = counts.sum()
+    mean = counts @ means / total
+    # A one-stride session has no SD (NaN) and adds nothing within itself.
+    within = (counts - 1.0) @ np.where(counts[:, None] > 1.0, sds, 0.0) ** 2
+    between = counts @ (means - mean) ** 2
+    sd = np.sqrt((within + between) / (total - 1.0)) if total > 1 else np.full(CYCLE_POINTS, np.nan)
+    return [
+        {
+            "subject_id": subject_id,
+            "cycle_pct": cycle,
+            "knee_mean_deg": float(mean[cycle]),
+            "knee_sd_deg": float(sd[cycle]),
+            "n_strides": int(total),
+            "n_sessions": len(sessions),
+        }
+        for cycle in range(CYCLE_POINTS)
+    ]
 
 
 def make_sealed_folder(out: Path) -> Path:

@@ -50,6 +50,8 @@ from kneestudy.reports.writer import ReportWriter, with_arm
 
 #: The report's folder inside a study folder.
 REPORT_FOLDER = "report"
+#: The one "arm" of a blinded report's knee trajectory: both codes, pooled.
+POOLED_ARMS = "A and B pooled"
 
 
 def write_report(
@@ -487,9 +489,14 @@ def _outcome_figures(
     arm = "arm"
     keys = ["subject_id", "session"]
     labelled = with_arm(rows, study, key=key)
-    curves = study.knee_curves.drop(columns=["arm"], errors="ignore").merge(
-        labelled[[*keys, arm]], on=keys, how="inner"
-    )
+    pooled = study.blinded_design and key is None
+    if pooled:  # the open curves are per subject: one curve of both codes, subjects pooled
+        tested = study.knee_curves["subject_id"].isin(list(study.test_subject_ids))
+        curves = study.knee_curves[tested].assign(**{arm: POOLED_ARMS})
+    else:
+        curves = study.knee_curves.drop(columns=["arm"], errors="ignore").merge(
+            labelled[[*keys, arm]], on=keys, how="inner"
+        )
     trajectories = arm_trajectories(curves, arm)
     writer.table(trajectories, f"knee_trajectories{suffix}", show=False)
     target = target_curve(study.target, study.test_subject_ids)
@@ -498,9 +505,11 @@ def _outcome_figures(
         figures.plot_knee_trajectory(trajectories, target, arm=arm),
         f"knee_trajectory{suffix}",
         (
-            "Prosthetic knee angle over the gait cycle per arm (mean over the outcome window's "
-            "strides; their SD is sealed until unblinding) against the target."
-            if study.blinded_design and key is None
+            "Prosthetic knee angle over the gait cycle, both arm codes pooled (mean ± SD over "
+            "the outcome window's strides; the curves per arm are sealed until unblinding, "
+            "since with the session RMSEs they would give each arm's stride spread) against "
+            "the target."
+            if pooled
             else "Prosthetic knee angle over the gait cycle per arm (mean ± SD over the outcome "
             "window's strides) against the target."
         ),

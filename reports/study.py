@@ -54,6 +54,13 @@ _STRIDE_COLUMNS = contract.dtypes(contract.STRIDES.columns)
 # crossover's detail columns are sealed (``sealed/strides_detail.parquet``).
 _OPTIONAL_STRIDE_COLUMNS = contract.dtypes(contract.STRIDES.optional)
 _KNEE_CURVE_COLUMNS = contract.dtypes(contract.KNEE_CURVES.columns)
+# A blinded crossover's open curves are per subject, both codes pooled; folders written before
+# they were pooled hold per-session rows (``session``, ``arm_code``), which read alike.
+_POOLED_KNEE_CURVE_COLUMNS = contract.dtypes(contract.POOLED_KNEE_CURVES.columns)
+_OPEN_BLINDED_KNEE_CURVE_COLUMNS = {
+    name: kind for name, kind in _POOLED_KNEE_CURVE_COLUMNS.items() if name != "n_sessions"
+}
+_OPTIONAL_BLINDED_KNEE_CURVE_COLUMNS = {**_KNEE_CURVE_COLUMNS, **_POOLED_KNEE_CURVE_COLUMNS}
 _TARGET_COLUMNS = contract.dtypes(contract.TARGET.columns)
 _LEARNING_CURVE_COLUMNS = contract.dtypes(contract.LEARNING_CURVES.columns)
 _DISCONTINUATION_COLUMNS = contract.dtypes(contract.DISCONTINUATIONS.columns)
@@ -79,7 +86,9 @@ class Study:
         subjects: one row per enrolled subject (``subjects.csv``), with ``role`` filled in.
         sessions: one row per subject × session (``sessions.csv``).
         strides: one row per stride (``strides.parquet``).
-        knee_curves: mean knee trajectory per session, 101 rows each (``knee_curves.csv``).
+        knee_curves: mean knee trajectory per session, 101 rows each (``knee_curves.csv``); in
+            a blinded crossover per subject, both arm codes pooled, until :func:`load_sealed`
+            reads the sealed per-session one.
         target: each subject's target knee curve (``target_knee.csv``).
         learning_curves: one row per learning iteration (``learning_curves.csv``; in a
             blinded crossover empty until :func:`load_sealed` reads the sealed one).
@@ -162,9 +171,16 @@ def load_study(path: str | Path) -> Study:
         stride_columns,
         optional={**_STRIDE_COLUMNS, **_OPTIONAL_STRIDE_COLUMNS, **condition_types},
     )
-    knee_curves = read_table(
-        folder / FILES["knee_curves"], _KNEE_CURVE_COLUMNS, optional=condition_types
-    )
+    if sealed:
+        knee_curves = read_table(
+            folder / FILES["knee_curves"],
+            _OPEN_BLINDED_KNEE_CURVE_COLUMNS,
+            optional=_OPTIONAL_BLINDED_KNEE_CURVE_COLUMNS,
+        )
+    else:
+        knee_curves = read_table(
+            folder / FILES["knee_curves"], _KNEE_CURVE_COLUMNS, optional=condition_types
+        )
     target = read_table(folder / FILES["target"], _TARGET_COLUMNS)
     if sealed:  # the learning curves are sealed: an empty table with the contract's columns
         learning_curves = _empty(_LEARNING_CURVE_COLUMNS)

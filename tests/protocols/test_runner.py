@@ -25,6 +25,7 @@ from kneestudy.protocols import load_protocol, run_study
 from kneestudy.protocols.storage import OPEN_STRIDE_COLUMNS, job_path, read_job, session_columns
 from kneestudy.reports.blinding import unseal
 from kneestudy.reports.study import load_study
+from tests.reports.synthetic import pooled_knee_curves
 
 from .conftest import REPO, TINY_CROSSOVER, TINY_SECRET, write
 
@@ -112,8 +113,10 @@ def test_serial_study_has_every_file_of_the_contract(serial_study):
     rows = detail[(detail.subject_id == first.subject_id) & (detail.session == first.session)]
     expected = rows[~rows.fell].knee_rmse_deg.iloc[-10:].mean()
     assert first.knee_rmse_deg == pytest.approx(expected, rel=1e-12)
-    knees = pd.read_csv(serial_study / "knee_curves.csv")
+    knees = pd.read_csv(serial_study / "sealed" / "knee_curves.csv")
     assert len(knees) == 6 * 101 and knees.cycle_pct.max() == 100
+    pooled = pd.read_csv(serial_study / "knee_curves.csv")  # per subject, both codes
+    assert len(pooled) == 3 * 101 and set(pooled.n_sessions) == {2}
     targets = pd.read_csv(serial_study / "target_knee.csv")
     assert len(targets) == 3 * 101
 
@@ -174,8 +177,7 @@ def test_only_the_sealed_folder_reveals_which_code_is_the_agent(serial_study):
     # every open table has the same columns, the same kinds of values and as many rows for
     # either code: nothing but the outcomes differs between A and B
     same = {"subject_id", "stride", "strides", "discontinued", "discontinuation_reason"}
-    same |= {"cycle_pct", "n_strides"}
-    for name in ("sessions.csv", "strides.parquet", "knee_curves.csv"):
+    for name in ("sessions.csv", "strides.parquet"):  # knee_curves.csv pools both codes
         path = serial_study / name
         if name.endswith(".parquet"):
             table = pq.read_table(path).to_pandas()
@@ -209,10 +211,13 @@ def test_an_informed_analyst_finds_no_arm_signal_outside_the_outcomes(serial_stu
     strides = pq.read_table(serial_study / "strides.parquet").to_pandas()
     assert list(strides.columns) == ["subject_id", "session", "arm_code", "stride"]
     knees = pd.read_csv(serial_study / "knee_curves.csv")
-    assert knees["knee_sd_deg"].isna().all()
+    assert tuple(knees.columns) == contract.names(contract.POOLED_KNEE_CURVES.columns)
+    assert knees.groupby("subject_id").size().to_dict() == {"S001": 101, "S002": 101, "S003": 101}
     sealed_knees = pd.read_csv(serial_study / "sealed" / "knee_curves.csv")
     assert sealed_knees["knee_sd_deg"].notna().all()
-    assert sealed_knees.drop(columns="knee_sd_deg").equals(knees.drop(columns="knee_sd_deg"))
+    assert set(sealed_knees["arm_code"]) == {"A", "B"}
+    # The open curve is that of all the subject's strides, both codes (an independent pooling).
+    pd.testing.assert_frame_equal(knees, pooled_knee_curves(sealed_knees), rtol=1e-12)
     sizes = {p.stat().st_size for p in (serial_study / "sealed" / "jobs").glob("*.json")}
     assert len(sizes) == 1
     assert read_job(serial_study, "S001-A", sealed=True) is not None  # padding reads back
@@ -739,7 +744,8 @@ def test_a_fired_stopping_rule_keeps_only_the_days_before_it(tmp_path, monkeypat
     assert (day2["strides"] == 0).all() and day2["knee_rmse_deg"].isna().all()
     assert not sessions.loc[sessions["session"] == 1, "discontinued"].any()
     assert set(pq.read_table(out / "strides.parquet")["session"].to_pylist()) == {1}
-    assert set(pd.read_csv(out / "knee_curves.csv")["session"]) == {1}
+    assert set(pd.read_csv(out / "sealed" / "knee_curves.csv")["session"]) == {1}
+    assert set(pd.read_csv(out / "knee_curves.csv")["n_sessions"]) == {1}
     reasons = pd.read_csv(out / "sealed" / "discontinuations.csv")
     assert reasons["discontinuation_reason"].str.contains("study stopped after day 1").all()
     from kneestudy.commands.run import say_if_stopped

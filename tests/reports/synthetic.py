@@ -209,7 +209,7 @@ def write_study(
         _write_csv(sessions.assign(discontinuation_reason=reasons), folder / contract.SESSIONS.file)
         _write_csv(learning_curves, folder / SEALED["learning_curves"])
         _write_csv(knee_curves, folder / SEALED["knee_curves"])
-        _write_csv(knee_curves.assign(knee_sd_deg=math.nan), folder / contract.KNEE_CURVES.file)
+        _write_csv(pooled_knee_curves(knee_curves), folder / contract.POOLED_KNEE_CURVES.file)
         detail = [c for c in strides.columns if c not in OPEN_STRIDE_COLUMNS]
         strides[list(OPEN_STRIDE_COLUMNS)].to_parquet(folder / contract.STRIDES.file, index=False)
         strides[[*STRIDE_KEYS, *detail]].to_parquet(folder / SEALED["strides_detail"], index=False)
@@ -758,6 +758,21 @@ def _ordered(table: pd.DataFrame, columns: tuple[contract.Column, ...]) -> pd.Da
     missing = [name for name in first if name not in table.columns]
     assert not missing, f"the synthetic table lacks contract columns {missing}"
     return table[[*first, *(c for c in table.columns if c not in first)]]
+
+
+def pooled_knee_curves(curves: pd.DataFrame) -> pd.DataFrame:
+    """Per-session knee curves pooled per subject over all its strides (both arm codes): the
+    contract's ``POOLED_KNEE_CURVES``, computed here independently of ``protocols.storage``."""
+    curves = curves[curves["n_strides"] > 0]
+    rows = []
+    for (subject, cycle), group in curves.groupby(["subject_id", "cycle_pct"], sort=False):
+        n = group["n_strides"].to_numpy(float)
+        m = group["knee_mean_deg"].to_numpy(float)
+        sd = np.nan_to_num(group["knee_sd_deg"].to_numpy(float))
+        mean = float(np.sum(n * m) / n.sum())
+        variance = (np.sum((n - 1) * sd**2) + np.sum(n * (m - mean) ** 2)) / (n.sum() - 1)
+        rows.append((subject, cycle, mean, float(np.sqrt(variance)), int(n.sum()), len(group)))
+    return pd.DataFrame(rows, columns=contract.names(contract.POOLED_KNEE_CURVES.columns))
 
 
 def _write_csv(table: pd.DataFrame, path: Path) -> None:

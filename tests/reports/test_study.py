@@ -12,8 +12,8 @@ import pytest
 from kneestudy.cli import main
 from kneestudy.infra.errors import InputError
 from kneestudy.reports.blinding import unseal
-from kneestudy.reports.study import FILES, load_study
-from tests.reports.synthetic import write_study
+from kneestudy.reports.study import FILES, load_sealed, load_study
+from tests.reports.synthetic import pooled_knee_curves, write_study
 
 
 @pytest.fixture(scope="module")
@@ -64,7 +64,13 @@ def test_loads_typed_tables(folder):
     assert "exploring" not in study.strides.columns and "cost" not in study.strides.columns
     assert study.learning_curves.empty and study.discontinuations is None
     assert not study.unsealed
-    assert len(study.knee_curves) == 101 * len(sessions)
+    # blinded: the open knee curves are per subject, both arm codes pooled
+    assert len(study.knee_curves) == 101 * sessions["subject_id"].nunique()
+    assert "arm_code" not in study.knee_curves.columns
+    sealed = load_sealed(study).knee_curves  # per session, both codes
+    assert set(sealed["arm_code"]) == {"A", "B"}
+    pooled = pooled_knee_curves(sealed)
+    pd.testing.assert_frame_equal(study.knee_curves, pooled, check_dtype=False, rtol=1e-12)
     assert set(study.subjects["role"]) == {"test"} and len(study.test_subject_ids) == 6
 
 
