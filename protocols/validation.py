@@ -351,15 +351,20 @@ def check_tuner_block(
         InputError: an unknown tuner, a missing module or class, a class that is not a tuner,
             or a bad parameter, located at its field.
     """
-    from kneestudy.learning.tuners import check_params, resolve_tuner
+    from kneestudy.learning.tuners import check_params, resolve_tuner, user_code
     from kneestudy.protocols.sessions import tuner_context
 
+    def located(message: str) -> InputError:
+        return fail(message, join_path(path, "entry_point"))
+
     try:
-        cls = resolve_tuner(block.name, block.entry_point, search_path=base_dir)
-        check_params(cls, block.params, tuner_context(settings, seed=0))
+        with user_code(block.entry_point):
+            cls = resolve_tuner(block.name, block.entry_point, search_path=base_dir)
+            check_params(cls, block.params, tuner_context(settings, seed=0))
     except InputError as error:
         raise fail(error.message, join_path(path, error.field) if error.field else path) from None
-    KINDS[settings.kind].check_tuner(cls, block, settings, fail)
+    with user_code(block.entry_point, located):
+        KINDS[settings.kind].check_tuner(cls, block, settings, fail)
 
 
 def _kind_class(data: Any, document: YamlDocument) -> type:

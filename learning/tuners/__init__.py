@@ -29,6 +29,7 @@ from kneestudy.learning.tuners.registry import (
     check_params,
     resolve_tuner,
     tuner_parameters,
+    user_code,
 )
 
 __all__ = [
@@ -48,4 +49,5 @@ __all__ = [
     "is_tuner_class",
     "resolve_tuner",
     "tuner_parameters",
+    "user_code",
 ]

@@ -18,7 +18,7 @@ import difflib
 import importlib
 import inspect
 import sys
-from collections.abc import Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -37,6 +37,7 @@ __all__ = [
     "check_params",
     "resolve_tuner",
     "tuner_parameters",
+    "user_code",
 ]
 
 #: Registered tuners: name -> entry point (imported on first use).
@@ -131,7 +132,7 @@ def _import(entry_point: str, field_name: str, search_path: str | Path | None) -
             raise InputError(message, field=field_name) from None
         except Exception as error:
             raise InputError(
-                f"{entry_point!r}: importing {module_name} raised {type(error).__name__}: {error}",
+                f"{entry_point!r}: importing {module_name} raised {_describe_exception(error)}",
                 field=field_name,
             ) from None
     target: Any = module
@@ -143,6 +144,58 @@ def _import(entry_point: str, field_name: str, search_path: str | Path | None) -
             )
         target = getattr(target, part)
     return target
+
+
+#: Longest part of a user exception's text that an error message quotes.
+_QUOTED_CHARS = 200
+
+
+def _describe_exception(error: BaseException, *, typed: bool = True) -> str:
+    """``Type: first line of its text`` (bounded; without ``Type: `` if not ``typed``),
+    whatever its ``__str__`` does."""
+    try:
+        text = str(error)
+    except BaseException:  # a hostile __str__: name the type only
+        text = ""
+    first = text.splitlines()[0] if text.strip() else ""
+    if len(first) > _QUOTED_CHARS:
+        first = first[:_QUOTED_CHARS] + "…"
+    if not typed:
+        return first or type(error).__name__
+    return f"{type(error).__name__}: {first}" if first else type(error).__name__
+
+
+@contextlib.contextmanager
+def user_code(
+    entry_point: str | None, make_error: Callable[[str], Exception] | None = None
+) -> Iterator[None]:
+    """Hold a user's tuner at arm's length: whatever its code raises becomes one error.
+
+    Importing, inspecting, instantiating or checking a tuner from an ``entry_point`` runs the
+    user's code, which may raise anything: an ``Exception``, a ``RecursionError``, a
+    ``GeneratorExit`` or a ``SystemExit`` from a module that calls ``sys.exit``. Inside this
+    context each one (but ``KeyboardInterrupt``, which stays the user's, and the toolkit's own
+    :class:`InputError`) becomes one error naming the entry point and the exception. It cannot
+    stop user code that hangs or exhausts memory; a run's jobs still meet the user's code when
+    they walk, and a job's failure is recorded as a discontinuation, not a crash.
+
+    Args:
+        entry_point: the block's ``entry_point`` (``None``: a built-in tuner, nothing held).
+        make_error: builds the error from its message (e.g. one located at the protocol's
+            ``entry_point`` field); default :class:`InputError` at field ``entry_point``.
+    """
+    if entry_point is None:
+        yield
+        return
+    try:
+        yield
+    except (InputError, KeyboardInterrupt):
+        raise
+    except BaseException as error:
+        message = f"{entry_point!r}: the tuner's code raised {_describe_exception(error)}"
+        raise (
+            make_error(message) if make_error else InputError(message, field="entry_point")
+        ) from None
 
 
 def resolve_tuner(
@@ -285,5 +338,6 @@ def build_tuner(
         raise InputError(error.message, field=where) from None
     except (TypeError, ValueError) as error:
         raise InputError(
-            f"{cls.__name__} refused its parameters: {error}", field="params"
+            f"{cls.__name__} refused its parameters: {_describe_exception(error, typed=False)}",
+            field="params",
         ) from None
