@@ -145,12 +145,6 @@ FILES: Mapping[str, str] = {
     "knee_curves": "knee_curves.csv",
     "target": "target_knee.csv",
 }
-#: The open tables whose SHA-256 the finished manifest records (``open_sha256``): every open
-#: file but the manifest, and the open learning curves of the kinds that do not seal them.
-OPEN_TABLES: tuple[str, ...] = (
-    *(name for role, name in FILES.items() if role != "manifest"),
-    "learning_curves.csv",
-)
 #: The open ``discontinuation_reason`` of a sealed study (some reasons come from one arm only).
 SEALED_REASON = "discontinued (reason sealed)"
 SEALED_NOT_WALKED = "not walked after an earlier discontinuation (reason sealed)"
@@ -726,6 +720,12 @@ TABLES: tuple[Table, ...] = (
     GAIT_CURVES,
     REFERENCE_RANGES,
     DISCONTINUATIONS,
+)
+
+#: The open tables whose SHA-256 the finished manifest records (``open_sha256``): every table
+#: a study folder may hold outside ``sealed/`` (those of its kind that it has).
+OPEN_TABLES: tuple[str, ...] = tuple(
+    dict.fromkeys(table.file for table in TABLES if table is not DISCONTINUATIONS)
 )
 
 

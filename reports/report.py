@@ -13,10 +13,11 @@ unblinding and appends the unblinded section to the unchanged blinded report. Ou
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import warnings
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -113,11 +114,7 @@ def write_report(
     writer = ReportWriter(folder, vector_formats=vector_formats)
     seed = int(study.manifest["study"].get("seed") or 0)
 
-    with warnings.catch_warnings():
-        # statsmodels warns on the terminal while it computes a mixed model's standard errors
-        # on a singular fit; the analyses detect that themselves (non-finite standard errors,
-        # boundary fits) and say so in the report's notes.
-        warnings.filterwarnings("ignore", category=RuntimeWarning, module=r"statsmodels\.")
+    with library_warnings(writer):
         results = _blinded_report(study, writer, seed=seed, modified=modified)
     blinded_blocks = writer.take()
     blinded_md, blinded_sha = seal(to_markdown(blinded_blocks), label=_label(study, key=None))
@@ -131,7 +128,8 @@ def write_report(
         )
         log = append_log(folder, record)
         assert opened is not None
-        unblinded = _unblinded_report(opened, writer, key, record, log=log, seed=seed)
+        with library_warnings(writer, level=3):
+            unblinded = _unblinded_report(opened, writer, key, record, log=log, seed=seed)
         results = unblinded  # the same analyses, contrast rl - naive
         extra = writer.take()
         markdown, _ = seal(blinded_md + "\n" + to_markdown(extra), label=_label(study, key=key))
@@ -146,11 +144,42 @@ def write_report(
     }
     if modified:
         payload["modified_tables"] = [table.name for table in modified]
+    if writer.not_estimable:
+        payload["not_estimable"] = writer.not_estimable
     (folder / "results.json").write_text(
         json.dumps(json_safe(payload), indent=2, ensure_ascii=False, allow_nan=False) + "\n",
         encoding="utf-8",
     )
     return folder / "report.html"
+
+
+@contextlib.contextmanager
+def library_warnings(writer: ReportWriter, *, level: int = 2) -> Iterator[None]:
+    """Keep the libraries' warnings off the terminal and list them at the end of the section.
+
+    statsmodels' ``RuntimeWarning``s while it computes a mixed model's standard errors on a
+    singular fit are dropped: the analyses detect that themselves (non-finite standard errors,
+    boundary fits) and say so in their notes. Every other warning (scipy's precision loss on
+    nearly identical data, say) becomes one bullet with its count, in order of first occurrence,
+    without file paths, so that the report stays the same on every machine.
+    """
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        warnings.filterwarnings("ignore", category=RuntimeWarning, module=r"statsmodels\.")
+        yield
+    counts: dict[str, int] = {}
+    for warning in caught:
+        text = f"{warning.category.__name__}: {str(warning.message).splitlines()[0]}"
+        counts[text] = counts.get(text, 0) + 1
+    if counts:
+        writer.add(
+            Heading("Library warnings", level),
+            Paragraph(
+                "Warnings the numerical libraries gave during the analyses above (the estimates "
+                "they concern may be unreliable):"
+            ),
+            Bullets(tuple(f"{text} ({n}×)" for text, n in counts.items())),
+        )
 
 
 def _label(study: Study, *, key: dict[str, str] | None) -> str:
@@ -183,8 +212,8 @@ def _blinded_report(
             Paragraph(
                 "Blinded report: the arms are named by code (A, B) only. The sealed files (the "
                 f"allocation key {KEY_FILE}, the learning curves, every per-stride "
-                "measurement, the knee curves' SDs and the discontinuation reasons) were not "
-                "opened. Every contrast is B - A."
+                "measurement, the per-session knee curves and the discontinuation reasons) were "
+                "not opened. Every contrast is B - A."
             )
         )
         log = writer.folder / LOG_FILE
@@ -199,24 +228,32 @@ def _blinded_report(
             )
     else:
         writer.add(Paragraph(f"Open-label report of a {study.kind} study (nothing to conceal)."))
-    _design(study, writer, seed=seed, modified=modified)
-    _flow(study, writer)
+    with writer.part("the design"):
+        _design(study, writer, seed=seed, modified=modified)
+    with writer.part("the flow of subjects"):
+        _flow(study, writer)
     sessions = study.test_sessions
     rows = outcome_sessions(sessions)
     arm = "arm" if study.blinded_design else study.condition_column
-    writer.table(
-        outcome_by_arm(with_arm(rows, study, key=None), arm),
-        "outcome_by_arm",
-        "Primary outcome (knee RMSE, deg) by "
-        + ("arm code" if study.blinded_design else arm)
-        + ": sessions with an outcome",
-    )
-    results = REPORT_KINDS[study.kind].section(study, writer, rows, seed=seed)
-    safety = _adverse_events(
-        study, writer, with_arm(sessions, study, key=None), arm=arm, name="adverse_events"
-    )
+    with writer.part("the primary outcome by arm"):
+        writer.table(
+            outcome_by_arm(with_arm(rows, study, key=None), arm),
+            "outcome_by_arm",
+            "Primary outcome (knee RMSE, deg) by "
+            + ("arm code" if study.blinded_design else arm)
+            + ": sessions with an outcome",
+        )
+    results: list[AnalysisResult] = []
+    with writer.part(f"the {study.kind} analyses"):
+        results = REPORT_KINDS[study.kind].section(study, writer, rows, seed=seed)
+    safety: list[AnalysisResult] = []
+    with writer.part("the adverse events"):
+        safety = _adverse_events(
+            study, writer, with_arm(sessions, study, key=None), arm=arm, name="adverse_events"
+        )
     if REPORT_KINDS[study.kind].condition_figures:
-        _outcome_figures(study, writer, rows, key=None)
+        with writer.part("the outcome figures"):
+            _outcome_figures(study, writer, rows, key=None)
     return [*results, *safety]
 
 
@@ -361,7 +398,10 @@ def _seed_table(seeds: object) -> pd.DataFrame | None:
     subjects = seeds.get("subjects") or {}
     if isinstance(subjects, dict):
         for subject, named in subjects.items():
-            rows += [("subject", subject, name, value) for name, value in dict(named).items()]
+            if isinstance(named, dict):
+                rows += [("subject", subject, name, value) for name, value in named.items()]
+            else:  # not what a run writes; shown as it is
+                rows.append(("subject", subject, "", str(named)))
     else:  # a blinded study's subject seeds come from its sealed allocation secret
         rows.append(("subject", "", "every subject's", str(subjects)))
     rows += [("job", job, "job", value) for job, value in (seeds.get("jobs") or {}).items()]
@@ -546,16 +586,21 @@ def _unblinded_report(
         ),
     )
     rows = outcome_sessions(study.test_sessions)
-    results = REPORT_KINDS[study.kind].section(study, writer, rows, seed=seed, key=key)
-    results += _adverse_events(
-        study,
-        writer,
-        with_arm(study.test_sessions, study, key=key),
-        arm="arm",
-        name="adverse_events_unblinded",
-    )
-    _outcome_figures(study, writer, rows, key=key)
-    _sealed_data(study, writer, key)
+    results: list[AnalysisResult] = []
+    with writer.part(f"the unblinded {study.kind} analyses"):
+        results = REPORT_KINDS[study.kind].section(study, writer, rows, seed=seed, key=key)
+    with writer.part("the unblinded adverse events"):
+        results += _adverse_events(
+            study,
+            writer,
+            with_arm(study.test_sessions, study, key=key),
+            arm="arm",
+            name="adverse_events_unblinded",
+        )
+    with writer.part("the unblinded outcome figures"):
+        _outcome_figures(study, writer, rows, key=key)
+    with writer.part("the sealed data"):
+        _sealed_data(study, writer, key)
     writer.add(
         Heading("Unblinding log", 3),
         Bullets(tuple(log.read_text(encoding="utf-8").splitlines())),

@@ -205,6 +205,13 @@ def load_study(path: str | Path) -> Study:
                 source=str(folder / FILES[name]),
                 field="subject_id",
             )
+    if subjects.duplicated("subject_id").any():
+        first = subjects.loc[subjects.duplicated("subject_id"), "subject_id"].iloc[0]
+        raise InputError(
+            f"has two rows for subject {first}; expected one per subject",
+            source=str(folder / FILES["subjects"]),
+            field="subject_id",
+        )
     if sessions.duplicated(["subject_id", "session"]).any():
         first = sessions.loc[sessions.duplicated(["subject_id", "session"]), "subject_id"].iloc[0]
         raise InputError(
@@ -363,6 +370,8 @@ def read_table(
     Raises:
         InputError: unreadable file, missing columns or a value of the wrong type.
     """
+    if not path.is_file():
+        raise InputError("is missing: the study folder holds no such table", source=str(path))
     if path.suffix == ".parquet":
         try:
             table = pd.read_parquet(path)
@@ -458,19 +467,22 @@ def _leading_comment_lines(path: Path, comment: str | None) -> int:
 def _read_subjects(path: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
     """Read ``subjects.csv``: its ``# key: JSON`` header and its table (``role`` filled in)."""
     metadata: dict[str, Any] = {}
-    with path.open(encoding="utf-8") as handle:
-        for number, text in enumerate(handle, start=1):
-            if not text.startswith("#"):
-                break
-            key, separator, value = text[1:].partition(":")
-            if not separator or not key.strip().isidentifier():
-                continue  # a free-text comment such as the format line
-            try:
-                metadata[key.strip()] = jsontext.loads(value)
-            except json.JSONDecodeError:
-                raise InputError(
-                    f"header {key.strip()!r} is not valid JSON", source=str(path), line=number
-                ) from None
+    try:
+        lines = path.read_bytes().decode("utf-8").splitlines()
+    except UnicodeDecodeError as error:
+        raise InputError(f"is not UTF-8 text (byte {error.start})", source=str(path)) from None
+    for number, text in enumerate(lines, start=1):
+        if not text.startswith("#"):
+            break
+        key, separator, value = text[1:].partition(":")
+        if not separator or not key.strip().isidentifier():
+            continue  # a free-text comment such as the format line
+        try:
+            metadata[key.strip()] = jsontext.loads(value)
+        except json.JSONDecodeError:
+            raise InputError(
+                f"header {key.strip()!r} is not valid JSON", source=str(path), line=number
+            ) from None
     subjects = read_table(path, _SUBJECT_COLUMNS, optional=_OPTIONAL_SUBJECT_COLUMNS, comment="#")
     if "role" not in subjects.columns:
         subjects["role"] = "test"
@@ -481,6 +493,81 @@ def _read_subjects(path: Path) -> tuple[pd.DataFrame, dict[str, Any]]:
             f"must be test or pretrain_pool, got {roles[0]!r}", source=str(path), field="role"
         )
     return subjects, metadata
+
+
+#: The JSON types of the manifest's values that reports read (``a.b`` for nested keys).
+_MANIFEST_TYPES: Mapping[str, tuple[type, ...]] = {
+    "kneestudy_version": (str,),
+    "study": (dict,),
+    "study.name": (str,),
+    "study.seed": (int, type(None)),
+    "protocol": (dict,),
+    "protocol.kind": (str,),
+    "protocol.text": (str, type(None)),
+    "protocol.settings": (dict,),
+    "protocol.settings.protocol": (dict, type(None)),
+    "protocol.settings.cohort": (dict, type(None)),
+    "protocol.settings.learning": (dict, type(None)),
+    "protocol.settings.tuner": (dict, type(None)),
+    "outcome": (dict,),
+    "versions": (dict,),
+    "stopping": (dict, type(None)),
+    "seeds": (dict, type(None)),
+    "seeds.subjects": (dict, str, type(None)),
+    "seeds.jobs": (dict, type(None)),
+    "jobs": (dict, type(None)),
+    "sealed": (dict, type(None)),
+    "open_sha256": (dict, type(None)),
+    "allocation_key_sha256": (str, type(None)),
+}
+_JSON_NAMES: Mapping[type, str] = {
+    dict: "an object",
+    list: "an array",
+    str: "text",
+    int: "an integer",
+    float: "a number",
+    bool: "true or false",
+    type(None): "null",
+}
+_ABSENT = object()
+#: Deepest nesting of a manifest that reports walk.
+_MANIFEST_DEPTH = 64
+
+
+def _dig(data: Mapping[str, Any], dotted: str) -> Any:
+    """``data[a][b]`` for ``"a.b"``; :data:`_ABSENT` where a level is missing or not a mapping."""
+    value: Any = data
+    for part in dotted.split("."):
+        if not isinstance(value, dict) or part not in value:
+            return _ABSENT
+        value = value[part]
+    return value
+
+
+def _check_text(node: Any, *, source: str, path: str = "", depth: int = 0) -> None:
+    """Every text of the manifest (keys and values) is valid Unicode, and it nests boundedly:
+    a lone surrogate could not be written into a UTF-8 report."""
+    if depth > _MANIFEST_DEPTH:
+        raise InputError(f"nests more than {_MANIFEST_DEPTH} levels deep", source=source)
+    items: Any = ()
+    if isinstance(node, dict):
+        items = node.items()
+    elif isinstance(node, list):
+        items = enumerate(node)
+    elif isinstance(node, str):
+        try:
+            node.encode("utf-8")
+        except UnicodeEncodeError:
+            raise InputError(
+                "holds text that is not valid Unicode (a lone surrogate)",
+                source=source,
+                field=path or None,
+            ) from None
+    for key, value in items:
+        where = f"{path}.{key}" if path else str(key)
+        if isinstance(key, str):
+            _check_text(key, source=source, path=where, depth=depth + 1)
+        _check_text(value, source=source, path=where, depth=depth + 1)
 
 
 def _parse_manifest(data: bytes, *, source: str) -> dict[str, Any]:
@@ -500,6 +587,18 @@ def _parse_manifest(data: bytes, *, source: str) -> dict[str, Any]:
     for key in _MANIFEST_KEYS:
         if key not in manifest:
             raise InputError("is missing (see protocols/STUDY_FOLDER.md)", source=source, field=key)
+    _check_text(manifest, source=source)
+    for key, types in _MANIFEST_TYPES.items():
+        value = _dig(manifest, key)
+        # true and false are ints to Python, not to the manifest's readers
+        wrong = isinstance(value, bool) and bool not in types
+        if value is not _ABSENT and (wrong or not isinstance(value, types)):
+            expected = " or ".join("null" if k is type(None) else _JSON_NAMES[k] for k in types)
+            raise InputError(
+                f"must be {expected}, got {_JSON_NAMES.get(type(value), type(value).__name__)}",
+                source=source,
+                field=key,
+            )
     protocol = manifest["protocol"]
     if not isinstance(protocol, dict) or "kind" not in protocol:
         raise InputError("is missing", source=source, field="protocol.kind")

@@ -8,7 +8,9 @@ function that adds its results section; :mod:`reports.kinds` registers them by n
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping, Sequence
+import contextlib
+import os
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING
@@ -16,8 +18,9 @@ from typing import TYPE_CHECKING
 import pandas as pd
 from matplotlib.axes import Axes
 
+from kneestudy.infra.errors import InputError
 from kneestudy.reports import figures
-from kneestudy.reports.render import Block, Bullets, Image, Table, cell
+from kneestudy.reports.render import Block, Bullets, Image, Paragraph, Table, cell
 from kneestudy.reports.results import AnalysisResult, estimates_frame, format_p
 
 if TYPE_CHECKING:
@@ -27,6 +30,8 @@ if TYPE_CHECKING:
 #: return its analyses; ``rows`` are the outcome sessions of the test subjects, ``key`` the
 #: opened allocation key of an unblinded (sealed) study.
 Section = Callable[..., list[AnalysisResult]]
+#: The environment variable that makes :meth:`ReportWriter.part` raise (set by the tests).
+STRICT_ENV = "KNEESTUDY_REPORT_STRICT"
 
 
 @dataclass(frozen=True, slots=True)
@@ -75,6 +80,38 @@ class ReportWriter:
         for stale in [*stale_figures, *(folder / "tables").glob("*.csv")]:
             stale.unlink()
         self.blocks: list[Block] = []
+        #: The parts of the report that could not be computed: ``{"part", "reason"}``.
+        self.not_estimable: list[dict[str, str]] = []
+
+    @contextlib.contextmanager
+    def part(self, name: str) -> Iterator[None]:
+        """Write one part of the report (the flow, an analysis, the figures); if it fails on
+        these data, say so in the report and go on with the next part.
+
+        A study folder that passed every check can still hold data no analysis was written for
+        (every session of one arm discontinued, a reference range for a feature the table
+        lacks). The part's failure becomes a "Not estimable" paragraph and an entry of
+        :attr:`not_estimable` (``results.json`` lists them), instead of a traceback that would
+        lose the other parts. A refusal (:class:`InputError`) still refuses. With the
+        environment variable ``KNEESTUDY_REPORT_STRICT=1`` (the test suite's) it raises, so
+        that a failure on valid data is never mistaken for odd data.
+        """
+        try:
+            yield
+        except InputError:
+            raise
+        except Exception as error:
+            if os.environ.get(STRICT_ENV) == "1":
+                raise
+            text = str(error).splitlines()[0][:200] if str(error).strip() else ""
+            reason = f"{type(error).__name__}: {text}" if text else type(error).__name__
+            self.not_estimable.append({"part": name, "reason": reason})
+            self.add(
+                Paragraph(
+                    f"Not estimable: {name} could not be computed on these data ({reason}); the "
+                    "report goes on without it."
+                )
+            )
 
     def add(self, *blocks: Block) -> None:
         """Append blocks to the report."""

@@ -7,6 +7,7 @@ import json
 import re
 import shutil
 import subprocess
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -19,6 +20,7 @@ from kneestudy.infra.errors import InputError
 from kneestudy.reports import write_report
 from kneestudy.reports.results import ESTIMATE_KEYS
 from tests.reports.conftest import swap_key
+from tests.reports.synthetic import write_study
 
 KINDS = ("blinded_crossover", "pretrained_vs_scratch", "step_budget", "representation_comparison")
 CHROMIUM = Path("/usr/bin/chromium")
@@ -337,3 +339,16 @@ def test_a_blinded_manifests_sealed_subject_seeds_are_one_row():
         ["subject", "", "every subject's", "sealed"],
         ["job", "S001-A", "job", 5],
     ]
+
+
+def test_library_warnings_are_report_notes_not_terminal_noise(tmp_path, capsys):
+    """The synthetic validation study's nearly identical paired changes make scipy warn of
+    precision loss: the warning goes to the report, once per message with its count."""
+    folder = write_study(tmp_path / "v", "walker_validation", seed=5).path
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # a warning that escaped would fail the report
+        assert main(["report", str(folder)]) == 0
+    assert capsys.readouterr().err == ""
+    text = (folder / "report" / "report.md").read_text(encoding="utf-8")
+    notes = text.split("## Library warnings", 1)[1]
+    assert re.search(r"- RuntimeWarning: Precision loss occurred .* \(\d+×\)", notes)

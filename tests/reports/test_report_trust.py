@@ -79,9 +79,19 @@ def test_the_signed_synthetic_manifest_lists_every_open_table(signed_studies):
     manifest = json.loads(
         (signed_studies["step_budget"].path / contract.MANIFEST).read_text(encoding="utf-8")
     )
-    assert set(manifest["open_sha256"]) == set(contract.OPEN_TABLES)
+    assert set(manifest["open_sha256"]) == {"subjects.csv", "sessions.csv", "strides.parquet",
+                                            "knee_curves.csv", "target_knee.csv",
+                                            "learning_curves.csv"}  # fmt: skip
     crossover = signed_studies["blinded_crossover"].path / contract.MANIFEST
     assert "learning_curves.csv" not in json.loads(crossover.read_text())["open_sha256"]
+
+
+@pytest.mark.parametrize("kind", ["pretrained_vs_scratch", "walker_validation"])
+def test_every_open_table_of_every_kind_is_signed(kind, tmp_path):
+    """A kind's own tables (pretraining, gait features, reference ranges) are signed too."""
+    folder = write_study(tmp_path / kind, kind, seed=3).path
+    tables = {p.name for p in folder.iterdir() if p.suffix in (".csv", ".parquet")}
+    assert len(tables) >= 6 and tables <= set(contract.OPEN_TABLES)
 
 
 def test_an_untouched_signed_folder_is_reported(folder):
