@@ -114,6 +114,30 @@ def _search_path(folder: str | Path | None) -> Iterator[None]:
             sys.path.remove(entry)
 
 
+def _forget_shadowed(module_name: str, search_path: str | Path | None) -> None:
+    """Drop a cached module that another folder's file of the same name would shadow.
+
+    Two protocols in different folders may each have a ``user_tuner.py`` beside them; in one
+    process (the Python API, a test session) the second would otherwise get the first's module
+    from ``sys.modules``, and run and hash the wrong tuner.
+    """
+    if search_path is None:
+        return
+    top = module_name.split(".")[0]
+    folder = Path(search_path).resolve()
+    files = (folder / f"{top}.py", folder / top / "__init__.py")
+    local = [path for path in files if path.is_file()]
+    cached = sys.modules.get(top)
+    if not local or cached is None:
+        return
+    cached_file = getattr(cached, "__file__", None)
+    if cached_file is not None and Path(cached_file).resolve() in {p.resolve() for p in local}:
+        return
+    for name in [n for n in sys.modules if n == top or n.startswith(f"{top}.")]:
+        del sys.modules[name]
+    importlib.invalidate_caches()
+
+
 def _import(entry_point: str, field_name: str, search_path: str | Path | None) -> Any:
     module_name, sep, attribute = entry_point.partition(":")
     if not sep or not module_name or not attribute:
@@ -121,6 +145,7 @@ def _import(entry_point: str, field_name: str, search_path: str | Path | None) -
             f"must be 'package.module:ClassName', got {entry_point!r}", field=field_name
         )
     with _search_path(search_path):
+        _forget_shadowed(module_name, search_path)
         try:
             module = importlib.import_module(module_name)
         except ModuleNotFoundError as error:

@@ -4,6 +4,7 @@ names, entry points and parameters with the field they concern."""
 
 from __future__ import annotations
 
+import uuid
 from types import SimpleNamespace
 from typing import Any
 
@@ -396,3 +397,23 @@ def test_an_on_policy_sb3_rollout_is_one_batch():
         "n_steps": 200,
         "batch_size": 50,
     }
+
+
+def test_a_tuner_module_beside_another_protocol_is_its_own(tmp_path):
+    """Two folders with a module of the same name: each resolves to its own folder's class, not
+    to the one an earlier resolution left in ``sys.modules``."""
+    name = f"beside_{uuid.uuid4().hex[:8]}"
+    for label in (1, 2):
+        (tmp_path / str(label)).mkdir()
+        (tmp_path / str(label) / f"{name}.py").write_text(
+            "from kneestudy.learning.tuners import AskTellTuner\n\n\n"
+            f"class T(AskTellTuner):\n    LABEL = {label}\n"
+            "    def start(self): pass\n"
+            "    def ask(self): return self.naive_action()\n"
+            "    def tell(self, action, result): pass\n"
+            "    def recommend(self): return self.naive_action()\n",
+            encoding="utf-8",
+        )
+    first = resolve_tuner(entry_point=f"{name}:T", search_path=tmp_path / "1")
+    second = resolve_tuner(entry_point=f"{name}:T", search_path=tmp_path / "2")
+    assert (first.LABEL, second.LABEL) == (1, 2)
