@@ -856,8 +856,8 @@ anything but the values of the outcomes.
   `exploring`, `state_*`).
 - `knee_curves.csv`: as `knee_curves.csv` above (per session).
 - `discontinuations.csv`: as above.
-- `jobs/`: the runner's job files (each holds all of its arm's rows, padded to one size); not
-  read by reports.
+- `jobs/`: the runner's job files (each holds all of its arm's rows; compacted and padded to one
+  size once the study finished); not read by reports.
 
 What blinding cannot hide: the session outcomes (knee RMSE, falls, speed) are open, as in any
 blinded trial, and differ between the arms as much as the arms differ. So does how many
@@ -876,7 +876,10 @@ crossover); not read by reports. Each names the protocol text's SHA-256 and the 
 run uses a job file only when both are its own (a file of another study is rerun). Each is strict
 JSON: a NaN or infinite number (an undefined or unbounded measure) is written as `null`, and its
 place and kind (`nan`, `inf`, `-inf`) are listed under `nonfinite`, from which the runner restores
-it; a file with a `NaN` or `Infinity` token, or of an older format, is rerun.
+it; a file with a `NaN` or `Infinity` token, or of an older format, is rerun. While the study
+runs each is `<job>.json`; once its tables are written, each is compacted to `<job>.json.gz`
+(gzip, no name or time in its header; in `sealed/jobs/` padded with NUL bytes to one size), which
+a `--resume` reads as well.
 
 ## `.kneestudy.lock`
 Held (`flock`, exclusive) by the run writing the folder, for the life of the run; it holds that

@@ -239,8 +239,7 @@ def _run_locked(
         day = outcome.stopped_after_day
         tables = {job_id: stopping.apply_stop(result, day) for job_id, result in results.items()}
     sealed_files = storage.assemble(folder, design, tables)
-    if sealed:
-        storage.pad_sealed_jobs(folder)
+    storage.compact_jobs(folder, sealed=sealed)
     manifest.write_manifest(
         folder,
         manifest.build_manifest(

@@ -25,6 +25,7 @@ them.
 from __future__ import annotations
 
 import csv
+import gzip
 import hashlib
 import io
 import json
@@ -32,6 +33,7 @@ import math
 import os
 import re
 import tempfile
+import zlib
 from collections.abc import Iterable, Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -58,6 +60,10 @@ SEALED_LEARNING_CURVES = contract.SEALED_FILES["learning_curves"]
 SEALED_STRIDES = contract.SEALED_FILES["strides_detail"]
 SEALED_DISCONTINUATIONS = contract.SEALED_FILES["discontinuations"]
 SEALED_KNEE_CURVES = contract.SEALED_FILES["knee_curves"]
+#: The suffix a finished study's job files take (:func:`compact_jobs`).
+COMPACT_SUFFIX = ".gz"
+#: Largest job file read back, bytes (a compacted file that inflates past it is corrupt).
+MAX_JOB_BYTES = 1 << 30
 #: Permissions of ``sealed/``: its owner only (the key and the arm-revealing tables).
 SEALED_MODE = 0o700
 # The tables' columns, in file order, from the contract (infra.study_folder).
@@ -122,8 +128,22 @@ def jobs_folder(out: Path, *, sealed: bool = False) -> Path:
 
 
 def job_path(out: Path, job_id: str, *, sealed: bool = False) -> Path:
-    """The file of job ``job_id`` in study folder ``out``."""
+    """The file a run writes for job ``job_id`` in study folder ``out`` (``<id>.json``)."""
     return jobs_folder(out, sealed=sealed) / f"{job_id}.json"
+
+
+def compacted_job_path(out: Path, job_id: str, *, sealed: bool = False) -> Path:
+    """The file of job ``job_id`` in a finished study (``<id>.json.gz``; :func:`compact_jobs`)."""
+    return jobs_folder(out, sealed=sealed) / f"{job_id}.json{COMPACT_SUFFIX}"
+
+
+def stored_job_path(out: Path, job_id: str, *, sealed: bool = False) -> Path | None:
+    """Where job ``job_id``'s file is, plain or compacted (``None``: neither exists)."""
+    plain = job_path(out, job_id, sealed=sealed)
+    for path in (plain, compacted_job_path(out, job_id, sealed=sealed)):
+        if path.is_file():
+            return path
+    return None
 
 
 def write_job(
@@ -199,10 +219,13 @@ def read_job(
     """A finished job's result, or ``None`` if its file is missing, unreadable, corrupt, of an
     older format, or (``study``) of another study's protocol or seed."""
     try:
-        document = json.loads(
-            job_path(out, job_id, sealed=sealed).read_bytes(),
-            parse_constant=jsontext.refuse_constant,
-        )
+        path = stored_job_path(out, job_id, sealed=sealed)
+        if path is None:
+            return None
+        data = _decompressed(path) if path.suffix == COMPACT_SUFFIX else path.read_bytes()
+        if data is None:
+            return None
+        document = json.loads(data, parse_constant=jsontext.refuse_constant)
         result = document["result"]
         if document.get("format") != JOB_FORMAT or document.get("job_id") != job_id:
             return None
@@ -214,6 +237,16 @@ def read_job(
         return jsontext.restore_nonfinite(result, nonfinite)
     except (OSError, ValueError, KeyError, TypeError, IndexError, RecursionError):
         return None
+
+
+def _decompressed(path: Path) -> bytes | None:
+    """A compacted job file's JSON (``None`` if corrupt or larger than :data:`MAX_JOB_BYTES`)."""
+    try:
+        with gzip.open(path, "rb") as handle:
+            data = handle.read(MAX_JOB_BYTES + 1)
+    except (OSError, EOFError, zlib.error):
+        return None
+    return data if len(data) <= MAX_JOB_BYTES else None
 
 
 def _job_digest(payload: bytes, nonfinite: list[list[Any]]) -> str:
@@ -465,20 +498,31 @@ def make_sealed_folder(out: Path) -> Path:
     return folder
 
 
-def pad_sealed_jobs(out: Path) -> None:
-    """Pad every sealed job file with trailing spaces to the largest one's size.
+def compact_jobs(out: Path, *, sealed: bool = False) -> None:
+    """Compress every job file of a finished study (``<id>.json`` → ``<id>.json.gz``).
 
-    A job file holds its arm's whole result: the agent's learning curves and states make an RL
-    job's file larger than a naive one's, which would tell the arms apart by file size alone.
-    JSON ignores the trailing spaces (:func:`read_job` reads the padded files unchanged).
+    Once the tables are written the job files serve only a later ``--resume`` (which reads
+    either form), so they are kept, compressed (gzip, no name or time in its header: the same
+    bytes every run), in a quarter to a third of the space.
+
+    In a sealed study every file is then padded with NUL bytes, which gzip readers skip, to the
+    largest one's size: a job file holds its arm's whole result, and the agent's learning curves
+    and states make an RL job's file larger than a naive one's, which would tell the arms apart
+    by file size alone.
     """
-    paths = sorted(jobs_folder(out, sealed=True).glob("*.json"))
+    folder = jobs_folder(out, sealed=sealed)
+    for path in sorted(folder.glob("*.json")):
+        compacted = path.with_name(path.name + COMPACT_SUFFIX)
+        write_atomic(compacted, gzip.compress(path.read_bytes(), compresslevel=6, mtime=0))
+        path.unlink()
+    if not sealed:
+        return
+    paths = sorted(folder.glob(f"*.json{COMPACT_SUFFIX}"))
     sizes = {path: path.stat().st_size for path in paths}
     largest = max(sizes.values(), default=0)
     for path, size in sizes.items():
         if size < largest:
-            data = path.read_bytes()
-            write_atomic(path, data.rstrip(b"\n") + b" " * (largest - size) + b"\n")
+            write_atomic(path, path.read_bytes() + b"\0" * (largest - size))
 
 
 def sealed_reason(reason: str) -> str:

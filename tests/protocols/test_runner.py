@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gzip
 import json
 import math
 import os
@@ -22,7 +23,12 @@ from kneestudy.gait import WalkerError
 from kneestudy.infra import study_folder as contract
 from kneestudy.infra.errors import InputError
 from kneestudy.protocols import load_protocol, run_study
-from kneestudy.protocols.storage import OPEN_STRIDE_COLUMNS, job_path, read_job, session_columns
+from kneestudy.protocols.storage import (
+    OPEN_STRIDE_COLUMNS,
+    compacted_job_path,
+    read_job,
+    session_columns,
+)
 from kneestudy.reports.blinding import unseal
 from kneestudy.reports.study import load_study
 from tests.reports.synthetic import pooled_knee_curves
@@ -72,7 +78,7 @@ def test_serial_study_has_every_file_of_the_contract(serial_study):
     assert not (serial_study / "learning_curves.csv").exists()
     assert not (serial_study / "allocation_key.json").exists()
     assert not (serial_study / "jobs").exists()  # the job files are sealed too
-    assert len(list((serial_study / "sealed" / "jobs").glob("*.json"))) == 6
+    assert len(list((serial_study / "sealed" / "jobs").glob("*.json.gz"))) == 6  # compacted
     manifest = json.loads((serial_study / "manifest.json").read_text())
     assert manifest["protocol"]["kind"] == "blinded_crossover"
     assert manifest["protocol"]["text"] == TINY_CROSSOVER
@@ -133,8 +139,8 @@ def test_executors_give_identical_bytes(executor, serial_study, tiny_protocol, t
     assert same_files(serial_study, out) == []
     for job in result.design.jobs:
         assert (
-            job_path(out, job.job_id, sealed=True).read_bytes()
-            == job_path(serial_study, job.job_id, sealed=True).read_bytes()
+            compacted_job_path(out, job.job_id, sealed=True).read_bytes()
+            == compacted_job_path(serial_study, job.job_id, sealed=True).read_bytes()
         )
 
 
@@ -200,7 +206,7 @@ def test_only_the_sealed_folder_reveals_which_code_is_the_agent(serial_study):
         assert part.groupby(["subject_id", "session"]).size().eq(20).all(), code
     # the job files hold the arm's whole record: they are sealed with the rest
     assert sorted(p.name for p in (serial_study / "sealed" / "jobs").iterdir()) == [
-        f"S00{i}-{c}.json" for i in (1, 2, 3) for c in "AB"
+        f"S00{i}-{c}.json.gz" for i in (1, 2, 3) for c in "AB"
     ]
 
 
@@ -218,7 +224,7 @@ def test_an_informed_analyst_finds_no_arm_signal_outside_the_outcomes(serial_stu
     assert set(sealed_knees["arm_code"]) == {"A", "B"}
     # The open curve is that of all the subject's strides, both codes (an independent pooling).
     pd.testing.assert_frame_equal(knees, pooled_knee_curves(sealed_knees), rtol=1e-12)
-    sizes = {p.stat().st_size for p in (serial_study / "sealed" / "jobs").glob("*.json")}
+    sizes = {p.stat().st_size for p in (serial_study / "sealed" / "jobs").glob("*.json.gz")}
     assert len(sizes) == 1
     assert read_job(serial_study, "S001-A", sealed=True) is not None  # padding reads back
     for folder in (serial_study / "sealed", serial_study / "sealed" / "jobs"):
@@ -338,14 +344,15 @@ def test_resume_reruns_missing_and_corrupt_jobs_only(serial_study, tiny_protocol
     out = tmp_path / "copy"
     shutil.copytree(serial_study, out)
     (out / "sessions.csv").unlink()
-    job_path(out, "S001-A", sealed=True).unlink()
-    corrupt = job_path(out, "S002-B", sealed=True)
-    corrupt.write_bytes(corrupt.read_bytes().replace(b'"falls":0', b'"falls":9', 1))
+    compacted_job_path(out, "S001-A", sealed=True).unlink()
+    corrupt = compacted_job_path(out, "S002-B", sealed=True)
+    text = gzip.decompress(corrupt.read_bytes())
+    corrupt.write_bytes(gzip.compress(text.replace(b'"falls":0', b'"falls":9', 1)))
     assert read_job(out, "S002-B", sealed=True) is None
-    untouched = job_path(out, "S003-A", sealed=True).stat().st_mtime_ns
+    untouched = compacted_job_path(out, "S003-A", sealed=True).stat().st_mtime_ns
     result = run_study(tiny_protocol, out, executor="serial", resume=True)
     assert result.jobs_run == 2
-    assert job_path(out, "S003-A", sealed=True).stat().st_mtime_ns == untouched
+    assert compacted_job_path(out, "S003-A", sealed=True).stat().st_mtime_ns == untouched
     assert same_files(serial_study, out) == []
 
 

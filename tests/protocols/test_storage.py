@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gzip
 import json
 import math
 
@@ -9,7 +10,16 @@ import pytest
 
 from kneestudy.infra import study_folder
 from kneestudy.protocols import docs
-from kneestudy.protocols.storage import canonical_json, csv_bytes, job_path, read_job, write_job
+from kneestudy.protocols.storage import (
+    canonical_json,
+    compact_jobs,
+    compacted_job_path,
+    csv_bytes,
+    job_path,
+    read_job,
+    stored_job_path,
+    write_job,
+)
 
 
 def test_job_files_round_trip_exactly_and_detect_corruption(tmp_path):
@@ -231,3 +241,54 @@ def test_a_run_deletes_no_file_it_did_not_create(tmp_path, tiny_protocol):
     run_study(tiny_protocol, out, executor="serial", resume=True)
     assert not leftover.exists()
     assert (out / ".notes.tmp-draft").exists()
+
+
+def test_a_finished_studys_job_files_are_compacted_and_read_back(tmp_path):
+    (tmp_path / "jobs").mkdir()
+    results = {f"S00{i}-A": {"rows": list(range(10 * i)), "x": 0.1 + 0.2} for i in (1, 2, 3)}
+    for job_id, result in results.items():
+        write_job(tmp_path, job_id, result)
+    plain = {job_id: job_path(tmp_path, job_id).read_bytes() for job_id in results}
+    compact_jobs(tmp_path)
+    assert sorted(p.name for p in (tmp_path / "jobs").iterdir()) == [
+        f"{job_id}.json.gz" for job_id in results
+    ]
+    for job_id, result in results.items():
+        path = compacted_job_path(tmp_path, job_id)
+        assert gzip.decompress(path.read_bytes()) == plain[job_id]
+        assert stored_job_path(tmp_path, job_id) == path and read_job(tmp_path, job_id) == result
+    again = tmp_path / "again"
+    (again / "jobs").mkdir(parents=True)
+    for job_id, result in results.items():
+        write_job(again, job_id, result)
+    compact_jobs(again)  # the same bytes every time: no name or time in the gzip header
+    assert all(
+        compacted_job_path(again, j).read_bytes() == compacted_job_path(tmp_path, j).read_bytes()
+        for j in results
+    )
+
+
+def test_sealed_compacted_job_files_are_one_size(tmp_path):
+    (tmp_path / "sealed" / "jobs").mkdir(parents=True)
+    results = {"S001-A": {"agent": list(range(500))}, "S001-B": {"naive": []}}
+    for job_id, result in results.items():
+        write_job(tmp_path, job_id, result, sealed=True)
+    compact_jobs(tmp_path, sealed=True)
+    paths = sorted((tmp_path / "sealed" / "jobs").glob("*.json.gz"))
+    assert len(paths) == 2 and len({p.stat().st_size for p in paths}) == 1
+    assert all(read_job(tmp_path, j, sealed=True) == r for j, r in results.items())
+
+
+def test_a_corrupt_or_inflating_compacted_job_file_is_rerun(tmp_path, monkeypatch):
+    (tmp_path / "jobs").mkdir()
+    write_job(tmp_path, "S001-A", {"rows": [0] * 1000})
+    compact_jobs(tmp_path)
+    path = compacted_job_path(tmp_path, "S001-A")
+    data = path.read_bytes()
+    with monkeypatch.context() as patch:
+        patch.setattr("kneestudy.protocols.storage.MAX_JOB_BYTES", 100)
+        assert read_job(tmp_path, "S001-A") is None  # inflates past the cap, as a gzip bomb
+    path.write_bytes(data[: len(data) // 2])
+    assert read_job(tmp_path, "S001-A") is None
+    path.write_bytes(b"not gzip at all")
+    assert read_job(tmp_path, "S001-A") is None
