@@ -770,8 +770,10 @@ The key is not drawn from the study seed, which the open manifest holds (one cal
 an allocation secret sealed beside it (the nonce of `sealed/allocation_key.json`), so whoever
 runs a study must keep `sealed/` (or the secret) from the analyst, as a trial's unblinded
 statistician keeps the randomisation list. The hashes detect a table altered after the
-run, not a forger who rewrites the manifest too (no secret signs it). A live watcher of a run
-sees how long each job takes, and the operator who passes `--allocation-secret` knows the key.
+run, not a forger who rewrites the manifest too (no secret signs it). The console reports only
+how many jobs are done, and the jobs run in an order drawn from the secret, so a live watcher of
+a run sees how long the jobs take but not whose they are; the operator who passes
+`--allocation-secret` knows the key.
 
 | file | `blinded_crossover` | other kinds |
 |---|---|---|

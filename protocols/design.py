@@ -34,6 +34,7 @@ from kneestudy.infra.errors import CombinedInputError, InputError
 from kneestudy.protocols.kinds import KINDS, CohortSize, Draft
 from kneestudy.protocols.plan import (
     EVALUATION,
+    RUN_ORDER,
     TARGET,
     WALKER,
     Job,
@@ -72,6 +73,19 @@ class Design:
     def kind(self) -> str:
         """The protocol kind."""
         return self.loaded.settings.kind
+
+    def run_order(self) -> tuple[Job, ...]:
+        """The order the runner submits the jobs in (their results do not depend on it).
+
+        A blinded design's jobs run in an order drawn from its allocation secret: in design
+        order, the k-th job a live console reports done would be a known subject and code, and
+        its time (an agent's jobs are slower) would name the agent's code. Other designs run in
+        design order.
+        """
+        if not self.key_nonce:
+            return self.jobs
+        rng = np.random.default_rng(child_seed(int(self.key_nonce, 16), RUN_ORDER, 0))
+        return tuple(self.jobs[i] for i in rng.permutation(len(self.jobs)))
 
     def seeds(self) -> dict[str, object]:
         """Every seed of the design as plain data (for the open manifest).

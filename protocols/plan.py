@@ -17,6 +17,7 @@ purpose                 position                                 seeds
 ``TARGET`` (3)          subject index                            the contralateral target walk
 ``EVALUATION`` (4)      subject index                            ``step_budget`` evaluations
 ``AGENT`` (5)           (subject index, run) or (``POOL``, 0)    agent exploration
+``RUN_ORDER`` (6)       0                                        a blinded design's job order
 ======================  =======================================  ============================
 
 Paired conditions of one subject deliberately share seeds (common random numbers): both arms of
@@ -36,7 +37,7 @@ from kneestudy.cohort import Subject
 from kneestudy.learning.seeds import seed_word
 from kneestudy.protocols.schema import LearningBlock, OutcomeBlock, SafetyBlock, TunerBlock
 
-RANDOMISATION, WALKER, TARGET, EVALUATION, AGENT = 1, 2, 3, 4, 5
+RANDOMISATION, WALKER, TARGET, EVALUATION, AGENT, RUN_ORDER = 1, 2, 3, 4, 5, 6
 
 Role = Literal["test", "pretrain_pool"]
 

@@ -297,7 +297,7 @@ def _run_jobs(
     """Run the unfinished jobs, dependencies first; return (jobs run, strides walked)."""
     sealed = storage.is_sealed(design.kind)
     planned_total = sum(job.planned_strides for job in design.jobs)
-    pending: list[Job] = [job for job in design.jobs if job.job_id not in results]
+    pending: list[Job] = [job for job in design.run_order() if job.job_id not in results]
     planned_done = planned_total - sum(job.planned_strides for job in pending)
     in_flight: dict[Any, Job] = {}
     jobs_run = walked = planned_this_run = 0

@@ -126,6 +126,41 @@ def test_no_session_of_a_blinded_design_can_be_re_simulated_from_open_files(tmp_
     assert isinstance(open_label.seeds()["subjects"], dict)
 
 
+def _timing_attack_hits(design, order) -> float:
+    """The live watcher's attack: the k-th job reported done is taken for the design's k-th job
+    (the open protocol gives the design order), and the code whose jobs took longer (an agent's
+    are slower: 2 time units against 1) for the agent's. 1 for a hit, 0 for a miss, ½ a tie."""
+    took = [2.0 if design.allocation_key[job.job_id[-1]] == "rl" else 1.0 for job in order]
+    mean = {
+        code: np.mean(
+            [t for t, job in zip(took, design.jobs, strict=True) if job.job_id[-1] == code]
+        )
+        for code in "AB"
+    }
+    if mean["A"] == mean["B"]:
+        return 0.5
+    return float(design.allocation_key[max(mean, key=mean.get)] == "rl")
+
+
+def test_a_blinded_designs_jobs_run_in_an_order_its_secret_draws(tmp_path):
+    """Design order would give the watcher every key; the order drawn from the secret leaves
+    chance (within 3 binomial SEs of ½ over 200 studies). Every job runs once, whatever the
+    order, and the secret gives the same order again."""
+    in_design_order, in_run_order = [], []
+    for k in range(200):
+        design = _crossover(tmp_path, n=3, days=2, secret=f"{k:032x}")
+        order = design.run_order()
+        assert sorted(job.job_id for job in order) == sorted(job.job_id for job in design.jobs)
+        in_design_order.append(_timing_attack_hits(design, design.jobs))
+        in_run_order.append(_timing_attack_hits(design, order))
+    assert np.mean(in_design_order) == 1.0
+    assert abs(np.mean(in_run_order) - 0.5) <= 3.0 * np.sqrt(0.25 / 200)
+    again = _crossover(tmp_path, n=3, days=2, secret=f"{7:032x}")
+    assert again.run_order() == _crossover(tmp_path, n=3, days=2, secret=f"{7:032x}").run_order()
+    open_label = expand(load_protocol("step_budget"))
+    assert open_label.run_order() == open_label.jobs  # nothing to hide: design order
+
+
 @pytest.mark.parametrize("secret", ["", "xyz", "0" * 31, "0" * 33, "g" * 32])
 def test_a_malformed_allocation_secret_is_refused(tmp_path, secret):
     from kneestudy.infra.errors import InputError
