@@ -412,3 +412,38 @@ def test_v1_resolves_in_a_fresh_interpreter_after_import_kneestudy():
     done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
     assert done.returncode == 0, done.stderr
     assert done.stdout.split() == ["200", "(3,)"]
+
+
+def test_the_module_prefixed_id_resolves_without_importing_kneestudy_first():
+    """A worker that SB3's SubprocVecEnv (forkserver) or any spawned process starts has not
+    imported kneestudy: ``kneestudy:kneestudy/KneeStride-v1`` makes Gymnasium import it."""
+    import subprocess
+    import sys
+
+    code = (
+        "import gymnasium, sys\n"
+        "env = gymnasium.make('kneestudy:kneestudy/KneeStride-v1')\n"
+        "print(env.spec.id, env.action_space.shape)\n"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    assert done.stdout.split() == ["kneestudy/KneeStride-v1", "(3,)"]
+
+
+def test_spawned_vector_workers_build_the_env_from_its_id():
+    """Gymnasium's own process-based vector env, with workers started by spawn (which import
+    nothing of the parent's): two MuJoCo walkers, one stride each."""
+    envs = gymnasium.make_vec(
+        "kneestudy:kneestudy/KneeStride-v1",
+        num_envs=2,
+        vectorization_mode="async",
+        vector_kwargs={"context": "spawn"},
+    )
+    try:
+        observations, _ = envs.reset(seed=0)
+        assert observations.shape == (2, 13)
+        after, rewards, *_ = envs.step(np.zeros((2, 3), dtype=np.float32))
+        assert after.shape == (2, 13) and np.isfinite(rewards).all()
+        assert not np.array_equal(after[0], after[1])  # seeds 0 and 1: two walkers of their own
+    finally:
+        envs.close()
