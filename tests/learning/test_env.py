@@ -447,3 +447,26 @@ def test_spawned_vector_workers_build_the_env_from_its_id():
         assert not np.array_equal(after[0], after[1])  # seeds 0 and 1: two walkers of their own
     finally:
         envs.close()
+
+
+@pytest.mark.parametrize("algorithm", ["PPO", "SAC"])
+def test_sb3_trains_from_the_id_alone_in_subprocess_workers(algorithm):
+    """stable-baselines3 as its users build it: ``make_vec_env`` with ``SubprocVecEnv`` (its
+    workers start by forkserver and import nothing of ours), then a few learning steps."""
+    sb3 = pytest.importorskip("stable_baselines3")
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.vec_env import SubprocVecEnv
+
+    envs = make_vec_env(
+        "kneestudy:kneestudy/KneeStride-v1", n_envs=2, seed=0, vec_env_cls=SubprocVecEnv
+    )
+    try:
+        if algorithm == "PPO":
+            model = sb3.PPO("MlpPolicy", envs, n_steps=4, batch_size=4, n_epochs=1, seed=0)
+        else:
+            model = sb3.SAC("MlpPolicy", envs, learning_starts=2, batch_size=4, seed=0)
+        model.learn(total_timesteps=8)
+        action, _ = model.predict(envs.reset(), deterministic=True)
+        assert action.shape == (2, 3) and np.all(np.abs(action) <= 1.0)
+    finally:
+        envs.close()
