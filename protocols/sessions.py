@@ -239,17 +239,18 @@ def train(
     *,
     extra: Mapping[str, Any] | None = None,
 ) -> tuple[tuple[Mapping[str, Any], ...], str]:
-    """Train ``agent`` on ``walker`` for ``n_strides`` (whole batches), recording into ``log``.
+    """Train ``agent`` on ``walker`` for ``n_strides``, recording into ``log``.
 
-    The batches of :func:`learning.session.train_in_batches`; after each, its strides go into
-    ``log`` and the protocol's discontinuation rule (``safety``) may stop the session.
+    The batches of :func:`learning.session.train_in_batches` (the last one shorter where
+    ``learning.batch_size`` does not divide ``n_strides``: the validation requires whole batches
+    wherever a batch learner trains); after each, its strides go into ``log`` and the protocol's
+    discontinuation rule (``safety``) may stop the session.
 
     Returns:
         The agent's iteration-log entries of this training and the stop reason (``""`` if it
         walked every stride).
     """
-    whole = n_strides // settings.learning.batch_size * settings.learning.batch_size
-    return train_in_batches(agent, walker, whole, on_batch=recorder(log, settings, extra))
+    return train_in_batches(agent, walker, n_strides, on_batch=recorder(log, settings, extra))
 
 
 def recorder(

@@ -89,7 +89,7 @@ class TunerComparison:
         default=1000,
         metadata=doc(
             "learning strides of every tuner (the same budget for each)",
-            allowed=f"a multiple of learning.batch_size, 1 to {MAX_STRIDES}",
+            allowed=f"1 to {MAX_STRIDES}; a multiple of learning.batch_size with harmonic_q",
         ),
     )
     eval_strides: int = field(
@@ -161,9 +161,13 @@ class TunerEntry:
 
 # ------------------------------------------------------------------------------- the design
 def check(settings: StudyProtocol, fail: Fail) -> None:
-    """The budget is a whole number of learning batches."""
+    """The budget is a whole number of learning batches where a listed tuner learns in batches
+    (``harmonic_q``: one weight update per ``learning.batch_size`` strides). For the ask/tell
+    tuners ``batch_size`` only sets how often they log, and a shorter last entry is fine."""
     protocol: TunerComparison = settings.protocol  # type: ignore[assignment]
-    require_whole_batches(settings, fail, "strides", protocol.strides)
+    batched = ("harmonic_q", None)
+    if any(b.entry_point is None and b.name in batched for b in protocol.tuners):
+        require_whole_batches(settings, fail, "strides", protocol.strides)
 
 
 def tuner_blocks(settings: StudyProtocol) -> tuple[tuple[str, Any], ...]:

@@ -9,6 +9,7 @@ import tempfile
 from pathlib import Path
 from typing import Any
 
+import pandas as pd
 import pytest
 import yaml
 from hypothesis import HealthCheck, given, settings
@@ -16,7 +17,7 @@ from hypothesis import strategies as st
 
 from kneestudy.cli import main
 from kneestudy.infra.errors import MAX_LISTED, InputError
-from kneestudy.protocols import expand, load_protocol, shipped_protocols
+from kneestudy.protocols import expand, load_protocol, run_study, shipped_protocols
 from kneestudy.protocols.kinds.blinded_crossover import BlindedCrossover
 from kneestudy.protocols.kinds.step_budget import StepBudget
 from kneestudy.protocols.schema import LearningBlock
@@ -569,3 +570,40 @@ def test_every_error_of_a_referenced_spec_is_listed_at_the_line_that_names_it(tm
         "a known field (expected one of: male_fraction, right_side_fraction, body, age, "
         "segments, gait, ankle, inclusion)",
     ]
+
+
+COMPARISON_OF = """\
+study: {{name: tc, seed: 1}}
+cohort: {{n: 2}}
+protocol:
+  kind: tuner_comparison
+  tuners: [{{name: naive}}, {{name: {tuner}}}]
+  reference: naive
+  strides: 60
+  eval_strides: 10
+"""
+
+
+def test_the_batch_rule_binds_only_a_comparison_with_a_batch_learner(tmp_path):
+    """harmonic_q updates its weights once per learning.batch_size strides; for the ask/tell
+    tuners the batch only sets how often they log, so 60 strides with batches of 100 is fine."""
+    assert load_protocol(write(tmp_path, COMPARISON_OF.format(tuner="cmaes"), "a.yaml"))
+    with pytest.raises(InputError, match=r"protocol.strides must be a multiple of learning"):
+        load_protocol(write(tmp_path, COMPARISON_OF.format(tuner="harmonic_q"), "b.yaml"))
+
+
+def test_an_ask_tell_comparison_trains_every_stride_of_a_budget_of_part_batches(tmp_path):
+    """25 learning strides with batches of 100: every tuner walks all 25 (a short last batch),
+    none is cut to whole batches (0 strides)."""
+    text = COMPARISON_OF.format(tuner="cmaes").replace("n: 2", "n: 1")
+    text = text.replace("strides: 60", "strides: 25").replace("eval_strides: 10", "eval_strides: 5")
+    text += "outcome: {window_strides: 5}\n"
+    out = tmp_path / "study"
+    run_study(write(tmp_path, text, "c.yaml"), out, executor="serial")
+    strides = pd.read_parquet(out / "strides.parquet")
+    assert strides.groupby(["tuner", "phase"]).size().to_dict() == {
+        ("cmaes", "eval"): 5,
+        ("cmaes", "train"): 25,
+        ("naive", "eval"): 5,
+        ("naive", "train"): 25,
+    }
