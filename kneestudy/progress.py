@@ -1,15 +1,19 @@
 """The command line's one progress display, on stderr.
 
-On a terminal one line is redrawn in place: a bar, counts and a rate. It shows two kinds of work:
+On a terminal a bar is redrawn in place by ``tqdm`` (its width follows the terminal's, its rate
+is smoothed, and it falls back to ASCII where the terminal lacks the block characters). It shows
+three kinds of work:
 
 * a study (``kneestudy run``): the display is :func:`protocols.runner.run_study`'s ``progress``
-  callback; it draws the planned strides done, jobs done, strides/s and the ETA, and off a
-  terminal (a log file, CI) writes one plain line per finished job instead;
-* other counted work (``kneestudy power``'s model fits): :meth:`ProgressDisplay.count`, on a
-  terminal only;
+  callback; it draws the planned strides done, with the jobs done, and off a terminal (a log
+  file, CI) writes one plain line per finished job instead (tqdm's redraws would fill a log);
 * a training (``kneestudy train``): :meth:`ProgressDisplay.strides` after every learning batch
-  (the hook of :func:`learning.session.train_and_evaluate`) draws the learning strides done, the
-  strides/s since the display started and a note; off a terminal it writes nothing.
+  (the hook of :func:`learning.session.train_and_evaluate`) draws the learning strides done and
+  a note; off a terminal it writes nothing;
+* other counted work (``kneestudy walk``'s strides, ``kneestudy power``'s model fits):
+  :meth:`ProgressDisplay.count`, on a terminal only.
+
+A blinded study's lines name no job (which job finished when would tell its arms apart).
 
 ::
 
@@ -21,14 +25,12 @@ On a terminal one line is redrawn in place: a bar, counts and a rate. It shows t
 from __future__ import annotations
 
 import sys
-import time
 from typing import TYPE_CHECKING, TextIO
+
+from tqdm import tqdm
 
 if TYPE_CHECKING:
     from kneestudy.protocols.runner import Progress
-
-#: Characters of the bar.
-BAR_WIDTH = 24
 
 
 def format_duration(seconds: float | None) -> str:
@@ -39,12 +41,6 @@ def format_duration(seconds: float | None) -> str:
     hours, rest = divmod(whole, 3600)
     minutes, secs = divmod(rest, 60)
     return f"{hours}:{minutes:02d}:{secs:02d}"
-
-
-def bar(fraction: float) -> str:
-    """The bar of ``fraction`` (0-1) done, :data:`BAR_WIDTH` characters."""
-    filled = round(BAR_WIDTH * fraction)
-    return "█" * filled + "·" * (BAR_WIDTH - filled)
 
 
 class ProgressDisplay:
@@ -59,17 +55,18 @@ class ProgressDisplay:
     def __init__(self, stream: TextIO | None = None, *, tty: bool | None = None) -> None:
         self.stream = sys.stderr if stream is None else stream
         self.tty = self.stream.isatty() if tty is None else tty
-        self._started = time.perf_counter()
-        self._drawn = False
+        self._bar: tqdm | None = None
+        self._label = ""
 
     def __call__(self, event: Progress) -> None:
         """Show a study's progress event (the ``progress`` callback of ``run_study``)."""
         if self.tty:
-            fraction = event.planned_done / event.planned_total if event.planned_total else 1.0
-            self._redraw(
-                f"{bar(fraction)} {100 * fraction:3.0f}%  jobs {event.jobs_done}/"
-                f"{event.jobs_total}  {event.strides_per_s:6.1f} strides/s  "
-                f"ETA {format_duration(event.eta_s)}"
+            self._draw(
+                "study",
+                event.planned_done,
+                event.planned_total,
+                unit="stride",
+                note=f"jobs {event.jobs_done}/{event.jobs_total}",
             )
         elif not event.job_id:
             done = f", {event.jobs_done} already done" if event.jobs_done else ""
@@ -94,11 +91,8 @@ class ProgressDisplay:
             label: what is walking (``"train fourier"``).
             note: the latest numbers worth seeing (``"ΔBE 40% RMSE 5.1 deg"``).
         """
-        if not self.tty:
-            return
-        rate = done / max(time.perf_counter() - self._started, 1e-9)
-        fraction = done / total if total else 1.0
-        self._redraw(f"{label} {bar(fraction)} {done}/{total} strides {rate:.0f}/s {note}")
+        if self.tty:
+            self._draw(label, done, total, unit="stride", note=note)
 
     def count(self, done: int, total: int, *, label: str, unit: str) -> None:
         """Show ``done`` of ``total`` units of other work (terminal only), e.g. model fits.
@@ -109,26 +103,35 @@ class ProgressDisplay:
             label: what is working (``"power"``).
             unit: the plural of what is counted (``"fits"``).
         """
-        if not self.tty:
-            return
-        elapsed = max(time.perf_counter() - self._started, 1e-9)
-        rate = done / elapsed
-        eta = (total - done) / rate if rate > 0 else None
-        fraction = done / total if total else 1.0
-        self._redraw(
-            f"{label} {bar(fraction)} {done}/{total} {unit} {rate:.1f}/s ETA {format_duration(eta)}"
-        )
+        if self.tty:
+            self._draw(label, done, total, unit=unit.removesuffix("s"))
 
     def close(self) -> None:
-        """End the redrawn line."""
-        if self._drawn:
-            self._write("\n")
-            self._drawn = False
+        """End the bar (its line stays, with the final count)."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
 
-    def _redraw(self, text: str) -> None:
-        # Erase to the end of the line: the new text may be shorter than the last.
-        self._write(f"\r{text}\x1b[K")
-        self._drawn = True
+    def _draw(self, label: str, done: int, total: int, *, unit: str, note: str = "") -> None:
+        if self._bar is None or self._label != label:
+            self.close()
+            # The first count may come after work already done (a resumed study).
+            self._bar = tqdm(
+                total=total,
+                initial=done,
+                desc=label,
+                unit=unit,
+                file=self.stream,
+                dynamic_ncols=True,
+                mininterval=0.0,
+            )
+            self._label = label
+        bar = self._bar
+        bar.total = total
+        if note:
+            bar.set_postfix_str(note, refresh=False)
+        bar.update(done - bar.n)
+        bar.refresh()
 
     def _write(self, text: str) -> None:
         self.stream.write(text)
