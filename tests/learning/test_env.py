@@ -397,10 +397,17 @@ def test_step_and_reset_walk_with_one_blas_thread():
     assert env.walker.blas_threads and set(env.walker.blas_threads) == {1}
 
 
-def test_v1_resolves_in_a_fresh_interpreter_after_import_kneestudy():
+def _fresh_interpreter(code: str) -> list[str]:
+    """Run ``code`` in a new Python process; return its stdout's words (it must exit 0)."""
     import subprocess
     import sys
 
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0, done.stderr
+    return done.stdout.split()
+
+
+def test_v1_resolves_in_a_fresh_interpreter_after_import_kneestudy():
     code = (
         "import gymnasium, sys, kneestudy\n"
         "assert 'mujoco' not in sys.modules and 'kneestudy.learning' not in sys.modules\n"
@@ -409,25 +416,18 @@ def test_v1_resolves_in_a_fresh_interpreter_after_import_kneestudy():
         "assert (space.low == -1).all() and (space.high == 1).all(), space\n"
         "print(env.spec.max_episode_steps, space.shape)\n"
     )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.split() == ["200", "(3,)"]
+    assert _fresh_interpreter(code) == ["200", "(3,)"]
 
 
 def test_the_module_prefixed_id_resolves_without_importing_kneestudy_first():
     """A worker that SB3's SubprocVecEnv (forkserver) or any spawned process starts has not
     imported kneestudy: ``kneestudy:kneestudy/KneeStride-v1`` makes Gymnasium import it."""
-    import subprocess
-    import sys
-
     code = (
-        "import gymnasium, sys\n"
+        "import gymnasium\n"
         "env = gymnasium.make('kneestudy:kneestudy/KneeStride-v1')\n"
         "print(env.spec.id, env.action_space.shape)\n"
     )
-    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
-    assert done.returncode == 0, done.stderr
-    assert done.stdout.split() == ["kneestudy/KneeStride-v1", "(3,)"]
+    assert _fresh_interpreter(code) == ["kneestudy/KneeStride-v1", "(3,)"]
 
 
 def test_spawned_vector_workers_build_the_env_from_its_id():
