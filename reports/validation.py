@@ -1083,10 +1083,11 @@ def section(
             "side on its own cycle, against the target curve.",
         )
         writer.figure(
-            validation_figures.plot_grf_curves(nominal_curves),
+            validation_figures.plot_grf_curves(nominal_curves, references),
             "validation_grf",
             "Mean vertical GRF of each foot (20 ms moving average; mean ± SD across subjects), "
-            "each on its own cycle.",
+            "each on its own cycle; grey: the reference range of its loading and push-off peaks "
+            "(reference_ranges.csv), drawn over stance (0-60 % of the cycle).",
         )
     writer.add(Heading("Verification"))
     if len(verification):

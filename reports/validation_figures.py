@@ -69,12 +69,43 @@ def plot_knee_curves(curves: pd.DataFrame, target: pd.DataFrame) -> Axes:
     return axes[0]
 
 
-def plot_grf_curves(curves: pd.DataFrame) -> Axes:
-    """Both feet's vertical GRF, cohort mean ± SD over their own cycles."""
-    axes = _side_panels(
-        curves, {"prosthetic": "prosthetic_grf_bw", "healthy": "healthy_grf_bw"}, "vertical GRF, BW"
-    )
-    for ax in axes:
+#: The share of the gait cycle over which a GRF peak's reference range is drawn (stance).
+STANCE_END_PCT = 60.0
+#: The peaks whose reference rows the GRF figure draws, by row name suffix.
+GRF_PEAKS: dict[str, str] = {"loading": "grf_loading_peak_bw", "push-off": "grf_pushoff_peak_bw"}
+
+
+def plot_grf_curves(curves: pd.DataFrame, references: pd.DataFrame | None = None) -> Axes:
+    """Both feet's vertical GRF, cohort mean ± SD over their own cycles, with the reference
+    range of each side's loading and push-off peaks (``reference_ranges.csv`` rows
+    ``<side>_grf_loading_peak_bw``, ``<side>_grf_pushoff_peak_bw``) drawn over stance.
+
+    Args:
+        curves: the nominal sessions of ``gait_curves.csv``.
+        references: ``reference_ranges.csv`` (``feature, low, high``); none drawn without it.
+    """
+    sides = {"prosthetic": "prosthetic_grf_bw", "healthy": "healthy_grf_bw"}
+    axes = _side_panels(curves, sides, "vertical GRF, BW")
+    for ax, side in zip(axes, sides, strict=True):
+        ranges: dict[tuple[float, float], list[str]] = {}
+        for peak, suffix in GRF_PEAKS.items():
+            if references is None:
+                break
+            rows = references[references["feature"] == f"{side}_{suffix}"]
+            for row in rows.itertuples():
+                ranges.setdefault((float(row.low), float(row.high)), []).append(peak)
+        for (low, high), peaks in ranges.items():
+            ax.fill_between(
+                [0.0, STANCE_END_PCT],
+                low,
+                high,
+                color="0.5",
+                alpha=0.15,
+                linewidth=0,
+                label=f"reference range of the {' and '.join(peaks)} peaks ({low:g}-{high:g} BW)",
+            )
+        if ranges:  # room above the bands for the legend
+            ax.set_ylim(top=max(ax.get_ylim()[1], max(h for _, h in ranges)) + 0.45)
         ax.legend(loc="upper right", fontsize=8)
     return axes[0]
 

@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from kneestudy.reports import validation_figures
 from kneestudy.reports.study import load_study
 from kneestudy.reports.validation import (
     ACCEPTANCE_RULES,
@@ -700,3 +701,23 @@ def test_the_shipped_directions_are_found_without_importing_the_simulation_layer
     count, loaded = out.stdout.strip().split(" ", 1)
     assert int(count) >= 10
     assert loaded == "[]"
+
+
+def test_the_grf_figure_draws_each_sides_reference_range_of_its_peaks():
+    x = np.arange(101.0)
+    grf = np.where(x < 60, np.sin(np.pi * x / 60), 0.0)
+    curves = pd.DataFrame(
+        {"subject_id": "S1", "cycle_pct": x, "prosthetic_grf_bw": grf, "healthy_grf_bw": grf}
+    )
+    references = pd.DataFrame(
+        {
+            "feature": ["healthy_grf_loading_peak_bw", "healthy_grf_pushoff_peak_bw"],
+            "low": [1.0, 1.0],
+            "high": [1.35, 1.35],
+        }
+    )
+    prosthetic = validation_figures.plot_grf_curves(curves, references)
+    healthy = prosthetic.figure.axes[1]
+    labels = [text.get_text() for text in healthy.get_legend().get_texts()]
+    assert labels[-1] == "reference range of the loading and push-off peaks (1-1.35 BW)"
+    assert len(prosthetic.get_legend().get_texts()) == 1  # no prosthetic rows: no band
