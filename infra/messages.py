@@ -38,3 +38,13 @@ def unknown_field_message(key: str, known: list[str]) -> str:
     close = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
     hint = f"; did you mean '{close[0]}'?" if close else ""
     return f"is not a known field{hint} (expected one of: {', '.join(known)})"
+
+
+def counted(n: int, noun: str) -> str:
+    """``n`` with ``noun`` in the number it takes: ``1 fall``, ``0 falls``, ``3 falls``.
+
+    Args:
+        n: the count.
+        noun: the singular; the plural adds ``s``.
+    """
+    return f"{n} {noun}" if n == 1 else f"{n} {noun}s"

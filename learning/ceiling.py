@@ -65,6 +65,7 @@ from kneestudy.gait.prosthesis import KneeImpedance
 from kneestudy.gait.targets import normative_knee_deg
 from kneestudy.gait.walker import WARMUP_STRIDES, Walker
 from kneestudy.infra.errors import InputError
+from kneestudy.infra.messages import counted
 from kneestudy.learning.actions import ActionScaling, check_phases
 from kneestudy.learning.representation import check_target
 from kneestudy.learning.seeds import seed_word
@@ -297,7 +298,7 @@ class BestFixed:
         lines.append(
             f"  {self.evaluations} candidates x {self.eval_strides} strides in "
             f"{self.generations} generations (stopped: {self.stop_reason}; chosen: the "
-            f"{self.solution}), {self.falls} falls, "
+            f"{self.solution}), {counted(self.falls, 'fall')}, "
             f"{self.strides_spent}/{self.budget_strides} strides"
         )
         for contact in self.on_bounds():

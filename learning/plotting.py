@@ -79,7 +79,7 @@ def plot_knee_curves(
     for label, curves in curves_deg.items():
         x = np.atleast_2d(np.asarray(curves, dtype=np.float64))
         mean, sd = x.mean(axis=0), x.std(axis=0)
-        (line,) = ax.plot(pct, mean, label=label)
+        (line,) = ax.plot(pct, mean, label=f"{label} (mean ± SD over strides)")
         ax.fill_between(pct, mean - sd, mean + sd, color=line.get_color(), alpha=0.2)
     ax.set_xlabel("gait cycle (%)")
     ax.set_ylabel("knee flexion (deg)")

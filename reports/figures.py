@@ -17,6 +17,7 @@ from matplotlib.axes import Axes
 from matplotlib.figure import Figure
 from matplotlib.ticker import MaxNLocator
 
+from kneestudy.infra.messages import counted
 from kneestudy.reports.consort import ConsortFlow
 from kneestudy.reports.results import Estimate
 
@@ -35,6 +36,13 @@ TARGET_COLOUR = "black"
 #: Up to this many subjects, each per-subject line is labelled with its subject id.
 MAX_LABELLED_SUBJECTS = 30
 _NAMES = {"rl": "RL", "naive": "naive", "fourier": "Fourier", "time": "time-domain"}
+#: How the estimates figure names an analysis (others: the name with spaces).
+ESTIMATE_LABELS: dict[str, str] = {
+    "arm_effect": "primary: t-test of\nper-subject differences",
+    "arm_effect_mixedlm": "linear mixed model\n(period, sequence)",
+    "paired_t": "paired t-test",
+    "wilcoxon": "Wilcoxon signed-rank,\nHodges-Lehmann",
+}
 
 
 def arm_name(label: object) -> str:
@@ -228,7 +236,7 @@ def plot_fall_rates(
             capsize=5,
             color=arm_colour(row["arm"], levels),
             zorder=2,
-            label=f"{arm_name(row['arm'])}: {rate:.1f} ({int(row['falls'])} falls)",
+            label=f"{arm_name(row['arm'])}: {rate:.1f} ({counted(int(row['falls']), 'fall')})",
         )
     ax.set_xticks(positions, [arm_name(level) for level in levels])
     ax.set_xlim(-0.5, len(levels) - 0.5)
@@ -276,7 +284,7 @@ def plot_estimates(
             )
     ax.set_xlim(left, right)
     ax.axvline(0.0, color="0.5", linestyle=":", linewidth=1)
-    ax.set_yticks(ys, [e.name for e in estimates])
+    ax.set_yticks(ys, [ESTIMATE_LABELS.get(e.name, e.name.replace("_", " ")) for e in estimates])
     contrast = estimates[0].contrast if estimates else ""
     ax.set_xlabel(f"{contrast} ({unit}), estimate and 95% CI")
     ax.set_title("Arm effect on knee RMSE")

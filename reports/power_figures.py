@@ -47,7 +47,7 @@ def plot_power_curve(curve: PowerCurve, *, ax: Axes | None = None) -> Axes:
         color=ARM_COLOURS["rl"],
         label=f"simulated: {curve.analysis} analysis, {int(table['reps'].iloc[0])} replicates",
     )
-    ax.axhline(TARGET_POWER, color="0.7", linewidth=0.8)
+    ax.axhline(TARGET_POWER, color="0.7", linewidth=0.8, label=f"target power {TARGET_POWER:g}")
     ax.set_ylim(0.0, 1.02)
     ax.set_xlabel("subjects")
     ax.set_ylabel(f"power (two-sided alpha {curve.alpha:g})")

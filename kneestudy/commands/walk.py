@@ -10,6 +10,7 @@ from typing import Any
 
 from kneestudy import checks, jsonout
 from kneestudy.infra.errors import InputError
+from kneestudy.infra.messages import counted
 
 
 def add_subject_options(parser: argparse.ArgumentParser) -> None:
@@ -142,7 +143,8 @@ def _walk_with_progress(walker: Any, n_strides: int) -> list[Any]:
 
 def _print_table(summary: dict[str, Any]) -> None:
     print(
-        f"subject {summary['subject_id']}: {summary['strides']} strides, {summary['falls']} falls"
+        f"subject {summary['subject_id']}: {counted(summary['strides'], 'stride')}, "
+        f"{counted(summary['falls'], 'fall')}"
     )
     if "stride_time_s" not in summary:
         return

@@ -40,3 +40,9 @@ def test_several_errors_are_listed_one_line_each_in_line_order_and_capped():
     )
     lines = str(flood).splitlines()
     assert len(lines) == MAX_LISTED + 1 and lines[-1] == f"... and {50 - MAX_LISTED} more errors"
+
+
+def test_counted_takes_the_number_of_its_count():
+    from kneestudy.infra.messages import counted
+
+    assert [counted(n, "fall") for n in (0, 1, 2)] == ["0 falls", "1 fall", "2 falls"]
