@@ -28,6 +28,7 @@ import concurrent.futures
 import logging
 import multiprocessing
 import os
+import sys
 import threading
 import time
 import uuid
@@ -241,6 +242,13 @@ class DaskExecutor(Executor):
                 raise InputError(
                     f"cannot reach the dask scheduler {scheduler!r}: {error}", field="--scheduler"
                 ) from None
+            if not self._client.nthreads():  # say so before the wait, not after it
+                print(
+                    f"waiting up to {self.worker_wait_s:g} s for a worker of the dask scheduler "
+                    f"{scheduler} (start one with 'dask worker {scheduler}')",
+                    file=sys.stderr,
+                    flush=True,
+                )
             try:
                 self._client.wait_for_workers(1, timeout=self.worker_wait_s)
             except TimeoutError:

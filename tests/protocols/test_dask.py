@@ -23,7 +23,9 @@ def empty_scheduler():
     cluster.close()
 
 
-def test_a_scheduler_without_workers_is_refused_after_the_wait(empty_scheduler, monkeypatch):
+def test_a_scheduler_without_workers_is_refused_after_the_wait(
+    empty_scheduler, monkeypatch, capsys
+):
     # The wait is bounded by what is asked of dask, not by a clock: the executor must hand
     # ``worker_wait_s`` to dask's wait as its timeout (an unbounded wait fails here at once).
     timeouts = []
@@ -38,6 +40,10 @@ def test_a_scheduler_without_workers_is_refused_after_the_wait(empty_scheduler, 
     with pytest.raises(InputError, match="has no worker \\(waited 1 s\\); start one with"):
         executors.DaskExecutor(None, empty_scheduler, worker_wait_s=1.0)
     assert timeouts == [1.0]
+    # the wait is announced before it starts, not only when it has run out
+    assert f"waiting up to 1 s for a worker of the dask scheduler {empty_scheduler}" in (
+        capsys.readouterr().err
+    )
 
 
 def test_jobs_waiting_on_no_live_worker_stop_with_a_message(empty_scheduler, monkeypatch):
