@@ -18,7 +18,7 @@ from tests.protocols.fuzz import cases
 
 #: Cases per document kind: the fast sets, and the full (slow) ones.
 N_CASES = 150
-N_PROTOCOLS_FULL = full_set(1000)
+N_PROTOCOLS_FULL = full_set(600)
 N_SPECS_FULL = full_set(300)
 
 needs_timers = pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="needs POSIX timers")

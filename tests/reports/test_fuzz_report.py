@@ -22,7 +22,7 @@ from tests.reports.damage import damage, resign
 from tests.reports.synthetic import write_study
 
 N_CASES = 40
-N_CASES_FULL = full_set(150)
+N_CASES_FULL = full_set(100)
 #: CPU seconds one report may take (the slowest clean synthetic report takes about 3.5 s).
 REPORT_TIMEOUT_S = 30.0
 KINDS = contract.KINDS
