@@ -48,3 +48,27 @@ def counted(n: int, noun: str) -> str:
         noun: the singular; the plural adds ``s``.
     """
     return f"{n} {noun}" if n == 1 else f"{n} {noun}s"
+
+
+#: Longest part of an exception's text that a message quotes.
+QUOTED_CHARS = 200
+
+
+def describe_exception(error: BaseException, *, typed: bool = True) -> str:
+    """``Type: first line of its text``, cut to :data:`QUOTED_CHARS` (without ``Type: `` if not
+    ``typed``; the type alone where the text is empty), whatever its ``__str__`` does.
+
+    Args:
+        error: the exception (user code's, or a library's).
+        typed: prefix the exception's type name.
+    """
+    try:
+        text = str(error)
+    except BaseException:  # a hostile __str__: name the type only
+        text = ""
+    first = text.splitlines()[0] if text.strip() else ""
+    if len(first) > QUOTED_CHARS:
+        first = first[:QUOTED_CHARS] + "…"
+    if not typed:
+        return first or type(error).__name__
+    return f"{type(error).__name__}: {first}" if first else type(error).__name__

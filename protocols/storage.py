@@ -415,7 +415,14 @@ def assemble(out: Path, design: Design, results: Mapping[str, Mapping[str, Any]]
     knee_columns = (*KNEE_CURVE_COLUMNS, *identifying)
     if sealed:
         write(SEALED_KNEE_CURVES, csv_bytes(knees, knee_columns))
-        pooled = [r for p in design.subjects for r in pool_knee_curves(knees, p.subject_id)]
+        by_subject: dict[str, list[dict[str, Any]]] = {}
+        for row in knees:
+            by_subject.setdefault(row["subject_id"], []).append(row)
+        pooled = [
+            row
+            for plan in design.subjects
+            for row in pool_knee_curves(by_subject.get(plan.subject_id, []), plan.subject_id)
+        ]
         write(contract.POOLED_KNEE_CURVES.file, csv_bytes(pooled, POOLED_KNEE_CURVE_COLUMNS))
     else:
         write(contract.KNEE_CURVES.file, csv_bytes(knees, knee_columns))

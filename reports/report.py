@@ -25,6 +25,7 @@ import pandas as pd
 
 from kneestudy.infra import stopping
 from kneestudy.infra.errors import InputError
+from kneestudy.infra.messages import describe_exception
 from kneestudy.reports import figures, unsealed
 from kneestudy.reports.baseline import table_one
 from kneestudy.reports.blinding import (
@@ -169,7 +170,7 @@ def library_warnings(writer: ReportWriter, *, level: int = 2) -> Iterator[None]:
         yield
     counts: dict[str, int] = {}
     for warning in caught:
-        text = f"{warning.category.__name__}: {str(warning.message).splitlines()[0]}"
+        text = f"{warning.category.__name__}: {describe_exception(warning.message, typed=False)}"
         counts[text] = counts.get(text, 0) + 1
     if counts:
         writer.add(

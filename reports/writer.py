@@ -19,6 +19,7 @@ import pandas as pd
 from matplotlib.axes import Axes
 
 from kneestudy.infra.errors import InputError
+from kneestudy.infra.messages import describe_exception
 from kneestudy.reports import figures
 from kneestudy.reports.render import Block, Bullets, Image, Paragraph, Table, cell
 from kneestudy.reports.results import AnalysisResult, estimates_frame, format_p
@@ -103,8 +104,7 @@ class ReportWriter:
         except Exception as error:
             if os.environ.get(STRICT_ENV) == "1":
                 raise
-            text = str(error).splitlines()[0][:200] if str(error).strip() else ""
-            reason = f"{type(error).__name__}: {text}" if text else type(error).__name__
+            reason = describe_exception(error)
             self.not_estimable.append({"part": name, "reason": reason})
             self.add(
                 Paragraph(

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from kneestudy.infra.errors import InputError
+from kneestudy.infra.messages import describe_exception
 from kneestudy.learning.tuners.base import TUNER_METHODS, is_tuner_class
 
 __all__ = [
@@ -157,7 +158,7 @@ def _import(entry_point: str, field_name: str, search_path: str | Path | None) -
             raise InputError(message, field=field_name) from None
         except Exception as error:
             raise InputError(
-                f"{entry_point!r}: importing {module_name} raised {_describe_exception(error)}",
+                f"{entry_point!r}: importing {module_name} raised {describe_exception(error)}",
                 field=field_name,
             ) from None
     target: Any = module
@@ -169,25 +170,6 @@ def _import(entry_point: str, field_name: str, search_path: str | Path | None) -
             )
         target = getattr(target, part)
     return target
-
-
-#: Longest part of a user exception's text that an error message quotes.
-_QUOTED_CHARS = 200
-
-
-def _describe_exception(error: BaseException, *, typed: bool = True) -> str:
-    """``Type: first line of its text`` (bounded; without ``Type: `` if not ``typed``),
-    whatever its ``__str__`` does."""
-    try:
-        text = str(error)
-    except BaseException:  # a hostile __str__: name the type only
-        text = ""
-    first = text.splitlines()[0] if text.strip() else ""
-    if len(first) > _QUOTED_CHARS:
-        first = first[:_QUOTED_CHARS] + "…"
-    if not typed:
-        return first or type(error).__name__
-    return f"{type(error).__name__}: {first}" if first else type(error).__name__
 
 
 @contextlib.contextmanager
@@ -217,7 +199,7 @@ def user_code(
     except (InputError, KeyboardInterrupt):
         raise
     except BaseException as error:
-        message = f"{entry_point!r}: the tuner's code raised {_describe_exception(error)}"
+        message = f"{entry_point!r}: the tuner's code raised {describe_exception(error)}"
         raise (
             make_error(message) if make_error else InputError(message, field="entry_point")
         ) from None
@@ -363,6 +345,6 @@ def build_tuner(
         raise InputError(error.message, field=where) from None
     except (TypeError, ValueError) as error:
         raise InputError(
-            f"{cls.__name__} refused its parameters: {_describe_exception(error, typed=False)}",
+            f"{cls.__name__} refused its parameters: {describe_exception(error, typed=False)}",
             field="params",
         ) from None

@@ -76,9 +76,7 @@ def _cases(finished: Path, tmp_path: Path, n_cases: int, seed: int) -> list[Outc
                 case = Case(text, ("valid",))
             protocol.write_text(case.text, encoding="utf-8", errors="surrogatepass")
             form = rng.choice(OUT_FORMS)
-            out = form.format(study=finished) if "{study}" in form else str(folder / form)
-            if form == "":
-                out = ""
+            out = form.format(study=finished) if "{study}" in form else form and str(folder / form)
             before = {p.name for p in tmp_path.iterdir()}
             argv = ["run", str(protocol), "--out", out, "--workers", "1"]
             code, err = run_cli(argv, timeout_s=RUN_TIMEOUT_S)
