@@ -90,6 +90,7 @@ from kneestudy.gait.prosthesis import KneeImpedance
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.actions import ActionScaling, check_phases
 from kneestudy.learning.bellman import Transitions, bellman_error, delta_be_pct, no_control_q
+from kneestudy.learning.moments import BellmanMoments
 from kneestudy.learning.parameters import set_checked_params
 from kneestudy.learning.persistence import DATA_KEYS, load_agent, save_agent
 from kneestudy.learning.qfunction import LinearQ, naive_q_matrix
@@ -568,6 +569,7 @@ class HarmonicQAgent:
             "next_states": np.empty((0, representation.state_dim)),
             "terminal": np.empty(0, dtype=bool),
         }
+        self._moments = BellmanMoments(representation.state_dim, representation.action_dim)
         self.stride_log_ = []
         self.iteration_log_ = []
         self.be_initial_ = float("nan")
@@ -653,6 +655,7 @@ class HarmonicQAgent:
             key: np.concatenate([self._data[key], batch[key]])[-self.target_samples :]
             for key in DATA_KEYS
         }
+        self._update_moments(batch)
         self._data = data
         if self.n_iterations_ == 0:
             initial = self._new_q(self.representation_, self._low, self._high)
@@ -668,6 +671,7 @@ class HarmonicQAgent:
             learning_rate=float(self.learning_rate),
             momentum=float(self.momentum),
             warm_start=True,
+            moments=self._moments,
         )
         self.n_iterations_ += 1
         be = float(self.q_.bellman_errors_[-1])
@@ -688,6 +692,16 @@ class HarmonicQAgent:
             }
         )
         self._summarise()
+
+    def _update_moments(self, batch: dict[str, np.ndarray]) -> None:
+        """Keep :attr:`_moments` the sums of the dataset the next fit sees: add the batch, remove
+        the oldest transitions that leave the window of ``target_samples``."""
+        moments = self._moments
+        moments.add(*(batch[key] for key in DATA_KEYS[:4]), terminal=batch["terminal"])
+        leaving = moments.n_transitions - int(self.target_samples)
+        if leaving > 0:
+            old = [self._data[key][:leaving] for key in DATA_KEYS]
+            moments.remove(*old[:4], terminal=old[4])
 
     def _summarise(self) -> None:
         last = self.iteration_log_[-1]

@@ -8,7 +8,9 @@ their ``delta_be_pct`` was eq. (18), now ``delta_be_paper_pct_``. Files of forma
 time-representation agent hold transitions priced with the earlier extrema cost weights; they are
 re-priced on loading (their Q weights are kept until the next fit). The metadata is strict JSON
 from format 4 on: a NaN (a held-out ΔBE before the second batch, say) is written as ``null`` and
-listed under ``nonfinite``, as in job files, and a ``NaN`` token is refused.
+listed under ``nonfinite``, as in job files, and a ``NaN`` token is refused. From format 5 on the
+file holds the running sums the fit learns from (:class:`learning.moments.BellmanMoments`), so a
+warm start continues bit for bit; for older files they are summed again from the dataset.
 """
 
 from __future__ import annotations
@@ -25,6 +27,7 @@ from kneestudy.gait.prosthesis import PHASES, KneeImpedance
 from kneestudy.infra import jsontext
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.actions import ActionScaling, check_phases
+from kneestudy.learning.moments import BellmanMoments
 from kneestudy.learning.qfunction import LinearQ
 from kneestudy.learning.safety import SafetyRule, SafetyState
 
@@ -32,9 +35,10 @@ __all__ = ["DATA_KEYS", "FILE_FORMAT", "load_agent", "save_agent"]
 
 #: Version of the files :func:`save_agent` writes (1: before safe exploration and the held-out
 #: metric; 2: before the time-domain cost weights were calibrated on naive stride-to-stride
-#: variances; 3: before the metadata was strict JSON, with ``NaN`` tokens; all still read).
-FILE_FORMAT = 4
-_READABLE_FORMATS = (1, 2, 3, 4)
+#: variances; 3: before the metadata was strict JSON, with ``NaN`` tokens; 4: before the fit's
+#: running sums were saved; all still read).
+FILE_FORMAT = 5
+_READABLE_FORMATS = (1, 2, 3, 4, 5)
 #: The agent's dataset arrays, in transition order ``(s, u, g, s⁺, terminal)``.
 DATA_KEYS: tuple[str, ...] = ("states", "actions", "costs", "next_states", "terminal")
 
@@ -131,6 +135,8 @@ def save_agent(agent: Any, path: str | Path) -> Path:
         }
         for key in DATA_KEYS:
             arrays[f"data_{key}"] = agent._data[key]
+        for key, value in agent._moments.to_arrays().items():
+            arrays[f"moments_{key}"] = value
         arrays.update(_log_to_arrays(agent.stride_log_, agent.q_))
     elif hasattr(agent, "scaling_"):
         metadata["mass_kg"] = float(agent.scaling_.mass_kg)
@@ -222,6 +228,7 @@ def load_agent(
                     agent._data["states"][live], agent._data["actions"][live]
                 )
             agent._data["costs"] = costs
+        agent._moments = _moments(arrays, agent._data, representation, file_format, path)
         agent.stride_log_ = _log_from_arrays(arrays)
         agent.iteration_log_ = fitted["iteration_log"]
         agent.be_initial_ = fitted["be_initial"]
@@ -255,6 +262,37 @@ def load_agent(
     if mass is not None:
         agent.scaling_ = ActionScaling(check_phases(agent.phases), mass)
     return agent
+
+
+def _moments(
+    arrays: Mapping[str, np.ndarray],
+    data: Mapping[str, np.ndarray],
+    representation: Any,
+    file_format: int,
+    path: Path,
+) -> BellmanMoments:
+    """The fit's running sums as saved (format 5 on), else summed again from the dataset."""
+    n, m = representation.state_dim, representation.action_dim
+    if file_format < 5:
+        return BellmanMoments.of(*(data[key] for key in DATA_KEYS[:4]), terminal=data["terminal"])
+    saved = {
+        key.removeprefix("moments_"): value
+        for key, value in arrays.items()
+        if key.startswith("moments_")
+    }
+    try:
+        moments = BellmanMoments.from_arrays(saved, n, m)
+    except KeyError as error:
+        raise InputError(f"is not a HarmonicQAgent file (no {error})", source=str(path)) from None
+    except InputError as error:
+        raise InputError(f"is not a HarmonicQAgent file ({error})", source=str(path)) from None
+    if moments.n_transitions != data["costs"].shape[0]:
+        raise InputError(
+            f"is not a HarmonicQAgent file (its sums hold {moments.n_transitions} transitions, "
+            f"its dataset {data['costs'].shape[0]})",
+            source=str(path),
+        )
+    return moments
 
 
 def _read_metadata(text: str) -> dict[str, Any]:

@@ -20,6 +20,12 @@ import scipy.linalg
 from numpy.typing import ArrayLike, NDArray
 
 from kneestudy.infra.errors import InputError
+from kneestudy.learning.moments import (
+    BellmanMoments,
+    quadratic_features,
+    triangle_indices,
+    triangle_weights,
+)
 
 __all__ = ["LinearQ", "box_qp", "naive_q_matrix"]
 
@@ -69,11 +75,13 @@ def box_qp(
     """Exact minimisers of ``½ uᵀ G u + cₖᵀ u`` over the box ``low <= u <= high``, row by row.
 
     ``G`` is shared by all rows and must be symmetric positive definite. Rows whose unconstrained
-    minimiser ``-G⁻¹ cₖ`` lies in the box are done by one linear solve; the others go through a
-    vectorised primal-dual active-set iteration (a semismooth Newton method on
-    ``u = clip(u - ∇/diag G)``), and any row it does not certify by the KKT conditions is solved by
-    bounded-variable least squares (``scipy.optimize.lsq_linear``, method ``"bvls"``, on the
-    Cholesky factor), which is exact.
+    minimiser ``-G⁻¹ cₖ`` lies in the box are done by one linear solve. The others are first
+    solved on the active pattern of their guess (``start``, else the clipped unconstrained
+    minimiser): one inverse per distinct pattern, kept for the rows whose result the KKT
+    conditions certify. The rest go through a vectorised primal-dual active-set iteration (a
+    semismooth Newton method on ``u = clip(u - ∇/diag G)``), and any row it does not certify is
+    solved by bounded-variable least squares (``scipy.optimize.lsq_linear``, method ``"bvls"``,
+    on the Cholesky factor), which is exact.
 
     Args:
         hessian: ``G``, shape ``(m, m)``.
@@ -102,6 +110,14 @@ def box_qp(
     cc = c[rows]
     guess = u if start is None else np.asarray(start, dtype=np.float64)
     uu = np.clip(guess[rows], lo, hi)
+    # The guess's active pattern (the clipped unconstrained minimiser's, without a start) is
+    # usually right: rows it certifies are done; only the others iterate.
+    done = _solve_on_patterns(g, cc, uu, lo, hi)
+    if np.all(done):
+        u[rows] = uu
+        return u
+    u[rows[done]] = uu[done]
+    rows, cc, uu = rows[~done], cc[~done], uu[~done]
     diagonal = np.diag(g)
     eye = np.eye(m, dtype=bool)
     # Rows iterate independently; a row whose active pattern repeats sits at a fixed point (the
@@ -138,6 +154,61 @@ def box_qp(
             uu[k] = result.x
     u[rows] = uu
     return u
+
+
+#: Distinct active patterns :func:`_solve_on_patterns` always solves one by one (a Python loop;
+#: more when there are at least 4 rows per pattern); beyond that the vectorised active-set
+#: iteration is faster.
+_MAX_PATTERNS = 64
+
+
+def _solve_on_patterns(
+    g: FloatArray, c: FloatArray, u: FloatArray, lo: FloatArray, hi: FloatArray
+) -> NDArray[np.bool_]:
+    """Solve each row on the active pattern of its guess ``u`` (in place) and certify it.
+
+    A row's pattern (which coordinates sit at which bound) fixes its minimiser in closed form:
+    the free coordinates solve ``G_FF u_F = -(c_F + G_FA u_A)``. Rows of one pattern share one
+    inverse (all patterns' inverses in one batched call), so a warm start whose patterns are
+    mostly right (the fit's gradient steps move the weights little) costs a matrix product per
+    pattern instead of a linear solve per row. ``u`` takes the solution of every row whose result
+    is feasible and satisfies the KKT conditions; the others keep their guess.
+
+    Returns:
+        The rows solved, shape ``(K,)``.
+    """
+    m = u.shape[1]
+    width = 1e-12 * (1.0 + hi - lo)
+    at_low, at_high = u <= lo + width, u >= hi - width
+    codes = (at_low.astype(np.int64) + 2 * at_high.astype(np.int64)) @ (3 ** np.arange(m))
+    order = np.argsort(codes, kind="stable")
+    starts = np.flatnonzero(np.diff(codes[order], prepend=-1))
+    if starts.size > max(_MAX_PATTERNS, u.shape[0] // 4):
+        return np.zeros(u.shape[0], dtype=bool)
+    ends = np.append(starts[1:], order.size)
+    first = order[starts]
+    free = ~(at_low[first] | at_high[first])
+    bound = np.where(at_low[first], lo, np.where(at_high[first], hi, 0.0))
+    # With the bound coordinates' rows and columns replaced by the identity, one solve gives the
+    # free coordinates and returns the bound ones unchanged.
+    matrices = np.where(free[:, :, None] & free[:, None, :], g, 0.0)
+    matrices[:, np.arange(m), np.arange(m)] += ~free
+    inverses = np.linalg.inv(matrices)
+    pattern_of_sorted = np.searchsorted(starts, np.arange(order.size), "right") - 1
+    row_free = free[pattern_of_sorted]
+    row_bound = bound[pattern_of_sorted]
+    c_sorted = c[order]
+    rhs = np.where(row_free, -(c_sorted + row_bound @ g), row_bound)
+    trial = np.empty_like(rhs)
+    for index, (a, b) in enumerate(zip(starts, ends, strict=True)):
+        trial[a:b] = rhs[a:b] @ inverses[index]  # symmetric: row @ inverse = inverse @ row
+    feasible = np.all((trial >= lo - width) & (trial <= hi + width), axis=1)
+    trial = np.clip(trial, lo, hi)
+    solved_sorted = feasible & _kkt_holds(g, c_sorted, trial, lo, hi)
+    solved = np.zeros(u.shape[0], dtype=bool)
+    solved[order[solved_sorted]] = True
+    u[order[solved_sorted]] = trial[solved_sorted]
+    return solved
 
 
 def _kkt_holds(
@@ -369,9 +440,7 @@ class LinearQ:
         u = self._check_batch("actions", actions, self.action_dim)
         if s.shape[0] != u.shape[0]:
             raise InputError(f"has {u.shape[0]} rows but states has {s.shape[0]}", field="actions")
-        z = np.concatenate([s, u, np.ones((s.shape[0], 1))], axis=1)
-        rows, cols = np.triu_indices(z.shape[1])
-        return z[:, rows] * z[:, cols]
+        return quadratic_features(np.concatenate([s, u, np.ones((s.shape[0], 1))], axis=1))
 
     def q_matrix(self, weights: ArrayLike | None = None) -> FloatArray:
         """The symmetric ``H`` with ``Q = zᵀ H z`` for ``weights`` (default: the current ones).
@@ -381,7 +450,7 @@ class LinearQ:
         """
         r = self._weights() if weights is None else np.asarray(weights, dtype=np.float64)
         d = self.state_dim + self.action_dim + 1
-        rows, cols = np.triu_indices(d)
+        rows, cols = triangle_indices(d)
         h = np.zeros((d, d))
         h[rows, cols] = r
         return 0.5 * (h + h.T)
@@ -389,9 +458,7 @@ class LinearQ:
     def weights_from_q_matrix(self, q_matrix: ArrayLike) -> FloatArray:
         """The weights ``r`` of a matrix ``H`` (symmetrised), shape ``(p,)``."""
         h = np.asarray(q_matrix, dtype=np.float64)
-        h = 0.5 * (h + h.T)
-        rows, cols = np.triu_indices(h.shape[0])
-        return np.where(rows == cols, 1.0, 2.0) * h[rows, cols]
+        return triangle_weights(0.5 * (h + h.T))
 
     @property
     def q_matrix_(self) -> FloatArray:
@@ -425,6 +492,73 @@ class LinearQ:
         values = self.features(states, actions) @ self._weights()
         return float(values[0]) if np.ndim(states) == 1 else values
 
+    def _reduced(self, h: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Q minimised over ``u`` in closed form, with the floored ``H_uu``.
+
+        With ``y = [s; 1]``, ``Q(s, u) = yᵀ H_yy y + 2 uᵀ H_uy y + uᵀ F u`` (``F`` the floored
+        ``H_uu``), so the unconstrained minimiser is ``u* = -W y`` with ``W = F⁻¹ H_uy`` and the
+        minimum is ``yᵀ M y`` with ``M = H_yy - H_uyᵀ W``; at any ``u`` the floored Q is
+        ``yᵀ M y + (u - u*)ᵀ F (u - u*)``.
+
+        Returns:
+            ``F`` ``(m, m)``, ``W`` ``(m, n + 1)`` and ``M`` ``(n + 1, n + 1)``.
+        """
+        n, m = self.state_dim, self.action_dim
+        keep = [*range(n), n + m]
+        floored = self._floored(h[n : n + m, n : n + m])
+        coupling = h[n : n + m][:, keep]
+        gain = np.linalg.solve(floored, coupling)
+        reduced = h[np.ix_(keep, keep)] - coupling.T @ gain
+        return floored, gain, 0.5 * (reduced + reduced.T)
+
+    def _closed_form(self, weights: FloatArray) -> tuple[FloatArray, ...]:
+        """``H`` and :meth:`_reduced` of ``weights``, kept for the last weights asked for: the
+        agent's greedy step asks for the same weights a whole batch long."""
+        key = weights.tobytes()
+        cached = getattr(self, "_closed_form_cache", None)
+        if cached is None or cached[0] != key:
+            h = self.q_matrix(weights)
+            cached = (key, h, *self._reduced(h))
+            self._closed_form_cache = cached
+        return cached[1:]
+
+    def _minimum(
+        self,
+        y: FloatArray,
+        h: FloatArray,
+        low: FloatArray,
+        high: FloatArray,
+        start: FloatArray | None = None,
+        reduced_form: tuple[FloatArray, ...] | None = None,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """The floored Q minimised over the box ``[low, high]`` at each state ``y = [s; 1]``
+        (shape ``(K, n + 1)``).
+
+        Rows whose unconstrained minimiser lies in the box are done in closed form; only the
+        others go to :func:`box_qp` (from ``start``, shape ``(K, m)``, if given).
+        ``reduced_form`` is :meth:`_reduced` of ``h`` if the caller has it.
+
+        Returns:
+            The minimisers ``(K, m)``, the minima ``(K,)``, the unconstrained minima ``yᵀ M y``
+            ``(K,)`` and ``M``'s weights (:func:`learning.moments.triangle_weights`) ``(q,)``.
+        """
+        n = self.state_dim
+        floored, gain, reduced = self._reduced(h) if reduced_form is None else reduced_form
+        projected = y @ np.concatenate([reduced, -gain.T], axis=1)
+        unconstrained = np.einsum("ki,ki->k", projected[:, : n + 1], y)
+        u = projected[:, n + 1 :].copy()
+        minima = unconstrained.copy()
+        rows = np.flatnonzero(np.any((u < low) | (u > high), axis=1))
+        if rows.size:
+            inside = u[rows]
+            # Q in u: ½ uᵀ (2F) u + (2 H_uy y)ᵀ u + const.
+            linear = 2.0 * y[rows] @ h[n : n + self.action_dim][:, [*range(n), -1]].T
+            guess = None if start is None else start[rows]
+            u[rows] = box_qp(2.0 * floored, linear, low, high, start=guess)
+            step = u[rows] - inside
+            minima[rows] += np.einsum("ki,ki->k", step @ floored, step)
+        return u, minima, unconstrained, triangle_weights(reduced)
+
     def _minimise(
         self,
         s: FloatArray,
@@ -434,18 +568,11 @@ class LinearQ:
     ) -> tuple[FloatArray, FloatArray]:
         """Greedy actions and the floored Q's minimum over the box (or the sub-box ``within``),
         shapes ``(K, m)``, ``(K,)``."""
-        low, high = self._validate()
-        if within is not None:
-            low, high = within
-        h = self.q_matrix(weights)
-        n, m = self.state_dim, self.action_dim
-        h_uu = h[n : n + m, n : n + m]
-        floored = self._floored(h_uu)
-        # Q in u: uᵀ H_uu u + 2 (H_us s + h_u)ᵀ u + const = ½ uᵀ G u + cᵀ u with G = 2 H_uu.
-        linear = 2.0 * (s @ h[:n, n : n + m] + h[n + m, n : n + m])
-        u = box_qp(2.0 * floored, linear, low, high, start=start)
-        raised = np.einsum("ki,ij,kj->k", u, floored - h_uu, u)
-        return u, self.features(s, u) @ weights + raised
+        low, high = self._validate() if within is None else within
+        y = np.concatenate([s, np.ones((s.shape[0], 1))], axis=1)
+        h, *reduced_form = self._closed_form(weights)
+        u, minima, _, _ = self._minimum(y, h, low, high, start, reduced_form)
+        return u, minima
 
     def _greedy(self, s: FloatArray, weights: FloatArray) -> FloatArray:
         return self._minimise(s, weights)[0]
@@ -486,18 +613,31 @@ class LinearQ:
         values = self._minimise(s, self._weights())[1]
         return float(values[0]) if np.ndim(states) == 1 else values
 
-    def _bootstrap(
-        self,
-        next_states: FloatArray,
-        weights: FloatArray,
-        live: FloatArray | None = None,
-        start: FloatArray | None = None,
-    ) -> tuple[FloatArray, FloatArray]:
-        """``min_u Q(s⁺, u)`` per transition (0 for a terminal one) and the minimisers."""
-        u, values = self._minimise(next_states, weights, start=start)
-        values = np.maximum(values, 0.0) if self.clip_target else values
-        # A terminal transition's cost already holds its whole cost-to-go: nothing to bootstrap.
-        return (values if live is None else values * live), u
+    def _targets(
+        self, y_live: FloatArray, h: FloatArray, box: tuple[FloatArray, FloatArray], start=None
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        """The bootstrap ``b_k = min_u Q(s⁺_k, u)`` over the action ``box`` (clipped at 0 with
+        ``clip_target``) of the live transitions, ``y_live = [s⁺, 1]`` (shape ``(L, n + 1)``),
+        and what :meth:`fit` needs besides.
+
+        Returns:
+            ``b`` ``(L,)``; the minimisers ``(L, m)``; ``b - yᵀ M y`` ``(L,)`` (0 where the
+            bootstrap is the closed-form quadratic); ``M``'s weights.
+        """
+        u, minima, unconstrained, reduced = self._minimum(y_live, h, *box, start)
+        if self.clip_target:
+            minima = np.maximum(minima, 0.0)
+        return minima, u, minima - unconstrained, reduced
+
+    @staticmethod
+    def _spread(values: FloatArray, live: NDArray[np.bool_] | None, n_rows: int) -> FloatArray:
+        """Live rows' values in place, 0 for terminal ones: a terminal transition's cost already
+        holds its whole cost-to-go, so nothing is bootstrapped."""
+        if live is None:
+            return values
+        full = np.zeros(n_rows)
+        full[live] = values
+        return full
 
     def td_residuals(
         self,
@@ -514,9 +654,11 @@ class LinearQ:
         ``clip_target``, exactly as :meth:`fit` bootstraps; it is left out where ``terminal``
         is true (see :meth:`fit`).
         """
-        psi, g, s_next, live = self._batch(states, actions, costs, next_states, terminal)
-        r = self._weights()
-        return psi @ r - g - self.gamma * self._bootstrap(s_next, r, live)[0]
+        z, g, y_next, live = self._batch(states, actions, costs, next_states, terminal)
+        h = self.q_matrix()
+        y_live = y_next if live is None else y_next[live]
+        bootstrap = self._spread(self._targets(y_live, h, self._validate())[0], live, z.shape[0])
+        return np.einsum("ki,ki->k", z @ h, z) - g - self.gamma * bootstrap
 
     def bellman_error(
         self,
@@ -538,35 +680,42 @@ class LinearQ:
         costs: ArrayLike,
         next_states: ArrayLike,
         terminal: ArrayLike | None = None,
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray | None]:
+    ) -> tuple[FloatArray, FloatArray, FloatArray, NDArray[np.bool_] | None]:
+        """Checked rows: ``z = [s, u, 1]`` ``(K, d)``, costs ``(K,)``, ``y = [s⁺, 1]``
+        ``(K, n + 1)`` and the live mask (None: no terminal transitions)."""
         self._validate()
-        psi = self.features(states, actions)
+        s = self._check_batch("states", states, self.state_dim)
+        u = self._check_batch("actions", actions, self.action_dim)
+        if s.shape[0] != u.shape[0]:
+            raise InputError(f"has {u.shape[0]} rows but states has {s.shape[0]}", field="actions")
+        z = np.concatenate([s, u, np.ones((s.shape[0], 1))], axis=1)
         s_next = self._check_batch("next_states", next_states, self.state_dim)
         g = np.asarray(costs, dtype=np.float64).reshape(-1)
-        if g.shape[0] != psi.shape[0] or s_next.shape[0] != psi.shape[0]:
+        if g.shape[0] != z.shape[0] or s_next.shape[0] != z.shape[0]:
             raise InputError(
-                f"batch sizes differ: {psi.shape[0]} states, {g.shape[0]} costs, "
+                f"batch sizes differ: {z.shape[0]} states, {g.shape[0]} costs, "
                 f"{s_next.shape[0]} next states",
                 field="costs",
             )
         if not np.all(np.isfinite(g)):
             raise InputError("holds a non-finite value", field="costs")
+        y_next = np.concatenate([s_next, np.ones((s_next.shape[0], 1))], axis=1)
         if terminal is None:
-            return psi, g, s_next, None
+            return z, g, y_next, None
         done = np.asarray(terminal).reshape(-1)
-        if done.shape[0] != psi.shape[0] or done.dtype != np.bool_:
+        if done.shape[0] != z.shape[0] or done.dtype != np.bool_:
             raise InputError(
-                f"must be {psi.shape[0]} booleans, got shape {np.shape(terminal)} of {done.dtype}",
+                f"must be {z.shape[0]} booleans, got shape {np.shape(terminal)} of {done.dtype}",
                 field="terminal",
             )
-        return psi, g, s_next, (~done).astype(np.float64)
+        return z, g, y_next, ~done
 
     # ---------------------------------------------------------------------------------------------
     # Fitting
     # ---------------------------------------------------------------------------------------------
 
-    def _preconditioner(self, psi: FloatArray):
-        gram = psi.T @ psi / psi.shape[0]
+    def _preconditioner(self, gram: FloatArray):
+        """``P`` of the fit from ``G = ΨᵀΨ / K`` ``(p, p)``."""
         diagonal = np.diag(gram).copy()
         # A feature constant at 0 on the batch (an action never varied) gets a unit diagonal.
         diagonal[diagonal <= 1e-300] = 1.0
@@ -581,6 +730,30 @@ class LinearQ:
             return lambda gradient: scale * gradient
         return lambda gradient: gradient
 
+    def _moments_for(
+        self, moments: BellmanMoments | None, z: FloatArray, g, s_next, live
+    ) -> BellmanMoments:
+        n, m = self.state_dim, self.action_dim
+        if moments is None:
+            terminal = None if live is None else ~live
+            return BellmanMoments.of(z[:, :n], z[:, n : n + m], g, s_next, terminal=terminal)
+        if not isinstance(moments, BellmanMoments):
+            raise InputError(
+                f"must be a BellmanMoments, got {type(moments).__name__}", field="moments"
+            )
+        if (moments.state_dim, moments.action_dim) != (n, m):
+            raise InputError(
+                f"are of state_dim={moments.state_dim}, action_dim={moments.action_dim}; "
+                f"this Q has {n} and {m}",
+                field="moments",
+            )
+        if moments.n_transitions != z.shape[0]:
+            raise InputError(
+                f"sum {moments.n_transitions} transitions, but the batch has {z.shape[0]}",
+                field="moments",
+            )
+        return moments
+
     def fit(
         self,
         states: ArrayLike,
@@ -593,8 +766,16 @@ class LinearQ:
         momentum: float,
         warm_start: bool = False,
         terminal: ArrayLike | None = None,
+        moments: BellmanMoments | None = None,
     ) -> LinearQ:
         """Solve the projected Bellman equation (13) on one batch by ``n_iter`` momentum steps.
+
+        Each step costs ``O(p²)`` plus the rows whose bootstrap is not the closed-form quadratic
+        of :mod:`learning.moments` (the box or the clip at 0 binds), not ``O(K p)``: the
+        semi-gradient ``Ψᵀ δ / K`` is formed from the sums of ``moments``
+        (``G r - Ψᵀ g - γ (C m(r) + Ψ_Eᵀ Δ_E)``, ``E`` those rows, ``Δ`` their bootstrap's
+        departure from the quadratic). The mean squared residuals before each step come from the
+        same sums; the last one is computed row by row.
 
         Args:
             states: ``s_k``, shape ``(K, n)``.
@@ -608,6 +789,9 @@ class LinearQ:
             terminal: optional booleans, shape ``(K,)``: transitions that end an episode (the
                 agent's falls). Their target is ``g_k`` alone, the cost being the transition's
                 whole cost-to-go, and ``s⁺_k`` is ignored (any finite values). Default: none.
+            moments: the :class:`learning.moments.BellmanMoments` of exactly these transitions,
+                kept by a caller whose data change a batch at a time (the agent); default:
+                computed here, ``O(K p²)``.
 
         Returns:
             ``self``.
@@ -616,34 +800,59 @@ class LinearQ:
             InputError: for bad shapes or values.
             FloatingPointError: if the weights stop being finite (divergence), naming the step.
         """
-        psi, g, s_next, live = self._batch(states, actions, costs, next_states, terminal)
+        z, g, y_next, live = self._batch(states, actions, costs, next_states, terminal)
         if isinstance(n_iter, bool) or not isinstance(n_iter, int | np.integer) or n_iter < 1:
             raise InputError(f"must be a positive integer, got {n_iter!r}", field="n_iter")
         if not learning_rate > 0.0:
             raise InputError(f"must be > 0, got {learning_rate!r}", field="learning_rate")
         if not 0.0 <= momentum < 1.0:
             raise InputError(f"must lie in [0, 1), got {momentum!r}", field="momentum")
+        sums = self._moments_for(moments, z, g, y_next[:, :-1], live)
+        n_rows = z.shape[0]
+        gram = sums.gram / n_rows
+        cost_features = sums.cost_features / n_rows
+        next_cross = sums.next_cross / n_rows
+        z_live = z if live is None else z[live]
+        y_live = y_next if live is None else y_next[live]
+        box = self._validate()
         initial = self._initial_weights()
         r = self.weights_.copy() if warm_start and hasattr(self, "weights_") else initial.copy()
-        precondition = self._preconditioner(psi)
+        precondition = self._preconditioner(gram)
         velocity = np.zeros_like(r)
         minimisers = None
         errors = np.empty(n_iter + 1)
-        n_rows = psi.shape[0]
         n_restarts = 0
+        gamma = self.gamma
+        triangle = triangle_indices(z.shape[1])
         # Divergence is detected and reported below; numpy need not warn on the way there.
         with np.errstate(over="ignore", invalid="ignore"):
             for i in range(1, n_iter + 1):
                 try:
                     # The previous step's minimisers start this step's (the weights moved little).
-                    bootstrap, minimisers = self._bootstrap(s_next, r, live, minimisers)
-                    residual = psi @ r - g - self.gamma * bootstrap
+                    live_bootstrap, minimisers, departure, reduced = self._targets(
+                        y_live, self.q_matrix(r), box, minimisers
+                    )
                 except np.linalg.LinAlgError as error:
                     raise self._diverged(i, n_iter, learning_rate, momentum) from error
-                if not np.all(np.isfinite(residual)):
+                # Σ ψ b / K: the closed-form quadratic through the sums, plus the rows where the
+                # bootstrap departs from it, row by row.
+                target = next_cross @ reduced
+                rows = np.flatnonzero(departure)
+                if rows.size:
+                    # Σ ψ_k Δ_k is the upper triangle of Zᵀ diag(Δ) Z: one product, no Ψ.
+                    z_rows = z_live[rows]
+                    outer = (z_rows * departure[rows, None]).T @ z_rows
+                    target = target + outer[triangle] / n_rows
+                fitted = gram @ r
+                # The mean of δ² = (Ψr - g - γb)², expanded so that Ψ is never formed.
+                errors[i - 1] = (
+                    r @ fitted
+                    - 2.0 * r @ (cost_features + gamma * target)
+                    + np.mean((g + gamma * self._spread(live_bootstrap, live, n_rows)) ** 2)
+                )
+                if not np.isfinite(errors[i - 1]):
                     raise self._diverged(i, n_iter, learning_rate, momentum)
-                errors[i - 1] = np.mean(residual**2)
-                gradient = psi.T @ residual / n_rows
+                gradient = fitted - cost_features - gamma * target
                 if self.ridge > 0.0:
                     gradient = gradient + self.ridge * (r - initial)
                 direction = precondition(gradient)
@@ -655,8 +864,15 @@ class LinearQ:
                 r = r + velocity
                 if not np.all(np.isfinite(r)):
                     raise self._diverged(i, n_iter, learning_rate, momentum)
-        final = psi @ r - g - self.gamma * self._bootstrap(s_next, r, live, minimisers)[0]
-        errors[n_iter] = np.mean(final**2)
+            h = self.q_matrix(r)
+            try:
+                final = self._spread(self._targets(y_live, h, box, minimisers)[0], live, n_rows)
+            except np.linalg.LinAlgError as error:
+                raise self._diverged(n_iter, n_iter, learning_rate, momentum) from error
+        residual = np.einsum("ki,ki->k", z @ h, z) - g - gamma * final
+        errors[n_iter] = np.mean(residual**2)
+        # The expansion can round a near-zero mean square below 0.
+        errors[:n_iter] = np.maximum(errors[:n_iter], 0.0)
         self.weights_ = r
         self.bellman_errors_ = errors
         self.n_steps_ = getattr(self, "n_steps_", 0) + n_iter
