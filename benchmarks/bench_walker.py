@@ -1,9 +1,10 @@
 """Walker speed against raw MuJoCo on the same compiled model, from the same walking state.
 
-Prints strides/s of ``Walker.walk`` (controller at 200 Hz, impedance laws inside MuJoCo)
-and of plain ``mj_step`` on the same model for the same number of physics steps, and their
-ratio (goal: >= 0.9). Walker and raw repeats alternate in one process (walker, raw, walker,
-raw, ...) so that both see the same machine load.
+Prints strides per CPU-second (thread time) of ``Walker.walk`` with the Python stride loop and
+with the compiled one (``gait/_stride.c``), and of plain ``mj_step`` on the same model for the
+same number of physics steps, and raw / walker for each loop with a 95 % bootstrap interval of
+its median over the repeats (goal: >= 0.95 compiled). Walker and raw repeats alternate in one
+process (python, raw, compiled, raw, ...) so that all see the same machine load.
 
 The raw run starts from the walking state saved after the walker's warm-up (``mj_getState``)
 with the control held at the walker's last ``ctrl``. Without a controller the model falls
@@ -11,7 +12,7 @@ within about 0.8 s, and a body lying on the floor steps at another cost, so the 
 restores the walking state every ``--restore-every`` steps (0.25 s by default, before it
 leans far) and reports how many of its chunks ended fallen.
 
-    python benchmarks/bench_walker.py [--strides 300] [--repeats 3] [--restore-every 250]
+    python benchmarks/bench_walker.py [--strides 300] [--repeats 5] [--restore-every 250]
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ import time
 
 import mujoco
 import numpy as np
+import scipy.stats
 
 from kneestudy.cohort import Subject
 from kneestudy.gait import Walker
@@ -31,10 +33,10 @@ STATE = mujoco.mjtState.mjSTATE_INTEGRATION
 
 
 def time_walker(walker: Walker, n_strides: int) -> tuple[float, int]:
-    """Walk ``n_strides``; the wall time, s, and the physics steps taken."""
-    started = time.perf_counter()
+    """Walk ``n_strides``; the thread CPU time, s, and the physics steps taken."""
+    started = time.thread_time()
     records = walker.walk(n_strides)
-    elapsed_s = time.perf_counter() - started
+    elapsed_s = time.thread_time() - started
     simulated_s = sum(r.duration_s for r in records if np.isfinite(r.duration_s))
     return elapsed_s, round(simulated_s / walker.model.opt.timestep)
 
@@ -54,7 +56,7 @@ def time_raw(
     ``index`` gives the root's qpos addresses for the fall test.
 
     Returns:
-        The wall time of the ``mj_step`` calls alone, s; the number of chunks; how many of
+        The thread CPU time of the ``mj_step`` calls alone, s; the number of chunks; how many of
         them ended fallen (HAT below ``fall_z_m`` or pitched as the controller's fall test).
     """
     root_z, root_pitch = index.qpos[ROOT_Z_JOINT], index.qpos[ROOT_PITCH_JOINT]
@@ -64,9 +66,9 @@ def time_raw(
         nstep = min(restore_every, left)
         mujoco.mj_setState(model, data, state, STATE)
         data.ctrl[:] = ctrl
-        started = time.perf_counter()
+        started = time.thread_time()
         mujoco.mj_step(model, data, nstep=nstep)
-        elapsed_s += time.perf_counter() - started
+        elapsed_s += time.thread_time() - started
         z, pitch = data.qpos[root_z], data.qpos[root_pitch]
         fallen += bool(z < fall_z_m or pitch > 1.0 or pitch < -0.8)
         chunks += 1
@@ -74,47 +76,76 @@ def time_raw(
     return elapsed_s, chunks, fallen
 
 
+def _interval(values: list[float]) -> str:
+    """The median and its 95 % bootstrap interval (percentile, 2000 resamples, seed 0)."""
+    if len(values) < 3:
+        return f"{statistics.median(values):.3f}"
+    result = scipy.stats.bootstrap(
+        (np.asarray(values),),
+        np.median,
+        n_resamples=2000,
+        method="percentile",
+        random_state=np.random.default_rng(0),
+    )
+    low, high = result.confidence_interval
+    return f"{statistics.median(values):.3f} [{low:.3f}, {high:.3f}]"
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--strides", type=int, default=300)
-    parser.add_argument("--repeats", type=int, default=3)
+    parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--restore-every", type=int, default=250, metavar="STEPS")
     args = parser.parse_args()
 
-    walker = Walker(Subject.from_anthropometry(1.75, 75.0, "male"), seed=0)
-    model = walker.model
+    subject = Subject.from_anthropometry(1.75, 75.0, "male")
+    walkers = {
+        loop: Walker(subject, seed=0, compiled=loop == "compiled")
+        for loop in ("python", "compiled")
+    }
+    if walkers["compiled"].stride_loop != "compiled":
+        raise SystemExit("the compiled stride loop is not built: pip install -e .")
+    model = walkers["python"].model
     walking_state = np.empty(mujoco.mj_stateSize(model, STATE))
-    mujoco.mj_getState(model, walker.data, walking_state, STATE)
+    mujoco.mj_getState(model, walkers["python"].data, walking_state, STATE)
     raw_data = mujoco.MjData(model)
-    fall_z_m = -0.35 * walker.body.leg_length_m
+    fall_z_m = -0.35 * walkers["python"].body.leg_length_m
+    ctrl = walkers["python"].data.ctrl.copy()
 
-    ratios, walk_rates, raw_rates = [], [], []
+    ratios: dict[str, list[float]] = {loop: [] for loop in walkers}
+    rates: dict[str, list[float]] = {loop: [] for loop in (*walkers, "raw")}
     chunks = fallen = 0
     for _ in range(args.repeats):
-        walk_s, n_steps = time_walker(walker, args.strides)
-        steps_per_stride = n_steps / args.strides
-        raw_s, n_chunks, n_fallen = time_raw(
-            model,
-            raw_data,
-            walking_state,
-            walker.data.ctrl.copy(),
-            n_steps,
-            args.restore_every,
-            fall_z_m,
-            walker.index,
-        )
-        walk_rates.append(args.strides / walk_s)
-        raw_rates.append(n_steps / steps_per_stride / raw_s)
-        ratios.append(raw_s / walk_s)
-        chunks, fallen = chunks + n_chunks, fallen + n_fallen
+        for loop, walker in walkers.items():  # walker, raw, walker, raw: the same load for both
+            walk_s, n_steps = time_walker(walker, args.strides)
+            raw_s, n_chunks, n_fallen = time_raw(
+                model,
+                raw_data,
+                walking_state,
+                ctrl,
+                n_steps,
+                args.restore_every,
+                fall_z_m,
+                walker.index,
+            )
+            ratios[loop].append(raw_s / walk_s)
+            rates[loop].append(args.strides / walk_s)
+            rates["raw"].append(args.strides / raw_s)
+            chunks, fallen = chunks + n_chunks, fallen + n_fallen
 
+    steps_per_stride = n_steps / args.strides
     print(f"steps per stride      {steps_per_stride:.0f} (timestep {model.opt.timestep} s)")
-    print(f"Walker.walk           {max(walk_rates):8.1f} strides/s (best of {args.repeats})")
-    print(f"raw mj_step           {max(raw_rates):8.1f} strides/s (best of {args.repeats})")
+    for loop in (*walkers, "raw"):
+        label = f"Walker.walk ({loop})" if loop != "raw" else "raw mj_step"
+        print(f"{label:24s}{statistics.median(rates[loop]):8.1f} strides/CPU-s (median)")
     print(f"raw chunks fallen     {fallen} of {chunks} (restored every {args.restore_every} steps)")
-    print(f"ratio, per pair       {' '.join(f'{r:.3f}' for r in ratios)}")
-    print(f"ratio, median pair    {statistics.median(ratios):8.3f}")
-    print(f"ratio, best / best    {max(walk_rates) / max(raw_rates):8.3f}")
+    for loop in walkers:
+        per_pair = " ".join(f"{r:.3f}" for r in ratios[loop])
+        print(f"raw / walker ({loop:8s}) {_interval(ratios[loop])}   per pair: {per_pair}")
+    compiled_over_python = [
+        c / p for c, p in zip(ratios["compiled"], ratios["python"], strict=True)
+    ]
+    print(f"compiled speed-up      {_interval(compiled_over_python)}")
 
 
 if __name__ == "__main__":

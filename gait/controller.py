@@ -330,7 +330,6 @@ class GaitController:
     # ----------------------------------------------------------------- state
     def reset_state(self, *, stance: str, time_s: float) -> None:
         """Start a step with ``stance`` as the stance leg at ``time_s``."""
-        g = self.gait
         self.stance = stance
         self.swing = "right" if stance == "left" else "left"
         self.step_start_s = time_s
@@ -344,6 +343,13 @@ class GaitController:
         # The trailing intact foot is still loaded (pre-swing) until it first unloads; with no
         # cap (the shipped walker) there is nothing to watch.
         self._preswing = self.swing != self.prosthetic and math.isfinite(self._preswing_limit_nm)
+        self._set_roles()
+        self._set_role_gains()
+
+    def _set_roles(self) -> None:
+        """Addresses and flags of the current stance and swing legs' roles."""
+        g = self.gait
+        stance = self.stance
         # Addresses of this step's roles, so the 200 Hz update does no name look-ups.
         self._sw_hip_q = self._hip_q[self.swing]
         self._sw_hip_v = self._hip_v[self.swing]
@@ -358,7 +364,6 @@ class GaitController:
         # The intact leg swings faster than the prosthesis (its own time scale).
         self._swing_clock = 1.0 if self._swing_is_prosthetic else 1.0 / g.healthy_swing_time_scale
         self._healthy_in_stance = stance == self.healthy
-        self._set_role_gains()
 
     def set_knee(self, knee: dict[str, KneeImpedance]) -> None:
         """Impedance of each prosthetic-knee phase for the coming stride."""

@@ -35,6 +35,7 @@ from typing import Any
 import mujoco
 import numpy as np
 
+from kneestudy.gait import stride_loop
 from kneestudy.gait.body import BodyParameters, body_parameters
 from kneestudy.gait.controller import (
     GRAVITY_M_S2,
@@ -59,6 +60,7 @@ from kneestudy.gait.model import (
 )
 from kneestudy.gait.perturbation import Perturbation
 from kneestudy.gait.prosthesis import PHASES, KneeImpedance, naive_knee_for_mass
+from kneestudy.gait.stride_loop import CompiledStride
 
 CONTROL_RATE_HZ = 200
 #: Controller period, s.
@@ -257,9 +259,14 @@ class Walker:
         perturbation: one parameter group of the walker scaled for a sensitivity analysis
             (:mod:`gait.perturbation`); ``None``: the nominal walker. The seed's noise draws
             are the same either way.
+        compiled: walk each stride with the compiled loop (``gait/_stride.c``, bit-identical
+            to the Python one; :mod:`gait.stride_loop`): True requires it, False walks in
+            Python, None (default) follows ``KNEESTUDY_STRIDE_LOOP`` (``auto``: compiled when
+            it is built for this MuJoCo, else Python with a one-line notice).
 
     Attributes:
         model, data: the subject's compiled walker and its state.
+        stride_loop: ``"compiled"`` or ``"python"``, the loop this walker walks with.
         index: the model's element addresses, resolved by name once (shared with the
             controller).
 
@@ -279,6 +286,7 @@ class Walker:
         warmup_strides: int = WARMUP_STRIDES,
         timestep_s: float | None = None,
         perturbation: Perturbation | None = None,
+        compiled: bool | None = None,
     ) -> None:
         # Checked before the model is built: a bad timestep fails at once.
         self.steps_per_tick = steps_per_tick(TIMESTEP_S if timestep_s is None else timestep_s)
@@ -335,6 +343,23 @@ class Walker:
         # Offsets of the spheres' z in the flattened ``geom_xpos`` (ngeom x 3).
         self._sphere_z = [3 * i + 2 for i in sphere_ids]
         self._sphere_radius_m = np.array([self.model.geom_size[i, 0] for i in sphere_ids])
+        self._compiled: CompiledStride | None = None
+        if stride_loop.usable(compiled):
+            tick_s = self.model.opt.timestep * self.steps_per_tick
+            self._compiled = CompiledStride(
+                self.controller,
+                sample_q=(
+                    self._prosthetic_knee,
+                    self._healthy_knee,
+                    self._prosthetic_hip,
+                    self._healthy_hip,
+                ),
+                sample_touch=(self._touch_prosthetic, self._touch_healthy),
+                sample_z=(self._sphere_z[0], self._sphere_z[1]),
+                max_ticks=math.ceil(self._max_stride_s / tick_s) + 4,
+                nstep=self.steps_per_tick,
+            )
+        self.stride_loop = "python" if self._compiled is None else "compiled"
         self.n_strides = 0
         self.n_falls = 0
         self._steady_state: np.ndarray | None = None
@@ -460,6 +485,52 @@ class Walker:
             warnings[warning].number = 0
         root_x = self._root_x_q
         start_x = float(d.qpos[root_x])
+        deadline = start_time + self._max_stride_s
+        if self._compiled is not None:
+            table, fell, healthy_hs_knee, healthy_hs_s = self._compiled.walk(
+                m, d, start_time=start_time, deadline=deadline
+            )
+            diverged = fell and any(warnings[warning].number for warning in INSTABILITY_WARNINGS)
+        else:
+            table, fell, diverged, healthy_hs_knee, healthy_hs_s = self._python_loop(deadline)
+        duration_s = d.time - start_time if not diverged else float("nan")
+        speed = (float(d.qpos[root_x]) - start_x) / duration_s if duration_s > 0 else float("nan")
+        ste_s, toe_off_s, swe_s = ctl.ste_onset_s, ctl.toe_off_s, ctl.swe_onset_s
+        if fell:
+            self.n_falls += 1
+            if self._steady_state is not None:
+                self._restore_steady_state()
+        if not record:
+            return None
+        index = self.n_strides
+        self.n_strides += 1
+        return self._make_record(
+            table,
+            duration_s=duration_s,
+            start_time=start_time,
+            ste_s=ste_s,
+            toe_off_s=toe_off_s,
+            swe_s=swe_s,
+            speed=speed,
+            knee=knee,
+            fell=fell,
+            diverged=diverged,
+            index=index,
+            healthy_hs_knee_rad=healthy_hs_knee,
+            healthy_hs_s=healthy_hs_s,
+        )
+
+    def _python_loop(self, deadline: float) -> tuple[np.ndarray, bool, bool, float, float]:
+        """The stride loop in Python (the reference of ``gait/_stride.c``): tick until the
+        prosthetic heel strikes or the walker falls.
+
+        Returns:
+            The samples ``(ticks, SAMPLE_COLUMNS)``, fell, diverged, and the healthy knee angle
+            (rad) and time (s) of the last healthy heel strike (NaN and -inf if none).
+        """
+        m, d, ctl = self.model, self.data, self.controller
+        start_time = d.time
+        warnings = d.warning
         pk, hk, ph, hh = (
             self._prosthetic_knee,
             self._healthy_knee,
@@ -475,7 +546,6 @@ class Walker:
         # One flat list (8 values a tick) is cheaper to fill and to convert than rows.
         samples: list[float] = []
         extend = samples.extend
-        deadline = start_time + self._max_stride_s
         step = mujoco.mj_step
         nstep = self.steps_per_tick
         update = ctl.update
@@ -510,32 +580,8 @@ class Walker:
                 healthy_hs_knee = qpos[hk]
                 healthy_hs_s = time_s
                 previous_stance = ctl.stance
-        duration_s = d.time - start_time if not diverged else float("nan")
-        speed = (float(d.qpos[root_x]) - start_x) / duration_s if duration_s > 0 else float("nan")
-        ste_s, toe_off_s, swe_s = ctl.ste_onset_s, ctl.toe_off_s, ctl.swe_onset_s
-        if fell:
-            self.n_falls += 1
-            if self._steady_state is not None:
-                self._restore_steady_state()
-        if not record:
-            return None
-        index = self.n_strides
-        self.n_strides += 1
-        return self._make_record(
-            np.fromiter(samples, float, len(samples)).reshape(-1, SAMPLE_COLUMNS),
-            duration_s=duration_s,
-            start_time=start_time,
-            ste_s=ste_s,
-            toe_off_s=toe_off_s,
-            swe_s=swe_s,
-            speed=speed,
-            knee=knee,
-            fell=fell,
-            diverged=diverged,
-            index=index,
-            healthy_hs_knee_rad=healthy_hs_knee,
-            healthy_hs_s=healthy_hs_s,
-        )
+        table = np.fromiter(samples, float, len(samples)).reshape(-1, SAMPLE_COLUMNS)
+        return table, fell, diverged, healthy_hs_knee, healthy_hs_s
 
     def _make_record(
         self,

@@ -38,7 +38,9 @@ def test_a_training_bar_writes_to_the_current_stderr(monkeypatch):
     display.strides(10, 10, label="train fourier", note="BE 0.5")
     display.close()
     text = terminal.getvalue()
-    last = text.rstrip("\n").split("\r")[-1]
+    # tqdm pads a redrawn line with spaces where the line before it was longer (a rate of
+    # 9646.51 stride/s after one of 12345.67): padding, not content.
+    last = text.rstrip("\n").split("\r")[-1].rstrip(" ")
     assert text.startswith("\rtrain fourier:  50%") and text.endswith("\n")
     assert "5/10" in text and last.startswith("train fourier: 100%")
     assert "10/10" in last and "stride/s" in last and last.endswith(", BE 0.5]")
@@ -60,7 +62,7 @@ def test_a_study_is_one_redrawn_line_on_a_terminal():
     display.close()
     text = terminal.getvalue()
     assert "\n" not in text[:-1] and text.endswith("\n")  # one line, redrawn with \r
-    first, last = text.split("\r")[1], text.rstrip("\n").split("\r")[-1]
+    first, last = text.split("\r")[1], text.rstrip("\n").split("\r")[-1].rstrip(" ")
     assert first.startswith("study:  25%") and "50/200" in first
     assert last.startswith("study:  50%") and "100/200" in last and last.endswith("jobs 2/4]")
 
