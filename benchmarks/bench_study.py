@@ -11,6 +11,9 @@ seconds); the imports are timed in a fresh interpreter.
 
     python benchmarks/bench_study.py [PROTOCOL] [--repeats 2] [--json]
 
+The walkers use the compiled stride loop when it is built; ``KNEESTUDY_STRIDE_LOOP=python``
+measures the Python one.
+
 Goal: measured / ideal <= 1.15 serially on a quiet machine.
 """
 
@@ -31,7 +34,7 @@ from pathlib import Path
 import mujoco
 import numpy as np
 
-from kneestudy.gait import Walker
+from kneestudy.gait import Walker, stride_loop
 from kneestudy.protocols import expand, load_protocol, run_study
 from kneestudy.reports import write_report
 
@@ -46,6 +49,7 @@ SECRET = "0" * 32
 #: Breakdown groups: (label, how a profile entry is recognised, whose time counts).
 GROUPS: tuple[tuple[str, str, str], ...] = (
     ("physics (mj_step)", "mj_step", "tottime"),
+    ("compiled strides (physics + controller in C)", "stride_loop.py:walk", "tottime"),
     ("controller (GaitController.update)", "controller.py:update", "tottime"),
     ("walker loop (Walker._walk_one, own time)", "walker.py:_walk_one", "tottime"),
     ("learner fit (LinearQ.fit)", "qfunction.py:fit", "cumtime"),
@@ -66,11 +70,19 @@ def count_physics_steps(protocol: str, out: Path) -> int:
         total += nstep
         return original(model, data, nstep=nstep)
 
+    # The compiled stride loop calls mj_step from C, past the wrapper: count on the Python
+    # loop, which takes the same steps (bit-identical strides).
+    loop = os.environ.get(stride_loop.ENVIRONMENT_VARIABLE)
+    os.environ[stride_loop.ENVIRONMENT_VARIABLE] = "python"
     mujoco.mj_step = counting
     try:
         run_study(protocol, out, executor="serial", allocation_secret=SECRET)
     finally:
         mujoco.mj_step = original
+        if loop is None:
+            del os.environ[stride_loop.ENVIRONMENT_VARIABLE]
+        else:
+            os.environ[stride_loop.ENVIRONMENT_VARIABLE] = loop
     return total
 
 
