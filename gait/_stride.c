@@ -23,8 +23,10 @@
 typedef void (*ks_step_fn)(const mjModel*, mjData*);
 typedef void (*ks_error_fn)(const char*);
 
-/* Indices by side: 0 = left, 1 = right (gait.model.SIDES). Knee phases 0..3 = stf, ste, swf,
- * swe (gait.prosthesis.PHASES). Field order is mirrored in gait/stride_loop.py. */
+/* Indices by side: 0 = left, 1 = right (gait.model.SIDES). Knee phases 0..3 = STF, STE, SWF,
+ * SWE (gait.prosthesis.KneePhase); swing states 0..2 = FLEX, EXTEND, RETRACT
+ * (gait.controller.SwingState); update() returns gait.controller.TickEvent's values. Field order
+ * is mirrored in gait/stride_loop.py. */
 typedef struct {
   /* addresses */
   int root_z_q, root_pitch_q, root_pitch_v, com_x, com_vx;

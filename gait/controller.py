@@ -44,7 +44,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields, replace
-from enum import Enum
+from enum import Enum, IntEnum
 
 import mujoco
 
@@ -60,7 +60,7 @@ from kneestudy.gait.model import (
     joint_name,
     touch_sensor_name,
 )
-from kneestudy.gait.prosthesis import PHASE_INDEX, PHASES, KneeImpedance
+from kneestudy.gait.prosthesis import PHASES, KneeImpedance, KneePhase
 
 REFERENCE_HEIGHT_M = 1.75
 REFERENCE_MASS_KG = 75.0
@@ -89,6 +89,22 @@ FALL_DROP_LEG_LENGTHS = 0.35
 #: the direction of walking).
 FALL_PITCH_FORWARD_RAD = 1.0
 FALL_PITCH_BACKWARD_RAD = 0.8
+
+
+class SwingState(IntEnum):
+    """The swing leg's states (SIMBICON's A, B, C), in the order it goes through them."""
+
+    FLEX = 0  #: A: thigh and knee flex, for ``swing_flex_s``
+    EXTEND = 1  #: B: the thigh holds and the knee extends
+    RETRACT = 2  #: C: the thigh retracts until the swing heel strikes
+
+
+class TickEvent(IntEnum):
+    """What :meth:`GaitController.update` reports of a tick."""
+
+    FELL = -1  #: the walker has fallen (pelvis too low or trunk pitched too far)
+    NONE = 0
+    STRIDE_END = 1  #: the prosthetic heel struck: a stride boundary
 
 
 @dataclass(frozen=True, slots=True)
@@ -324,7 +340,7 @@ class GaitController:
         self.ste_onset_s = float("-inf")
         self.toe_off_s = float("-inf")
         self.swe_onset_s = float("-inf")
-        self.knee_phase = PHASE_INDEX["ste"]
+        self.knee_phase = KneePhase.STE
         self.reset_state(stance="left", time_s=0.0)
 
     # ----------------------------------------------------------------- state
@@ -333,12 +349,12 @@ class GaitController:
         self.stance = stance
         self.swing = "right" if stance == "left" else "left"
         self.step_start_s = time_s
-        if stance != self.prosthetic and self.knee_phase == PHASE_INDEX["stf"]:
+        if stance != self.prosthetic and self.knee_phase == KneePhase.STF:
             # The intact heel struck before the prosthetic ankle reached push-off: late
             # stance starts now (recorded, so the stride's phase windows stay whole).
             self.ste_onset_s = time_s
-        self.knee_phase = PHASE_INDEX["stf"] if stance == self.prosthetic else PHASE_INDEX["ste"]
-        self.swing_state = 0
+        self.knee_phase = KneePhase.STF if stance == self.prosthetic else KneePhase.STE
+        self.swing_state = SwingState.FLEX
         self._loaded = False
         # The trailing intact foot is still loaded (pre-swing) until it first unloads; with no
         # cap (the shipped walker) there is nothing to watch.
@@ -398,7 +414,7 @@ class GaitController:
     # ---------------------------------------------------------------- update
     def update(
         self, time_s: float, qpos: list[float], qvel: list[float], sensor: list[float]
-    ) -> int:
+    ) -> TickEvent:
         """One 200 Hz controller tick.
 
         Args:
@@ -406,8 +422,8 @@ class GaitController:
             qpos, qvel, sensordata: the model's arrays (sequences of floats).
 
         Returns:
-            1 if the prosthetic foot struck the ground this tick (a stride boundary),
-            -1 if the walker has fallen, else 0.
+            ``TickEvent.STRIDE_END`` if the prosthetic foot struck the ground this tick (a
+            stride boundary), ``TickEvent.FELL`` if the walker has fallen, else ``NONE``.
         """
         g = self.gait
         pitch = qpos[self._root_pitch_q]
@@ -418,30 +434,33 @@ class GaitController:
             or pitch < -FALL_PITCH_BACKWARD_RAD
             or pitch != pitch
         ):
-            return -1  # (pitch != pitch: NaN)
+            return TickEvent.FELL  # (pitch != pitch: NaN)
         t = (time_s - self.step_start_s) / self.duration_factor
-        event = 0
+        event = TickEvent.NONE
 
         # Swing states: A -> B on time; B -> C on time once the swing knee has extended
         # (a user waits for a slow prosthetic knee before loading it, up to a limit).
         swing_state = self.swing_state
         t_swing = t * self._swing_clock
-        if swing_state == 0 and t_swing >= g.swing_flex_s:
-            swing_state = 1
+        if swing_state == SwingState.FLEX and t_swing >= g.swing_flex_s:
+            swing_state = SwingState.EXTEND
         if (
-            swing_state == 1
+            swing_state == SwingState.EXTEND
             and t_swing >= self._swing_ab_s
             and (qpos[self._sw_knee_q] < g.knee_extended_rad or t_swing >= self._swing_wait_s)
         ):
-            swing_state = 2
+            swing_state = SwingState.RETRACT
         self.swing_state = swing_state
         # Heel strike of the swing foot in state C ends the step.
-        if swing_state == 2 and sensor[self._touch_swing] > self.contact_threshold_n:
-            event = 1 if self._swing_is_prosthetic else 0
+        if (
+            swing_state == SwingState.RETRACT
+            and sensor[self._touch_swing] > self.contact_threshold_n
+        ):
+            event = TickEvent.STRIDE_END if self._swing_is_prosthetic else TickEvent.NONE
             self.reset_state(stance=self.swing, time_s=time_s)
             if self.knee is not None:
                 self._write_knee_gains()
-            swing_state = 0
+            swing_state = SwingState.FLEX
             t = 0.0
 
         ctrl = self.ctrl
@@ -449,12 +468,12 @@ class GaitController:
         balance = g.balance_cd * (com_x - sensor[self._ankle_stance]) + g.balance_cv * (
             sensor[self._com_vx] - self.speed_ref_m_s
         )
-        if swing_state == 0:
+        if swing_state == SwingState.FLEX:
             thigh_target = (
                 g.prosthetic_thigh_flex_rad if self._swing_is_prosthetic else g.thigh_flex_rad
             )
             knee_target = g.knee_swing_flex_rad
-        elif swing_state == 1:
+        elif swing_state == SwingState.EXTEND:
             thigh_target, knee_target = g.thigh_extend_rad, g.knee_swing_extend_rad
         else:
             thigh_target = (
@@ -469,7 +488,10 @@ class GaitController:
         )
         ctrl[self._act_swing_hip] = swing_hip_setpoint + self._swing_hip_kd_over_kp * pitch_rate
         if self._preswing:
-            if swing_state != 0 or sensor[self._touch_swing] < self.contact_threshold_n:
+            if (
+                swing_state != SwingState.FLEX
+                or sensor[self._touch_swing] < self.contact_threshold_n
+            ):
                 self._preswing = False
             elif abs(swing_hip_torque) > self._preswing_limit_nm:
                 # The capped torque, written as the servo's set-point: kp (u - q) - kd qdot.
@@ -523,29 +545,29 @@ class GaitController:
         # stf -> ste when the loaded prosthetic ankle dorsiflexes past push-off onset;
         # ste -> swf at toe-off (prosthetic leg in swing and unloaded);
         # swf -> swe at peak flexion (above 20 degrees the knee stops flexing).
-        if phase == 0:
+        if phase == KneePhase.STF:
             if (
                 qpos[self._prosthetic_ankle_q] <= STE_ONSET_DORSIFLEXION_RAD
                 or sensor[self._prosthetic_touch] < self.contact_threshold_n
             ):
                 return
-            self.knee_phase = 1
+            self.knee_phase = KneePhase.STE
             self.ste_onset_s = time_s
-        elif phase == 1:
+        elif phase == KneePhase.STE:
             if not (
                 self._swing_is_prosthetic
                 and sensor[self._prosthetic_touch] < self.contact_threshold_n
             ):
                 return
-            self.knee_phase = 2
+            self.knee_phase = KneePhase.SWF
             self.toe_off_s = time_s
-        elif phase == 2:
+        elif phase == KneePhase.SWF:
             if not (
                 qpos[self._prosthetic_knee_q] > PEAK_FLEXION_MIN_RAD
                 and qvel[self._prosthetic_knee_v] < SWE_ONSET_RATE_RAD_S
             ):
                 return
-            self.knee_phase = 3
+            self.knee_phase = KneePhase.SWE
             self.swe_onset_s = time_s
         else:
             return

@@ -36,6 +36,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
+from enum import IntEnum
 
 from kneestudy.gait.knee_bounds import (
     BOUNDS_REFERENCE_MASS_KG,
@@ -45,7 +46,15 @@ from kneestudy.gait.knee_bounds import (
 )
 
 PHASES: tuple[str, ...] = ("stf", "ste", "swf", "swe")
-PHASE_INDEX = {name: i for i, name in enumerate(PHASES)}
+
+
+class KneePhase(IntEnum):
+    """The prosthetic knee's phases in gait order; the value indexes :data:`PHASES`."""
+
+    STF = 0  #: stance flexion (loading response), from the prosthetic heel strike
+    STE = 1  #: stance extension (late stance), from push-off onset
+    SWF = 2  #: swing flexion, from toe-off
+    SWE = 3  #: swing extension, from peak swing flexion
 
 
 @dataclass(frozen=True, slots=True)

@@ -46,9 +46,10 @@ from kneestudy.gait.controller import (
     STE_ONSET_DORSIFLEXION_RAD,
     SWE_ONSET_RATE_RAD_S,
     GaitController,
+    SwingState,
 )
 from kneestudy.gait.model import SIDES
-from kneestudy.gait.prosthesis import PHASES
+from kneestudy.gait.prosthesis import PHASES, KneePhase
 
 __all__ = ["ENVIRONMENT_VARIABLE", "CompiledStride", "StrideLoopError", "loop_choice", "notice"]
 
@@ -418,7 +419,7 @@ class CompiledStride:
         if stance != ctl.stance:
             ctl.stance, ctl.swing = stance, SIDES[c.swing]
             ctl._set_roles()
-        ctl.knee_phase, ctl.swing_state = c.knee_phase, c.swing_state
+        ctl.knee_phase, ctl.swing_state = KneePhase(c.knee_phase), SwingState(c.swing_state)
         ctl._loaded, ctl._preswing = bool(c.loaded), bool(c.preswing)
         ctl.step_start_s = c.step_start_s
         ctl.ste_onset_s, ctl.toe_off_s, ctl.swe_onset_s = c.ste_onset_s, c.toe_off_s, c.swe_onset_s

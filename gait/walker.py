@@ -43,6 +43,7 @@ from kneestudy.gait.controller import (
     GaitController,
     GaitParameters,
     ScaledGait,
+    TickEvent,
 )
 from kneestudy.gait.cycle import CYCLE_POINTS
 from kneestudy.gait.days import day_speed_z
@@ -569,10 +570,10 @@ class Walker:
                 )
             )
             event = update(time_s, qpos, qvel, sensor)
-            if event == 1:
+            if event == TickEvent.STRIDE_END:
                 break
             # MuJoCo's reset of an unstable state sends time back: the cheap test per tick.
-            if event == -1 or time_s > deadline or time_s < start_time:
+            if event == TickEvent.FELL or time_s > deadline or time_s < start_time:
                 fell = True
                 diverged = any(warnings[warning].number for warning in INSTABILITY_WARNINGS)
                 break

@@ -11,8 +11,9 @@ import pytest
 
 from kneestudy.cohort import Subject
 from kneestudy.gait import Walker, stride_loop
+from kneestudy.gait.controller import SwingState, TickEvent
 from kneestudy.gait.perturbation import Perturbation
-from kneestudy.gait.prosthesis import PHASES, KneeImpedance
+from kneestudy.gait.prosthesis import PHASES, KneeImpedance, KneePhase
 
 BUILT = stride_loop._library_path() is not None
 
@@ -25,6 +26,14 @@ def _fresh_loader():
     yield
     stride_loop._load.cache_clear()
     stride_loop.notice.cache_clear()
+
+
+def test_the_states_the_c_loop_numbers_are_the_python_enums():
+    """gait/_stride.c uses the enums' values as plain ints."""
+    assert [phase.name.lower() for phase in KneePhase] == list(PHASES)
+    assert [phase.value for phase in KneePhase] == [0, 1, 2, 3]
+    assert [(s.name, s.value) for s in SwingState] == [("FLEX", 0), ("EXTEND", 1), ("RETRACT", 2)]
+    assert (TickEvent.FELL, TickEvent.NONE, TickEvent.STRIDE_END) == (-1, 0, 1)
 
 
 def _require_compiled() -> None:
