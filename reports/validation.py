@@ -39,7 +39,7 @@ from kneestudy.infra.knee_responses import RESPONSE_COLUMNS, RESPONSE_DIRECTIONS
 from kneestudy.reports import validation_figures
 from kneestudy.reports.populations import mean_t_interval
 from kneestudy.reports.render import Bullets, Heading, Paragraph
-from kneestudy.reports.results import AnalysisResult, Estimate
+from kneestudy.reports.results import AnalysisResult, Estimate, estimates_frame
 from kneestudy.reports.study import Study, read_table
 from kneestudy.reports.writer import ReportKind, ReportWriter
 
@@ -1158,13 +1158,16 @@ def section(
                 "predicts for that change; every row with its source: tables/knee_responses.csv",
             )
             writer.add(*response_blocks(responses, origin))
-    return [
+    results = [
         AnalysisResult(
             "Walker validation",
             _estimates(validation, sensitivity, knees),
             tables={"validation": validation},
         )
     ]
+    # The estimates as every kind's report tabulates them (the section shows its own tables).
+    writer.table(estimates_frame(results), "analyses", show=False)
+    return results
 
 
 def _responses(

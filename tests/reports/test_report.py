@@ -16,13 +16,18 @@ import pytest
 from matplotlib.image import imread
 
 from kneestudy.cli import main
+from kneestudy.infra import study_folder as contract
 from kneestudy.infra.errors import InputError
 from kneestudy.reports import write_report
 from kneestudy.reports.results import ESTIMATE_KEYS
 from tests.reports.conftest import swap_key
 from tests.reports.synthetic import write_study
 
-KINDS = ("blinded_crossover", "pretrained_vs_scratch", "step_budget", "representation_comparison")
+#: The generic checks run over every kind the study-folder contract knows.
+KINDS = contract.KINDS
+#: The kinds that compare conditions on the knee outcome and report falls by arm; a
+#: walker_validation study judges the walker instead (its falls are one of its measures).
+COMPARISONS = tuple(kind for kind in KINDS if kind != "walker_validation")
 CHROMIUM = Path("/usr/bin/chromium")
 _HEX = re.compile(r"[0-9a-f]{64}")
 
@@ -41,7 +46,9 @@ def test_every_output_exists(reports_written, kind):
         assert (folder / name).stat().st_size > 0
     pngs = sorted((folder / "figures").glob("*.png"))
     names = {p.stem for p in pngs}
-    assert {"consort", "knee_trajectory", "subject_outcomes"} <= names
+    assert "consort" in names
+    if kind in COMPARISONS:
+        assert {"knee_trajectory", "subject_outcomes"} <= names
     for png in pngs:
         image = imread(png)
         assert image.shape[0] > 100 and image.shape[1] > 100
@@ -92,7 +99,7 @@ def test_blinded_crossover_results_names_and_contrast(reports_written):
     assert "Poisson GEE" in safety["method"]
 
 
-@pytest.mark.parametrize("kind", KINDS)
+@pytest.mark.parametrize("kind", COMPARISONS)
 def test_every_report_analyses_falls(reports_written, kind):
     folder = reports_written[kind]
     rates = pd.read_csv(folder / "tables" / "adverse_events_rates.csv")
