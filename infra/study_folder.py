@@ -16,10 +16,12 @@ from __future__ import annotations
 import textwrap
 from collections.abc import Mapping
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import Literal
 
 __all__ = [
     "CONDITION_COLUMNS",
+    "CONTRACTS",
     "DISCONTINUATIONS",
     "DTYPES",
     "FILES",
@@ -29,6 +31,7 @@ __all__ = [
     "IDENTIFYING_COLUMNS",
     "JOBS_DIR",
     "KINDS",
+    "KIND_CONTRACTS",
     "KNEE_CURVES",
     "LEARNING_CURVES",
     "LOCK_FILE",
@@ -53,6 +56,7 @@ __all__ = [
     "TABLES",
     "TARGET",
     "Column",
+    "KindContract",
     "Table",
     "dtypes",
     "markdown",
@@ -103,29 +107,43 @@ def names(columns: tuple[Column, ...]) -> tuple[str, ...]:
     return tuple(column.name for column in columns)
 
 
+@dataclass(frozen=True, slots=True)
+class KindContract:
+    """What a study folder holds for one protocol kind, in one record.
+
+    Attributes:
+        kind: the protocol kind's name (``protocol.kind``).
+        condition: the ``sessions.csv`` column that names the condition compared.
+        identifying: the condition columns that identify a session in the per-stride and
+            per-iteration tables.
+        session_columns: the columns ``sessions.csv`` adds after the common ones, in file order.
+        stride_columns: the per-stride condition columns a kind adds after its identifying
+            ones (``strides.parquet`` only, typed where present).
+        sealed: its arm-revealing outputs are sealed (a blinded design).
+        tables: the tables only this kind writes (beyond every study's).
+    """
+
+    kind: str
+    condition: str
+    identifying: tuple[str, ...]
+    session_columns: tuple[Column, ...]
+    stride_columns: tuple[Column, ...] = ()
+    sealed: bool = False
+    tables: tuple[Table, ...] = ()
+
+
 def dtypes(columns: tuple[Column, ...]) -> dict[str, str]:
     """``{name: dtype}`` of the columns, in order."""
     return {column.name: column.dtype for column in columns}
 
 
 # --------------------------------------------------------------------------------- the files
-#: The protocol kinds a study folder may hold.
-KINDS: tuple[str, ...] = (
-    "blinded_crossover",
-    "pretrained_vs_scratch",
-    "step_budget",
-    "representation_comparison",
-    "tuner_comparison",
-    "walker_validation",
-)
 MANIFEST = "manifest.json"
 JOBS_DIR = "jobs"
 #: The run lock of a study folder (``protocols.storage.FolderLock``).
 LOCK_FILE = ".kneestudy.lock"
 #: The sealed folder of a blinded crossover.
 SEALED_DIR = "sealed"
-#: Kinds whose arm-revealing outputs are sealed.
-SEALED_KINDS = frozenset({"blinded_crossover"})
 #: The sealed files, by role, as the manifest's ``sealed`` names them.
 SEALED_FILES: Mapping[str, str] = {
     "key": f"{SEALED_DIR}/allocation_key.json",
@@ -148,25 +166,6 @@ FILES: Mapping[str, str] = {
 #: The open ``discontinuation_reason`` of a sealed study (some reasons come from one arm only).
 SEALED_REASON = "discontinued (reason sealed)"
 SEALED_NOT_WALKED = "not walked after an earlier discontinuation (reason sealed)"
-
-#: The ``sessions.csv`` column that names the condition compared, by kind.
-CONDITION_COLUMNS: Mapping[str, str] = {
-    "blinded_crossover": "arm_code",
-    "pretrained_vs_scratch": "init",
-    "step_budget": "budget_strides",
-    "representation_comparison": "representation",
-    "tuner_comparison": "tuner",
-    "walker_validation": "condition",
-}
-#: The condition columns that identify a session in the per-stride and per-iteration tables.
-IDENTIFYING_COLUMNS: Mapping[str, tuple[str, ...]] = {
-    "blinded_crossover": (),
-    "pretrained_vs_scratch": ("init",),
-    "step_budget": ("budget_strides",),
-    "representation_comparison": ("representation",),
-    "tuner_comparison": ("tuner",),
-    "walker_validation": ("condition",),
-}
 
 _SUBJECT_ID = Column("subject_id", "str", "the subject (`S001`, ...), as in `subjects.csv`")
 _SESSION = Column("session", "int", "1-based index of the session within the subject")
@@ -245,8 +244,8 @@ SESSIONS = Table(
     ),
 )
 
-#: The columns ``sessions.csv`` adds for each kind, in file order.
-SESSION_CONDITIONS: Mapping[str, tuple[Column, ...]] = {
+# The columns ``sessions.csv`` adds for each kind, in file order (into KIND_CONTRACTS below).
+_SESSION_COLUMNS: Mapping[str, tuple[Column, ...]] = {
     "blinded_crossover": (),
     "pretrained_vs_scratch": (
         Column("init", "str", "`pretrained` | `scratch`"),
@@ -348,9 +347,9 @@ SESSION_CONDITIONS: Mapping[str, tuple[Column, ...]] = {
     ),
 }
 
-#: The per-stride condition columns a kind adds after its identifying ones (``strides.parquet``
-#: only, typed where present).
-STRIDE_CONDITIONS: Mapping[str, tuple[Column, ...]] = {
+# The per-stride condition columns a kind adds after its identifying ones (``strides.parquet``
+# only, typed where present; into KIND_CONTRACTS below).
+_STRIDE_COLUMNS: Mapping[str, tuple[Column, ...]] = {
     "blinded_crossover": (),
     "pretrained_vs_scratch": (),
     "step_budget": (
@@ -726,6 +725,78 @@ TABLES: tuple[Table, ...] = (
 #: a study folder may hold outside ``sealed/`` (those of its kind that it has).
 OPEN_TABLES: tuple[str, ...] = tuple(
     dict.fromkeys(table.file for table in TABLES if table is not DISCONTINUATIONS)
+)
+
+# ------------------------------------------------------------------------------ the kinds
+#: One record per protocol kind a study folder may hold, in the order the contract lists them.
+KIND_CONTRACTS: tuple[KindContract, ...] = (
+    KindContract(
+        "blinded_crossover",
+        condition="arm_code",
+        identifying=(),
+        session_columns=_SESSION_COLUMNS["blinded_crossover"],
+        sealed=True,
+        tables=(POOLED_KNEE_CURVES, DISCONTINUATIONS),
+    ),
+    KindContract(
+        "pretrained_vs_scratch",
+        condition="init",
+        identifying=("init",),
+        session_columns=_SESSION_COLUMNS["pretrained_vs_scratch"],
+        tables=(PRETRAINING,),
+    ),
+    KindContract(
+        "step_budget",
+        condition="budget_strides",
+        identifying=("budget_strides",),
+        session_columns=_SESSION_COLUMNS["step_budget"],
+        stride_columns=_STRIDE_COLUMNS["step_budget"],
+    ),
+    KindContract(
+        "representation_comparison",
+        condition="representation",
+        identifying=("representation",),
+        session_columns=_SESSION_COLUMNS["representation_comparison"],
+    ),
+    KindContract(
+        "tuner_comparison",
+        condition="tuner",
+        identifying=("tuner",),
+        session_columns=_SESSION_COLUMNS["tuner_comparison"],
+        stride_columns=_STRIDE_COLUMNS["tuner_comparison"],
+    ),
+    KindContract(
+        "walker_validation",
+        condition="condition",
+        identifying=("condition",),
+        session_columns=_SESSION_COLUMNS["walker_validation"],
+        tables=(GAIT_FEATURES, GAIT_CURVES, REFERENCE_RANGES),
+    ),
+)
+#: The records by kind.
+CONTRACTS: Mapping[str, KindContract] = MappingProxyType(
+    {contract.kind: contract for contract in KIND_CONTRACTS}
+)
+#: The protocol kinds a study folder may hold.
+KINDS: tuple[str, ...] = tuple(CONTRACTS)
+#: Kinds whose arm-revealing outputs are sealed.
+SEALED_KINDS = frozenset(contract.kind for contract in KIND_CONTRACTS if contract.sealed)
+#: The ``sessions.csv`` column that names the condition compared, by kind.
+CONDITION_COLUMNS: Mapping[str, str] = MappingProxyType(
+    {contract.kind: contract.condition for contract in KIND_CONTRACTS}
+)
+#: The condition columns that identify a session in the per-stride and per-iteration tables.
+IDENTIFYING_COLUMNS: Mapping[str, tuple[str, ...]] = MappingProxyType(
+    {contract.kind: contract.identifying for contract in KIND_CONTRACTS}
+)
+#: The columns ``sessions.csv`` adds for each kind, in file order.
+SESSION_CONDITIONS: Mapping[str, tuple[Column, ...]] = MappingProxyType(
+    {contract.kind: contract.session_columns for contract in KIND_CONTRACTS}
+)
+#: The per-stride condition columns a kind adds after its identifying ones (``strides.parquet``
+#: only, typed where present).
+STRIDE_CONDITIONS: Mapping[str, tuple[Column, ...]] = MappingProxyType(
+    {contract.kind: contract.stride_columns for contract in KIND_CONTRACTS}
 )
 
 

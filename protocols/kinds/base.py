@@ -199,20 +199,25 @@ class ProtocolKind:
     check_tuner: Callable[[type, Any, StudyProtocol, Fail], None] = any_tuner
 
     @property
+    def contract(self) -> contract.KindContract:
+        """Its record in the study-folder contract (columns, sealing, its own tables)."""
+        return contract.CONTRACTS[self.name]
+
+    @property
     def sealed(self) -> bool:
-        """Whether its arm-revealing outputs go to ``sealed/`` (the contract's sealed kinds)."""
-        return self.name in contract.SEALED_KINDS
+        """Whether its arm-revealing outputs go to ``sealed/`` (its contract says)."""
+        return self.contract.sealed
 
     @property
     def session_conditions(self) -> tuple[contract.Column, ...]:
-        """The columns ``sessions.csv`` adds for it (the contract's, in file order)."""
-        return contract.SESSION_CONDITIONS[self.name]
+        """The columns ``sessions.csv`` adds for it (its contract's, in file order)."""
+        return self.contract.session_columns
 
     @property
     def identifying(self) -> tuple[str, ...]:
         """Its condition columns that identify a session in the per-stride and per-iteration
-        tables (the contract's)."""
-        return contract.IDENTIFYING_COLUMNS[self.name]
+        tables (its contract's)."""
+        return self.contract.identifying
 
     @property
     def stride_conditions(self) -> tuple[contract.Column, ...]:
@@ -221,7 +226,7 @@ class ProtocolKind:
         typed = {column.name: column for column in self.session_conditions}
         return (
             *(typed[name] for name in self.identifying),
-            *contract.STRIDE_CONDITIONS[self.name],
+            *self.contract.stride_columns,
         )
 
 

@@ -30,9 +30,16 @@ def test_each_kind_is_its_own_module_and_takes_its_columns_from_the_contract(nam
     assert module.KIND is kind and kind.name == name
     hints = typing.get_type_hints(kind.schema)
     assert typing.get_args(hints["kind"]) == (name,)
+    assert kind.contract is contract.CONTRACTS[name]
     assert kind.sealed == (name in contract.SEALED_KINDS)
     assert kind.session_conditions == contract.SESSION_CONDITIONS[name]
     assert kind.identifying == contract.IDENTIFYING_COLUMNS[name]
+    # The tables a kind's jobs write are the open ones its contract record names.
+    own = {table.file for table in kind.contract.tables if not table.file.startswith("sealed/")}
+    pooled = {contract.POOLED_KNEE_CURVES.file}  # the runner pools it, not a job's table
+    assert {extra.table.file for extra in kind.extra_tables} == own - pooled
+    assert set(kind.contract.tables) <= set(contract.TABLES)
+    assert kind.contract.condition == contract.CONDITION_COLUMNS[name]
     names = contract.names(kind.stride_conditions)
     assert names[: len(kind.identifying)] == kind.identifying
     for function_name, function in kind.jobs.items():
