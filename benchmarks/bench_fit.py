@@ -143,6 +143,7 @@ def main() -> None:
                         )
                     )
                     fits.append(seconds)
+                    fitted = model.weights_.copy()
                     seconds, expected = cpu_s(
                         lambda m=model, d=data, w=weights: reference_fit(m, d, w)
                     )
@@ -151,17 +152,7 @@ def main() -> None:
                         lambda m=model, s=states, w=window: [m.greedy(x, within=w) for x in s]
                     )
                     greedy.append(seconds / len(states))
-                    model.weights_ = weights.copy()
-                    model.fit(
-                        *(data[key] for key in DATA_KEYS[:4]),
-                        terminal=data["terminal"],
-                        n_iter=50,
-                        learning_rate=0.7,
-                        momentum=0.9,
-                        warm_start=True,
-                        moments=moments,
-                    )
-                    gap = np.max(np.abs(model.weights_ - expected)) / np.max(np.abs(expected))
+                    gap = np.max(np.abs(fitted - expected)) / np.max(np.abs(expected))
                 fit_s, ref_s = statistics.median(fits), statistics.median(references)
                 greedy_s = statistics.median(greedy)
                 share = (fit_s + batch * greedy_s) / (batch * stride_s)

@@ -17,7 +17,7 @@ import textwrap
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Literal
+from typing import Any, Literal
 
 __all__ = [
     "CONDITION_COLUMNS",
@@ -781,23 +781,22 @@ CONTRACTS: Mapping[str, KindContract] = MappingProxyType(
 KINDS: tuple[str, ...] = tuple(CONTRACTS)
 #: Kinds whose arm-revealing outputs are sealed.
 SEALED_KINDS = frozenset(contract.kind for contract in KIND_CONTRACTS if contract.sealed)
+
+
+def _by_kind(field: str) -> Mapping[str, Any]:
+    """One field of every kind's record, by kind (read-only)."""
+    return MappingProxyType({c.kind: getattr(c, field) for c in KIND_CONTRACTS})
+
+
 #: The ``sessions.csv`` column that names the condition compared, by kind.
-CONDITION_COLUMNS: Mapping[str, str] = MappingProxyType(
-    {contract.kind: contract.condition for contract in KIND_CONTRACTS}
-)
+CONDITION_COLUMNS: Mapping[str, str] = _by_kind("condition")
 #: The condition columns that identify a session in the per-stride and per-iteration tables.
-IDENTIFYING_COLUMNS: Mapping[str, tuple[str, ...]] = MappingProxyType(
-    {contract.kind: contract.identifying for contract in KIND_CONTRACTS}
-)
+IDENTIFYING_COLUMNS: Mapping[str, tuple[str, ...]] = _by_kind("identifying")
 #: The columns ``sessions.csv`` adds for each kind, in file order.
-SESSION_CONDITIONS: Mapping[str, tuple[Column, ...]] = MappingProxyType(
-    {contract.kind: contract.session_columns for contract in KIND_CONTRACTS}
-)
+SESSION_CONDITIONS: Mapping[str, tuple[Column, ...]] = _by_kind("session_columns")
 #: The per-stride condition columns a kind adds after its identifying ones (``strides.parquet``
 #: only, typed where present).
-STRIDE_CONDITIONS: Mapping[str, tuple[Column, ...]] = MappingProxyType(
-    {contract.kind: contract.stride_columns for contract in KIND_CONTRACTS}
-)
+STRIDE_CONDITIONS: Mapping[str, tuple[Column, ...]] = _by_kind("stride_columns")
 
 
 # ------------------------------------------------------------------------------ the document
