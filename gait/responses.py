@@ -9,7 +9,7 @@ move when one phase's stiffness, equilibrium or damping increases, and on what `
 ``tau = -K (theta - theta_e) - B theta_dot``; the ``source`` starts ``mechanics:`` and gives the
 reasoning, never a citation presented as a finding). The ``walker_validation`` report compares
 each row with the change the walker shows between a phase's soft and stiff knee corner
-(``reports.validation``); ``gait/data/README.md`` says how the table was set.
+(``reports.kinds.walker_validation``); ``gait/data/README.md`` says how the table was set.
 """
 
 from __future__ import annotations

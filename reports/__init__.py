@@ -9,8 +9,10 @@ It first checks every open table against the SHA-256 the manifest's ``open_sha25
 refuses a modified folder; ``accept_modified=True`` reports it anyway, opening the report with
 the tables that differ and listing them in ``results.json`` (``"modified_tables": [...]``).
 
-Modules: :mod:`~reports.study` (loading), :mod:`~reports.crossover`, :mod:`~reports.survival`,
-:mod:`~reports.budget`, :mod:`~reports.representation` (analyses per protocol kind, each with
+Modules: :mod:`~reports.study` (loading), :mod:`~reports.kinds.blinded_crossover`,
+:mod:`~reports.kinds.pretrained_vs_scratch`, :mod:`~reports.kinds.step_budget`,
+:mod:`~reports.kinds.representation_comparison` and the rest of :mod:`~reports.kinds` (analyses
+per protocol kind, each with
 its report section, registered in :mod:`~reports.kinds`), :mod:`~reports.writer` (the report
 writer and the interface of a kind's section), :mod:`~reports.consort`,
 :mod:`~reports.baseline`, :mod:`~reports.safety` (every study),

@@ -298,8 +298,9 @@ def plot_convergence(
     """Kaplan–Meier curves of the fraction not yet converged against strides, per group.
 
     Args:
-        km_curves: table ``km_curves`` of :func:`reports.survival.convergence` (or of
-            :func:`reports.tuners.convergence`, ``group="tuner"``).
+        km_curves: table ``km_curves`` of
+            :func:`reports.kinds.pretrained_vs_scratch.convergence` (or of
+            :func:`reports.kinds.tuner_comparison.convergence`, ``group="tuner"``).
         group: the column naming each curve's group.
         ax: where to draw (a new figure if ``None``).
     """
@@ -334,7 +335,7 @@ def plot_tuner_ranking(ranking: pd.DataFrame, *, ax: Axes | None = None) -> Axes
     """Mean final knee RMSE per tuner with its 95% CI, best at the top.
 
     Args:
-        ranking: table ``tuner_ranking`` of :func:`reports.tuners.ranking`.
+        ranking: table ``tuner_ranking`` of :func:`reports.kinds.tuner_comparison.ranking`.
         ax: where to draw (a new figure if ``None``).
     """
     ax = ax or new_axes(height_in=1.0 + 0.45 * len(ranking))
@@ -359,7 +360,7 @@ def plot_tuner_learning_curves(
     """Each tuner's batch-mean knee RMSE against learning strides: median and IQR band.
 
     Args:
-        curves: :func:`reports.tuners.learning_curves` output.
+        curves: :func:`reports.kinds.tuner_comparison.learning_curves` output.
         tuners: the tuners, in legend order.
         ax: where to draw (a new figure if ``None``).
     """
@@ -393,7 +394,7 @@ def plot_budget_response(
     """Improvement over the naive controller against budget: means, CIs and plateau fit.
 
     Args:
-        budget_means: table ``budget_means`` of :func:`reports.budget.plateau_fit`.
+        budget_means: table ``budget_means`` of :func:`reports.kinds.step_budget.plateau_fit`.
         fitted: table ``plateau_fit`` (``delta_max_deg``, ``tau_strides``).
         ax: where to draw (a new figure if ``None``).
     """
@@ -430,7 +431,7 @@ def plot_be_curves(be_curves: pd.DataFrame, *, ax: Axes | None = None) -> Axes:
     """Normalised Bellman error per iteration and representation: mean ± 95% band.
 
     Args:
-        be_curves: :func:`reports.representation.be_curves` output.
+        be_curves: :func:`reports.kinds.representation_comparison.be_curves` output.
         ax: where to draw (a new figure if ``None``).
     """
     ax = ax or new_axes()

@@ -2,11 +2,12 @@
 
 A finished blinded crossover is the pilot. Its complete subjects give one difference each,
 ``d = mean under treatment - mean under reference``, with their group of the primary
-(:func:`reports.crossover.primary_groups`: one group where the pilot's sequences balance every
+(:func:`reports.kinds.blinded_crossover.primary_groups`: one group where the pilot's sequences
+balance every
 period, else the sequences); from them the pilot estimates each group's mean difference ``m_s``,
 the effect ``theta`` (the mean of the ``m_s``, the primary's estimate) and the pooled
 within-group SD ``sigma`` of the differences (``n_pilot - S`` df;
-:func:`reports.crossover.within_sequence_sd`).
+:func:`reports.kinds.blinded_crossover.within_sequence_sd`).
 
 Each replicate is a new study of ``n`` *new* subjects (a parametric bootstrap): they are
 allocated to the pilot's sequences in turn, and subject ``j`` in sequence ``s`` has the
@@ -22,7 +23,8 @@ them, so the resamples vary less than a population would (with four near-identic
 hardly at all) and a true null is rejected far too often (14-16% at nominal 5% on the
 quickstart, whatever ``n``). New subjects drawn with the pilot's estimated spread do not
 depend on how many distinct subjects the pilot had: for the primary (the sequence-adjusted
-t-test, :func:`reports.crossover.sequence_adjusted_t`) the simulated size is ``alpha`` by
+t-test, :func:`reports.kinds.blinded_crossover.sequence_adjusted_t`) the simulated size is
+``alpha`` by
 construction and the power is the noncentral t's, which ``analytic_power`` states beside each
 point. What the simulation cannot remove is that ``sigma`` from a small pilot is itself
 uncertain: each point also gives the analytic power with the SD at its one-sided 80% upper
@@ -46,8 +48,8 @@ import pandas as pd
 import scipy.stats
 from statsmodels.stats.proportion import proportion_confint
 
-from kneestudy.reports import crossover
-from kneestudy.reports.crossover import (
+from kneestudy.reports.kinds import blinded_crossover as crossover
+from kneestudy.reports.kinds.blinded_crossover import (
     balanced_counts,
     paired_t_power,
     sequence_adjusted_t,

@@ -1,5 +1,5 @@
 """The figure of ``kneestudy power``: simulated power per number of subjects over the analytic
-curve. Its own module because it reads :mod:`reports.crossover`'s target power, and
+curve. Its own module because it reads :mod:`reports.kinds.blinded_crossover`'s target power, and
 :mod:`reports.figures` is imported by the analyses, not the other way round."""
 
 from __future__ import annotations
@@ -7,8 +7,8 @@ from __future__ import annotations
 import numpy as np
 from matplotlib.axes import Axes
 
-from kneestudy.reports.crossover import TARGET_POWER
 from kneestudy.reports.figures import ARM_COLOURS, new_axes
+from kneestudy.reports.kinds.blinded_crossover import TARGET_POWER
 from kneestudy.reports.power import PowerCurve
 
 

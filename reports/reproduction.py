@@ -22,6 +22,8 @@ from matplotlib.figure import Figure
 
 from kneestudy.infra.errors import InputError
 from kneestudy.reports import figures
+from kneestudy.reports.kinds.representation_comparison import PROTOCOL as REPRESENTATION_KIND
+from kneestudy.reports.kinds.tuner_comparison import PROTOCOL as TUNER_KIND
 from kneestudy.reports.render import (
     Block,
     Bullets,
@@ -32,13 +34,12 @@ from kneestudy.reports.render import (
     cell,
     to_markdown,
 )
-from kneestudy.reports.representation import PROTOCOL as REPRESENTATION_KIND
-from kneestudy.reports.tuners import PROTOCOL as TUNER_KIND
 
 #: The paper's Table II (swing extension, one simulated subject): representation →
 #: (ΔBE % by its eq. 18, iterations to convergence).
 PAPER_TABLE_II: dict[str, tuple[float, int]] = {"fourier": (15.70, 40), "time": (6.16, 30)}
-#: Table II's measures as ``reports.representation`` labels them → the page's column.
+#: Table II's measures as ``reports.kinds.representation_comparison`` labels them → the page's
+#: column.
 _TABLE_II_COLUMNS = {
     "ΔBE vs no control, held out": "ΔBE held out (%)",
     "ΔBE (eq. 18 as printed)": "ΔBE eq. 18 (%)",

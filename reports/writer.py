@@ -1,7 +1,8 @@
 """The report's writer and the interface of a protocol kind's section of it.
 
 :class:`ReportWriter` collects the report's blocks while it writes figures and tables into the
-report folder. Each protocol kind's analysis module (``reports/crossover.py``, ...) gives the
+report folder. Each protocol kind's analysis module (``reports/kinds/blinded_crossover.py``, ...)
+gives the
 report one :class:`ReportKind`: the kind's title, its pre-specified analysis plan and the
 function that adds its results section; :mod:`reports.kinds` registers them by name.
 """

@@ -148,7 +148,7 @@ def run(args: argparse.Namespace) -> int:
     from kneestudy.progress import ProgressDisplay
     from kneestudy.reports import figures, power_figures
     from kneestudy.reports.blinding import ARMS, CODES, LOG_FILE, check_open, read_allocation_key
-    from kneestudy.reports.crossover import DEFAULT_MCID_DEG
+    from kneestudy.reports.kinds.blinded_crossover import DEFAULT_MCID_DEG
     from kneestudy.reports.populations import outcome_sessions
     from kneestudy.reports.power import simulate_power
     from kneestudy.reports.report import REPORT_FOLDER

@@ -10,7 +10,7 @@ differences between conditions are not noise between draws). Each stride's gait 
 (``gait.stride_features``) go to ``gait_features.csv``, each session's mean curves to
 ``gait_curves.csv``, and the reference ranges the cohort is judged by (``gait.references``) to
 ``reference_ranges.csv``. Validation (does the cohort match people) reads the nominal
-condition against those ranges; the report is ``reports/validation.py``.
+condition against those ranges; the report is ``reports/kinds/walker_validation.py``.
 
 Before anything runs, the protocol states its credibility plan (ASME V&V 40): the block
 ``credibility`` (context of use, question of interest, model influence, decision consequence and

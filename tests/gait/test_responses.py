@@ -16,7 +16,7 @@ from kneestudy.gait.responses import (
     knee_response_directions,
 )
 from kneestudy.gait.stride_features import FEATURE_NAMES
-from kneestudy.reports import validation
+from kneestudy.reports.kinds import walker_validation as validation
 
 
 def test_every_shipped_direction_names_a_phase_parameter_feature_and_basis():

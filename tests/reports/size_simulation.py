@@ -23,7 +23,9 @@ import pandas as pd
 import scipy.stats
 from statsmodels.stats.proportion import proportion_confint
 
-from kneestudy.reports import budget, crossover, tuners
+from kneestudy.reports.kinds import blinded_crossover as crossover
+from kneestudy.reports.kinds import step_budget as budget
+from kneestudy.reports.kinds import tuner_comparison as tuners
 from kneestudy.reports.populations import OUTCOME
 
 ALPHA = 0.05
@@ -151,7 +153,8 @@ def budget_null(
 
 
 def crossover_primary_p(frame: pd.DataFrame) -> np.ndarray:
-    """The primary's p-value (:func:`reports.crossover.arm_effect`) of every study, ``(reps,)``."""
+    """The primary's p-value (:func:`reports.kinds.blinded_crossover.arm_effect`) of every study,
+    ``(reps,)``."""
     reps = int(frame["rep"].max()) + 1
     table = crossover.paired_differences(frame, reference="A", treatment="B")
     table = table.sort_values("subject_id", kind="stable")
@@ -179,7 +182,8 @@ def tuner_primary_p(frame: pd.DataFrame) -> np.ndarray:
 
 
 def budget_primary_p(frame: pd.DataFrame) -> np.ndarray:
-    """The two-stage primary's p (:func:`reports.budget.log2_budget_two_stage`), ``(reps,)``."""
+    """The two-stage primary's p (:func:`reports.kinds.step_budget.log2_budget_two_stage`),
+    ``(reps,)``."""
     reps = int(frame["rep"].max()) + 1
     slopes = budget.subject_slopes(frame).sort_values("subject_id", kind="stable")
     values = slopes["slope_deg_per_doubling"].to_numpy(float).reshape(reps, -1)
@@ -198,7 +202,8 @@ def _each(frame: pd.DataFrame):
 
 
 def crossover_mixedlm_p(frame: pd.DataFrame) -> np.ndarray:
-    """The mixed model's Wald p (:func:`reports.crossover.arm_effect_mixedlm`) per study."""
+    """The mixed model's Wald p (:func:`reports.kinds.blinded_crossover.arm_effect_mixedlm`) per
+    study."""
     return np.array(
         [
             crossover.arm_effect_mixedlm(study, reference="A", treatment="B").estimates[0].p_value
@@ -208,7 +213,8 @@ def crossover_mixedlm_p(frame: pd.DataFrame) -> np.ndarray:
 
 
 def tuner_mixedlm_min_holm_p(frame: pd.DataFrame) -> np.ndarray:
-    """The smallest Holm-adjusted Wald p of :func:`reports.tuners.tuner_mixedlm` per study."""
+    """The smallest Holm-adjusted Wald p of :func:`reports.kinds.tuner_comparison.tuner_mixedlm`
+    per study."""
     out = []
     for study in _each(frame):
         p = [e.p_value for e in tuners.tuner_mixedlm(study, TUNERS[0]).estimates]
@@ -217,7 +223,8 @@ def tuner_mixedlm_min_holm_p(frame: pd.DataFrame) -> np.ndarray:
 
 
 def budget_mixedlm_p(frame: pd.DataFrame) -> np.ndarray:
-    """The mixed model's Wald p (:func:`reports.budget.log2_budget_mixedlm`) per study."""
+    """The mixed model's Wald p (:func:`reports.kinds.step_budget.log2_budget_mixedlm`) per
+    study."""
     return np.array(
         [budget.log2_budget_mixedlm(study).estimates[0].p_value for study in _each(frame)]
     )

@@ -10,7 +10,7 @@ import scipy.stats
 import statsmodels.api as sm
 from statsmodels.stats.multitest import multipletests
 
-from kneestudy.reports import budget
+from kneestudy.reports.kinds import step_budget as budget
 from kneestudy.reports.populations import outcome_sessions
 from kneestudy.reports.study import load_study
 from tests.reports.conftest import read_sessions

@@ -15,7 +15,7 @@ import statsmodels.api as sm
 from statsmodels.stats.power import TTestPower
 
 from kneestudy.infra.crossover import period_balanced
-from kneestudy.reports import crossover
+from kneestudy.reports.kinds import blinded_crossover as crossover
 from kneestudy.reports.populations import outcome_sessions
 from kneestudy.reports.study import load_study
 from tests.reports.conftest import read_sessions

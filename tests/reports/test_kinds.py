@@ -1,4 +1,4 @@
-"""The registry of the reports of each protocol kind (reports/kinds.py): one analysis module per
+"""The registry of the reports of each protocol kind (reports/kinds/): one analysis module per
 kind, nothing kind-specific in the rest of reports/."""
 
 from __future__ import annotations

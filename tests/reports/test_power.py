@@ -12,8 +12,8 @@ import pytest
 from statsmodels.stats.power import TTestPower
 
 from kneestudy.cli import main
-from kneestudy.reports import crossover
-from kneestudy.reports.crossover import paired_t_power, sequence_t_power
+from kneestudy.reports.kinds import blinded_crossover as crossover
+from kneestudy.reports.kinds.blinded_crossover import paired_t_power, sequence_t_power
 from kneestudy.reports.power import simulate_power
 from tests.reports.synthetic import write_study
 
@@ -77,7 +77,8 @@ def test_simulated_power_recovers_the_analytic_power_of_the_primary():
 
 
 def test_a_replicate_is_the_primary_analysis_of_its_new_subjects():
-    from kneestudy.reports import crossover, power
+    from kneestudy.reports import power
+    from kneestudy.reports.kinds import blinded_crossover as crossover
 
     z = np.random.default_rng(8).standard_normal((3, 7))
     offsets = np.array([0.4, -0.4])

@@ -7,7 +7,7 @@ import pandas as pd
 import pytest
 import scipy.stats
 
-from kneestudy.reports import representation
+from kneestudy.reports.kinds import representation_comparison as representation
 from kneestudy.reports.populations import outcome_sessions
 from kneestudy.reports.study import load_study
 from tests.reports.conftest import read_sessions

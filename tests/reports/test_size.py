@@ -17,7 +17,9 @@ import pandas as pd
 import pytest
 from statsmodels.stats.multitest import multipletests
 
-from kneestudy.reports import budget, crossover, tuners
+from kneestudy.reports.kinds import blinded_crossover as crossover
+from kneestudy.reports.kinds import step_budget as budget
+from kneestudy.reports.kinds import tuner_comparison as tuners
 from tests.reports import size_simulation as sim
 
 #: Studies per number of subjects: Monte-Carlo SE 0.004 at a rate of 0.05.

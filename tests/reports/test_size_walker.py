@@ -11,12 +11,15 @@ measurement noise (not the normal model of ``tests/reports/test_size.py``):
 * crossover (``A``/``B`` both the naive knee): each study's subjects get the shipped
   ``random_balanced`` sequences (:func:`protocols.kinds.blinded_crossover.crossover_sequences`),
   their four sessions are labelled by them, and the primary is the report's
-  (:func:`reports.crossover.paired_differences`, :func:`~reports.crossover.primary_groups`,
-  :func:`~reports.crossover.sequence_adjusted_t`, as in :func:`~reports.crossover.arm_effect`);
+  (:func:`reports.kinds.blinded_crossover.paired_differences`,
+  :func:`~reports.kinds.blinded_crossover.primary_groups`,
+  :func:`~reports.kinds.blinded_crossover.sequence_adjusted_t`, as in
+  :func:`~reports.kinds.blinded_crossover.arm_effect`);
 * tuner comparison (A/A/A): three of each subject's four sessions, chosen and ordered at random
   per subject, are the reference ``naive`` and two "tuners" ``t1``, ``t2``; the primary is the
   report's paired t-tests against the reference, Holm-adjusted
-  (:func:`reports.tuners.paired_contrasts`), and the family rejects when some adjusted p < 0.05.
+  (:func:`reports.kinds.tuner_comparison.paired_contrasts`), and the family rejects when some
+  adjusted p < 0.05.
 
 At 4, 8 and 16 subjects each rejects at most 5% + 2 Monte-Carlo SEs of :data:`REPS` studies.
 The studies reuse the same 32 subjects, so they are not independent: their rejection rate is a
@@ -40,7 +43,8 @@ from kneestudy import cohort, gait
 from kneestudy.gait import metrics, targets
 from kneestudy.protocols.kinds.blinded_crossover import crossover_sequences
 from kneestudy.protocols.outcomes import window_mean
-from kneestudy.reports import crossover, tuners
+from kneestudy.reports.kinds import blinded_crossover as crossover
+from kneestudy.reports.kinds import tuner_comparison as tuners
 from kneestudy.reports.populations import OUTCOME
 
 pytestmark = pytest.mark.slow
@@ -130,7 +134,8 @@ def crossover_null(pool: Pool, n: int, reps: int, rng: np.random.Generator) -> p
 
 
 def crossover_primary_p(frame: pd.DataFrame) -> np.ndarray:
-    """Each study's primary p (:func:`reports.crossover.arm_effect`'s computation), ``(reps,)``."""
+    """Each study's primary p (:func:`reports.kinds.blinded_crossover.arm_effect`'s computation),
+    ``(reps,)``."""
     table = crossover.paired_differences(frame, reference="A", treatment="B")
     table = table.sort_values("subject_id", kind="stable")
     reps = int(frame["rep"].max()) + 1
@@ -165,7 +170,7 @@ def tuner_null(pool: Pool, n: int, reps: int, rng: np.random.Generator) -> pd.Da
 
 def tuner_primary_p(frame: pd.DataFrame) -> np.ndarray:
     """Each study's unadjusted paired-t p of ``t1``, ``t2`` against ``naive``, ``(reps, 2)``
-    (:func:`reports.tuners.paired_contrasts` before its Holm step)."""
+    (:func:`reports.kinds.tuner_comparison.paired_contrasts` before its Holm step)."""
     wide = frame.pivot_table(index=["rep", "subject_id"], columns="tuner", values=OUTCOME)
     reps = int(frame["rep"].max()) + 1
     reference, *others = TUNERS

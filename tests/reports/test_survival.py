@@ -7,7 +7,7 @@ import pytest
 import scipy.stats
 from statsmodels.duration.survfunc import SurvfuncRight, survdiff
 
-from kneestudy.reports import survival
+from kneestudy.reports.kinds import pretrained_vs_scratch as survival
 from kneestudy.reports.populations import outcome_sessions
 from kneestudy.reports.study import load_study
 from tests.reports.conftest import read_sessions

@@ -14,7 +14,7 @@ import scipy.stats
 import statsmodels.formula.api as smf
 from statsmodels.stats.multitest import multipletests
 
-from kneestudy.reports import tuners
+from kneestudy.reports.kinds import tuner_comparison as tuners
 from kneestudy.reports.populations import outcome_sessions
 from kneestudy.reports.study import load_study
 from tests.reports.synthetic import TUNER_EFFECTS_DEG

@@ -1,4 +1,5 @@
-"""reports.validation: the validation table, the convergence order and the sensitivity signs
+"""reports.kinds.walker_validation: the validation table, the convergence order and the sensitivity
+signs
 are what the synthetic walker-validation folder was built to give."""
 
 from __future__ import annotations
@@ -10,9 +11,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from kneestudy.reports import validation_figures
-from kneestudy.reports.study import load_study
-from kneestudy.reports.validation import (
+from kneestudy.reports.kinds import walker_validation_figures as validation_figures
+from kneestudy.reports.kinds.walker_validation import (
     ACCEPTANCE_RULES,
     FALL_RATE,
     KNEE_RMSE,
@@ -35,6 +35,7 @@ from kneestudy.reports.validation import (
     validation_table,
     verification_table,
 )
+from kneestudy.reports.study import load_study
 from tests.reports.synthetic import (
     VALIDATION_ACCEPTANCE,
     VALIDATION_BASE,
@@ -693,7 +694,7 @@ def test_the_shipped_directions_are_found_without_importing_the_simulation_layer
     import sys
 
     code = (
-        "import sys; from kneestudy.reports.validation import "
+        "import sys; from kneestudy.reports.kinds.walker_validation import "
         "shipped_response_directions_path as f, read_response_directions as r; t = r(f()); "
         "print(len(t), sorted({m for m in sys.modules} & {'kneestudy.gait', 'mujoco'}))"
     )

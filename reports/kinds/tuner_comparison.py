@@ -42,6 +42,7 @@ import statsmodels.formula.api as smf
 from statsmodels.stats.multitest import multipletests
 
 from kneestudy.reports import figures
+from kneestudy.reports.kinds.pretrained_vs_scratch import KM_MEDIAN_METHOD, km_median, km_table
 from kneestudy.reports.mixed import fit_problems, problem_note
 from kneestudy.reports.populations import OUTCOME, mean_t_interval
 from kneestudy.reports.render import Heading, Paragraph
@@ -54,7 +55,6 @@ from kneestudy.reports.results import (
 )
 from kneestudy.reports.safety import fall_rate_ratio
 from kneestudy.reports.study import Study
-from kneestudy.reports.survival import KM_MEDIAN_METHOD, km_median, km_table
 from kneestudy.reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
 
 PROTOCOL = "tuner_comparison"

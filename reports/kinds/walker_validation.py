@@ -36,7 +36,7 @@ import pandas as pd
 
 from kneestudy.infra import study_folder as contract
 from kneestudy.infra.knee_responses import RESPONSE_COLUMNS, RESPONSE_DIRECTIONS_FILE
-from kneestudy.reports import validation_figures
+from kneestudy.reports.kinds import walker_validation_figures as validation_figures
 from kneestudy.reports.populations import mean_t_interval
 from kneestudy.reports.render import Bullets, Heading, Paragraph
 from kneestudy.reports.results import AnalysisResult, Estimate, estimates_frame

@@ -114,7 +114,7 @@ def plot_tornado(sensitivity: pd.DataFrame, measures: Sequence[str]) -> Axes:
     """One panel per measure: each perturbation's change (mean, 95% CI), largest first.
 
     Args:
-        sensitivity: :func:`reports.validation.sensitivity_table` output.
+        sensitivity: :func:`reports.kinds.walker_validation.sensitivity_table` output.
         measures: the measures drawn, one panel each.
     """
     fig = Figure(
