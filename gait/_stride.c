@@ -13,9 +13,11 @@
  * longjmps back) and returned as a message, which the Python side raises.
  */
 #include <math.h>
+#include <pthread.h>
 #include <setjmp.h>
 #include <stddef.h>
 #include <stdio.h>
+#include <stdlib.h>
 #include <string.h>
 
 #include <mujoco/mujoco.h>
@@ -70,12 +72,44 @@ typedef struct {
   char error[512];
 } ks_stride;
 
-static jmp_buf ks_jump;
-static char ks_message[512];
+/* Each thread walking a compiled stride has its own way back; the process-wide mju_user_error
+ * is set by the first thread to enter and restored by the last to leave. */
+static _Thread_local jmp_buf ks_jump;
+static _Thread_local int ks_inside;
+static _Thread_local char ks_message[512];
+static pthread_mutex_t ks_lock = PTHREAD_MUTEX_INITIALIZER;
+static int ks_active;
+static ks_error_fn ks_previous;
 
 static void ks_on_error(const char* message) {
-  snprintf(ks_message, sizeof ks_message, "%s", message);
-  longjmp(ks_jump, 1);
+  if (ks_inside) {
+    snprintf(ks_message, sizeof ks_message, "%s", message);
+    longjmp(ks_jump, 1);
+  }
+  /* Another thread's MuJoCo call, outside any compiled stride: as the handler before ours. */
+  if (ks_previous) {
+    ks_previous(message);
+  } else {
+    fprintf(stderr, "MuJoCo error: %s\n", message);
+    abort();
+  }
+}
+
+static void ks_enter(ks_error_fn* user_error) {
+  pthread_mutex_lock(&ks_lock);
+  if (ks_active++ == 0) {
+    ks_previous = *user_error;
+    *user_error = ks_on_error;
+  }
+  pthread_mutex_unlock(&ks_lock);
+  ks_inside = 1;
+}
+
+static void ks_leave(ks_error_fn* user_error) {
+  ks_inside = 0;
+  pthread_mutex_lock(&ks_lock);
+  if (--ks_active == 0) *user_error = ks_previous;
+  pthread_mutex_unlock(&ks_lock);
 }
 
 static void set_gains(const mjModel* m, int i, double kp, double kd) {
@@ -238,23 +272,22 @@ static int update(const mjModel* m, mjData* d, ks_controller* c, double time_s) 
  * or -2 if the samples would overflow s->capacity (the stride's deadline bounds its ticks). */
 int ks_walk_stride(const mjModel* m, mjData* d, ks_step_fn step, ks_error_fn* user_error,
                    ks_controller* c, ks_stride* s) {
-  ks_error_fn previous = *user_error;
   s->n_ticks = 0;
   s->fell = 0;
   s->error[0] = '\0';
   if (setjmp(ks_jump)) {
-    *user_error = previous;
+    ks_leave(user_error);
     snprintf(s->error, sizeof s->error, "%s", ks_message);
     return -1;
   }
-  *user_error = ks_on_error;
+  ks_enter(user_error);
   int previous_stance = c->stance;
   double* out = s->samples;
   while (1) {
     for (int i = 0; i < s->nstep; i++) step(m, d);
     double time_s = d->time;
     if (s->n_ticks >= s->capacity) {
-      *user_error = previous;
+      ks_leave(user_error);
       return -2;
     }
     out[0] = d->qpos[s->sample_q[0]];
@@ -279,7 +312,7 @@ int ks_walk_stride(const mjModel* m, mjData* d, ks_step_fn step, ks_error_fn* us
       previous_stance = c->stance;
     }
   }
-  *user_error = previous;
+  ks_leave(user_error);
   return 0;
 }
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import shutil
+import threading
 
 import mujoco
 import numpy as np
@@ -185,3 +186,35 @@ def test_an_edited_reference_makes_walkers_use_python(default_subject, monkeypat
     monkeypatch.setattr(stride_loop, "reference_sha256", lambda: "0" * 64)
     assert Walker(default_subject, seed=0, warmup_strides=1).stride_loop == "python"
     assert "gait/controller.py or gait/walker.py changed since" in capsys.readouterr().err
+
+
+def test_compiled_strides_in_two_threads_are_those_walked_alone(default_subject):
+    """ctypes lets go of the GIL: walkers in threads walk concurrently, each its own strides,
+    and a MuJoCo error in one thread is raised there while the other walks on."""
+    _require_compiled()
+    alone = Walker(default_subject, seed=5, compiled=True).walk(12)
+    walkers = [Walker(default_subject, seed=5, compiled=True) for _ in range(2)]
+    broken = Walker(default_subject, seed=0, compiled=True, warmup_strides=1)
+    broken.model.opt.integrator = 99
+    results: dict[int, list] = {}
+    errors: list[BaseException] = []
+
+    def walk(i: int) -> None:
+        results[i] = walkers[i].walk(12)
+
+    def fail() -> None:
+        for _ in range(5):
+            try:
+                broken.step_stride()
+            except mujoco.FatalError as error:
+                errors.append(error)
+
+    threads = [threading.Thread(target=walk, args=(i,)) for i in range(2)]
+    threads.append(threading.Thread(target=fail))
+    for thread in threads:
+        thread.start()
+    for thread in threads:
+        thread.join()
+    for i in range(2):
+        _assert_identical(alone, results[i])
+    assert len(errors) == 5 and all("invalid integrator" in str(e) for e in errors)
