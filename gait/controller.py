@@ -107,6 +107,13 @@ class TickEvent(IntEnum):
     STRIDE_END = 1  #: the prosthetic heel struck: a stride boundary
 
 
+# The members as module names for the 200 Hz tick: a class attribute lookup on an Enum costs
+# about 0.2 µs, a module name 0.04 µs, and a tick reads a dozen of them.
+FLEX, EXTEND, RETRACT = SwingState
+STF, STE, SWF, SWE = KneePhase
+FELL, NO_EVENT, STRIDE_END = TickEvent
+
+
 @dataclass(frozen=True, slots=True)
 class GaitParameters:
     """Parameters of the healthy gait controller for the reference body (1.75 m, 75 kg).
@@ -340,7 +347,7 @@ class GaitController:
         self.ste_onset_s = float("-inf")
         self.toe_off_s = float("-inf")
         self.swe_onset_s = float("-inf")
-        self.knee_phase = KneePhase.STE
+        self.knee_phase = STE
         self.reset_state(stance="left", time_s=0.0)
 
     # ----------------------------------------------------------------- state
@@ -349,12 +356,12 @@ class GaitController:
         self.stance = stance
         self.swing = "right" if stance == "left" else "left"
         self.step_start_s = time_s
-        if stance != self.prosthetic and self.knee_phase == KneePhase.STF:
+        if stance != self.prosthetic and self.knee_phase == STF:
             # The intact heel struck before the prosthetic ankle reached push-off: late
             # stance starts now (recorded, so the stride's phase windows stay whole).
             self.ste_onset_s = time_s
-        self.knee_phase = KneePhase.STF if stance == self.prosthetic else KneePhase.STE
-        self.swing_state = SwingState.FLEX
+        self.knee_phase = STF if stance == self.prosthetic else STE
+        self.swing_state = FLEX
         self._loaded = False
         # The trailing intact foot is still loaded (pre-swing) until it first unloads; with no
         # cap (the shipped walker) there is nothing to watch.
@@ -434,33 +441,30 @@ class GaitController:
             or pitch < -FALL_PITCH_BACKWARD_RAD
             or pitch != pitch
         ):
-            return TickEvent.FELL  # (pitch != pitch: NaN)
+            return FELL  # (pitch != pitch: NaN)
         t = (time_s - self.step_start_s) / self.duration_factor
-        event = TickEvent.NONE
+        event = NO_EVENT
 
         # Swing states: A -> B on time; B -> C on time once the swing knee has extended
         # (a user waits for a slow prosthetic knee before loading it, up to a limit).
         swing_state = self.swing_state
         t_swing = t * self._swing_clock
-        if swing_state == SwingState.FLEX and t_swing >= g.swing_flex_s:
-            swing_state = SwingState.EXTEND
+        if swing_state == FLEX and t_swing >= g.swing_flex_s:
+            swing_state = EXTEND
         if (
-            swing_state == SwingState.EXTEND
+            swing_state == EXTEND
             and t_swing >= self._swing_ab_s
             and (qpos[self._sw_knee_q] < g.knee_extended_rad or t_swing >= self._swing_wait_s)
         ):
-            swing_state = SwingState.RETRACT
+            swing_state = RETRACT
         self.swing_state = swing_state
         # Heel strike of the swing foot in state C ends the step.
-        if (
-            swing_state == SwingState.RETRACT
-            and sensor[self._touch_swing] > self.contact_threshold_n
-        ):
-            event = TickEvent.STRIDE_END if self._swing_is_prosthetic else TickEvent.NONE
+        if swing_state == RETRACT and sensor[self._touch_swing] > self.contact_threshold_n:
+            event = STRIDE_END if self._swing_is_prosthetic else NO_EVENT
             self.reset_state(stance=self.swing, time_s=time_s)
             if self.knee is not None:
                 self._write_knee_gains()
-            swing_state = SwingState.FLEX
+            swing_state = FLEX
             t = 0.0
 
         ctrl = self.ctrl
@@ -468,12 +472,12 @@ class GaitController:
         balance = g.balance_cd * (com_x - sensor[self._ankle_stance]) + g.balance_cv * (
             sensor[self._com_vx] - self.speed_ref_m_s
         )
-        if swing_state == SwingState.FLEX:
+        if swing_state == FLEX:
             thigh_target = (
                 g.prosthetic_thigh_flex_rad if self._swing_is_prosthetic else g.thigh_flex_rad
             )
             knee_target = g.knee_swing_flex_rad
-        elif swing_state == SwingState.EXTEND:
+        elif swing_state == EXTEND:
             thigh_target, knee_target = g.thigh_extend_rad, g.knee_swing_extend_rad
         else:
             thigh_target = (
@@ -488,10 +492,7 @@ class GaitController:
         )
         ctrl[self._act_swing_hip] = swing_hip_setpoint + self._swing_hip_kd_over_kp * pitch_rate
         if self._preswing:
-            if (
-                swing_state != SwingState.FLEX
-                or sensor[self._touch_swing] < self.contact_threshold_n
-            ):
+            if swing_state != FLEX or sensor[self._touch_swing] < self.contact_threshold_n:
                 self._preswing = False
             elif abs(swing_hip_torque) > self._preswing_limit_nm:
                 # The capped torque, written as the servo's set-point: kp (u - q) - kd qdot.
@@ -545,29 +546,29 @@ class GaitController:
         # stf -> ste when the loaded prosthetic ankle dorsiflexes past push-off onset;
         # ste -> swf at toe-off (prosthetic leg in swing and unloaded);
         # swf -> swe at peak flexion (above 20 degrees the knee stops flexing).
-        if phase == KneePhase.STF:
+        if phase == STF:
             if (
                 qpos[self._prosthetic_ankle_q] <= STE_ONSET_DORSIFLEXION_RAD
                 or sensor[self._prosthetic_touch] < self.contact_threshold_n
             ):
                 return
-            self.knee_phase = KneePhase.STE
+            self.knee_phase = STE
             self.ste_onset_s = time_s
-        elif phase == KneePhase.STE:
+        elif phase == STE:
             if not (
                 self._swing_is_prosthetic
                 and sensor[self._prosthetic_touch] < self.contact_threshold_n
             ):
                 return
-            self.knee_phase = KneePhase.SWF
+            self.knee_phase = SWF
             self.toe_off_s = time_s
-        elif phase == KneePhase.SWF:
+        elif phase == SWF:
             if not (
                 qpos[self._prosthetic_knee_q] > PEAK_FLEXION_MIN_RAD
                 and qvel[self._prosthetic_knee_v] < SWE_ONSET_RATE_RAD_S
             ):
                 return
-            self.knee_phase = KneePhase.SWE
+            self.knee_phase = SWE
             self.swe_onset_s = time_s
         else:
             return

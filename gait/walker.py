@@ -487,13 +487,11 @@ class Walker:
         root_x = self._root_x_q
         start_x = float(d.qpos[root_x])
         deadline = start_time + self._max_stride_s
-        if self._compiled is not None:
-            table, fell, healthy_hs_knee, healthy_hs_s = self._compiled.walk(
-                m, d, start_time=start_time, deadline=deadline
-            )
-            diverged = fell and any(warnings[warning].number for warning in INSTABILITY_WARNINGS)
-        else:
-            table, fell, diverged, healthy_hs_knee, healthy_hs_s = self._python_loop(deadline)
+        loop = self._python_loop if self._compiled is None else self._compiled.walk
+        table, fell, healthy_hs_knee, healthy_hs_s = loop(
+            m, d, start_time=start_time, deadline=deadline
+        )
+        diverged = fell and any(warnings[warning].number for warning in INSTABILITY_WARNINGS)
         duration_s = d.time - start_time if not diverged else float("nan")
         speed = (float(d.qpos[root_x]) - start_x) / duration_s if duration_s > 0 else float("nan")
         ste_s, toe_off_s, swe_s = ctl.ste_onset_s, ctl.toe_off_s, ctl.swe_onset_s
@@ -521,17 +519,19 @@ class Walker:
             healthy_hs_s=healthy_hs_s,
         )
 
-    def _python_loop(self, deadline: float) -> tuple[np.ndarray, bool, bool, float, float]:
-        """The stride loop in Python (the reference of ``gait/_stride.c``): tick until the
-        prosthetic heel strikes or the walker falls.
+    def _python_loop(
+        self, m: mujoco.MjModel, d: mujoco.MjData, *, start_time: float, deadline: float
+    ) -> tuple[np.ndarray, bool, float, float]:
+        """The stride loop in Python (the reference of ``gait/_stride.c``, same signature as
+        :meth:`gait.stride_loop.CompiledStride.walk`): tick until the prosthetic heel strikes or
+        the walker falls.
 
         Returns:
-            The samples ``(ticks, SAMPLE_COLUMNS)``, fell, diverged, and the healthy knee angle
-            (rad) and time (s) of the last healthy heel strike (NaN and -inf if none).
+            The samples ``(ticks, SAMPLE_COLUMNS)``; whether it fell (a fall, a stall past
+            ``deadline``, or MuJoCo's reset of a diverged state); the healthy knee angle (rad) and
+            time (s) of the last healthy heel strike (NaN and -inf if none).
         """
-        m, d, ctl = self.model, self.data, self.controller
-        start_time = d.time
-        warnings = d.warning
+        ctl = self.controller
         pk, hk, ph, hh = (
             self._prosthetic_knee,
             self._healthy_knee,
@@ -550,10 +550,11 @@ class Walker:
         step = mujoco.mj_step
         nstep = self.steps_per_tick
         update = ctl.update
-        fell = diverged = False
+        fell = False
         healthy_hs_knee = float("nan")
         healthy_hs_s = float("-inf")
         previous_stance = ctl.stance
+        stride_end, fall = TickEvent.STRIDE_END, TickEvent.FELL
         while True:
             step(m, d, nstep=nstep)
             time_s = d.time
@@ -570,19 +571,18 @@ class Walker:
                 )
             )
             event = update(time_s, qpos, qvel, sensor)
-            if event == TickEvent.STRIDE_END:
+            if event == stride_end:
                 break
             # MuJoCo's reset of an unstable state sends time back: the cheap test per tick.
-            if event == TickEvent.FELL or time_s > deadline or time_s < start_time:
+            if event == fall or time_s > deadline or time_s < start_time:
                 fell = True
-                diverged = any(warnings[warning].number for warning in INSTABILITY_WARNINGS)
                 break
             if ctl.stance != previous_stance:
                 healthy_hs_knee = qpos[hk]
                 healthy_hs_s = time_s
                 previous_stance = ctl.stance
         table = np.fromiter(samples, float, len(samples)).reshape(-1, SAMPLE_COLUMNS)
-        return table, fell, diverged, healthy_hs_knee, healthy_hs_s
+        return table, fell, healthy_hs_knee, healthy_hs_s
 
     def _make_record(
         self,

@@ -13,6 +13,7 @@ use (the agent uses angles in units of 10° and scaled actions, so that costs ar
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
@@ -89,8 +90,9 @@ def box_qp(
         low: lower bounds, shape ``(m,)``.
         high: upper bounds, shape ``(m,)``, ``high > low``.
         start: optional guesses, shape ``(K, m)`` (e.g. the minimisers of a nearby problem):
-            the active-set iteration starts from them instead of from the clipped
-            unconstrained minimisers. The answer is the same; a good guess needs fewer steps.
+            the pattern solve and the active-set iteration start from them instead of from the
+            clipped unconstrained minimisers. The answer is the same; a good guess needs fewer
+            steps.
 
     Returns:
         The minimisers, shape ``(K, m)``.
@@ -156,9 +158,9 @@ def box_qp(
     return u
 
 
-#: Distinct active patterns :func:`_solve_on_patterns` always solves one by one (a Python loop;
-#: more when there are at least 4 rows per pattern); beyond that the vectorised active-set
-#: iteration is faster.
+#: :func:`_solve_on_patterns` loops over the distinct active patterns in Python: it takes up to
+#: this many, or more where there are at least 4 rows per pattern; past that the vectorised
+#: active-set iteration is faster.
 _MAX_PATTERNS = 64
 
 
@@ -194,7 +196,7 @@ def _solve_on_patterns(
     matrices = np.where(free[:, :, None] & free[:, None, :], g, 0.0)
     matrices[:, np.arange(m), np.arange(m)] += ~free
     inverses = np.linalg.inv(matrices)
-    pattern_of_sorted = np.searchsorted(starts, np.arange(order.size), "right") - 1
+    pattern_of_sorted = np.repeat(np.arange(starts.size), ends - starts)
     row_free = free[pattern_of_sorted]
     row_bound = bound[pattern_of_sorted]
     c_sorted = c[order]
@@ -226,6 +228,26 @@ def _kkt_holds(
         at_low, gradient >= -scale, np.where(at_high, gradient <= scale, np.abs(gradient) <= scale)
     )
     return np.all(ok, axis=1)
+
+
+@dataclass(frozen=True, slots=True)
+class _ClosedForm:
+    """A Q's matrix and its minimum over ``u`` in closed form, for ``y = [s; 1]``.
+
+    ``Q(s, u) = yᵀ H_yy y + 2 uᵀ H_uy y + uᵀ F u`` with ``F`` the floored ``H_uu``, so the
+    unconstrained minimiser is ``u* = -W y`` with ``W = F⁻¹ H_uy`` and the minimum is ``yᵀ M y``
+    with ``M = H_yy - H_uyᵀ W``; at any ``u`` the floored Q is ``yᵀ M y + (u - u*)ᵀ F (u - u*)``.
+
+    Attributes:
+        h: ``H`` ``(d, d)``; floored: ``F`` ``(m, m)``; coupling: ``H_uy`` ``(m, n + 1)``;
+        gain: ``W`` ``(m, n + 1)``; reduced: ``M`` ``(n + 1, n + 1)``.
+    """
+
+    h: FloatArray
+    floored: FloatArray
+    coupling: FloatArray
+    gain: FloatArray
+    reduced: FloatArray
 
 
 class LinearQ:
@@ -492,59 +514,46 @@ class LinearQ:
         values = self.features(states, actions) @ self._weights()
         return float(values[0]) if np.ndim(states) == 1 else values
 
-    def _reduced(self, h: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Q minimised over ``u`` in closed form, with the floored ``H_uu``.
+    def _closed_form(self, weights: FloatArray) -> _ClosedForm:
+        """``H`` of ``weights`` and Q minimised over ``u`` in closed form (floored ``H_uu``).
 
-        With ``y = [s; 1]``, ``Q(s, u) = yᵀ H_yy y + 2 uᵀ H_uy y + uᵀ F u`` (``F`` the floored
-        ``H_uu``), so the unconstrained minimiser is ``u* = -W y`` with ``W = F⁻¹ H_uy`` and the
-        minimum is ``yᵀ M y`` with ``M = H_yy - H_uyᵀ W``; at any ``u`` the floored Q is
-        ``yᵀ M y + (u - u*)ᵀ F (u - u*)``.
-
-        Returns:
-            ``F`` ``(m, m)``, ``W`` ``(m, n + 1)`` and ``M`` ``(n + 1, n + 1)``.
+        Kept for the last weights (and curvature floor) asked for: the agent's greedy step asks
+        for the same weights a whole batch long.
         """
-        n, m = self.state_dim, self.action_dim
-        keep = [*range(n), n + m]
-        floored = self._floored(h[n : n + m, n : n + m])
-        coupling = h[n : n + m][:, keep]
-        gain = np.linalg.solve(floored, coupling)
-        reduced = h[np.ix_(keep, keep)] - coupling.T @ gain
-        return floored, gain, 0.5 * (reduced + reduced.T)
-
-    def _closed_form(self, weights: FloatArray) -> tuple[FloatArray, ...]:
-        """``H`` and :meth:`_reduced` of ``weights``, kept for the last weights asked for: the
-        agent's greedy step asks for the same weights a whole batch long."""
-        key = weights.tobytes()
+        key = (weights.tobytes(), self.curvature_floor)
         cached = getattr(self, "_closed_form_cache", None)
         if cached is None or cached[0] != key:
+            n, m = self.state_dim, self.action_dim
+            keep = [*range(n), n + m]
             h = self.q_matrix(weights)
-            cached = (key, h, *self._reduced(h))
+            floored = self._floored(h[n : n + m, n : n + m])
+            coupling = h[n : n + m][:, keep]
+            gain = np.linalg.solve(floored, coupling)
+            reduced = h[np.ix_(keep, keep)] - coupling.T @ gain
+            cached = (key, _ClosedForm(h, floored, coupling, gain, 0.5 * (reduced + reduced.T)))
             self._closed_form_cache = cached
-        return cached[1:]
+        return cached[1]
 
     def _minimum(
         self,
         y: FloatArray,
-        h: FloatArray,
+        form: _ClosedForm,
         low: FloatArray,
         high: FloatArray,
         start: FloatArray | None = None,
-        reduced_form: tuple[FloatArray, ...] | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """The floored Q minimised over the box ``[low, high]`` at each state ``y = [s; 1]``
-        (shape ``(K, n + 1)``).
+        """The floored Q of ``form`` minimised over the box ``[low, high]`` at each state
+        ``y = [s; 1]`` (shape ``(K, n + 1)``).
 
         Rows whose unconstrained minimiser lies in the box are done in closed form; only the
         others go to :func:`box_qp` (from ``start``, shape ``(K, m)``, if given).
-        ``reduced_form`` is :meth:`_reduced` of ``h`` if the caller has it.
 
         Returns:
             The minimisers ``(K, m)``, the minima ``(K,)``, the unconstrained minima ``yᵀ M y``
             ``(K,)`` and ``M``'s weights (:func:`learning.moments.triangle_weights`) ``(q,)``.
         """
         n = self.state_dim
-        floored, gain, reduced = self._reduced(h) if reduced_form is None else reduced_form
-        projected = y @ np.concatenate([reduced, -gain.T], axis=1)
+        projected = y @ np.concatenate([form.reduced, -form.gain.T], axis=1)
         unconstrained = np.einsum("ki,ki->k", projected[:, : n + 1], y)
         u = projected[:, n + 1 :].copy()
         minima = unconstrained.copy()
@@ -552,12 +561,12 @@ class LinearQ:
         if rows.size:
             inside = u[rows]
             # Q in u: ½ uᵀ (2F) u + (2 H_uy y)ᵀ u + const.
-            linear = 2.0 * y[rows] @ h[n : n + self.action_dim][:, [*range(n), -1]].T
+            linear = 2.0 * y[rows] @ form.coupling.T
             guess = None if start is None else start[rows]
-            u[rows] = box_qp(2.0 * floored, linear, low, high, start=guess)
+            u[rows] = box_qp(2.0 * form.floored, linear, low, high, start=guess)
             step = u[rows] - inside
-            minima[rows] += np.einsum("ki,ki->k", step @ floored, step)
-        return u, minima, unconstrained, triangle_weights(reduced)
+            minima[rows] += np.einsum("ki,ki->k", step @ form.floored, step)
+        return u, minima, unconstrained, triangle_weights(form.reduced)
 
     def _minimise(
         self,
@@ -570,12 +579,8 @@ class LinearQ:
         shapes ``(K, m)``, ``(K,)``."""
         low, high = self._validate() if within is None else within
         y = np.concatenate([s, np.ones((s.shape[0], 1))], axis=1)
-        h, *reduced_form = self._closed_form(weights)
-        u, minima, _, _ = self._minimum(y, h, low, high, start, reduced_form)
+        u, minima, _, _ = self._minimum(y, self._closed_form(weights), low, high, start)
         return u, minima
-
-    def _greedy(self, s: FloatArray, weights: FloatArray) -> FloatArray:
-        return self._minimise(s, weights)[0]
 
     def greedy(
         self, states: ArrayLike, *, within: tuple[ArrayLike, ArrayLike] | None = None
@@ -614,17 +619,22 @@ class LinearQ:
         return float(values[0]) if np.ndim(states) == 1 else values
 
     def _targets(
-        self, y_live: FloatArray, h: FloatArray, box: tuple[FloatArray, FloatArray], start=None
+        self,
+        y_live: FloatArray,
+        weights: FloatArray,
+        box: tuple[FloatArray, FloatArray],
+        start: FloatArray | None = None,
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
-        """The bootstrap ``b_k = min_u Q(s⁺_k, u)`` over the action ``box`` (clipped at 0 with
-        ``clip_target``) of the live transitions, ``y_live = [s⁺, 1]`` (shape ``(L, n + 1)``),
-        and what :meth:`fit` needs besides.
+        """The bootstrap ``b_k = min_u Q(s⁺_k, u)`` of ``weights`` over the action ``box``
+        (clipped at 0 with ``clip_target``) of the live transitions, ``y_live = [s⁺, 1]``
+        (shape ``(L, n + 1)``), and what :meth:`fit` needs besides.
 
         Returns:
             ``b`` ``(L,)``; the minimisers ``(L, m)``; ``b - yᵀ M y`` ``(L,)`` (0 where the
             bootstrap is the closed-form quadratic); ``M``'s weights.
         """
-        u, minima, unconstrained, reduced = self._minimum(y_live, h, *box, start)
+        form = self._closed_form(weights)
+        u, minima, unconstrained, reduced = self._minimum(y_live, form, *box, start)
         if self.clip_target:
             minima = np.maximum(minima, 0.0)
         return minima, u, minima - unconstrained, reduced
@@ -655,9 +665,10 @@ class LinearQ:
         is true (see :meth:`fit`).
         """
         z, g, y_next, live = self._batch(states, actions, costs, next_states, terminal)
-        h = self.q_matrix()
+        r = self._weights()
         y_live = y_next if live is None else y_next[live]
-        bootstrap = self._spread(self._targets(y_live, h, self._validate())[0], live, z.shape[0])
+        bootstrap = self._spread(self._targets(y_live, r, self._validate())[0], live, z.shape[0])
+        h = self._closed_form(r).h
         return np.einsum("ki,ki->k", z @ h, z) - g - self.gamma * bootstrap
 
     def bellman_error(
@@ -830,7 +841,7 @@ class LinearQ:
                 try:
                     # The previous step's minimisers start this step's (the weights moved little).
                     live_bootstrap, minimisers, departure, reduced = self._targets(
-                        y_live, self.q_matrix(r), box, minimisers
+                        y_live, r, box, minimisers
                     )
                 except np.linalg.LinAlgError as error:
                     raise self._diverged(i, n_iter, learning_rate, momentum) from error
@@ -864,11 +875,11 @@ class LinearQ:
                 r = r + velocity
                 if not np.all(np.isfinite(r)):
                     raise self._diverged(i, n_iter, learning_rate, momentum)
-            h = self.q_matrix(r)
             try:
-                final = self._spread(self._targets(y_live, h, box, minimisers)[0], live, n_rows)
+                final = self._spread(self._targets(y_live, r, box, minimisers)[0], live, n_rows)
             except np.linalg.LinAlgError as error:
                 raise self._diverged(n_iter, n_iter, learning_rate, momentum) from error
+        h = self._closed_form(r).h
         residual = np.einsum("ki,ki->k", z @ h, z) - g - gamma * final
         errors[n_iter] = np.mean(residual**2)
         # The expansion can round a near-zero mean square below 0.

@@ -106,7 +106,7 @@ def test_the_fit_from_sums_is_the_fit_on_explicit_features(seed):
     final.weights_ = expected
     y = np.concatenate([s_next, np.ones((len(g), 1))], axis=1)[~terminal]
     low, high = final._validate()
-    u_min, minima, _, _ = final._minimum(y, final.q_matrix(), low, high)
+    u_min, minima, _, _ = final._minimum(y, final._closed_form(final.weights_), low, high)
     on_box = np.any(np.abs(np.abs(u_min) - BOX) < 1e-12, axis=1)
     assert 0 < on_box.sum() < len(y)
     assert 0 < np.sum(minima < 0.0) < len(y)  # the clip at 0 binds on some rows
@@ -133,7 +133,8 @@ def test_the_quadratic_form_of_the_minimum_is_what_the_sums_use():
     rng = np.random.default_rng(3)
     model.weights_ = model._initial_weights() + rng.normal(0.0, 0.01, model.n_features)
     y = np.concatenate([rng.normal(0.0, 0.1, (20, N_STATE)), np.ones((20, 1))], axis=1)
-    _, minima, unconstrained, reduced = model._minimum(y, model.q_matrix(), -10.0, 10.0)
+    form = model._closed_form(model.weights_)
+    _, minima, unconstrained, reduced = model._minimum(y, form, -10.0, 10.0)
     np.testing.assert_allclose(minima, unconstrained, rtol=1e-12)
     np.testing.assert_allclose(quadratic_features(y) @ reduced, minima, rtol=1e-10)
     np.testing.assert_allclose(
