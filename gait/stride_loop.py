@@ -50,8 +50,17 @@ from kneestudy.gait.controller import (
 )
 from kneestudy.gait.model import SIDES
 from kneestudy.gait.prosthesis import PHASES, KneePhase
+from kneestudy.infra.errors import InputError
 
-__all__ = ["ENVIRONMENT_VARIABLE", "CompiledStride", "StrideLoopError", "loop_choice", "notice"]
+__all__ = [
+    "ENVIRONMENT_VARIABLE",
+    "CompiledStride",
+    "StrideLoopError",
+    "check_environment",
+    "loop_choice",
+    "notice",
+    "usable",
+]
 
 #: Chooses the stride loop: ``auto`` (default: compiled when it is usable), ``python`` or
 #: ``compiled`` (refuse to walk without it).
@@ -96,8 +105,9 @@ _GAIT_FIELDS = (
 )
 
 
-class StrideLoopError(RuntimeError):
-    """The compiled loop was required (``KNEESTUDY_STRIDE_LOOP=compiled``) but is not usable."""
+class StrideLoopError(InputError):
+    """``KNEESTUDY_STRIDE_LOOP`` holds an unknown value, or requires the compiled loop (or
+    ``Walker(compiled=True)`` does) where it is not usable."""
 
 
 class _Controller(ctypes.Structure):
@@ -236,25 +246,30 @@ def _load() -> tuple[_Library | None, str]:
         return None, "the compiled stride loop is not built (no C compiler at install?)"
     try:
         library = ctypes.CDLL(str(path))
-    except OSError as error:
-        return None, f"the compiled stride loop could not be loaded ({error})"
-    built_for = int(library.ks_mujoco_version())
+        version, layout = library.ks_mujoco_version, library.ks_layout
+        built_from = library.ks_reference_sha256
+    except (OSError, AttributeError) as error:  # AttributeError: built by an older kneestudy
+        return None, (
+            f"the compiled stride loop could not be loaded ({error}); reinstall kneestudy to "
+            "rebuild it"
+        )
+    built_for = int(version())
     running = int(mujoco.mj_version())
     if built_for != running:
         return None, (
             f"the compiled stride loop was built for MuJoCo {built_for}, this is {running}; "
             "reinstall kneestudy to rebuild it"
         )
-    library.ks_reference_sha256.restype = ctypes.c_char_p
-    if library.ks_reference_sha256().decode() != reference_sha256():
+    built_from.restype = ctypes.c_char_p
+    if built_from().decode() != reference_sha256():
         return None, (
             "gait/controller.py or gait/walker.py changed since the compiled stride loop was "
             "built from them; reinstall kneestudy to rebuild it"
         )
     size = len(_LAYOUT)
     reported = (ctypes.c_long * size)()
-    library.ks_layout.restype = ctypes.c_long
-    library.ks_layout(reported, ctypes.c_long(size))
+    layout.restype = ctypes.c_long
+    layout(reported, ctypes.c_long(size))
     if tuple(reported) != _LAYOUT:
         return None, "the compiled stride loop's structs differ from gait/stride_loop.py"
     mujoco_library = glob.glob(os.path.join(os.path.dirname(mujoco.__file__), "libmujoco.so*"))
@@ -289,6 +304,17 @@ def loop_choice() -> str:
             f"{ENVIRONMENT_VARIABLE}={choice!r}: expected one of {', '.join(_CHOICES)}"
         )
     return choice
+
+
+def check_environment() -> None:
+    """``KNEESTUDY_STRIDE_LOOP`` is valid and, if it requires the compiled loop, that loop is
+    usable: what the command line checks before any command starts.
+
+    Raises:
+        StrideLoopError: otherwise, naming why.
+    """
+    if loop_choice() == "compiled":
+        usable(True)
 
 
 @cache

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -75,6 +76,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return code if isinstance(code, int) else EXIT_USAGE
     try:
         check_path_arguments(args)
+        check_environment()
         return int(args.func(args))
     except InputError as error:
         for line in str(error).splitlines():  # several errors of one file: one line each
@@ -83,6 +85,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"kneestudy {args.command}: interrupted", file=sys.stderr)
         return 130
+
+
+def check_environment() -> None:
+    """The environment variables the commands read, checked before any command starts."""
+    # Only when it is set: the check imports MuJoCo, which most commands need no sooner.
+    if os.environ.get("KNEESTUDY_STRIDE_LOOP"):
+        from kneestudy.gait import stride_loop
+
+        stride_loop.check_environment()
 
 
 def check_path_arguments(args: argparse.Namespace) -> None:

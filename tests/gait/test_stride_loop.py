@@ -5,11 +5,13 @@ from __future__ import annotations
 import dataclasses
 import shutil
 import threading
+from pathlib import Path
 
 import mujoco
 import numpy as np
 import pytest
 
+from kneestudy.cli import main
 from kneestudy.cohort import Subject
 from kneestudy.gait import Walker, stride_loop
 from kneestudy.gait.controller import SwingState, TickEvent
@@ -218,3 +220,27 @@ def test_compiled_strides_in_two_threads_are_those_walked_alone(default_subject)
     for i in range(2):
         _assert_identical(alone, results[i])
     assert len(errors) == 5 and all("invalid integrator" in str(e) for e in errors)
+
+
+def test_the_command_line_refuses_a_bad_loop_choice_before_any_work(monkeypatch, capsys, tmp_path):
+    out = tmp_path / "study"
+    monkeypatch.setenv(stride_loop.ENVIRONMENT_VARIABLE, "fast")
+    assert main(["run", "quickstart", "--out", str(out)]) == 2
+    assert capsys.readouterr().err.splitlines() == [
+        "kneestudy run: error: KNEESTUDY_STRIDE_LOOP='fast': expected one of auto, python, compiled"
+    ]
+    monkeypatch.setenv(stride_loop.ENVIRONMENT_VARIABLE, "compiled")
+    monkeypatch.setattr(stride_loop, "_library_path", lambda: None)
+    assert main(["run", "quickstart", "--out", str(out)]) == 2
+    (line,) = capsys.readouterr().err.splitlines()
+    assert line.startswith("kneestudy run: error: the compiled stride loop is not built")
+    assert not out.exists()
+
+
+def test_a_library_without_the_loop_is_not_used(default_subject, monkeypatch, capsys):
+    """A stale or foreign shared library where the loop should be: one line, the Python loop."""
+    foreign = sorted(Path(mujoco.__file__).parent.glob("libmujoco.so*"))[0]
+    monkeypatch.setattr(stride_loop, "_library_path", lambda: foreign)
+    assert Walker(default_subject, seed=0, warmup_strides=1).stride_loop == "python"
+    err = capsys.readouterr().err
+    assert "the compiled stride loop could not be loaded" in err and "reinstall" in err
