@@ -36,7 +36,7 @@ REFERENCE_SOURCES = ("gait/controller.py", "gait/walker.py")
 def reference_sha256() -> str:
     digest = hashlib.sha256()
     for name in REFERENCE_SOURCES:
-        digest.update(Path(__file__).with_name("gait").joinpath(Path(name).name).read_bytes())
+        digest.update((Path(__file__).parent / name).read_bytes())
     return digest.hexdigest()
 
 
