@@ -56,6 +56,7 @@ GROUPS: tuple[tuple[str, str, str], ...] = (
     ("greedy (LinearQ.greedy)", "qfunction.py:greedy", "cumtime"),
     ("features (learning/features.py)", "features.py:", "tottime"),
     ("storage (protocols/storage.py)", "storage.py:", "tottime"),
+    ("tables (protocols/tables.py)", "tables.py:", "tottime"),
     ("report (write_report)", "report.py:write_report", "cumtime"),
 )
 

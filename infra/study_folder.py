@@ -140,7 +140,7 @@ def dtypes(columns: tuple[Column, ...]) -> dict[str, str]:
 # --------------------------------------------------------------------------------- the files
 MANIFEST = "manifest.json"
 JOBS_DIR = "jobs"
-#: The run lock of a study folder (``protocols.storage.FolderLock``).
+#: The run lock of a study folder (``protocols.folder_lock.FolderLock``).
 LOCK_FILE = ".kneestudy.lock"
 #: The sealed folder of a blinded crossover.
 SEALED_DIR = "sealed"
@@ -806,9 +806,9 @@ _INTRO = """\
 `kneestudy run PROTOCOL --out DIR` writes these files; `kneestudy report DIR` reads only them
 (`reports/` never imports `protocols/`, `learning/` or `gait/`). Generated from
 `infra/study_folder.py` (`python -m kneestudy.protocols.docs`), which the writer
-(`protocols/storage.py`) and the reader (`reports/study.py`) both use. Every table is plain
-CSV/Parquet with the columns below, in that order; extra columns are allowed and ignored by
-readers that do not know them.
+(`protocols/storage.py`, `protocols/tables.py`) and the reader (`reports/study.py`) both use.
+Every table is plain CSV/Parquet with the columns below, in that order; extra columns are
+allowed and ignored by readers that do not know them.
 Angles are degrees, times seconds, speeds m/s. Types: `str` (text, empty allowed), `int`,
 `float` (empty = NaN), `bool` (`true`/`false` in CSV).
 

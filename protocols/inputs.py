@@ -28,7 +28,7 @@ from typing import Any
 from kneestudy.infra.errors import InputError
 from kneestudy.protocols.design import Design
 from kneestudy.protocols.kinds import KINDS
-from kneestudy.protocols.storage import subjects_csv
+from kneestudy.protocols.tables import subjects_csv
 
 #: The manifest's key of the inputs.
 INPUTS = "inputs"

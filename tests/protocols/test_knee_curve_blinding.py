@@ -11,7 +11,7 @@ from __future__ import annotations
 import numpy as np
 
 from kneestudy.gait.cycle import CYCLE_POINTS
-from kneestudy.protocols.storage import pool_knee_curves
+from kneestudy.protocols.tables import pool_knee_curves
 
 N_SUBJECTS = 200
 STRIDES = 30

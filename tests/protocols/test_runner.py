@@ -23,12 +23,8 @@ from kneestudy.gait import WalkerError
 from kneestudy.infra import study_folder as contract
 from kneestudy.infra.errors import InputError
 from kneestudy.protocols import load_protocol, run_study
-from kneestudy.protocols.storage import (
-    OPEN_STRIDE_COLUMNS,
-    compacted_job_path,
-    read_job,
-    session_columns,
-)
+from kneestudy.protocols.storage import compacted_job_path, read_job
+from kneestudy.protocols.tables import OPEN_STRIDE_COLUMNS, session_columns
 from kneestudy.reports.blinding import unseal
 from kneestudy.reports.study import load_study
 from tests.reports.synthetic import pooled_knee_curves

@@ -14,12 +14,12 @@ from kneestudy.protocols.storage import (
     canonical_json,
     compact_jobs,
     compacted_job_path,
-    csv_bytes,
     job_path,
     read_job,
     stored_job_path,
     write_job,
 )
+from kneestudy.protocols.tables import csv_bytes
 
 
 def test_job_files_round_trip_exactly_and_detect_corruption(tmp_path):
