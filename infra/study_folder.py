@@ -14,7 +14,8 @@ extra columns.
 from __future__ import annotations
 
 import textwrap
-from collections.abc import Mapping
+from collections.abc import Iterator, KeysView, Mapping
+from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
 from types import MappingProxyType
 from typing import Any, Literal
@@ -61,6 +62,8 @@ __all__ = [
     "dtypes",
     "markdown",
     "names",
+    "register_kind",
+    "unregister_kind",
 ]
 
 Dtype = Literal["str", "int", "float", "bool"]
@@ -728,7 +731,7 @@ OPEN_TABLES: tuple[str, ...] = tuple(
 )
 
 # ------------------------------------------------------------------------------ the kinds
-#: One record per protocol kind a study folder may hold, in the order the contract lists them.
+#: The built-in protocol kinds' records, in the order the contract lists them.
 KIND_CONTRACTS: tuple[KindContract, ...] = (
     KindContract(
         "blinded_crossover",
@@ -773,30 +776,93 @@ KIND_CONTRACTS: tuple[KindContract, ...] = (
         tables=(GAIT_FEATURES, GAIT_CURVES, REFERENCE_RANGES),
     ),
 )
-#: The records by kind.
-CONTRACTS: Mapping[str, KindContract] = MappingProxyType(
-    {contract.kind: contract for contract in KIND_CONTRACTS}
-)
-#: The protocol kinds a study folder may hold.
-KINDS: tuple[str, ...] = tuple(CONTRACTS)
+_CONTRACTS: dict[str, KindContract] = {contract.kind: contract for contract in KIND_CONTRACTS}
+#: The records by kind: the built-in ones (:data:`KIND_CONTRACTS`), then any added by
+#: :func:`register_kind`. A read-only live view, as are the tables derived from it below.
+CONTRACTS: Mapping[str, KindContract] = MappingProxyType(_CONTRACTS)
+#: The protocol kinds a study folder may hold, in the contract's order.
+KINDS: KeysView[str] = CONTRACTS.keys()
+
+
+class _SealedKinds(AbstractSet[str]):
+    """The kinds whose arm-revealing outputs are sealed (live)."""
+
+    def __contains__(self, kind: object) -> bool:
+        contract = _CONTRACTS.get(kind) if isinstance(kind, str) else None
+        return contract is not None and contract.sealed
+
+    def __iter__(self) -> Iterator[str]:
+        return (name for name, contract in _CONTRACTS.items() if contract.sealed)
+
+    def __len__(self) -> int:
+        return sum(contract.sealed for contract in _CONTRACTS.values())
+
+    def __repr__(self) -> str:
+        return f"SEALED_KINDS({sorted(self)})"
+
+
 #: Kinds whose arm-revealing outputs are sealed.
-SEALED_KINDS = frozenset(contract.kind for contract in KIND_CONTRACTS if contract.sealed)
+SEALED_KINDS: AbstractSet[str] = _SealedKinds()
 
 
-def _by_kind(field: str) -> Mapping[str, Any]:
-    """One field of every kind's record, by kind (read-only)."""
-    return MappingProxyType({c.kind: getattr(c, field) for c in KIND_CONTRACTS})
+class _ByKind(Mapping[str, Any]):
+    """One field of every kind's record, by kind (read-only, live)."""
+
+    def __init__(self, field: str) -> None:
+        self._field = field
+
+    def __getitem__(self, kind: str) -> Any:
+        return getattr(_CONTRACTS[kind], self._field)
+
+    def __iter__(self) -> Iterator[str]:
+        return iter(_CONTRACTS)
+
+    def __len__(self) -> int:
+        return len(_CONTRACTS)
+
+    def __repr__(self) -> str:
+        return f"{self._field} by kind: {dict(self)!r}"
 
 
 #: The ``sessions.csv`` column that names the condition compared, by kind.
-CONDITION_COLUMNS: Mapping[str, str] = _by_kind("condition")
+CONDITION_COLUMNS: Mapping[str, str] = _ByKind("condition")
 #: The condition columns that identify a session in the per-stride and per-iteration tables.
-IDENTIFYING_COLUMNS: Mapping[str, tuple[str, ...]] = _by_kind("identifying")
+IDENTIFYING_COLUMNS: Mapping[str, tuple[str, ...]] = _ByKind("identifying")
 #: The columns ``sessions.csv`` adds for each kind, in file order.
-SESSION_CONDITIONS: Mapping[str, tuple[Column, ...]] = _by_kind("session_columns")
+SESSION_CONDITIONS: Mapping[str, tuple[Column, ...]] = _ByKind("session_columns")
 #: The per-stride condition columns a kind adds after its identifying ones (``strides.parquet``
 #: only, typed where present).
-STRIDE_CONDITIONS: Mapping[str, tuple[Column, ...]] = _by_kind("stride_columns")
+STRIDE_CONDITIONS: Mapping[str, tuple[Column, ...]] = _ByKind("stride_columns")
+
+
+def register_kind(contract: KindContract) -> None:
+    """Add a protocol kind's record to the contract (after the built-in ones).
+
+    A new kind registers here, in :func:`protocols.kinds.register` and in
+    :func:`reports.kinds.register`; every table above and every reader of them sees it at once.
+
+    Raises:
+        ValueError: a kind of that name is already in the contract, or the record is not a
+            :class:`KindContract`.
+    """
+    if not isinstance(contract, KindContract):
+        raise ValueError(f"must be a KindContract, got {type(contract).__name__}")
+    if contract.kind in _CONTRACTS:
+        raise ValueError(f"protocol kind {contract.kind!r} is already in the contract")
+    _CONTRACTS[contract.kind] = contract
+
+
+def unregister_kind(kind: str) -> None:
+    """Remove a kind added by :func:`register_kind` (the built-in ones stay).
+
+    Raises:
+        ValueError: ``kind`` is built in or was not registered.
+    """
+    if any(contract.kind == kind for contract in KIND_CONTRACTS):
+        raise ValueError(f"protocol kind {kind!r} is built in and cannot be removed")
+    if kind not in _CONTRACTS:
+        raise ValueError(f"protocol kind {kind!r} is not registered")
+    del _CONTRACTS[kind]
 
 
 # ------------------------------------------------------------------------------ the document

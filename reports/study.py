@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
-from collections.abc import Mapping
+from collections.abc import KeysView, Mapping
 from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
@@ -26,7 +26,7 @@ from kneestudy.infra import study_folder as contract
 from kneestudy.infra.errors import InputError
 
 #: The protocol kinds a report knows.
-KINDS: tuple[str, ...] = contract.KINDS
+KINDS: KeysView[str] = contract.KINDS
 
 #: The column that names a session's condition (its "arm"), by protocol kind.
 CONDITION_COLUMNS: Mapping[str, str] = contract.CONDITION_COLUMNS
@@ -45,9 +45,6 @@ SEALED_FILES: Mapping[str, str] = contract.SEALED_FILES
 _SUBJECT_COLUMNS = contract.dtypes(contract.SUBJECTS.columns)
 _OPTIONAL_SUBJECT_COLUMNS = contract.dtypes(contract.SUBJECTS.optional)
 _SESSION_COLUMNS = contract.dtypes(contract.SESSIONS.columns)
-_KIND_SESSION_COLUMNS = {
-    kind: contract.dtypes(columns) for kind, columns in contract.SESSION_CONDITIONS.items()
-}
 _STRIDE_KEYS = {name: _SESSION_COLUMNS.get(name, "int") for name in contract.STRIDE_KEYS}
 _STRIDE_COLUMNS = contract.dtypes(contract.STRIDES.columns)
 # Typed where present: the impedance columns depend on the phases a protocol learns; a blinded
@@ -158,11 +155,12 @@ def load_study(path: str | Path) -> Study:
     for name in open_files(kind):
         if not (folder / name).is_file():
             _missing(folder / name, open_files(kind))
-    kind_columns = _KIND_SESSION_COLUMNS[kind]
+    kind_columns = contract.dtypes(contract.SESSION_CONDITIONS[kind])
 
     subjects, cohort_metadata = _read_subjects(folder / FILES["subjects"])
     sessions = read_table(folder / FILES["sessions"], {**_SESSION_COLUMNS, **kind_columns})
-    condition_types = {c: t for c, t in kind_columns.items() if c in _CONDITION_KEYS}
+    keys = _condition_keys()
+    condition_types = {c: t for c, t in kind_columns.items() if c in keys}
     sealed = kind in SEALED_KINDS
     # A blinded crossover's open strides hold the keys only; the measurements are sealed.
     stride_columns = _STRIDE_KEYS if sealed else _STRIDE_COLUMNS
@@ -342,11 +340,13 @@ def _empty(columns: Mapping[str, str]) -> pd.DataFrame:
     return pd.DataFrame({name: pd.Series(dtype=dtypes[kind]) for name, kind in columns.items()})
 
 
-# The sessions columns that identify a session's condition in the other tables, in any kind.
-_CONDITION_KEYS = frozenset(
-    [name for names in contract.IDENTIFYING_COLUMNS.values() for name in names]
-    + [column.name for columns in contract.STRIDE_CONDITIONS.values() for column in columns]
-)
+def _condition_keys() -> frozenset[str]:
+    """The sessions columns that identify a session's condition in the other tables, in any
+    kind of the contract (registered ones too)."""
+    return frozenset(
+        [name for names in contract.IDENTIFYING_COLUMNS.values() for name in names]
+        + [column.name for columns in contract.STRIDE_CONDITIONS.values() for column in columns]
+    )
 
 
 def read_table(

@@ -3,7 +3,9 @@ after it (``reports/kinds/blinded_crossover.py`` is the report of a ``blinded_cr
 
 Each analysis module holds its statistics and a :class:`~reports.writer.ReportKind` (``REPORT``:
 its title, its pre-specified plan and its results section); :mod:`reports.report` finds them
-here. A new protocol kind's report is its analysis module plus one line below.
+here. A built-in kind's report is its analysis module plus one line below; a kind from
+elsewhere registers its ``ReportKind`` at run time (:func:`register`), after its record in the
+contract (:func:`infra.study_folder.register_kind`).
 """
 
 from __future__ import annotations
@@ -22,19 +24,18 @@ from kneestudy.reports.kinds import (
 )
 from kneestudy.reports.writer import ReportKind
 
-__all__ = ["REPORT_KINDS", "ReportKind"]
+__all__ = ["REPORT_KINDS", "ReportKind", "register", "unregister"]
 
 
-def _register(*kinds: ReportKind) -> Mapping[str, ReportKind]:
-    """The reports by kind name, one for every kind of the contract, in its order."""
+def _built_in(*kinds: ReportKind) -> dict[str, ReportKind]:
+    """The reports by kind name, one for every built-in kind of the contract, in its order."""
     names = tuple(kind.name for kind in kinds)
-    if names != contract.KINDS:
+    if names != tuple(contract.KINDS):
         raise RuntimeError(f"report kinds {names} differ from the contract's {contract.KINDS}")
-    return MappingProxyType({kind.name: kind for kind in kinds})
+    return {kind.name: kind for kind in kinds}
 
 
-#: The report of every protocol kind, by its name.
-REPORT_KINDS: Mapping[str, ReportKind] = _register(
+_BUILT_IN = (
     blinded_crossover.REPORT,
     pretrained_vs_scratch.REPORT,
     step_budget.REPORT,
@@ -42,3 +43,39 @@ REPORT_KINDS: Mapping[str, ReportKind] = _register(
     tuner_comparison.REPORT,
     walker_validation.REPORT,
 )
+_REPORTS: dict[str, ReportKind] = _built_in(*_BUILT_IN)
+#: The report of every protocol kind, by its name (a read-only live view: reports added by
+#: :func:`register` are in it).
+REPORT_KINDS: Mapping[str, ReportKind] = MappingProxyType(_REPORTS)
+
+
+def register(report: ReportKind) -> None:
+    """Add the report of a protocol kind whose record is in the contract.
+
+    Raises:
+        ValueError: not a ``ReportKind``, its kind has a report already, or the contract lacks
+            the kind.
+    """
+    if not isinstance(report, ReportKind):
+        raise ValueError(f"must be a ReportKind, got {type(report).__name__}")
+    if report.name in _REPORTS:
+        raise ValueError(f"protocol kind {report.name!r} has a report already")
+    if report.name not in contract.CONTRACTS:
+        raise ValueError(
+            f"protocol kind {report.name!r} has no record in the study-folder contract; "
+            "register its KindContract first (infra.study_folder.register_kind)"
+        )
+    _REPORTS[report.name] = report
+
+
+def unregister(name: str) -> None:
+    """Remove a report added by :func:`register` (the built-in ones stay).
+
+    Raises:
+        ValueError: ``name`` is built in or was not registered.
+    """
+    if any(report.name == name for report in _BUILT_IN):
+        raise ValueError(f"protocol kind {name!r} is built in and cannot be removed")
+    if name not in _REPORTS:
+        raise ValueError(f"protocol kind {name!r} has no registered report")
+    del _REPORTS[name]

@@ -19,11 +19,11 @@ PROTOCOLS = Path(protocols.__file__).parent
 
 
 def test_the_registry_holds_every_kind_of_the_contract_in_its_order():
-    assert tuple(KINDS) == contract.KINDS
+    assert tuple(KINDS) == tuple(contract.KINDS)
     assert protocols.KINDS is KINDS
 
 
-@pytest.mark.parametrize("name", contract.KINDS)
+@pytest.mark.parametrize("name", tuple(contract.KINDS))
 def test_each_kind_is_its_own_module_and_takes_its_columns_from_the_contract(name):
     kind = KINDS[name]
     module = importlib.import_module(f"kneestudy.protocols.kinds.{name}")

@@ -25,7 +25,7 @@ N_CASES = 40
 N_CASES_FULL = full_set(100)
 #: CPU seconds one report may take (the slowest clean synthetic report takes about 3.5 s).
 REPORT_TIMEOUT_S = 30.0
-KINDS = contract.KINDS
+KINDS = tuple(contract.KINDS)
 
 needs_timers = pytest.mark.skipif(not hasattr(signal, "setitimer"), reason="needs POSIX timers")
 

@@ -15,7 +15,7 @@ REPORTS = Path(reports.__file__).parent
 
 
 def test_every_kind_of_the_contract_has_its_report_in_order():
-    assert tuple(REPORT_KINDS) == contract.KINDS
+    assert tuple(REPORT_KINDS) == tuple(contract.KINDS)
     for name, kind in REPORT_KINDS.items():
         module = sys.modules[kind.section.__module__]
         assert module.REPORT is kind and name == module.PROTOCOL

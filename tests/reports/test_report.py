@@ -24,7 +24,7 @@ from tests.reports.conftest import swap_key
 from tests.reports.synthetic import write_study
 
 #: The generic checks run over every kind the study-folder contract knows.
-KINDS = contract.KINDS
+KINDS = tuple(contract.KINDS)
 #: The kinds that compare conditions on the knee outcome and report falls by arm; a
 #: walker_validation study judges the walker instead (its falls are one of its measures).
 COMPARISONS = tuple(kind for kind in KINDS if kind != "walker_validation")
