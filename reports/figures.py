@@ -1,4 +1,5 @@
-"""Report figures. Every plot function takes ``ax=None`` and returns the Axes it drew on.
+"""Report figures every protocol kind shares (a kind's own are in :mod:`reports.kinds`). Every plot
+function takes ``ax=None`` and returns the Axes it drew on.
 
 No pyplot: a missing ``ax`` gets a new ``matplotlib.figure.Figure`` (Agg canvas), so library
 code holds no global figure state. Arms keep one colour across every figure
@@ -15,11 +16,9 @@ import numpy as np
 import pandas as pd
 from matplotlib.axes import Axes
 from matplotlib.figure import Figure
-from matplotlib.ticker import MaxNLocator
 
 from kneestudy.infra.messages import counted
 from kneestudy.reports.consort import ConsortFlow
-from kneestudy.reports.results import Estimate
 
 #: One colour per arm or condition label, the same in every figure.
 ARM_COLOURS: dict[str, str] = {
@@ -36,13 +35,6 @@ TARGET_COLOUR = "black"
 #: Up to this many subjects, each per-subject line is labelled with its subject id.
 MAX_LABELLED_SUBJECTS = 30
 _NAMES = {"rl": "RL", "naive": "naive", "fourier": "Fourier", "time": "time-domain"}
-#: How the estimates figure names an analysis (others: the name with spaces).
-ESTIMATE_LABELS: dict[str, str] = {
-    "arm_effect": "primary: t-test of\nper-subject differences",
-    "arm_effect_mixedlm": "linear mixed model\n(period, sequence)",
-    "paired_t": "paired t-test",
-    "wilcoxon": "Wilcoxon signed-rank,\nHodges-Lehmann",
-}
 
 
 def arm_name(label: object) -> str:
@@ -250,48 +242,6 @@ def _tick(column: str, value: object) -> str:
     return f"period {value}" if column == "period" else arm_name(value)
 
 
-def plot_estimates(
-    estimates: Sequence[Estimate], *, unit: str = "deg", ax: Axes | None = None
-) -> Axes:
-    """Forest plot: each estimate with its 95% CI, and the line of no difference.
-
-    Args:
-        estimates: estimates on one scale (same contrast and unit).
-        unit: the unit of the estimates, for the axis label.
-        ax: where to draw (a new figure if ``None``).
-    """
-    ax = ax or new_axes(height_in=0.6 + 0.5 * len(estimates))
-    ys = np.arange(len(estimates))[::-1]
-    ends = [v for e in estimates for v in (e.estimate, e.ci_low, e.ci_high, 0.0) if np.isfinite(v)]
-    pad = 0.1 * (max(ends) - min(ends) or 1.0)
-    left, right = min(ends) - pad, max(ends) + pad
-    for y, e in zip(ys, estimates, strict=True):
-        low = e.ci_low if np.isfinite(e.ci_low) else left
-        high = e.ci_high if np.isfinite(e.ci_high) else right
-        unbounded = not (np.isfinite(e.ci_low) and np.isfinite(e.ci_high))
-        ax.plot(
-            [low, high], [y, y], color="#333333", linewidth=2, linestyle="--" if unbounded else "-"
-        )
-        ax.plot(e.estimate, y, "o", color="#333333")
-        if unbounded:
-            ax.annotate(
-                "CI unbounded",
-                (e.estimate, y),
-                xytext=(0, 6),
-                textcoords="offset points",
-                ha="center",
-                fontsize=7,
-            )
-    ax.set_xlim(left, right)
-    ax.axvline(0.0, color="0.5", linestyle=":", linewidth=1)
-    ax.set_yticks(ys, [ESTIMATE_LABELS.get(e.name, e.name.replace("_", " ")) for e in estimates])
-    contrast = estimates[0].contrast if estimates else ""
-    ax.set_xlabel(f"{contrast} ({unit}), estimate and 95% CI")
-    ax.set_title("Arm effect on knee RMSE")
-    ax.set_ylim(-0.7, len(estimates) - 0.3)
-    return ax
-
-
 def plot_convergence(
     km_curves: pd.DataFrame, *, group: str = "init", ax: Axes | None = None
 ) -> Axes:
@@ -328,123 +278,6 @@ def plot_convergence(
     ax.set_title("Strides to convergence (Kaplan–Meier, pointwise 95% band)")
     if levels:
         ax.legend(frameon=False, fontsize=8)
-    return ax
-
-
-def plot_tuner_ranking(ranking: pd.DataFrame, *, ax: Axes | None = None) -> Axes:
-    """Mean final knee RMSE per tuner with its 95% CI, best at the top.
-
-    Args:
-        ranking: table ``tuner_ranking`` of :func:`reports.kinds.tuner_comparison.ranking`.
-        ax: where to draw (a new figure if ``None``).
-    """
-    ax = ax or new_axes(height_in=1.0 + 0.45 * len(ranking))
-    ys = np.arange(len(ranking))[::-1]
-    levels = list(ranking["tuner"])
-    for y, (_, row) in zip(ys, ranking.iterrows(), strict=True):
-        colour = arm_colour(row["tuner"], levels)
-        low, high = row["rmse_ci_low_deg"], row["rmse_ci_high_deg"]
-        if np.isfinite(low) and np.isfinite(high):
-            ax.plot([low, high], [y, y], color=colour, linewidth=2)
-        ax.plot(row["rmse_mean_deg"], y, "o", color=colour)
-    ax.set_yticks(ys, [arm_name(t) for t in ranking["tuner"]])
-    ax.set_xlabel("final knee RMSE (deg), mean and t 95% CI across subjects")
-    ax.set_title("Tuners ranked by final knee RMSE")
-    ax.set_ylim(-0.7, len(ranking) - 0.3)
-    return ax
-
-
-def plot_tuner_learning_curves(
-    curves: pd.DataFrame, tuners: Sequence[str], *, ax: Axes | None = None
-) -> Axes:
-    """Each tuner's batch-mean knee RMSE against learning strides: median and IQR band.
-
-    Args:
-        curves: :func:`reports.kinds.tuner_comparison.learning_curves` output.
-        tuners: the tuners, in legend order.
-        ax: where to draw (a new figure if ``None``).
-    """
-    ax = ax or new_axes()
-    for tuner in tuners:
-        curve = curves[curves["tuner"] == tuner]
-        if curve.empty:
-            continue
-        colour = arm_colour(tuner, list(tuners))
-        x = curve["strides_seen"].to_numpy(float)
-        ax.fill_between(
-            x,
-            curve["rmse_q25_deg"].to_numpy(float),
-            curve["rmse_q75_deg"].to_numpy(float),
-            color=colour,
-            alpha=0.15,
-            linewidth=0,
-        )
-        ax.plot(x, curve["rmse_median_deg"], color=colour, linewidth=2, label=arm_name(tuner))
-    ax.set_xlabel("learning strides")
-    ax.set_ylabel("batch mean knee RMSE (deg)")
-    ax.set_title("Learning curves (median and IQR across subjects)")
-    if len(curves):
-        ax.legend(frameon=False, fontsize=8)
-    return ax
-
-
-def plot_budget_response(
-    budget_means: pd.DataFrame, fitted: pd.DataFrame, *, ax: Axes | None = None
-) -> Axes:
-    """Improvement over the naive controller against budget: means, CIs and plateau fit.
-
-    Args:
-        budget_means: table ``budget_means`` of :func:`reports.kinds.step_budget.plateau_fit`.
-        fitted: table ``plateau_fit`` (``delta_max_deg``, ``tau_strides``).
-        ax: where to draw (a new figure if ``None``).
-    """
-    ax = ax or new_axes()
-    budgets = budget_means["budget_strides"].to_numpy(float)
-    mean = budget_means["mean_improvement_deg"].to_numpy(float)
-    ax.errorbar(
-        budgets,
-        mean,
-        yerr=[
-            mean - budget_means["improvement_ci_low"],
-            budget_means["improvement_ci_high"] - mean,
-        ],
-        fmt="o",
-        color="#333333",
-        capsize=3,
-        label="cohort mean ± 95% CI",
-    )
-    params = dict(zip(fitted["parameter"], fitted["estimate"], strict=True))
-    grid = np.geomspace(budgets.min() / 1.5, budgets.max() * 1.5, 200)
-    curve = params["delta_max_deg"] * (1 - np.exp(-grid / params["tau_strides"]))
-    ax.plot(grid, curve, color=ARM_COLOURS["rl"], linewidth=2, label="plateau fit")
-    ax.axhline(0.9 * params["delta_max_deg"], color="0.5", linestyle=":", label="90% of plateau")
-    ax.set_xscale("log", base=2)
-    ax.set_xticks(budgets, [str(int(b)) for b in budgets])
-    ax.set_xlabel("learning budget (strides)")
-    ax.set_ylabel("improvement over naive (deg of knee RMSE)")
-    ax.set_title("Final RMSE improvement against learning budget")
-    ax.legend(frameon=False, fontsize=8)
-    return ax
-
-
-def plot_be_curves(be_curves: pd.DataFrame, *, ax: Axes | None = None) -> Axes:
-    """Normalised Bellman error per iteration and representation: mean ± 95% band.
-
-    Args:
-        be_curves: :func:`reports.kinds.representation_comparison.be_curves` output.
-        ax: where to draw (a new figure if ``None``).
-    """
-    ax = ax or new_axes()
-    for representation, curve in be_curves.groupby("representation", sort=True):
-        colour = arm_colour(representation)
-        x = curve["iteration"].to_numpy(float)
-        ax.fill_between(x, curve["ci_low"], curve["ci_high"], color=colour, alpha=0.2, linewidth=0)
-        ax.plot(x, curve["mean"], color=colour, linewidth=2, label=arm_name(representation))
-    ax.set_xlabel("learning iteration")
-    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
-    ax.set_ylabel("Bellman error / first-iteration BE (unitless)")
-    ax.set_title("Normalised Bellman error (mean ± 95% band across subjects)")
-    ax.legend(frameon=False, fontsize=8)
     return ax
 
 

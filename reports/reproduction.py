@@ -21,8 +21,8 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from kneestudy.infra.errors import InputError
-from kneestudy.reports import figures
 from kneestudy.reports.kinds.representation_comparison import PROTOCOL as REPRESENTATION_KIND
+from kneestudy.reports.kinds.representation_comparison import plot_be_curves
 from kneestudy.reports.kinds.tuner_comparison import PROTOCOL as TUNER_KIND
 from kneestudy.reports.render import (
     Block,
@@ -288,7 +288,7 @@ def _figure_four(
     figure = Figure(figsize=(5.0 * len(settings), 3.8), layout="constrained")
     axes = figure.subplots(1, len(settings), squeeze=False)[0]
     for ax, setting, study in zip(axes, settings, studies, strict=True):
-        figures.plot_be_curves(study.table("be_curves"), ax=ax)
+        plot_be_curves(study.table("be_curves"), ax=ax)
         ax.set_title(setting.label, fontsize=10)
     figure.savefig(path, dpi=110, format="png")
     return Image(

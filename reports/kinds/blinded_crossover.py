@@ -36,8 +36,8 @@ from statsmodels.tools.sm_exceptions import ConvergenceWarning
 
 from kneestudy.infra.crossover import BALANCED_GROUP
 from kneestudy.infra.crossover import primary_groups as crossover_groups
-from kneestudy.reports import figures
 from kneestudy.reports.blinding import ARMS, CODES, interpretations
+from kneestudy.reports.kinds.blinded_crossover_figures import plot_estimates
 from kneestudy.reports.mixed import fit_subject_mixedlm, problem_note
 from kneestudy.reports.populations import OUTCOME, subject_means
 from kneestudy.reports.render import Bullets, Heading, Paragraph
@@ -807,7 +807,7 @@ def section(
     writer.add(Paragraph(PRIMARY_REASON))
     compared = [r.estimates[0] for r in results[:4]]
     writer.figure(
-        figures.plot_estimates(compared),
+        plot_estimates(compared),
         f"arm_effect{suffix}",
         f"Arm effect {treatment} - {reference} on knee RMSE (deg) by analysis, with 95% CIs.",
     )

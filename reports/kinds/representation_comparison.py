@@ -14,8 +14,10 @@ from __future__ import annotations
 import numpy as np
 import pandas as pd
 import scipy.stats
+from matplotlib.axes import Axes
+from matplotlib.ticker import MaxNLocator
 
-from kneestudy.reports import figures
+from kneestudy.reports.figures import arm_colour, arm_name, new_axes
 from kneestudy.reports.populations import OUTCOME, mean_t_interval, subject_means
 from kneestudy.reports.render import Heading
 from kneestudy.reports.results import AnalysisResult, Estimate
@@ -175,6 +177,27 @@ def analyse(rows: pd.DataFrame, learning_curves: pd.DataFrame) -> list[AnalysisR
 # The report's section
 
 
+def plot_be_curves(be_curves: pd.DataFrame, *, ax: Axes | None = None) -> Axes:
+    """Normalised Bellman error per iteration and representation: mean ± 95% band.
+
+    Args:
+        be_curves: :func:`reports.kinds.representation_comparison.be_curves` output.
+        ax: where to draw (a new figure if ``None``).
+    """
+    ax = ax or new_axes()
+    for representation, curve in be_curves.groupby("representation", sort=True):
+        colour = arm_colour(representation)
+        x = curve["iteration"].to_numpy(float)
+        ax.fill_between(x, curve["ci_low"], curve["ci_high"], color=colour, alpha=0.2, linewidth=0)
+        ax.plot(x, curve["mean"], color=colour, linewidth=2, label=arm_name(representation))
+    ax.set_xlabel("learning iteration")
+    ax.xaxis.set_major_locator(MaxNLocator(integer=True))
+    ax.set_ylabel("Bellman error / first-iteration BE (unitless)")
+    ax.set_title("Normalised Bellman error (mean ± 95% band across subjects)")
+    ax.legend(frameon=False, fontsize=8)
+    return ax
+
+
 def section(
     study: Study,
     writer: ReportWriter,
@@ -189,7 +212,7 @@ def section(
     writer.table(results[0].tables["table_ii"], "table_ii", "Table II across the cohort")
     writer.results(results, "Representation comparison")
     writer.figure(
-        figures.plot_be_curves(results[0].tables["be_curves"]),
+        plot_be_curves(results[0].tables["be_curves"]),
         "be_curves",
         "Normalised Bellman error per iteration (mean ± 95% band across subjects).",
     )

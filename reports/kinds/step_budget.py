@@ -21,9 +21,10 @@ import numpy as np
 import pandas as pd
 import scipy.optimize
 import scipy.stats
+from matplotlib.axes import Axes
 from statsmodels.stats.multitest import multipletests
 
-from kneestudy.reports import figures
+from kneestudy.reports.figures import ARM_COLOURS, new_axes
 from kneestudy.reports.mixed import fit_subject_mixedlm, problem_note
 from kneestudy.reports.populations import OUTCOME, subject_means
 from kneestudy.reports.render import Heading, Paragraph
@@ -380,6 +381,45 @@ def analyse(rows: pd.DataFrame) -> list[AnalysisResult]:
 # The report's section
 
 
+def plot_budget_response(
+    budget_means: pd.DataFrame, fitted: pd.DataFrame, *, ax: Axes | None = None
+) -> Axes:
+    """Improvement over the naive controller against budget: means, CIs and plateau fit.
+
+    Args:
+        budget_means: table ``budget_means`` of :func:`reports.kinds.step_budget.plateau_fit`.
+        fitted: table ``plateau_fit`` (``delta_max_deg``, ``tau_strides``).
+        ax: where to draw (a new figure if ``None``).
+    """
+    ax = ax or new_axes()
+    budgets = budget_means["budget_strides"].to_numpy(float)
+    mean = budget_means["mean_improvement_deg"].to_numpy(float)
+    ax.errorbar(
+        budgets,
+        mean,
+        yerr=[
+            mean - budget_means["improvement_ci_low"],
+            budget_means["improvement_ci_high"] - mean,
+        ],
+        fmt="o",
+        color="#333333",
+        capsize=3,
+        label="cohort mean ± 95% CI",
+    )
+    params = dict(zip(fitted["parameter"], fitted["estimate"], strict=True))
+    grid = np.geomspace(budgets.min() / 1.5, budgets.max() * 1.5, 200)
+    curve = params["delta_max_deg"] * (1 - np.exp(-grid / params["tau_strides"]))
+    ax.plot(grid, curve, color=ARM_COLOURS["rl"], linewidth=2, label="plateau fit")
+    ax.axhline(0.9 * params["delta_max_deg"], color="0.5", linestyle=":", label="90% of plateau")
+    ax.set_xscale("log", base=2)
+    ax.set_xticks(budgets, [str(int(b)) for b in budgets])
+    ax.set_xlabel("learning budget (strides)")
+    ax.set_ylabel("improvement over naive (deg of knee RMSE)")
+    ax.set_title("Final RMSE improvement against learning budget")
+    ax.legend(frameon=False, fontsize=8)
+    return ax
+
+
 def section(
     study: Study,
     writer: ReportWriter,
@@ -396,7 +436,7 @@ def section(
     plateau = results[3]
     writer.table(plateau.tables["budget_means"], "budget_means", "Means per budget")
     writer.figure(
-        figures.plot_budget_response(plateau.tables["budget_means"], plateau.tables["plateau_fit"]),
+        plot_budget_response(plateau.tables["budget_means"], plateau.tables["plateau_fit"]),
         "budget_response",
         "Improvement in final knee RMSE over the naive controller against budget, with the "
         "plateau fit.",

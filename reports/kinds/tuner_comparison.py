@@ -43,6 +43,10 @@ from statsmodels.stats.multitest import multipletests
 
 from kneestudy.reports import figures
 from kneestudy.reports.kinds.pretrained_vs_scratch import KM_MEDIAN_METHOD, km_median, km_table
+from kneestudy.reports.kinds.tuner_comparison_figures import (
+    plot_tuner_learning_curves,
+    plot_tuner_ranking,
+)
 from kneestudy.reports.mixed import fit_problems, problem_note
 from kneestudy.reports.populations import OUTCOME, mean_t_interval
 from kneestudy.reports.render import Heading, Paragraph
@@ -568,12 +572,12 @@ def section(
     curve_table = learning_curves(curves, tuners)
     writer.table(curve_table, "tuner_learning_curves", show=False)
     writer.figure(
-        figures.plot_tuner_ranking(ranked),
+        plot_tuner_ranking(ranked),
         "tuner_ranking",
         "Mean final knee RMSE per tuner with its t 95% CI.",
     )
     writer.figure(
-        figures.plot_tuner_learning_curves(curve_table, tuners),
+        plot_tuner_learning_curves(curve_table, tuners),
         "tuner_learning_curves",
         "Mean knee RMSE per learning batch: median (line) and IQR (band) across subjects.",
     )
