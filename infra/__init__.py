@@ -15,6 +15,8 @@ Modules, one job each:
 * :mod:`infra.validators` — ``require_*`` checks of one field for a dataclass's ``__post_init__``.
 * :mod:`infra.build` — build validated frozen dataclasses from plain data (``build``) and back
   (``to_plain``).
+* :mod:`infra.registry` — :class:`~infra.registry.Registry`, named entries built in at import or
+  added at run time (the protocol kinds' three registries).
 * :mod:`infra.criteria` — how the cohort's inclusion criteria read (label, unit, the words of an
   exclusion), shared by the cohort's summary and the report's CONSORT flow.
 """

@@ -17,8 +17,9 @@ import textwrap
 from collections.abc import Iterator, KeysView, Mapping
 from collections.abc import Set as AbstractSet
 from dataclasses import dataclass
-from types import MappingProxyType
 from typing import Any, Literal
+
+from kneestudy.infra.registry import Registry
 
 __all__ = [
     "CONDITION_COLUMNS",
@@ -776,10 +777,12 @@ KIND_CONTRACTS: tuple[KindContract, ...] = (
         tables=(GAIT_FEATURES, GAIT_CURVES, REFERENCE_RANGES),
     ),
 )
-_CONTRACTS: dict[str, KindContract] = {contract.kind: contract for contract in KIND_CONTRACTS}
+_REGISTRY: Registry[KindContract] = Registry(
+    "protocol kind", ((contract.kind, contract) for contract in KIND_CONTRACTS)
+)
 #: The records by kind: the built-in ones (:data:`KIND_CONTRACTS`), then any added by
 #: :func:`register_kind`. A read-only live view, as are the tables derived from it below.
-CONTRACTS: Mapping[str, KindContract] = MappingProxyType(_CONTRACTS)
+CONTRACTS: Mapping[str, KindContract] = _REGISTRY.entries
 #: The protocol kinds a study folder may hold, in the contract's order.
 KINDS: KeysView[str] = CONTRACTS.keys()
 
@@ -788,14 +791,14 @@ class _SealedKinds(AbstractSet[str]):
     """The kinds whose arm-revealing outputs are sealed (live)."""
 
     def __contains__(self, kind: object) -> bool:
-        contract = _CONTRACTS.get(kind) if isinstance(kind, str) else None
+        contract = CONTRACTS.get(kind) if isinstance(kind, str) else None
         return contract is not None and contract.sealed
 
     def __iter__(self) -> Iterator[str]:
-        return (name for name, contract in _CONTRACTS.items() if contract.sealed)
+        return (name for name, contract in CONTRACTS.items() if contract.sealed)
 
     def __len__(self) -> int:
-        return sum(contract.sealed for contract in _CONTRACTS.values())
+        return sum(contract.sealed for contract in CONTRACTS.values())
 
     def __repr__(self) -> str:
         return f"SEALED_KINDS({sorted(self)})"
@@ -812,13 +815,13 @@ class _ByKind(Mapping[str, Any]):
         self._field = field
 
     def __getitem__(self, kind: str) -> Any:
-        return getattr(_CONTRACTS[kind], self._field)
+        return getattr(CONTRACTS[kind], self._field)
 
     def __iter__(self) -> Iterator[str]:
-        return iter(_CONTRACTS)
+        return iter(CONTRACTS)
 
     def __len__(self) -> int:
-        return len(_CONTRACTS)
+        return len(CONTRACTS)
 
     def __repr__(self) -> str:
         return f"{self._field} by kind: {dict(self)!r}"
@@ -847,9 +850,7 @@ def register_kind(contract: KindContract) -> None:
     """
     if not isinstance(contract, KindContract):
         raise ValueError(f"must be a KindContract, got {type(contract).__name__}")
-    if contract.kind in _CONTRACTS:
-        raise ValueError(f"protocol kind {contract.kind!r} is already in the contract")
-    _CONTRACTS[contract.kind] = contract
+    _REGISTRY.add(contract.kind, contract)
 
 
 def unregister_kind(kind: str) -> None:
@@ -858,11 +859,7 @@ def unregister_kind(kind: str) -> None:
     Raises:
         ValueError: ``kind`` is built in or was not registered.
     """
-    if any(contract.kind == kind for contract in KIND_CONTRACTS):
-        raise ValueError(f"protocol kind {kind!r} is built in and cannot be removed")
-    if kind not in _CONTRACTS:
-        raise ValueError(f"protocol kind {kind!r} is not registered")
-    del _CONTRACTS[kind]
+    _REGISTRY.remove(kind)
 
 
 # ------------------------------------------------------------------------------ the document

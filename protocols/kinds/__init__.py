@@ -10,10 +10,10 @@ from elsewhere registers the same three at run time: :func:`infra.study_folder.r
 
 from __future__ import annotations
 
-from collections.abc import Mapping
-from types import MappingProxyType
+from collections.abc import Iterable, Mapping
 
 from kneestudy.infra import study_folder as contract
+from kneestudy.infra.registry import Registry
 from kneestudy.protocols.kinds import (
     blinded_crossover,
     pretrained_vs_scratch,
@@ -54,34 +54,19 @@ __all__ = [
 ]
 
 
-def _check(kind: ProtocolKind, taken: Mapping[str, ProtocolKind]) -> None:
-    """``kind`` may join ``taken``: a ProtocolKind with a contract record, a new name and new
-    job function names."""
+def _check(kind: ProtocolKind, taken: Iterable[ProtocolKind]) -> None:
+    """``kind`` may join the ``taken`` kinds: a ProtocolKind with a contract record and job
+    function names none of them has."""
     if not isinstance(kind, ProtocolKind):
         raise ValueError(f"must be a ProtocolKind, got {type(kind).__name__}")
-    if kind.name in taken:
-        raise ValueError(f"protocol kind {kind.name!r} is already registered")
     if kind.name not in contract.CONTRACTS:
         raise ValueError(
             f"protocol kind {kind.name!r} has no record in the study-folder contract; "
             "register its KindContract first (infra.study_folder.register_kind)"
         )
-    taken_jobs = {name for other in taken.values() for name in other.jobs}
-    repeated = sorted(taken_jobs & set(kind.jobs))
+    repeated = sorted({name for other in taken for name in other.jobs} & set(kind.jobs))
     if repeated:
         raise ValueError(f"job function names repeat across protocol kinds: {repeated}")
-
-
-def _built_in(*kinds: ProtocolKind) -> dict[str, ProtocolKind]:
-    """The built-in kinds by name, in the contract's order, each name and job function once."""
-    names = [kind.name for kind in kinds]
-    if tuple(names) != tuple(contract.KINDS):
-        raise RuntimeError(f"protocol kinds {names} differ from the contract's {contract.KINDS}")
-    registered: dict[str, ProtocolKind] = {}
-    for kind in kinds:
-        _check(kind, registered)
-        registered[kind.name] = kind
-    return registered
 
 
 _BUILT_IN = (
@@ -92,10 +77,15 @@ _BUILT_IN = (
     tuner_comparison.KIND,
     walker_validation.KIND,
 )
-_KINDS: dict[str, ProtocolKind] = _built_in(*_BUILT_IN)
+if tuple(kind.name for kind in _BUILT_IN) != tuple(contract.KINDS):
+    raise RuntimeError(f"protocol kinds differ from the contract's {list(contract.KINDS)}")
+for _index, _kind in enumerate(_BUILT_IN):
+    _check(_kind, _BUILT_IN[:_index])
+_REGISTRY: Registry[ProtocolKind] = Registry("protocol kind", ((k.name, k) for k in _BUILT_IN))
+
 #: Every protocol kind by its ``protocol.kind`` name, in the contract's order (a read-only live
 #: view: kinds added by :func:`register` are in it).
-KINDS: Mapping[str, ProtocolKind] = MappingProxyType(_KINDS)
+KINDS: Mapping[str, ProtocolKind] = _REGISTRY.entries
 
 
 def register(kind: ProtocolKind) -> None:
@@ -109,8 +99,9 @@ def register(kind: ProtocolKind) -> None:
     Raises:
         ValueError: the name or a job function name is taken, or the contract lacks the kind.
     """
-    _check(kind, _KINDS)
-    _KINDS[kind.name] = kind
+    others = [other for other in _REGISTRY.entries.values() if other.name != kind.name]
+    _check(kind, others)
+    _REGISTRY.add(kind.name, kind)
 
 
 def unregister(name: str) -> None:
@@ -119,11 +110,7 @@ def unregister(name: str) -> None:
     Raises:
         ValueError: ``name`` is built in or was not registered.
     """
-    if any(kind.name == name for kind in _BUILT_IN):
-        raise ValueError(f"protocol kind {name!r} is built in and cannot be removed")
-    if name not in _KINDS:
-        raise ValueError(f"protocol kind {name!r} is not registered")
-    del _KINDS[name]
+    _REGISTRY.remove(name)
 
 
 def job_function(name: str) -> JobFunction:
@@ -132,7 +119,7 @@ def job_function(name: str) -> JobFunction:
     Raises:
         KeyError: no kind has a job function of that name.
     """
-    for kind in _KINDS.values():
+    for kind in _REGISTRY.entries.values():
         if name in kind.jobs:
             return kind.jobs[name]
     raise KeyError(name)

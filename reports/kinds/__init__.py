@@ -11,9 +11,9 @@ contract (:func:`infra.study_folder.register_kind`).
 from __future__ import annotations
 
 from collections.abc import Mapping
-from types import MappingProxyType
 
 from kneestudy.infra import study_folder as contract
+from kneestudy.infra.registry import Registry
 from kneestudy.reports.kinds import (
     blinded_crossover,
     pretrained_vs_scratch,
@@ -27,14 +27,6 @@ from kneestudy.reports.writer import ReportKind
 __all__ = ["REPORT_KINDS", "ReportKind", "register", "unregister"]
 
 
-def _built_in(*kinds: ReportKind) -> dict[str, ReportKind]:
-    """The reports by kind name, one for every built-in kind of the contract, in its order."""
-    names = tuple(kind.name for kind in kinds)
-    if names != tuple(contract.KINDS):
-        raise RuntimeError(f"report kinds {names} differ from the contract's {contract.KINDS}")
-    return {kind.name: kind for kind in kinds}
-
-
 _BUILT_IN = (
     blinded_crossover.REPORT,
     pretrained_vs_scratch.REPORT,
@@ -43,10 +35,14 @@ _BUILT_IN = (
     tuner_comparison.REPORT,
     walker_validation.REPORT,
 )
-_REPORTS: dict[str, ReportKind] = _built_in(*_BUILT_IN)
+if tuple(report.name for report in _BUILT_IN) != tuple(contract.KINDS):
+    raise RuntimeError(f"report kinds differ from the contract's {list(contract.KINDS)}")
+_REGISTRY: Registry[ReportKind] = Registry(
+    "report of protocol kind", ((report.name, report) for report in _BUILT_IN)
+)
 #: The report of every protocol kind, by its name (a read-only live view: reports added by
 #: :func:`register` are in it).
-REPORT_KINDS: Mapping[str, ReportKind] = MappingProxyType(_REPORTS)
+REPORT_KINDS: Mapping[str, ReportKind] = _REGISTRY.entries
 
 
 def register(report: ReportKind) -> None:
@@ -58,14 +54,12 @@ def register(report: ReportKind) -> None:
     """
     if not isinstance(report, ReportKind):
         raise ValueError(f"must be a ReportKind, got {type(report).__name__}")
-    if report.name in _REPORTS:
-        raise ValueError(f"protocol kind {report.name!r} has a report already")
     if report.name not in contract.CONTRACTS:
         raise ValueError(
             f"protocol kind {report.name!r} has no record in the study-folder contract; "
             "register its KindContract first (infra.study_folder.register_kind)"
         )
-    _REPORTS[report.name] = report
+    _REGISTRY.add(report.name, report)
 
 
 def unregister(name: str) -> None:
@@ -74,8 +68,4 @@ def unregister(name: str) -> None:
     Raises:
         ValueError: ``name`` is built in or was not registered.
     """
-    if any(report.name == name for report in _BUILT_IN):
-        raise ValueError(f"protocol kind {name!r} is built in and cannot be removed")
-    if name not in _REPORTS:
-        raise ValueError(f"protocol kind {name!r} has no registered report")
-    del _REPORTS[name]
+    _REGISTRY.remove(name)

@@ -69,11 +69,11 @@ def test_a_kind_without_its_contract_record_is_refused():
 
 def test_names_and_job_functions_are_registered_once():
     with toy_kind.registered():
-        with pytest.raises(ValueError, match="already in the contract"):
+        with pytest.raises(ValueError, match="already registered"):
             contract.register_kind(toy_kind.CONTRACT)
         with pytest.raises(ValueError, match="already registered"):
             protocol_kinds.register(toy_kind.KIND)
-        with pytest.raises(ValueError, match="has a report already"):
+        with pytest.raises(ValueError, match="already registered"):
             report_kinds.register(toy_kind.REPORT)
     other = replace(toy_kind.CONTRACT, kind="other_walk")
     contract.register_kind(other)
@@ -93,7 +93,7 @@ def test_names_and_job_functions_are_registered_once():
         (report_kinds.unregister, "step_budget", "built in"),
         (contract.unregister_kind, "no_such_kind", "not registered"),
         (protocol_kinds.unregister, "no_such_kind", "not registered"),
-        (report_kinds.unregister, "no_such_kind", "no registered report"),
+        (report_kinds.unregister, "no_such_kind", "not registered"),
     ],
 )
 def test_built_in_kinds_stay_and_unknown_ones_cannot_be_removed(unregister, name, message):
