@@ -52,6 +52,22 @@ def _nothing_walked(ax: Any, records: Sequence[Any]) -> bool:
     return True
 
 
+def _walked(
+    records: Sequence[Any], ax: Any, summary: Mapping[str, Any] | None
+) -> tuple[Any, tuple[Mapping[str, Any], list[Any], float] | None]:
+    """The Axes to draw on (``ax``, else the current one) and, unless every stride fell (then
+    said on it), the summary, the strides that did not fall and the median intact heel strike
+    (% of the prosthetic cycle)."""
+    import matplotlib.pyplot as plt
+
+    ax = ax or plt.gca()
+    if _nothing_walked(ax, records):
+        return ax, None
+    ok = [r for r in records if not r.fell]
+    hs_pct = float(np.nanmedian([r.healthy_heel_strike_pct for r in ok]))
+    return ax, (_summary(records, summary), ok, hs_pct)
+
+
 def _stance_and_swing(ax: Any, toe_off_pct: float) -> None:
     """Shade the prosthetic stance, label both phases and draw the toe-off line."""
     if not math.isfinite(toe_off_pct):
@@ -81,14 +97,10 @@ def plot_knees(
     Returns:
         The Axes.
     """
-    import matplotlib.pyplot as plt
-
-    ax = ax or plt.gca()
-    if _nothing_walked(ax, records):
+    ax, walked = _walked(records, ax, summary)
+    if walked is None:
         return ax
-    summary = _summary(records, summary)
-    ok = [r for r in records if not r.fell]
-    hs_pct = float(np.nanmedian([r.healthy_heel_strike_pct for r in ok]))
+    summary, ok, hs_pct = walked
     _stance_and_swing(ax, summary["toe_off_pct"])
     _band(ax, np.array([r.prosthetic_knee_deg for r in ok]), PROSTHETIC_COLOUR, "prosthetic knee")
     healthy = np.array([rolled_to_heel_strike(r.healthy_knee_deg, hs_pct) for r in ok])
@@ -145,14 +157,10 @@ def plot_grf(
     Returns:
         The Axes.
     """
-    import matplotlib.pyplot as plt
-
-    ax = ax or plt.gca()
-    if _nothing_walked(ax, records):
+    ax, walked = _walked(records, ax, summary)
+    if walked is None:
         return ax
-    summary = _summary(records, summary)
-    ok = [r for r in records if not r.fell]
-    hs_pct = float(np.nanmedian([r.healthy_heel_strike_pct for r in ok]))
+    summary, ok, hs_pct = walked
     toe_off_pct = summary["toe_off_pct"]
     _stance_and_swing(ax, toe_off_pct)
     ax.axhspan(

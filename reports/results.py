@@ -8,6 +8,7 @@ per-budget means). Nothing here prints; ``summary()`` returns text, ``to_frame()
 
 from __future__ import annotations
 
+import dataclasses
 import math
 import warnings
 from collections.abc import Mapping
@@ -16,6 +17,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+import scipy.stats
 from statsmodels.tools.sm_exceptions import ConvergenceWarning
 
 #: The keys of one ``results.json`` analysis, in order (see ``reports/__init__.py``).
@@ -183,6 +185,20 @@ def estimates_frame(results: list[AnalysisResult]) -> pd.DataFrame:
 #: Errors of a model fit that mean "these data cannot identify the model" (too few subjects or
 #: observations for its terms), not a bug: the analysis is reported as not estimable.
 NOT_ESTIMABLE_ERRORS: tuple[type[Exception], ...] = (np.linalg.LinAlgError, ValueError)
+
+
+def one_sample_t(template: Estimate, values: np.ndarray, *, alpha: float = 0.05) -> Estimate:
+    """``template`` with the mean of ``values``, its t ``1 - alpha`` CI and the two-sided p of
+    a mean of 0 (``scipy.stats.ttest_1samp``); the caller checks there are enough values."""
+    test = scipy.stats.ttest_1samp(values, 0.0)
+    ci = test.confidence_interval(confidence_level=1 - alpha)
+    return dataclasses.replace(
+        template,
+        estimate=float(np.mean(values)),
+        ci_low=float(ci.low),
+        ci_high=float(ci.high),
+        p_value=float(test.pvalue),
+    )
 
 
 def not_estimable(estimate: Estimate, reason: str) -> Estimate:

@@ -45,6 +45,7 @@ from kneestudy.reports.results import (
     AnalysisResult,
     Estimate,
     not_estimable,
+    one_sample_t,
     p_text,
 )
 from kneestudy.reports.study import Study
@@ -342,15 +343,7 @@ def paired_t(differences: pd.DataFrame, *, contrast: str) -> AnalysisResult:
         return AnalysisResult(
             "Sensitivity: paired t-test", (not_estimable(template, _too_few(len(d))),)
         )
-    test = scipy.stats.ttest_1samp(d, 0.0)
-    ci = test.confidence_interval(confidence_level=1 - ALPHA)
-    estimate = dataclasses.replace(
-        template,
-        estimate=float(np.mean(d)),
-        ci_low=float(ci.low),
-        ci_high=float(ci.high),
-        p_value=float(test.pvalue),
-    )
+    estimate = one_sample_t(template, d, alpha=ALPHA)
     return AnalysisResult("Sensitivity: paired t-test", (estimate,))
 
 

@@ -18,6 +18,7 @@ import scipy.stats
 from statsmodels.duration.survfunc import SurvfuncRight, survdiff
 
 from kneestudy.reports import figures
+from kneestudy.reports.kaplan_meier import km_median_estimate, km_table
 from kneestudy.reports.populations import OUTCOME, complete_subjects, subject_means
 from kneestudy.reports.render import Heading
 from kneestudy.reports.results import AnalysisResult, Estimate
@@ -50,54 +51,6 @@ def restricted_mean(survival: SurvfuncRight, horizon: float) -> float:
     return float(np.sum(np.diff(steps) * levels))
 
 
-#: How :func:`km_median` estimates, in a report's method column.
-KM_MEDIAN_METHOD = "Kaplan–Meier (statsmodels SurvfuncRight); cloglog 95% CI of the median"
-
-
-def km_median(
-    strides: pd.Series, converged: pd.Series, *, horizon: float = math.inf
-) -> tuple[SurvfuncRight, float, float, float]:
-    """The Kaplan–Meier fit of strides to convergence and its median with the 95 % CI.
-
-    Args:
-        strides: each subject's strides to convergence, or to censoring (strides).
-        converged: whether each subject converged (``False``: censored at ``strides``).
-        horizon: the budget (strides); a median at or beyond it is not reached.
-
-    Returns:
-        ``(fit, median, ci_low, ci_high)``; ``median`` is NaN when the curve does not reach
-        one half before ``horizon`` (the CI bounds may then be infinite).
-    """
-    fit = SurvfuncRight(strides.to_numpy(float), converged.to_numpy(int))
-    median = float(fit.quantile(0.5))
-    low, high = (float(v) for v in fit.quantile_ci(0.5, alpha=ALPHA))
-    if not math.isfinite(median) or median >= horizon:
-        median = math.nan
-    return fit, median, low, high
-
-
-def km_table(fit: SurvfuncRight, n: int, **labels: str) -> pd.DataFrame:
-    """A Kaplan–Meier fit as the step curve the reports tabulate and plot.
-
-    Args:
-        fit: the fit (statsmodels ``SurvfuncRight``) of ``n`` subjects' strides to convergence.
-        n: the subjects at risk at stride 0.
-        labels: leading columns naming the curve (``init="scratch"``, ``tuner="cmaes"``).
-
-    Returns:
-        Columns ``*labels, strides, not_converged, se, n_at_risk``, starting at ``(0, 1)``.
-    """
-    return pd.DataFrame(
-        {
-            **labels,
-            "strides": np.concatenate([[0.0], fit.surv_times]),
-            "not_converged": np.concatenate([[1.0], fit.surv_prob]),
-            "se": np.concatenate([[0.0], fit.surv_prob_se]),
-            "n_at_risk": np.concatenate([[n], fit.n_risk]),
-        }
-    )
-
-
 def convergence(sessions: pd.DataFrame, *, seed: int) -> AnalysisResult:
     """Kaplan–Meier medians, log-rank test and RMST of strides to convergence per init.
 
@@ -118,25 +71,21 @@ def convergence(sessions: pd.DataFrame, *, seed: int) -> AnalysisResult:
     fits: dict[str, SurvfuncRight] = {}
     for init in (TREATMENT, REFERENCE):
         group = rows[rows["init"] == init]
-        fit, median, low, high = km_median(
-            group["converged_stride"], group["converged"], horizon=horizon
+        fit, estimate = km_median_estimate(
+            group,
+            strides="converged_stride",
+            converged="converged",
+            name=f"km_median_{init}",
+            protocol=PROTOCOL,
+            estimand="median strides to convergence (strides), censored at the budget",
+            contrast=init,
+            horizon=horizon,
         )
         fits[init] = fit
+        median = estimate.estimate
         if math.isnan(median):
             notes.append(f"the {init} median is not reached within the budget; see RMST")
-        estimates.append(
-            Estimate(
-                name=f"km_median_{init}",
-                protocol=PROTOCOL,
-                estimand="median strides to convergence (strides), censored at the budget",
-                contrast=init,
-                estimate=median,
-                ci_low=low,
-                ci_high=high,
-                method=KM_MEDIAN_METHOD,
-                n=len(group),
-            )
-        )
+        estimates.append(estimate)
         curves.append(km_table(fit, len(group), init=init))
         summary.append(
             {

@@ -32,6 +32,7 @@ from kneestudy.reports.results import (
     AnalysisResult,
     Estimate,
     not_estimable,
+    one_sample_t,
 )
 from kneestudy.reports.study import Study
 from kneestudy.reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
@@ -137,15 +138,7 @@ def log2_budget_two_stage(rows: pd.DataFrame) -> AnalysisResult:
             else "the per-subject slopes have no spread"
         )
         return AnalysisResult(title, (not_estimable(template, reason),), notes=tuple(notes))
-    test = scipy.stats.ttest_1samp(values, 0.0)
-    ci = test.confidence_interval(confidence_level=1 - ALPHA)
-    estimate = dataclasses.replace(
-        template,
-        estimate=float(np.mean(values)),
-        ci_low=float(ci.low),
-        ci_high=float(ci.high),
-        p_value=float(test.pvalue),
-    )
+    estimate = one_sample_t(template, values, alpha=ALPHA)
     return AnalysisResult(
         title, (estimate,), tables={"budget_subject_slopes": slopes}, notes=tuple(notes)
     )

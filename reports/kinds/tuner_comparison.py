@@ -42,7 +42,7 @@ import statsmodels.formula.api as smf
 from statsmodels.stats.multitest import multipletests
 
 from kneestudy.reports import figures
-from kneestudy.reports.kinds.pretrained_vs_scratch import KM_MEDIAN_METHOD, km_median, km_table
+from kneestudy.reports.kaplan_meier import km_median_estimate, km_table
 from kneestudy.reports.kinds.tuner_comparison_figures import (
     plot_tuner_learning_curves,
     plot_tuner_ranking,
@@ -422,23 +422,19 @@ def convergence(rows: pd.DataFrame, curves: pd.DataFrame, reference: str) -> Ana
         group = times[times["tuner"] == tuner]
         if group.empty:
             continue
-        fit, median, low, high = km_median(group["strides"], group["converged"])
-        if math.isnan(median):
-            notes.append(f"{tuner}: the median is not reached within the budget")
-        estimates.append(
-            Estimate(
-                name=f"km_median_{tuner}",
-                protocol=PROTOCOL,
-                estimand=f"median learning strides to {GAIN_FRACTION:.0%} of the tuner's own "
-                f"final gain over {reference} (strides), censored at the budget",
-                contrast=tuner,
-                estimate=median,
-                ci_low=low,
-                ci_high=high,
-                method=KM_MEDIAN_METHOD,
-                n=len(group),
-            )
+        fit, estimate = km_median_estimate(
+            group,
+            strides="strides",
+            converged="converged",
+            name=f"km_median_{tuner}",
+            protocol=PROTOCOL,
+            estimand=f"median learning strides to {GAIN_FRACTION:.0%} of the tuner's own "
+            f"final gain over {reference} (strides), censored at the budget",
+            contrast=tuner,
         )
+        if math.isnan(estimate.estimate):
+            notes.append(f"{tuner}: the median is not reached within the budget")
+        estimates.append(estimate)
         tables.append(km_table(fit, len(group), tuner=tuner))
     km = (
         pd.concat(tables, ignore_index=True)
