@@ -406,6 +406,16 @@ class SubjectSessions:
         except WalkerError as error:
             raise self.cannot_walk(error) from None
 
+    def open_walking(self, target: str) -> tuple[np.ndarray, Walker]:
+        """The session's target curve (shape ``(101,)``, degrees) and walker.
+
+        Raises:
+            NotWalkedError: the subject cannot walk (``cannot walk: ...``).
+        """
+        opening = self.open(target)
+        assert opening.walker is not None  # open() builds the walker unless told not to
+        return opening.target_deg, opening.walker
+
     def cannot_walk(self, error: WalkerError) -> NotWalkedError:
         """The :class:`NotWalkedError` of a subject who cannot walk."""
         return NotWalkedError(self.not_walked(f"cannot walk: {error}"))

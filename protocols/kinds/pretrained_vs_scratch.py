@@ -391,9 +391,7 @@ def pretrained_run(
         (entry.session,),
         missing={**condition, "converged_stride": entry.budget_strides, "converged": False},
     )
-    opening = subject.open(outcome.target)
-    target, walker = opening.target_deg, opening.walker
-    assert walker is not None
+    target, walker = subject.open_walking(outcome.target)
     if entry.init == "pretrained":
         files = None if pretrained is None else pretrained.get("agent")
         if not files:

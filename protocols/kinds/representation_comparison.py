@@ -129,9 +129,7 @@ def representation_run(entry: RepresentationEntry, seed: int) -> dict[str, Any]:
     learning, outcome = settings.learning, settings.outcome
     condition: dict[str, Any] = {"representation": entry.representation}
     subject = SubjectSessions(plan, (entry.session,), missing={**condition, **_BE_MISSING})
-    opening = subject.open(outcome.target)
-    target, walker = opening.target_deg, opening.walker
-    assert walker is not None
+    target, walker = subject.open_walking(outcome.target)
     agent = make_agent(
         settings,
         seed=seed,

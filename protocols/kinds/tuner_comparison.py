@@ -254,9 +254,7 @@ def tuner_run(entry: TunerEntry, seed: int) -> dict[str, Any]:
         "tuner_converged": False,
     }
     subject = SubjectSessions(plan, (entry.session,), missing=missing)
-    opening = subject.open(outcome.target)
-    target, walker = opening.target_deg, opening.walker
-    assert walker is not None
+    target, walker = subject.open_walking(outcome.target)
     tuner = make_tuner(
         settings,
         seed=seed,

@@ -27,7 +27,7 @@ from kneestudy.protocols.plan import AGENT, Job, RunSettings, SubjectPlan, child
 from kneestudy.protocols.results import session_row, trained_session_result
 from kneestudy.protocols.schema import MAX_STRIDES, StudyProtocol, doc, require_int
 from kneestudy.protocols.session_log import SessionLog
-from kneestudy.protocols.sessions import SubjectSessions, parameter_phases, walk_naive
+from kneestudy.protocols.sessions import SubjectSessions, parameter_phases, subject_job, walk_naive
 from kneestudy.reports import kinds as report_kinds
 from kneestudy.reports.render import Heading
 from kneestudy.reports.results import AnalysisResult, Estimate
@@ -87,18 +87,18 @@ def expand(draft: Draft) -> list[Job]:
     ]
 
 
+@subject_job
 def naive_walk_subject(entry: NaiveWalkEntry, seed: int) -> dict[str, Any]:
     """Walk the subject's naive strides; one session."""
     del seed  # nothing is drawn: the walker's noise is the subject plan's
     plan, settings = entry.subject, entry.settings
     learning, outcome = settings.learning, settings.outcome
     condition = {"controller": "naive"}
-    opening = SubjectSessions(plan, (1,), missing=condition).open(outcome.target)
-    assert opening.walker is not None
+    target, walker = SubjectSessions(plan, (1,), missing=condition).open_walking(outcome.target)
     width = state_width([learning.representation], learning.n_harmonics)
-    log = SessionLog(opening.target_deg, parameter_phases(learning.phases), width)
+    log = SessionLog(target, parameter_phases(learning.phases), width)
     reason = walk_naive(
-        opening.walker, entry.strides, log, settings, representation=learning.representation
+        walker, entry.strides, log, settings, representation=learning.representation
     )
     row = session_row(
         plan,
@@ -118,7 +118,7 @@ def naive_walk_subject(entry: NaiveWalkEntry, seed: int) -> dict[str, Any]:
         iterations=[],
         batch_size=learning.batch_size,
         knee_curves=log.knee_curve(outcome.window_strides),
-        target=opening.target_deg,
+        target=target,
         reason=reason,
     )
 
