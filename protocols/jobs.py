@@ -3,7 +3,7 @@
 A job is a pure function ``(design entry, seed) -> plain data`` of its kind's module
 (:mod:`protocols.kinds`), named by :attr:`protocols.plan.Job.function`; it builds its own
 walkers and agent from its entry, never reads global state, and returns the plain data of
-:mod:`protocols.results`, so any executor can run it and the result does not depend on where it
+:mod:`protocols.job_results`, so any executor can run it and the result does not depend on where it
 ran.
 """
 

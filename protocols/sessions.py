@@ -30,8 +30,8 @@ from kneestudy.gait import PHASES, Walker, WalkerError
 from kneestudy.gait.targets import contralateral_knee_deg, normative_knee_deg
 from kneestudy.learning.session import Batch, train_in_batches
 from kneestudy.learning.strides import stride_fell
+from kneestudy.protocols.job_results import not_walked_result
 from kneestudy.protocols.plan import RunSettings, SubjectPlan
-from kneestudy.protocols.results import not_walked_result
 from kneestudy.protocols.session_log import SessionLog
 
 #: A job function: ``(design entry, seed[, result of the job it needs]) -> plain data``.

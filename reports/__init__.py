@@ -15,7 +15,7 @@ Modules: :mod:`~reports.study` (loading), :mod:`~reports.kinds.blinded_crossover
 per protocol kind, each with
 its report section, registered in :mod:`~reports.kinds`), :mod:`~reports.writer` (the report
 writer and the interface of a kind's section), :mod:`~reports.consort`,
-:mod:`~reports.baseline`, :mod:`~reports.safety` (every study),
+:mod:`~reports.baseline`, :mod:`~reports.adverse_events` (every study),
 :mod:`~reports.figures`, :mod:`~reports.render`, :mod:`~reports.blinding`,
 :mod:`~reports.unsealed` (a blinded crossover's sealed data, once unblinded) and
 :mod:`~reports.report` (the whole report). This layer imports no simulation code.

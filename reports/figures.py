@@ -199,9 +199,10 @@ def plot_fall_rates(
     """Falls per 1000 strides: each arm's rate with its exact 95 % CI, and each subject's rate.
 
     Args:
-        rates: :func:`reports.safety.fall_rates` (``arm``, ``falls_per_1000_strides``,
+        rates: :func:`reports.adverse_events.fall_rates` (``arm``, ``falls_per_1000_strides``,
             ``ci_low``, ``ci_high``).
-        by_subject: :func:`reports.safety.falls_by_subject` (``falls_<arm>``, ``strides_<arm>``).
+        by_subject: :func:`reports.adverse_events.falls_by_subject` (``falls_<arm>``,
+            ``strides_<arm>``).
         ax: where to draw (a new figure if ``None``).
     """
     ax = ax or new_axes(6.0, 4.0)

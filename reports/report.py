@@ -27,6 +27,12 @@ from kneestudy.infra import stopping
 from kneestudy.infra.errors import InputError
 from kneestudy.infra.messages import describe_exception
 from kneestudy.reports import figures, unsealed
+from kneestudy.reports.adverse_events import (
+    fall_rate_ratio,
+    fall_rates,
+    falls_by_arm,
+    falls_by_subject,
+)
 from kneestudy.reports.baseline import table_one
 from kneestudy.reports.blinding import (
     KEY_FILE,
@@ -45,7 +51,6 @@ from kneestudy.reports.kinds import REPORT_KINDS
 from kneestudy.reports.populations import OUTCOME, allocation_groups, outcome_sessions
 from kneestudy.reports.render import Bullets, Code, Heading, Paragraph, to_html, to_markdown
 from kneestudy.reports.results import AnalysisResult, Estimate, json_safe
-from kneestudy.reports.safety import fall_rate_ratio, fall_rates, falls_by_arm, falls_by_subject
 from kneestudy.reports.study import Study, load_study, read_manifest
 from kneestudy.reports.trajectories import arm_trajectories, target_curve
 from kneestudy.reports.writer import ReportWriter, with_arm

@@ -20,6 +20,13 @@ from kneestudy.gait import WalkerError
 from kneestudy.infra.crossover import primary_groups
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.representation import state_width
+from kneestudy.protocols.job_results import (
+    identified,
+    job_result,
+    learning_curve_rows,
+    session_row,
+    target_rows,
+)
 from kneestudy.protocols.kinds.base import (
     Allocation,
     Draft,
@@ -36,13 +43,6 @@ from kneestudy.protocols.plan import (
     SubjectPlan,
     child_rng,
     child_seed,
-)
-from kneestudy.protocols.results import (
-    identified,
-    job_result,
-    learning_curve_rows,
-    session_row,
-    target_rows,
 )
 from kneestudy.protocols.schema import MAX_DAYS, MAX_STRIDES, StudyProtocol, doc, require_int
 from kneestudy.protocols.session_log import SessionLog

@@ -21,6 +21,12 @@ from kneestudy.infra import study_folder as contract
 from kneestudy.infra.errors import InputError
 from kneestudy.infra.validators import require_positive
 from kneestudy.learning.representation import state_width
+from kneestudy.protocols.job_results import (
+    job_result,
+    session_row,
+    target_rows,
+    trained_session_result,
+)
 from kneestudy.protocols.kinds.base import (
     Allocation,
     CohortSize,
@@ -43,7 +49,6 @@ from kneestudy.protocols.plan import (
     child_rng,
     child_seed,
 )
-from kneestudy.protocols.results import job_result, session_row, target_rows, trained_session_result
 from kneestudy.protocols.schema import MAX_STRIDES, MAX_SUBJECTS, StudyProtocol, doc, require_int
 from kneestudy.protocols.session_log import SessionLog
 from kneestudy.protocols.sessions import (

@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 from typing import Any, Literal
 
 from kneestudy.learning.representation import state_width
+from kneestudy.protocols.job_results import session_row, trained_session_result
 from kneestudy.protocols.kinds.base import (
     Draft,
     Fail,
@@ -22,7 +23,6 @@ from kneestudy.protocols.kinds.base import (
     require_window,
 )
 from kneestudy.protocols.plan import AGENT, Job, RunSettings, SubjectPlan, child_seed
-from kneestudy.protocols.results import session_row, trained_session_result
 from kneestudy.protocols.schema import (
     MAX_STRIDES,
     REPRESENTATIONS,

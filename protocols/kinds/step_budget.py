@@ -23,9 +23,7 @@ from kneestudy.gait import WalkerError
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.representation import state_width
 from kneestudy.learning.session import Checkpoint, train_at_checkpoints
-from kneestudy.protocols.kinds.base import Draft, Fail, ProtocolKind, require_whole_batches
-from kneestudy.protocols.plan import AGENT, Job, RunSettings, SubjectPlan, child_seed
-from kneestudy.protocols.results import (
+from kneestudy.protocols.job_results import (
     identified,
     job_result,
     learning_curve_rows,
@@ -33,6 +31,8 @@ from kneestudy.protocols.results import (
     session_row,
     target_rows,
 )
+from kneestudy.protocols.kinds.base import Draft, Fail, ProtocolKind, require_whole_batches
+from kneestudy.protocols.plan import AGENT, Job, RunSettings, SubjectPlan, child_seed
 from kneestudy.protocols.schema import MAX_STRIDES, StudyProtocol, doc, require_int
 from kneestudy.protocols.session_log import SessionLog
 from kneestudy.protocols.sessions import (

@@ -24,6 +24,7 @@ from kneestudy.gait import Walker, WalkerError
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.representation import state_width
 from kneestudy.learning.session import agent_call
+from kneestudy.protocols.job_results import session_row, trained_session_result
 from kneestudy.protocols.kinds.base import (
     Allocation,
     Draft,
@@ -40,7 +41,6 @@ from kneestudy.protocols.plan import (
     child_rng,
     child_seed,
 )
-from kneestudy.protocols.results import session_row, trained_session_result
 from kneestudy.protocols.schema import MAX_STRIDES, StudyProtocol, TunerBlock, doc, require_int
 from kneestudy.protocols.session_log import SessionLog
 from kneestudy.protocols.sessions import (

@@ -41,6 +41,7 @@ from kneestudy.gait.walker import Walker, WalkerError, steps_per_tick
 from kneestudy.infra import study_folder as contract
 from kneestudy.infra.errors import InputError
 from kneestudy.learning.representation import state_width
+from kneestudy.protocols.job_results import job_result, not_walked_result, session_row, target_rows
 from kneestudy.protocols.kinds.base import (
     Draft,
     ExtraTable,
@@ -58,7 +59,6 @@ from kneestudy.protocols.kinds.walker_validation_plan import (
     model_risk,
 )
 from kneestudy.protocols.plan import AGENT, Job, RunSettings, SubjectPlan, child_seed
-from kneestudy.protocols.results import job_result, not_walked_result, session_row, target_rows
 from kneestudy.protocols.schema import MAX_STRIDES, StudyProtocol, doc, require_int
 from kneestudy.protocols.session_log import SessionLog
 from kneestudy.protocols.sessions import parameter_phases, target_curve

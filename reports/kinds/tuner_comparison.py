@@ -26,7 +26,7 @@ paired by subject:
   best-fixed gain is positive), median and IQR.
 * **Safety**: falls per 1000 strides per tuner (the report's adverse-events section, exact
   Poisson CIs) and each tuner's fall-rate ratio against the reference (Poisson GEE clustered by
-  subject, :func:`reports.safety.fall_rate_ratio`).
+  subject, :func:`reports.adverse_events.fall_rate_ratio`).
 """
 
 from __future__ import annotations
@@ -42,6 +42,7 @@ import statsmodels.formula.api as smf
 from statsmodels.stats.multitest import multipletests
 
 from kneestudy.reports import figures
+from kneestudy.reports.adverse_events import fall_rate_ratio
 from kneestudy.reports.kaplan_meier import km_median_estimate, km_table
 from kneestudy.reports.kinds.tuner_comparison_figures import (
     plot_tuner_learning_curves,
@@ -57,7 +58,6 @@ from kneestudy.reports.results import (
     fit_warnings,
     not_estimable,
 )
-from kneestudy.reports.safety import fall_rate_ratio
 from kneestudy.reports.study import Study
 from kneestudy.reports.writer import MISSING_OUTCOMES, ReportKind, ReportWriter
 

@@ -22,9 +22,9 @@ import scipy.stats
 from kneestudy.infra import study_folder as contract
 from kneestudy.learning.representation import state_width
 from kneestudy.protocols import kinds as protocol_kinds
+from kneestudy.protocols.job_results import session_row, trained_session_result
 from kneestudy.protocols.kinds import Draft, Fail, ProtocolKind, require_window
 from kneestudy.protocols.plan import AGENT, Job, RunSettings, SubjectPlan, child_seed
-from kneestudy.protocols.results import session_row, trained_session_result
 from kneestudy.protocols.schema import MAX_STRIDES, StudyProtocol, doc, require_int
 from kneestudy.protocols.session_log import SessionLog
 from kneestudy.protocols.sessions import SubjectSessions, parameter_phases, subject_job, walk_naive

@@ -7,10 +7,10 @@ import json
 import pandas as pd
 import pytest
 
+from kneestudy.reports.adverse_events import falls_by_arm
 from kneestudy.reports.baseline import table_one
 from kneestudy.reports.consort import consort_flow
 from kneestudy.reports.populations import allocation_groups
-from kneestudy.reports.safety import falls_by_arm
 from kneestudy.reports.study import load_study
 from tests.reports.conftest import read_sessions
 

@@ -1,4 +1,4 @@
-"""Tests of reports/safety.py: exact Poisson rates and the subject-clustered fall-rate ratio."""
+"""Tests of reports/adverse_events.py: exact Poisson rates, the clustered fall-rate ratio."""
 
 from __future__ import annotations
 
@@ -9,7 +9,7 @@ import scipy.stats
 import statsmodels.api as sm
 import statsmodels.formula.api as smf
 
-from kneestudy.reports.safety import fall_rate_ratio, fall_rates, falls_by_subject
+from kneestudy.reports.adverse_events import fall_rate_ratio, fall_rates, falls_by_subject
 
 RATIO = 2.0
 
