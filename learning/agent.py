@@ -99,6 +99,7 @@ from kneestudy.learning.safety import SafetyRule, SafetyState
 from kneestudy.learning.strides import FALL_COST, walk_stride, warm_up
 from kneestudy.learning.threads import single_blas_thread
 from kneestudy.learning.tuners.base import STRIDE_LOG_KEYS, TunerDiagnostics
+from kneestudy.learning.walking import StrideWalker
 
 __all__ = [
     "CONVERGENCE_BAND",
@@ -486,14 +487,14 @@ class HarmonicQAgent:
     # Walking
     # ---------------------------------------------------------------------------------------------
 
-    def _prepare(self, walker: Any) -> None:
+    def _prepare(self, walker: StrideWalker) -> None:
         """Set the representation and the action scaling for ``walker``'s user."""
         representation, low, high = self._validate()
         self.representation_ = representation
         self.scaling_ = ActionScaling(check_phases(self.phases), float(walker.body.mass_kg))
         self._low, self._high = low, high
 
-    def _warm_up(self, walker: Any) -> FloatArray:
+    def _warm_up(self, walker: StrideWalker) -> FloatArray:
         """Walk the naive warm-up; return the state to act from."""
         result = warm_up(walker, self.representation_, int(self.warmup_strides))
         self._last_warmup_count = result.n_strides
@@ -501,7 +502,7 @@ class HarmonicQAgent:
 
     def _stride(
         self,
-        walker: Any,
+        walker: StrideWalker,
         state: FloatArray,
         model: LinearQ,
         rng: np.random.Generator | None,
@@ -540,7 +541,7 @@ class HarmonicQAgent:
         stored_next = np.zeros_like(outcome.next_state) if outcome.fell else outcome.next_state
         return entry, (state, outcome.action, outcome.cost, stored_next, outcome.fell), greedy
 
-    def _resume_state(self, walker: Any, *, count: bool) -> FloatArray:
+    def _resume_state(self, walker: StrideWalker, *, count: bool) -> FloatArray:
         """The state to act from on ``walker``: the last one if still current, else warm up."""
         same = (
             getattr(self, "_walker", None) is walker
@@ -594,7 +595,7 @@ class HarmonicQAgent:
         parent = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
         return np.random.SeedSequence(parent.entropy, spawn_key=(*parent.spawn_key, 0))
 
-    def _begin(self, walker: Any) -> None:
+    def _begin(self, walker: StrideWalker) -> None:
         if not getattr(self, "_resumable", False):
             self._reset()
         self._prepare(walker)
@@ -605,7 +606,7 @@ class HarmonicQAgent:
                 field="action_bounds",
             )
 
-    def _iteration(self, walker: Any, n_strides: int) -> None:
+    def _iteration(self, walker: StrideWalker, n_strides: int) -> None:
         """Walk ``n_strides`` exploring strides, score them held out, then update the weights."""
         state = self._resume_state(walker, count=True)
         safety = self.safety_state_
@@ -729,7 +730,7 @@ class HarmonicQAgent:
         baseline = np.array([r["bellman_error_no_control_heldout"] for r, _ in scored])
         return float(weights @ learned / weights.sum()), float(weights @ baseline / weights.sum())
 
-    def fit(self, walker: Any, n_strides: int) -> HarmonicQAgent:
+    def fit(self, walker: StrideWalker, n_strides: int) -> HarmonicQAgent:
         """Learn online for ``n_strides`` learning strides on ``walker``.
 
         Runs ``ceil(n_strides / batch_size)`` iterations (the last one shorter if ``batch_size``
@@ -761,7 +762,7 @@ class HarmonicQAgent:
                 remaining -= size
         return self
 
-    def partial_fit(self, walker: Any) -> HarmonicQAgent:
+    def partial_fit(self, walker: StrideWalker) -> HarmonicQAgent:
         """One iteration: ``batch_size`` exploring strides, then one weight update.
 
         Returns:
@@ -772,7 +773,7 @@ class HarmonicQAgent:
             self._iteration(walker, int(self.batch_size))
         return self
 
-    def evaluate(self, walker: Any, n_strides: int) -> list[dict[str, Any]]:
+    def evaluate(self, walker: StrideWalker, n_strides: int) -> list[dict[str, Any]]:
         """Walk ``n_strides`` greedy strides: no exploration, no learning.
 
         Starts with the naive warm-up (also after a fall); before fitting it walks the naive

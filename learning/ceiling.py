@@ -70,6 +70,7 @@ from kneestudy.learning.actions import ActionScaling, check_phases
 from kneestudy.learning.representation import check_target
 from kneestudy.learning.seeds import seed_word
 from kneestudy.learning.strides import stride_fell, warm_up
+from kneestudy.learning.walking import RestartableWalker, StrideWalker
 
 __all__ = [
     "DEFAULT_EVAL_STRIDES",
@@ -362,7 +363,7 @@ def default_budget_strides(
     return warmup_strides + per_candidate * (1 + generations * popsize) + final
 
 
-def _warmup_strides(walker: Any) -> int:
+def _warmup_strides(walker: StrideWalker) -> int:
     # A gait.Walker walks one stride to its first prosthetic heel strike, then its warm-up; it
     # does not report a warm-up attempt that fell, and neither is counted here.
     return 1 + WARMUP_STRIDES if isinstance(walker, Walker) else 0
@@ -371,7 +372,9 @@ def _warmup_strides(walker: Any) -> int:
 class _Scorer:
     """Walks settings on the walker and counts every stride."""
 
-    def __init__(self, walker: Any, scaling: ActionScaling, target: FloatArray) -> None:
+    def __init__(
+        self, walker: RestartableWalker, scaling: ActionScaling, target: FloatArray
+    ) -> None:
         self.walker, self.scaling, self.target = walker, scaling, target
         self.strides = 0
         #: Per-stride RMSEs, deg, of the last :meth:`search_score` (those walked).
@@ -425,7 +428,7 @@ class WalkedSetting:
 
 
 def walk_setting(
-    walker: Any,
+    walker: RestartableWalker,
     knee: Mapping[str, KneeImpedance],
     n_strides: int,
     *,
@@ -489,7 +492,7 @@ def best_fixed(
     budget_strides: int | None = None,
     eval_strides: int = DEFAULT_EVAL_STRIDES,
     target_deg: ArrayLike | None = None,
-    walker_factory: Callable[..., Any] | None = None,
+    walker_factory: Callable[..., RestartableWalker] | None = None,
     on_generation: Callable[[int, int, float], None] | None = None,
     within: tuple[ArrayLike, ArrayLike] | None = None,
 ) -> BestFixed:

@@ -26,6 +26,7 @@ from kneestudy.learning.actions import ActionScaling, check_phases
 from kneestudy.learning.representation import StrideRepresentation
 from kneestudy.learning.strides import FALL_COST, walk_stride, warm_up
 from kneestudy.learning.threads import single_blas_thread
+from kneestudy.learning.walking import StrideWalker
 
 __all__ = [
     "DEFAULT_MAX_EPISODE_STEPS",
@@ -281,7 +282,7 @@ class KneeStrideEnv(gymnasium.Env[NDArray[np.float64], NDArray[np.float32]]):
         self.naive_action: NDArray[np.float64] = naive
         width = self.representation.state_dim if observation == "features" else CYCLE_POINTS
         self.observation_space = spaces.Box(-np.inf, np.inf, shape=(width,), dtype=np.float64)
-        self.walker: Any = None
+        self.walker: StrideWalker | None = None
         self.scaling: ActionScaling | None = None
         self._walker_seed: int | None = None
         self._state: NDArray[np.float64] | None = None

@@ -23,6 +23,7 @@ from typing import Any
 
 from kneestudy.gait.walker import Walker, WalkerError
 from kneestudy.learning.agent import HarmonicQAgent
+from kneestudy.learning.walking import StrideWalker
 
 __all__ = [
     "Batch",
@@ -110,7 +111,7 @@ def _log(agent: Any, name: str) -> list[dict[str, Any]]:
 
 def train_in_batches(
     agent: Any,
-    walker: Any,
+    walker: StrideWalker,
     n_strides: int,
     *,
     on_batch: Callable[[Batch], str | None] | None = None,
@@ -166,7 +167,7 @@ def naive_evaluation(agent: Any) -> Callable[[Any, int], list[dict[str, Any]]]:
     learned agent's evaluation (also after a fall) and the same log entries.
     """
 
-    def evaluate(walker: Any, n_strides: int) -> list[dict[str, Any]]:
+    def evaluate(walker: StrideWalker, n_strides: int) -> list[dict[str, Any]]:
         naive = HarmonicQAgent(representation=agent.representation, phases=agent.phases)
         return naive.evaluate(walker, n_strides)
 

@@ -27,6 +27,7 @@ from kneestudy.gait.metrics import knee_rmse_deg
 from kneestudy.gait.prosthesis import PHASES, KneeImpedance
 from kneestudy.learning.actions import ActionScaling
 from kneestudy.learning.representation import StrideRepresentation
+from kneestudy.learning.walking import StrideWalker
 
 __all__ = ["FALL_COST", "StrideOutcome", "WarmUp", "stride_fell", "walk_stride", "warm_up"]
 
@@ -105,7 +106,9 @@ def _curve(record: Any) -> tuple[FloatArray, bool]:
     return np.array(record.prosthetic_knee_deg, dtype=np.float64), stride_fell(record)
 
 
-def warm_up(walker: Any, representation: StrideRepresentation | None, n_strides: int) -> WarmUp:
+def warm_up(
+    walker: StrideWalker, representation: StrideRepresentation | None, n_strides: int
+) -> WarmUp:
     """Walk naive strides until ``max(1, n_strides)`` in a row stand.
 
     Args:
@@ -137,7 +140,7 @@ def warm_up(walker: Any, representation: StrideRepresentation | None, n_strides:
 
 
 def walk_stride(
-    walker: Any,
+    walker: StrideWalker,
     scaling: ActionScaling,
     representation: StrideRepresentation,
     state: FloatArray,
