@@ -64,6 +64,7 @@ __all__ = [
     "markdown",
     "names",
     "register_kind",
+    "require_kind",
     "unregister_kind",
 ]
 
@@ -851,6 +852,19 @@ def register_kind(contract: KindContract) -> None:
     if not isinstance(contract, KindContract):
         raise ValueError(f"must be a KindContract, got {type(contract).__name__}")
     _REGISTRY.add(contract.kind, contract)
+
+
+def require_kind(kind: str) -> None:
+    """Check that ``kind`` has a record in the contract (before its job or report registers).
+
+    Raises:
+        ValueError: it has none (the message says to register its :class:`KindContract` first).
+    """
+    if kind not in CONTRACTS:
+        raise ValueError(
+            f"protocol kind {kind!r} has no record in the study-folder contract; "
+            "register its KindContract first (infra.study_folder.register_kind)"
+        )
 
 
 def unregister_kind(kind: str) -> None:

@@ -59,11 +59,7 @@ def _check(kind: ProtocolKind, taken: Iterable[ProtocolKind]) -> None:
     function names none of them has."""
     if not isinstance(kind, ProtocolKind):
         raise ValueError(f"must be a ProtocolKind, got {type(kind).__name__}")
-    if kind.name not in contract.CONTRACTS:
-        raise ValueError(
-            f"protocol kind {kind.name!r} has no record in the study-folder contract; "
-            "register its KindContract first (infra.study_folder.register_kind)"
-        )
+    contract.require_kind(kind.name)
     repeated = sorted({name for other in taken for name in other.jobs} & set(kind.jobs))
     if repeated:
         raise ValueError(f"job function names repeat across protocol kinds: {repeated}")

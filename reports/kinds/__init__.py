@@ -54,11 +54,7 @@ def register(report: ReportKind) -> None:
     """
     if not isinstance(report, ReportKind):
         raise ValueError(f"must be a ReportKind, got {type(report).__name__}")
-    if report.name not in contract.CONTRACTS:
-        raise ValueError(
-            f"protocol kind {report.name!r} has no record in the study-folder contract; "
-            "register its KindContract first (infra.study_folder.register_kind)"
-        )
+    contract.require_kind(report.name)
     _REGISTRY.add(report.name, report)
 
 
