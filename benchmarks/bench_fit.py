@@ -17,7 +17,7 @@ round by round:
 
 Thread CPU time with one BLAS thread (as the agent runs). The share is
 ``(fit + batch_size greedy steps) / (batch_size strides of raw physics)``: what learning adds to
-the physics of the strides between two fits. Goal (issue 29): <= 5 % at N = 8,000.
+the physics of the strides between two fits. The goal set for it: <= 5 % at N = 8,000.
 
     python benchmarks/bench_fit.py [--strides 8000] [--rounds 3] [--cache DIR]
 """
