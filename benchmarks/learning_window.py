@@ -1,0 +1,127 @@
+"""Whether harmonic_q's data window (``target_samples``) decides if a long run keeps its gain.
+
+Four-phase Fourier harmonic_q, trained once per (body, window, exploration seed) for 4000
+strides and evaluated greedily after 1000, 2000, 3000 and 4000 (``train_at_checkpoints``: each
+checkpoint is the from-scratch training of that budget, 100 evaluation strides), printed as the
+fraction of the body's all-phase ceiling gain (``learning.gain_fraction``, common random numbers
+with naive and the ceiling, as in ``learners_table.py``) and the falls while learning.
+
+The bodies: the three of ``learners_table.py`` and three held out from it (the 1.64/92 woman of
+``ceiling_table.py`` and the second woman and man of ``generate(CohortSpec(), 30, seed=2026)``).
+The ceilings come from ``--ceiling-json`` (``ceiling_table.py --json``) where it has the body,
+else from ``learning.best_fixed`` here (about 8,000 strides each).
+
+Run: ``python benchmarks/learning_window.py --ceiling-json FILE [--windows 2000 8000]
+[--seeds 303 304] [--workers 2]`` (about 11 minutes on two cores with the defaults).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from concurrent.futures import ProcessPoolExecutor
+from pathlib import Path
+from typing import Any
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+PHASES = ("stf", "ste", "swf", "swe")
+CHECKPOINTS = (1000, 2000, 3000, 4000)
+EVAL_STRIDES = 100
+CEILING_SEED = 11
+
+
+def bodies() -> dict[str, Any]:
+    """The learners table's three bodies, then three held out from it, by label."""
+    from learners_table import subjects
+
+    from kneestudy.cohort import CohortSpec, Subject, generate
+
+    cohort = list(generate(CohortSpec(), 30, seed=2026))
+    women = [s for s in cohort if s.sex == "female"]
+    men = [s for s in cohort if s.sex == "male"]
+    held_out = {"1.64/92 F": Subject.from_anthropometry(1.64, 92.0, "female")}
+    for s in (women[1], men[1]):
+        held_out[f"drawn {s.subject_id} {s.height_m:.2f}/{s.mass_kg:.0f} {s.sex[0].upper()}"] = s
+    return {**subjects(), **held_out}
+
+
+def ceiling_knee(task: tuple[str, list[dict[str, Any]]]) -> tuple[str, dict[str, dict]]:
+    """The body's all-phase ceiling setting, as plain impedances."""
+    from dataclasses import asdict
+
+    from kneestudy.learning.ceiling import best_fixed
+    from kneestudy.learning.threads import single_blas_thread
+
+    label, table = task
+    for row in table:
+        if row["body"] == label and tuple(row["phases"]) == PHASES:
+            return label, row["knee"]
+    with single_blas_thread():
+        found = best_fixed(bodies()[label], phases=PHASES, seed=CEILING_SEED)
+    return label, {phase: asdict(knee) for phase, knee in found.knee.items()}
+
+
+def run_one(task: tuple[str, dict[str, dict], int, int]) -> str:
+    """One training run: its fractions at the checkpoints and its falls, as a line."""
+    from learners_table import EVAL_SEED, TRAIN_SEED, _per_stride
+
+    from kneestudy.gait import Walker
+    from kneestudy.gait.prosthesis import KneeImpedance
+    from kneestudy.learning.ceiling import gain_fraction, walk_setting
+    from kneestudy.learning.session import train_at_checkpoints
+    from kneestudy.learning.threads import single_blas_thread
+    from kneestudy.learning.tuners import TunerContext, build_tuner, resolve_tuner
+
+    label, knee_plain, window, seed = task
+    subject = bodies()[label]
+    knee = {phase: KneeImpedance(**values) for phase, values in knee_plain.items()}
+    with single_blas_thread():
+        best = walk_setting(Walker(subject, seed=EVAL_SEED), knee, EVAL_STRIDES).rmse_deg
+        context = TunerContext(phases=PHASES, batch_size=100, random_state=seed)
+        params = {"representation": "fourier", "target_samples": window}
+        tuner = build_tuner(resolve_tuner("harmonic_q"), params, context)
+        checkpoints, naive, _ = train_at_checkpoints(
+            tuner,
+            subject,
+            checkpoints=list(CHECKPOINTS),
+            eval_strides=EVAL_STRIDES,
+            train_seed=TRAIN_SEED,
+            eval_seed=EVAL_SEED,
+        )
+    naive_rmse = _per_stride(naive)
+    fractions = [
+        gain_fraction(naive_rmse, _per_stride(c.learned), best, seed=c.strides).estimate
+        for c in checkpoints
+    ]
+    falls = sum(entry["fell"] for entry in tuner.stride_log_)
+    shown = " / ".join(f"{fraction:.2f}" for fraction in fractions)
+    return f"{label:22s} window {window:5d} seed {seed}: {shown}  falls {falls}"
+
+
+def main() -> None:
+    """Find the ceilings, then run every (body, window, seed) on the workers."""
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--ceiling-json", metavar="FILE")
+    parser.add_argument("--windows", nargs="+", type=int, default=[2000, 8000])
+    parser.add_argument("--seeds", nargs="+", type=int, default=[303, 304])
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    table = json.loads(Path(args.ceiling_json).read_text()) if args.ceiling_json else []
+    labels = list(bodies())
+    print(f"fraction of the all-phase ceiling after {' / '.join(map(str, CHECKPOINTS))} strides")
+    with ProcessPoolExecutor(args.workers) as pool:
+        knees = dict(pool.map(ceiling_knee, [(label, table) for label in labels]))
+        tasks = [
+            (label, knees[label], window, seed)
+            for label in labels
+            for window in args.windows
+            for seed in args.seeds
+        ]
+        for line in pool.map(run_one, tasks):
+            print(line, flush=True)
+
+
+if __name__ == "__main__":
+    main()
