@@ -341,27 +341,14 @@ def subject_walker(plan: SubjectPlan, *, day: int | None = None) -> Walker:
     return Walker(plan.subject, seed=plan.walker_seed, day=day)
 
 
-@dataclass(frozen=True, slots=True)
-class Opening:
-    """A subject's opened session.
-
-    Attributes:
-        target_deg: the target curve, shape ``(101,)``, degrees.
-        walker: the subject's walker (``None`` when the job builds its own).
-    """
-
-    target_deg: np.ndarray
-    walker: Walker | None
-
-
-def open_subject(plan: SubjectPlan, target: str, *, walk: bool = True) -> Opening:
-    """The subject's target curve and (``walk``) walker, in that order.
+def open_subject(plan: SubjectPlan, target: str) -> tuple[np.ndarray, Walker]:
+    """The subject's target curve (shape ``(101,)``, degrees) and walker, made in that order.
 
     Raises:
         WalkerError: the subject cannot walk (for a contralateral target, or at all).
     """
     target_deg = target_curve(plan, target)
-    return Opening(target_deg, subject_walker(plan) if walk else None)
+    return target_deg, subject_walker(plan)
 
 
 class NotWalkedError(Exception):
@@ -395,26 +382,27 @@ class SubjectSessions:
     periods: bool = False
     missing: Mapping[str, Any] = field(default_factory=dict)
 
-    def open(self, target: str, *, walk: bool = True) -> Opening:
-        """The session's target curve and (``walk``) walker (:func:`open_subject`).
+    def target(self, target: str) -> np.ndarray:
+        """The session's target curve, shape ``(101,)``, degrees (:func:`target_curve`).
+
+        Raises:
+            NotWalkedError: a contralateral target of a subject who cannot walk.
+        """
+        try:
+            return target_curve(self.plan, target)
+        except WalkerError as error:
+            raise self.cannot_walk(error) from None
+
+    def open_walking(self, target: str) -> tuple[np.ndarray, Walker]:
+        """The session's target curve and walker (:func:`open_subject`).
 
         Raises:
             NotWalkedError: the subject cannot walk (``cannot walk: ...``).
         """
         try:
-            return open_subject(self.plan, target, walk=walk)
+            return open_subject(self.plan, target)
         except WalkerError as error:
             raise self.cannot_walk(error) from None
-
-    def open_walking(self, target: str) -> tuple[np.ndarray, Walker]:
-        """The session's target curve (shape ``(101,)``, degrees) and walker.
-
-        Raises:
-            NotWalkedError: the subject cannot walk (``cannot walk: ...``).
-        """
-        opening = self.open(target)
-        assert opening.walker is not None  # open() builds the walker unless told not to
-        return opening.target_deg, opening.walker
 
     def cannot_walk(self, error: WalkerError) -> NotWalkedError:
         """The :class:`NotWalkedError` of a subject who cannot walk."""

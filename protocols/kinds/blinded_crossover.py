@@ -298,7 +298,7 @@ def crossover_arm(entry: CrossoverArmEntry, seed: int) -> dict[str, Any]:
     width = state_width([learning.representation], learning.n_harmonics)
     sessions, strides, curves_rows, knee_rows = [], [], [], []
     subject = SubjectSessions(plan, entry.sessions, arm_code=entry.arm_code, periods=True)
-    target = subject.open(outcome.target, walk=False).target_deg
+    target = subject.target(outcome.target)
     agent = None
     if entry.arm == "rl":
         agent = make_tuner(settings, seed=seed, target_deg=agent_target(outcome.target, target))

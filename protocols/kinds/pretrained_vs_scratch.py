@@ -295,13 +295,11 @@ def pretrain(entry: PretrainEntry, seed: int) -> dict[str, Any]:
     log_rows: list[dict[str, Any]] = []
     for plan in entry.pool:
         try:
-            opening = open_subject(plan, outcome.target)
+            target, walker = open_subject(plan, outcome.target)
         except WalkerError as error:
             targets += target_rows(plan.subject_id, None)
             log_rows.append(_pool_row(plan, 0, None, None, f"left out, cannot walk: {error}"))
             continue
-        target, walker = opening.target_deg, opening.walker
-        assert walker is not None
         targets += target_rows(plan.subject_id, target)
         members.append((plan, walker, SessionLog(target, phases, width), target))
     if not members:

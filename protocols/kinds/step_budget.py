@@ -138,7 +138,7 @@ def step_budget_subject(entry: StepBudgetEntry, seed: int) -> dict[str, Any]:
     learning, outcome = settings.learning, settings.outcome
     sessions = tuple(range(1, len(entry.budgets) + 1))
     # The walkers are train_at_checkpoints' own: the opening gives the target only.
-    target = SubjectSessions(plan, sessions).open(outcome.target, walk=False).target_deg
+    target = SubjectSessions(plan, sessions).target(outcome.target)
     phases = parameter_phases(learning.phases)
     width = state_width([learning.representation], learning.n_harmonics)
     log = SessionLog(target, phases, width)

@@ -41,7 +41,7 @@ def _from_scratch(job, budget: int) -> dict[str, list]:
     entry = job.entry
     plan, settings = entry.subject, entry.settings
     learning, outcome = settings.learning, settings.outcome
-    target = SubjectSessions(plan, (1,)).open(outcome.target, walk=False).target_deg
+    target = SubjectSessions(plan, (1,)).target(outcome.target)
     phases = parameter_phases(learning.phases)
     log = SessionLog(target, phases, state_width([learning.representation], learning.n_harmonics))
     agent = make_tuner(settings, seed=job.seed, target_deg=agent_target(outcome.target, target))
