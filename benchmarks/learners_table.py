@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+from collections.abc import Sequence
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 from typing import Any
@@ -65,23 +66,31 @@ def _per_stride(log: Any) -> np.ndarray:
     return np.array([math.nan if e["fell"] else e["knee_rmse_deg"] for e in log])
 
 
-def run_one(
-    task: tuple[str, str, list[dict[str, Any]] | None, tuple[int, ...]],
-) -> list[dict[str, Any]]:
-    """Every budget of one learner on one subject."""
+def train_against_ceiling(
+    subject: Any,
+    knee: dict[str, Any],
+    tuner_name: str,
+    params: dict[str, Any],
+    budgets: Sequence[int],
+    *,
+    tuner_seed: int = TUNER_SEED,
+) -> tuple[Any, list[Any], np.ndarray, np.ndarray]:
+    """Train one tuner once, evaluated greedily at each budget, beside naive and the ceiling.
+
+    Returns:
+        The tuner, its checkpoints (``learning.session.train_at_checkpoints``), and the
+        per-stride knee RMSE (deg, NaN where a stride fell) of the naive controller and of the
+        ceiling setting ``knee`` on the same evaluation strides, shape ``(EVAL_STRIDES,)``.
+    """
     from kneestudy.gait import Walker
-    from kneestudy.learning.ceiling import gain_fraction, walk_setting
+    from kneestudy.learning.ceiling import walk_setting
     from kneestudy.learning.session import train_at_checkpoints
     from kneestudy.learning.threads import single_blas_thread
     from kneestudy.learning.tuners import TunerContext, build_tuner, resolve_tuner
 
-    label, learner, table, budgets = task
-    subject = subjects()[label]
-    name, tuner_name, params = next(row for row in LEARNERS if row[0] == learner)
     with single_blas_thread():
-        knee = _ceiling_knee(label, subject, table)
         best = walk_setting(Walker(subject, seed=EVAL_SEED), knee, EVAL_STRIDES).rmse_deg
-        context = TunerContext(phases=PHASES, batch_size=100, random_state=TUNER_SEED)
+        context = TunerContext(phases=PHASES, batch_size=100, random_state=tuner_seed)
         tuner = build_tuner(resolve_tuner(tuner_name), params, context)
         checkpoints, naive, _ = train_at_checkpoints(
             tuner,
@@ -91,9 +100,28 @@ def run_one(
             train_seed=TRAIN_SEED,
             eval_seed=EVAL_SEED,
         )
-        naive_rmse = _per_stride(naive)
-        walker = Walker(subject, seed=TRAIN_SEED)
-        naive_falls = np.cumsum([walker.step_stride().fell for _ in range(max(budgets))])
+    return tuner, checkpoints, _per_stride(naive), best
+
+
+def run_one(
+    task: tuple[str, str, list[dict[str, Any]] | None, tuple[int, ...]],
+) -> list[dict[str, Any]]:
+    """Every budget of one learner on one subject."""
+    from kneestudy.gait import Walker
+    from kneestudy.learning.ceiling import gain_fraction
+
+    label, learner, table, budgets = task
+    subject = subjects()[label]
+    name, tuner_name, params = next(row for row in LEARNERS if row[0] == learner)
+    from kneestudy.learning.threads import single_blas_thread
+
+    with single_blas_thread():
+        knee = _ceiling_knee(label, subject, table)
+    tuner, checkpoints, naive_rmse, best = train_against_ceiling(
+        subject, knee, tuner_name, params, budgets
+    )
+    walker = Walker(subject, seed=TRAIN_SEED)
+    naive_falls = np.cumsum([walker.step_stride().fell for _ in range(max(budgets))])
     rows = []
     log = tuner.stride_log_
     for checkpoint in checkpoints:

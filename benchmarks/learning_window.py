@@ -26,10 +26,7 @@ from typing import Any
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-PHASES = ("stf", "ste", "swf", "swe")
 CHECKPOINTS = (1000, 2000, 3000, 4000)
-EVAL_STRIDES = 100
-CEILING_SEED = 11
 
 
 def bodies() -> dict[str, Any]:
@@ -47,50 +44,28 @@ def bodies() -> dict[str, Any]:
     return {**subjects(), **held_out}
 
 
-def ceiling_knee(task: tuple[str, list[dict[str, Any]]]) -> tuple[str, dict[str, dict]]:
-    """The body's all-phase ceiling setting, as plain impedances."""
-    from dataclasses import asdict
+def ceiling_knee(task: tuple[str, list[dict[str, Any]]]) -> tuple[str, dict[str, Any]]:
+    """The body's all-phase ceiling setting (``learners_table._ceiling_knee``)."""
+    from learners_table import _ceiling_knee
 
-    from kneestudy.learning.ceiling import best_fixed
     from kneestudy.learning.threads import single_blas_thread
 
     label, table = task
-    for row in table:
-        if row["body"] == label and tuple(row["phases"]) == PHASES:
-            return label, row["knee"]
     with single_blas_thread():
-        found = best_fixed(bodies()[label], phases=PHASES, seed=CEILING_SEED)
-    return label, {phase: asdict(knee) for phase, knee in found.knee.items()}
+        return label, _ceiling_knee(label, bodies()[label], table)
 
 
-def run_one(task: tuple[str, dict[str, dict], int, int]) -> str:
+def run_one(task: tuple[str, dict[str, Any], int, int]) -> str:
     """One training run: its fractions at the checkpoints and its falls, as a line."""
-    from learners_table import EVAL_SEED, TRAIN_SEED, _per_stride
+    from learners_table import _per_stride, train_against_ceiling
 
-    from kneestudy.gait import Walker
-    from kneestudy.gait.prosthesis import KneeImpedance
-    from kneestudy.learning.ceiling import gain_fraction, walk_setting
-    from kneestudy.learning.session import train_at_checkpoints
-    from kneestudy.learning.threads import single_blas_thread
-    from kneestudy.learning.tuners import TunerContext, build_tuner, resolve_tuner
+    from kneestudy.learning.ceiling import gain_fraction
 
-    label, knee_plain, window, seed = task
-    subject = bodies()[label]
-    knee = {phase: KneeImpedance(**values) for phase, values in knee_plain.items()}
-    with single_blas_thread():
-        best = walk_setting(Walker(subject, seed=EVAL_SEED), knee, EVAL_STRIDES).rmse_deg
-        context = TunerContext(phases=PHASES, batch_size=100, random_state=seed)
-        params = {"representation": "fourier", "target_samples": window}
-        tuner = build_tuner(resolve_tuner("harmonic_q"), params, context)
-        checkpoints, naive, _ = train_at_checkpoints(
-            tuner,
-            subject,
-            checkpoints=list(CHECKPOINTS),
-            eval_strides=EVAL_STRIDES,
-            train_seed=TRAIN_SEED,
-            eval_seed=EVAL_SEED,
-        )
-    naive_rmse = _per_stride(naive)
+    label, knee, window, seed = task
+    params = {"representation": "fourier", "target_samples": window}
+    tuner, checkpoints, naive_rmse, best = train_against_ceiling(
+        bodies()[label], knee, "harmonic_q", params, CHECKPOINTS, tuner_seed=seed
+    )
     fractions = [
         gain_fraction(naive_rmse, _per_stride(c.learned), best, seed=c.strides).estimate
         for c in checkpoints
