@@ -227,6 +227,11 @@ def main(argv: list[str] | None = None) -> int:
     unknown = sorted(set(block_names(text)) - set(BLOCKS))
     if unknown:
         parser.error(f"README.md names blocks this script does not make: {', '.join(unknown)}")
+    for name in names:
+        try:
+            read_block(text, name)
+        except ValueError as error:
+            parser.error(str(error))
     moved = []
     for name in names:
         body = BLOCKS[name]()
